@@ -1,0 +1,43 @@
+# graspstudio: `make demo` sets up and runs the main job on the bundled default; `make test` sets up and runs the tests.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+# Debian packages: offscreen rendering (EGL, OSMesa fallback) and Chromium for the browser tests.
+DEBIAN_RENDER := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
+DEBIAN_TEST := $(DEBIAN_RENDER) chromium
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+.PHONY: demo test install install-test debian-render debian-test clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+
+$(VENV)/.installed: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -q -e .
+	touch $@
+
+$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install -q -e ".[test]"
+	touch $(VENV)/.installed $@
+
+install: $(VENV)/.installed
+install-test: $(VENV)/.installed-test
+
+# Install the Debian packages that are missing (and only those).
+debian-render:
+	@missing=$$(for p in $(DEBIAN_RENDER); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then $(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q --no-install-recommends $$missing; fi
+
+debian-test:
+	@missing=$$(for p in $(DEBIAN_TEST); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -n "$$missing" ]; then $(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q --no-install-recommends $$missing; fi
+
+demo: debian-render install
+	$(BIN)/graspstudio validate assets/objects/bar.stl --candidates assets/candidates/bar_examples.json
+
+test: debian-test install-test
+	$(BIN)/python -m pytest -q
+
+clean:
+	rm -rf $(VENV) out .pytest_cache

@@ -1,0 +1,207 @@
+"""Configuration: frozen dataclasses with defaults, loadable from TOML, overridable as `section.field=value`.
+
+Units are in the field names (`_m`, `_s`, `_kg`, `_rad`, ...). The numbers are graspstudio's own
+choices (the paper's are not published); each one is backed by a physics test.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from core.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """MuJoCo solver options of the trial scene."""
+
+    timestep_s: float = 0.002
+    integrator: str = "implicitfast"
+    cone: str = "elliptic"
+    impratio: float = 10.0
+    noslip_iterations: int = 0
+    solver_iterations: int = 50
+    """Upper bound on constraint-solver iterations per step (MuJoCo's default is 100)."""
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """Phase schedule and pass/fail checks of one trial (DESIGN §5)."""
+
+    close_end_s: float = 0.5
+    settle_end_s: float = 0.7
+    lift_end_s: float = 1.7
+    hold_end_s: float = 2.7
+    lift_height_m: float = 0.10
+    record_every_steps: int = 10
+    """Physics steps per tick: controls are updated and the pose recorded once per tick."""
+    fall_distance_m: float = 0.03
+    max_penetration_m: float = 0.001
+    """Initial gripper/object penetration above this is outcome `collision` (no simulation)."""
+
+
+@dataclass(frozen=True)
+class ScoreConfig:
+    """Score of the recorded object motion in the gripper frame, and the outcome thresholds (DESIGN §6)."""
+
+    v_max_m_s: float = 0.01
+    omega_max_rad_s: float = 0.2
+    weight_translation: float = 0.5
+    """w_t; the rotation weight is 1 - w_t."""
+    tau_good: float = 0.8
+    tau_discovery: float = 0.9
+
+
+@dataclass(frozen=True)
+class ObjectConfig:
+    """Object preparation: units, physical properties, convex decomposition (DESIGN §4)."""
+
+    units: str = "auto"
+    """auto | m | mm | cm."""
+    density_kg_m3: float = 1000.0
+    mass_kg: float | None = None
+    """Explicit mass; overrides the density when set."""
+    friction: float = 1.0
+    """Sliding friction coefficient of the object's surface."""
+    coacd_threshold: float = 0.05
+    coacd_max_parts: int = 16
+    coacd_preprocess: str = "auto"
+    """auto | on | off (CoACD's manifold preprocessing)."""
+    cache_dir: str = ""
+    """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """GPD-style candidate sampler (DESIGN §7)."""
+
+    num_samples: int = 200
+    """Surface points sampled."""
+    num_orientations: int = 8
+    """Hand rotations about the curvature axis over [-pi/2, pi/2)."""
+    num_placements: int = 5
+    """Lateral finger placements tried per orientation."""
+    deepen_step_m: float = 0.005
+    friction_angle_deg: float = 20.0
+    neighbour_radius_m: float = 0.01
+    max_candidates: int = 1000
+    duplicate_distance_m: float = 0.003
+    duplicate_angle_deg: float = 10.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole configuration of a run."""
+
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    trial: TrialConfig = field(default_factory=TrialConfig)
+    score: ScoreConfig = field(default_factory=ScoreConfig)
+    object: ObjectConfig = field(default_factory=ObjectConfig)
+    sampler: SamplerConfig = field(default_factory=SamplerConfig)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """Plain nested dict (what TOML and the grasp file carry)."""
+        return dataclasses.asdict(self)
+
+    def replace(self, **sections: Any) -> "Config":
+        """A copy with some sections replaced."""
+        return dataclasses.replace(self, **sections)
+
+
+def _coerce(value: Any, annotation: Any, where: str) -> Any:
+    """Check a TOML/CLI value against a field annotation; ints are accepted for floats."""
+    hints = typing.get_args(annotation) or (annotation,)
+    if value is None and type(None) in hints:
+        return None
+    for hint in hints:
+        if hint is float and isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if hint is int and isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if hint is bool and isinstance(value, bool):
+            return value
+        if hint is str and isinstance(value, str):
+            return value
+    names = " or ".join(getattr(h, "__name__", str(h)) for h in hints)
+    raise ConfigError(f"{where} must be {names}, got {value!r}")
+
+
+def _section_types() -> dict[str, type]:
+    return {f.name: typing.get_type_hints(Config)[f.name] for f in dataclasses.fields(Config)}
+
+
+def config_from_dict(data: dict[str, Any], *, base: Config | None = None, source: str = "config") -> Config:
+    """A Config from a nested dict, unknown keys rejected, starting from `base` (default: defaults)."""
+    config = base or Config()
+    sections = _section_types()
+    replaced: dict[str, Any] = {}
+    for section_name, values in data.items():
+        if section_name not in sections:
+            raise ConfigError(f"{source}: unknown section [{section_name}] (known: {', '.join(sections)})")
+        if not isinstance(values, dict):
+            raise ConfigError(f"{source}: [{section_name}] must be a table")
+        cls = sections[section_name]
+        hints = typing.get_type_hints(cls)
+        current = getattr(config, section_name)
+        changes = {}
+        for key, value in values.items():
+            if key not in hints:
+                raise ConfigError(f"{source}: unknown key {section_name}.{key} (known: {', '.join(hints)})")
+            changes[key] = _coerce(value, hints[key], f"{source}: {section_name}.{key}")
+        replaced[section_name] = dataclasses.replace(current, **changes)
+    return config.replace(**replaced)
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
+    """Defaults, then the TOML file at `path` (if any), then `section.key=value` overrides."""
+    config = Config()
+    if path is not None:
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError("config file not found", path=path) from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"not valid TOML ({exc})", path=path) from None
+        config = config_from_dict(data, base=config, source=str(path))
+    for item in overrides or []:
+        config = apply_override(config, item)
+    return config
+
+
+def apply_override(config: Config, item: str) -> Config:
+    """Apply one `section.key=value` override; the value is parsed as a TOML value (bare words as strings)."""
+    if "=" not in item or "." not in item.split("=", 1)[0]:
+        raise ConfigError(f"override {item!r} must look like section.key=value")
+    dotted, raw = item.split("=", 1)
+    section, key = dotted.strip().split(".", 1)
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return config_from_dict({section: {key: value}}, base=config, source="--set")
+
+
+def config_to_toml(config: Config) -> str:
+    """TOML text of a Config (None values are left out: TOML has no null)."""
+    lines: list[str] = []
+    for section, values in config.to_dict().items():
+        lines.append(f"[{section}]")
+        for key, value in values.items():
+            if value is None:
+                continue
+            if isinstance(value, bool):
+                text = "true" if value else "false"
+            elif isinstance(value, str):
+                text = '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+            else:
+                text = repr(value)
+            lines.append(f"{key} = {text}")
+        lines.append("")
+    return "\n".join(lines)

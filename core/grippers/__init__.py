@@ -1,0 +1,81 @@
+"""Grippers in the standard form (DESIGN §3), looked up by name or by a TOML description file."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any, Callable
+
+from core.errors import GripperError
+from core.grippers.base import FingerGeometry, Gripper
+from core.grippers.parallel_jaw import ParallelJawGripper, ParallelJawParams
+
+DEFAULT_GRIPPER = "parallel_jaw"
+
+# name -> (factory, one-line description)
+_REGISTRY: dict[str, tuple[Callable[[], Gripper], str]] = {
+    "parallel_jaw": (ParallelJawGripper, "parametric parallel-jaw gripper (embedded, 85 mm opening)"),
+}
+
+
+def register_gripper(name: str, factory: Callable[[], Gripper], description: str) -> None:
+    """Make a gripper available by name."""
+    _REGISTRY[name] = (factory, description)
+
+
+def known_grippers() -> dict[str, str]:
+    """Registered gripper names and their descriptions."""
+    return {name: description for name, (_, description) in _REGISTRY.items()}
+
+
+def load_gripper(name_or_path: str) -> Gripper:
+    """A gripper by registered name, or from a TOML description file (`type = "parallel_jaw"`, ...)."""
+    if name_or_path in _REGISTRY:
+        return _REGISTRY[name_or_path][0]()
+    path = Path(name_or_path)
+    if path.suffix == ".toml":
+        return gripper_from_toml(path)
+    raise GripperError(f"unknown gripper {name_or_path!r} (known: {', '.join(_REGISTRY)}; or a gripper .toml file)")
+
+
+def gripper_from_toml(path: Path) -> Gripper:
+    """A gripper from a description file; `type` picks the family, the other keys are its parameters."""
+    try:
+        data: dict[str, Any] = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise GripperError("gripper file not found", path=path) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise GripperError(f"not valid TOML ({exc})", path=path) from None
+    kind = data.pop("type", None)
+    name = str(data.pop("name", path.stem))
+    if kind == "parallel_jaw":
+        return ParallelJawGripper(_params_from_dict(ParallelJawParams, data, path), name=name)
+    raise GripperError(f"unknown gripper type {kind!r} (known: parallel_jaw)", path=path)
+
+
+def _params_from_dict(cls: type, data: dict[str, Any], path: Path) -> Any:
+    hints = typing.get_type_hints(cls)
+    unknown = sorted(set(data) - set(hints))
+    if unknown:
+        raise GripperError(f"unknown gripper parameter(s) {', '.join(unknown)} (known: {', '.join(hints)})", path=path)
+    values = {}
+    for key, value in data.items():
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
+            raise GripperError(f"{key} must be a non-negative number, got {value!r}", path=path)
+        values[key] = float(value)
+    return dataclasses.replace(cls(), **values)
+
+
+__all__ = [
+    "DEFAULT_GRIPPER",
+    "FingerGeometry",
+    "Gripper",
+    "ParallelJawGripper",
+    "ParallelJawParams",
+    "gripper_from_toml",
+    "known_grippers",
+    "load_gripper",
+    "register_gripper",
+]

@@ -1,0 +1,293 @@
+"""Object preparation: units, repair, mass properties, CoACD and its cache, clear errors, bundled objects."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial import Delaunay
+
+import core.objects as objects
+from core.config import ObjectConfig
+from core.errors import ObjectError
+from core.objects import PreparedObject, decompose, load_mesh, prepare_object
+
+ASSETS = Path(__file__).resolve().parents[2] / "assets" / "objects"
+BUNDLED = ["bar", "cylinder", "ring", "l_bracket", "hex_nut"]
+
+
+def _write(mesh: trimesh.Trimesh, path: Path) -> Path:
+    data = mesh.export(file_type=path.suffix.lstrip("."))
+    path.write_bytes(data.encode() if isinstance(data, str) else data)
+    return path
+
+
+def _l_shape(scale: float = 0.001) -> trimesh.Trimesh:
+    """A non-convex L of two 40x10x10 boxes (file units: mm when scale is 0.001... here metres)."""
+    a = trimesh.creation.box(extents=np.array([40, 10, 10]) * scale)
+    a.apply_translation(np.array([20, 5, 5]) * scale)
+    b = trimesh.creation.box(extents=np.array([10, 10, 40]) * scale)
+    b.apply_translation(np.array([5, 5, 20]) * scale)
+    return trimesh.boolean.union([a, b], engine="manifold")
+
+
+@pytest.fixture
+def spy(monkeypatch):
+    """Count calls of coacd.run_coacd (the attribute core.objects calls)."""
+    calls = []
+    original = objects.coacd.run_coacd
+
+    def wrapped(*args, **kwargs):
+        calls.append(kwargs)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(objects.coacd, "run_coacd", wrapped)
+    return calls
+
+
+def _config(tmp_path: Path, **kw) -> ObjectConfig:
+    return ObjectConfig(cache_dir=str(tmp_path / "cache"), **kw)
+
+
+# --- mass, units -------------------------------------------------------------------------------------
+
+
+def test_box_mass_from_density_in_mm(tmp_path, spy):
+    path = _write(trimesh.creation.box(extents=[40, 40, 60]), tmp_path / "box.stl")  # millimetres
+    obj = prepare_object(path, _config(tmp_path))
+    assert isinstance(obj, PreparedObject)
+    assert obj.mass_kg == pytest.approx(0.096, rel=0.01)
+    assert obj.units == "mm" and obj.scale == 0.001
+    assert obj.size_m == pytest.approx(0.06)
+    assert any("auto chose mm" in line and "0.060 m" in line for line in obj.report)
+    # Inertia of a solid box about its COM: m (b² + c²) / 12 on the diagonal.
+    m = obj.mass_kg
+    expected = np.diag([m * (0.04**2 + 0.06**2), m * (0.04**2 + 0.06**2), m * (0.04**2 + 0.04**2)]) / 12
+    np.testing.assert_allclose(obj.inertia_kg_m2, expected, rtol=1e-6, atol=1e-12)
+    # Convex: one part, CoACD never called.
+    assert len(obj.parts) == 1 and spy == []
+    v, f = obj.parts[0]
+    assert v.dtype == np.float64 and f.dtype == np.int32 and v.shape[1] == 3 and f.shape[1] == 3
+    assert any("convex" in line and "CoACD not needed" in line for line in obj.report)
+    assert obj.sha256 == objects.content_sha256(path) and len(obj.sha256) == 64
+    assert obj.name == "box"
+
+
+def test_explicit_mass_and_cad_frame_kept(tmp_path):
+    box = trimesh.creation.box(extents=[0.04, 0.04, 0.06])
+    box.apply_translation([0.1, 0.2, 0.3])  # off-origin CAD frame must survive (never re-centred)
+    path = _write(box, tmp_path / "box.ply")
+    obj = prepare_object(path, _config(tmp_path, mass_kg=0.5, friction=0.7))
+    assert obj.mass_kg == pytest.approx(0.5)
+    assert obj.units == "m"
+    np.testing.assert_allclose(obj.com_m, [0.1, 0.2, 0.3], atol=1e-9)
+    np.testing.assert_allclose(obj.inertia_kg_m2[0, 0], 0.5 * (0.04**2 + 0.06**2) / 12, rtol=1e-6)
+    assert obj.friction == 0.7
+    assert any("as given" in line for line in obj.report)
+
+
+def test_explicit_units(tmp_path):
+    path = _write(trimesh.creation.box(extents=[4, 4, 6]), tmp_path / "box.obj")
+    mesh, scale, units, report = load_mesh(path, units="cm")
+    assert (scale, units) == (0.01, "cm")
+    assert np.max(mesh.extents) == pytest.approx(0.06)
+    mesh, scale, units, report = load_mesh(path, units="mm")
+    assert units == "mm" and np.max(mesh.extents) == pytest.approx(0.006)
+    assert "units: mm as given" in report[0]
+
+
+def test_glb_scene_is_concatenated(tmp_path):
+    scene = trimesh.Scene()
+    scene.add_geometry(trimesh.creation.box(extents=[0.02, 0.02, 0.02]))
+    scene.add_geometry(trimesh.creation.box(extents=[0.02, 0.02, 0.02]),
+                       transform=trimesh.transformations.translation_matrix([0.05, 0, 0]))
+    path = tmp_path / "two.glb"
+    path.write_bytes(scene.export(file_type="glb"))
+    mesh, *_ = load_mesh(path)
+    assert mesh.extents[0] == pytest.approx(0.07)
+
+
+# --- repair ------------------------------------------------------------------------------------------
+
+
+def test_repair_reports_and_fixes(tmp_path):
+    box = trimesh.creation.box(extents=[0.03, 0.03, 0.03])
+    faces = box.faces.copy()
+    faces[0] = faces[0][::-1]  # one flipped triangle
+    faces = np.vstack([faces, faces[3:4], [[0, 0, 1]]])  # a duplicate and a degenerate face
+    path = tmp_path / "broken.obj"
+    path.write_text(trimesh.Trimesh(box.vertices, faces, process=False).export(file_type="obj"))
+    obj = prepare_object(path, _config(tmp_path))
+    text = " ".join(obj.report)
+    assert "degenerate" in text and "duplicate faces" in text and "winding" in text
+    assert obj.mesh.is_watertight and obj.mass_kg == pytest.approx(0.027, rel=1e-6)
+
+
+def test_small_hole_filled_and_inside_out_fixed(tmp_path):
+    box = trimesh.creation.box(extents=[0.03, 0.03, 0.03])
+    holed = trimesh.Trimesh(box.vertices, box.faces[1:][:, ::-1], process=False)  # inside out, one triangle missing
+    path = tmp_path / "holed.obj"
+    path.write_text(holed.export(file_type="obj"))
+    obj = prepare_object(path, _config(tmp_path))
+    assert any("filled small holes with 1 faces" in line for line in obj.report)
+    assert obj.mesh.is_watertight and obj.mesh.volume > 0
+    assert obj.mass_kg == pytest.approx(0.027, rel=1e-6)
+
+
+def test_open_mesh_uses_convex_hull_for_mass(tmp_path):
+    sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.02)
+    # A sphere with a big cap removed: not fillable as a "small" hole.
+    keep = sphere.triangles_center[:, 2] < 0.012
+    open_sphere = trimesh.Trimesh(sphere.vertices, sphere.faces[keep])
+    assert not open_sphere.is_watertight
+    path = _write(open_sphere, tmp_path / "open.stl")
+    obj = prepare_object(path, _config(tmp_path))
+    assert not obj.mesh.is_watertight
+    assert any("convex hull" in line and "not watertight" in line for line in obj.report)
+    assert obj.mass_kg == pytest.approx(open_sphere.convex_hull.volume * 1000, rel=1e-6)
+    # An open convex shell collides as its hull: one part, no (slow, unreliable) CoACD on an open mesh.
+    assert len(obj.parts) == 1
+
+
+# --- CoACD and the cache -------------------------------------------------------------------------------
+
+
+def test_coacd_runs_once_then_cache_hit(tmp_path, spy):
+    path = _write(_l_shape(), tmp_path / "ell.stl")
+    first = prepare_object(path, _config(tmp_path))
+    assert len(spy) == 1 and len(first.parts) >= 2
+    assert any("CoACD ran" in line for line in first.report)
+    second = prepare_object(path, _config(tmp_path))
+    assert len(spy) == 1, "second run must come from the cache"
+    assert any("cache hit" in line for line in second.report)
+    assert len(second.parts) == len(first.parts)
+    for (v1, f1), (v2, f2) in zip(first.parts, second.parts):
+        np.testing.assert_array_equal(v1, v2)
+        np.testing.assert_array_equal(f1, f2)
+    # Parts stay in the object's frame: together they span the mesh's bounds.
+    allv = np.vstack([v for v, _ in first.parts])
+    np.testing.assert_allclose(allv.min(0), first.mesh.bounds[0], atol=1e-4)
+    np.testing.assert_allclose(allv.max(0), first.mesh.bounds[1], atol=1e-4)
+    # A different parameter is a different cache entry.
+    prepare_object(path, _config(tmp_path, coacd_threshold=0.1))
+    assert len(spy) == 2
+    assert not list((tmp_path / "cache").glob("*.tmp"))
+
+
+def test_corrupt_cache_is_recomputed(tmp_path, spy):
+    mesh = _l_shape()
+    cache = tmp_path / "cache"
+    parts, hit = decompose(mesh, threshold=0.05, max_parts=16, preprocess="auto", cache_dir=cache)
+    assert not hit and len(spy) == 1
+    (cache_file,) = cache.glob("*.npz")
+    cache_file.write_bytes(b"not a zip file")
+    parts2, hit = decompose(mesh, threshold=0.05, max_parts=16, preprocess="auto", cache_dir=cache)
+    assert not hit and len(spy) == 2 and len(parts2) == len(parts)
+    _, hit = decompose(mesh, threshold=0.05, max_parts=16, preprocess="auto", cache_dir=cache)
+    assert hit and len(spy) == 2
+
+
+def test_default_cache_dir_follows_xdg(monkeypatch, tmp_path):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert objects.default_cache_dir() == tmp_path / "graspstudio" / "coacd"
+
+
+# --- refusals: one line, with the path -----------------------------------------------------------------
+
+
+def _assert_refused(path: Path, match: str, config: ObjectConfig | None = None) -> ObjectError:
+    with pytest.raises(ObjectError) as info:
+        prepare_object(path, config or ObjectConfig())
+    message = str(info.value)
+    assert str(path) in message and "\n" not in message, message
+    assert match in message, message
+    return info.value
+
+
+def test_missing_file(tmp_path):
+    _assert_refused(tmp_path / "nope.stl", "not found")
+
+
+def test_empty_file(tmp_path):
+    path = tmp_path / "empty.stl"
+    path.write_bytes(b"")
+    _assert_refused(path, "empty")
+
+
+@pytest.mark.parametrize("suffix", [".stl", ".obj", ".ply", ".glb", ".off"])
+def test_random_bytes(tmp_path, suffix):
+    path = tmp_path / f"noise{suffix}"
+    path.write_bytes(np.random.default_rng(1).bytes(3000))
+    err = _assert_refused(path, "")
+    assert "no triangle faces" in err.problem or "cannot read" in err.problem
+
+
+def test_unsupported_extension(tmp_path):
+    path = tmp_path / "part.dwg"
+    path.write_bytes(b"abc")
+    _assert_refused(path, "unsupported file type")
+
+
+def test_step_without_cascadio(tmp_path, monkeypatch):
+    path = tmp_path / "part.step"
+    path.write_text("ISO-10303-21;\n")
+    real = objects.importlib.util.find_spec
+    monkeypatch.setattr(objects.importlib.util, "find_spec", lambda name, *a: None if name == "cascadio" else real(name, *a))
+    _assert_refused(path, "pip install cascadio")
+
+
+def test_nan_vertices(tmp_path):
+    path = tmp_path / "nan.obj"
+    path.write_text("v 0 0 0\nv 0.01 0 0\nv 0 nan 0\nv 0 0 0.01\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    _assert_refused(path, "NaN")
+
+
+def test_too_large_after_scaling(tmp_path):
+    path = _write(trimesh.creation.box(extents=[2.0, 0.5, 0.5]), tmp_path / "big.stl")
+    err = _assert_refused(path, "larger than", ObjectConfig(units="m"))
+    assert "2.000 m" in err.problem
+
+
+def test_too_small_after_scaling(tmp_path):
+    path = _write(trimesh.creation.box(extents=[1.0, 1.0, 1.0]), tmp_path / "tiny.stl")
+    _assert_refused(path, "smaller than", ObjectConfig(units="mm"))
+
+
+def test_zero_volume_plane(tmp_path):
+    path = tmp_path / "plane.obj"
+    path.write_text("v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n")
+    _assert_refused(path, "zero volume")
+
+
+# --- bundled objects ---------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bundled(tmp_path_factory) -> dict[str, PreparedObject]:
+    cache = tmp_path_factory.mktemp("coacd")
+    return {name: prepare_object(ASSETS / f"{name}.stl", ObjectConfig(cache_dir=str(cache))) for name in BUNDLED}
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_bundled_object(bundled, name):
+    obj = bundled[name]
+    assert obj.units == "m"
+    assert obj.mass_kg > 0 and obj.size_m <= 0.08 + 1e-6
+    assert obj.mesh.is_watertight and len(obj.parts) >= 1
+    assert np.all(np.linalg.eigvalsh(obj.inertia_kg_m2) > 0)
+    np.testing.assert_allclose(obj.com_m, 0, atol=1e-6)  # the generator centres them on their COM
+
+
+@pytest.mark.parametrize("name", ["ring", "hex_nut"])
+def test_bundled_hole_is_open(bundled, name):
+    obj = bundled[name]
+    if name == "ring":
+        expected = math.pi * (25**2 - 15**2) * 10 * 1e-9
+        assert obj.mesh.volume == pytest.approx(expected, rel=0.03)
+    # No collision part covers the axis: the fingers of an inner grasp fit in the hole.
+    for v, _ in obj.parts:
+        assert Delaunay(v).find_simplex(np.zeros((1, 3)))[0] < 0
+    assert len(obj.parts) > 1

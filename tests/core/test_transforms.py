@@ -1,0 +1,42 @@
+"""SE(3) helpers: wxyz quaternions and frame-named transforms."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from core.transforms import (
+    Pose,
+    invert_transform,
+    matrix_to_quat,
+    quat_angle,
+    quat_from_axis_angle,
+    quat_multiply,
+    quat_to_matrix,
+)
+
+
+def test_quaternion_order_is_wxyz():
+    quat = quat_from_axis_angle(np.array([0, 0, 1.0]), np.pi / 2)
+    assert np.allclose(quat, [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])
+    assert np.allclose(quat_to_matrix(quat) @ [1, 0, 0], [0, 1, 0])
+
+
+def test_matrix_quat_round_trip_and_multiply():
+    rng = np.random.default_rng(0)
+    q1, q2 = (q / np.linalg.norm(q) for q in rng.normal(size=(2, 4)))
+    assert np.allclose(quat_to_matrix(quat_multiply(q1, q2)), quat_to_matrix(q1) @ quat_to_matrix(q2))
+    assert quat_angle(matrix_to_quat(quat_to_matrix(q1)), q1) < 1e-6
+
+
+def test_pose_composition_and_inverse():
+    a_T_b = Pose.from_arrays([0.1, 0, 0], quat_from_axis_angle(np.array([0, 0, 1.0]), 0.3))
+    b_T_c = Pose.from_arrays([0, 0.2, 0], quat_from_axis_angle(np.array([1.0, 0, 0]), -0.7))
+    assert np.allclose((a_T_b @ b_T_c).matrix, a_T_b.matrix @ b_T_c.matrix)
+    assert np.allclose((a_T_b @ a_T_b.inverse()).matrix, np.eye(4), atol=1e-12)
+    assert np.allclose(invert_transform(a_T_b.matrix), a_T_b.inverse().matrix)
+
+
+def test_quat_angle_ignores_sign():
+    q = quat_from_axis_angle(np.array([0, 1.0, 0]), 0.5)
+    assert abs(quat_angle(q, -q)) < 1e-7
+    assert abs(quat_angle(q, np.array([1.0, 0, 0, 0])) - 0.5) < 1e-9

@@ -1,0 +1,100 @@
+"""The trial in real MuJoCo physics: the meaning of each outcome (DESIGN §5, §6)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from conftest import bar_candidate
+from core.candidates import Candidate
+from core.trial import run_trial, start_trial, step_trial, trial_result
+from core.transforms import Pose
+
+# Finger pads span z in [-45, 0] mm and y in [-10, 10] mm of g_ref; the bar is 60 x 20 x 20 mm.
+CENTRED = bar_candidate([0.0, 0.0, -0.015])
+# Bar end overlapping the pads by 2 mm along y, and its top 2 mm above the fingertips: a corner sliver.
+EDGE_2MM = bar_candidate([0.0, 0.038, 0.008])
+TILTED_25 = bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0)
+THROUGH_FINGER = bar_candidate([0.0425, 0.0, -0.015])
+NOTHING_BETWEEN = bar_candidate([0.0, 0.0, 0.05])
+
+
+def test_centred_bar_grasp_is_good_and_lifts_the_bar(bar_scene):
+    result = run_trial(bar_scene, CENTRED)
+    assert result.outcome == "good", result.reason
+    assert result.score >= 0.9
+    assert result.lift_m >= 0.095
+
+
+def test_edge_sliver_grasp_is_not_good(bar_scene):
+    result = run_trial(bar_scene, EDGE_2MM)
+    assert result.outcome in ("fall", "bad"), result.reason
+
+
+def test_tilted_bar_turns_parallel_to_the_pads_and_is_discovered(bar_scene):
+    result = run_trial(bar_scene, TILTED_25)
+    assert result.outcome == "discovery", result.reason
+    rotation = result.settled_gripper_T_object.matrix[:3, :3]
+    # The bar's side-face normals (object y and z) in g_ref: one of them must lie along the closing axis.
+    closing = np.array([1.0, 0.0, 0.0])
+    best = max(abs(rotation[:, 1] @ closing), abs(rotation[:, 2] @ closing))
+    assert np.degrees(np.arccos(min(1.0, best))) <= 5.0
+
+
+def test_finger_through_the_bar_is_collision_without_stepping(bar_scene):
+    state = start_trial(bar_scene, THROUGH_FINGER)
+    assert state.done and state.outcome == "collision"
+    assert state.steps == 0 and state.data.time == 0.0
+    assert run_trial(bar_scene, THROUGH_FINGER).steps == 0
+
+
+def test_nothing_between_the_fingers_is_no_contact(bar_scene):
+    result = run_trial(bar_scene, NOTHING_BETWEEN)
+    assert result.outcome == "no_contact"
+    # Stopped at the end of closing, not after the whole trial.
+    assert result.end_time_s <= bar_scene.config.trial.close_end_s + 1e-9
+
+
+def test_ring_grasped_from_inside_is_good(ring_scene):
+    # Closed fingers (x in [-8, 8] mm) inside the 30 mm hole; the ring's axis along the approach.
+    candidate = Candidate(id=0, mode="inner", gripper_T_object=Pose.from_arrays([0.0, 0.0, -0.015], [1, 0, 0, 0]))
+    result = run_trial(ring_scene, candidate)
+    assert result.outcome == "good", result.reason
+    assert result.lift_m >= 0.095
+
+
+def test_same_candidates_give_identical_results(bar_scene):
+    candidates = [CENTRED, EDGE_2MM, TILTED_25]
+    first = [run_trial(bar_scene, c) for c in candidates]
+    second = [run_trial(bar_scene, c) for c in candidates]
+    strip = lambda r: {k: v for k, v in r.to_dict().items() if k != "wall_time_s"}  # noqa: E731
+    assert [strip(r) for r in first] == [strip(r) for r in second]
+
+
+def test_stepping_frame_by_frame_equals_running_to_the_end(bar_scene):
+    state = start_trial(bar_scene, TILTED_25)
+    phases = []
+    while not state.done:
+        step_trial(state)
+        phases.append(state.phase)
+    stepped = trial_result(state).to_dict()
+    batch = run_trial(bar_scene, TILTED_25).to_dict()
+    stepped.pop("wall_time_s"), batch.pop("wall_time_s")
+    assert stepped == batch
+    assert {"close", "settle", "lift", "hold"} <= set(phases)
+
+
+def test_too_heavy_object_falls_and_the_trial_stops_early(bar_object):
+    # 5 kg against 2 x 20 N of grip at friction 1: it slides out once gravity comes on for the lift.
+    import dataclasses
+
+    from core.config import Config
+    from core.grippers import ParallelJawGripper
+    from core.scene import build_scene
+
+    heavy = dataclasses.replace(bar_object, mass_kg=5.0, inertia_kg_m2=bar_object.inertia_kg_m2 * (5.0 / bar_object.mass_kg))
+    scene = build_scene(heavy, ParallelJawGripper(), Config())
+    result = run_trial(scene, CENTRED)
+    assert result.outcome == "fall", result.reason
+    assert result.score == 0.0
+    assert scene.config.trial.settle_end_s < result.end_time_s < scene.config.trial.hold_end_s
+    assert result.max_drift_m > scene.config.trial.fall_distance_m
