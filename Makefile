@@ -34,7 +34,7 @@ debian-test:
 	if [ -n "$$missing" ]; then $(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q --no-install-recommends $$missing; fi
 
 demo: debian-render install
-	$(BIN)/graspstudio validate assets/objects/bar.stl --candidates assets/candidates/bar_examples.json
+	$(BIN)/graspstudio run
 
 test: debian-test install-test
 	$(BIN)/python -m pytest -q

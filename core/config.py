@@ -93,6 +93,16 @@ class SamplerConfig:
     duplicate_distance_m: float = 0.003
     duplicate_angle_deg: float = 10.0
     seed: int = 0
+    cloud_points: int = 4000
+    """Reference surface points (KD-tree) for local frames and the finger/palm collision checks."""
+    clearance_m: float = 0.001
+    """Free margin kept around the fingers and the palm (the trial flags > 1 mm initial penetration)."""
+    min_bite_m: float = 0.01
+    """Each jaw's contact (outer: the part, inner: the wall) must lie at least this far behind the fingertips."""
+    antipodal_band_m: float = 0.003
+    """Points within this distance of a jaw's extreme contact count as that jaw's contacts."""
+    max_contact_angle_deg: float = 40.0
+    """Each jaw needs a contact whose surface normal is within this angle of the closing axis (no edge pinches)."""
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,7 @@
-"""Executors run trials for a list of candidates and yield the results in candidate order.
+"""Executors run trials for a list of candidates and yield each result as it finishes.
+
+Results may arrive out of candidate order (worker pools); callers that need candidate order sort by
+`candidate_id` (the pipeline does).
 
 An executor gets a `SceneSpec` (small, picklable) rather than a compiled scene, so that workers in
 other processes or on other machines compile the scene themselves, once each.
@@ -7,6 +10,8 @@ other processes or on other machines compile the scene themselves, once each.
 from __future__ import annotations
 
 import abc
+import multiprocessing
+import os
 from dataclasses import dataclass, field
 from typing import Iterator, Sequence
 
@@ -33,11 +38,14 @@ class SceneSpec:
 
 
 class Executor(abc.ABC):
-    """Runs trials; subclasses decide where (this process, worker processes, a Ray cluster)."""
+    """Runs trials; subclasses decide where (this process, worker processes, a Ray cluster).
+
+    Use it as a context manager (or call `close`) to release its workers.
+    """
 
     @abc.abstractmethod
     def run(self, spec: SceneSpec, candidates: Sequence[Candidate]) -> Iterator[TrialResult]:
-        """Yield one result per candidate, in candidate order, as they become available."""
+        """Yield one result per candidate as each becomes available (any order)."""
 
     def close(self) -> None:
         """Release workers."""
@@ -61,3 +69,66 @@ class SerialExecutor(Executor):
         data = scene.new_data()
         for candidate in candidates:
             yield run_trial(scene, candidate, data=data)
+
+
+def available_cores() -> int:
+    """CPU cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def chunk_size_for(num_candidates: int, workers: int) -> int:
+    """Chunks small enough to balance the workers, large enough to keep messaging negligible."""
+    return max(1, min(32, num_candidates // (workers * 8) or 1))
+
+
+# Compiled scenes of this worker process, by spec: a pool serves many runs (a batch) without recompiling.
+_WORKER_SCENES: dict[SceneSpec, Scene] = {}
+
+
+def _run_chunk(spec: SceneSpec, candidates: Sequence[Candidate]) -> list[TrialResult]:
+    scene = _WORKER_SCENES.get(spec)
+    if scene is None:
+        scene = _WORKER_SCENES[spec] = spec.build()
+    data = scene.new_data()
+    return [run_trial(scene, candidate, data=data) for candidate in candidates]
+
+
+class ProcessExecutor(Executor):
+    """HMT: worker processes (spawned once, kept until `close`), each compiling a scene once per spec."""
+
+    def __init__(self, workers: int | None = None, *, chunk_size: int | None = None) -> None:
+        self.workers = workers or available_cores()
+        self.chunk_size = chunk_size
+        self._pool = None
+
+    def run(self, spec: SceneSpec, candidates: Sequence[Candidate]) -> Iterator[TrialResult]:
+        """Fan the candidates out in chunks; yield results chunk by chunk as workers finish them."""
+        if not candidates:
+            return
+        if self._pool is None:
+            context = multiprocessing.get_context("spawn")  # fork would copy MuJoCo/GL state; spawn is clean
+            self._pool = context.Pool(self.workers)
+        size = self.chunk_size or chunk_size_for(len(candidates), self.workers)
+        chunks = [(spec, list(candidates[i : i + size])) for i in range(0, len(candidates), size)]
+        for results in self._pool.imap_unordered(_star_run_chunk, chunks):
+            yield from results
+
+    def close(self) -> None:
+        """Stop the worker processes."""
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+
+def _star_run_chunk(args: tuple[SceneSpec, Sequence[Candidate]]) -> list[TrialResult]:
+    return _run_chunk(*args)
+
+
+def make_executor(workers: int | None) -> Executor:
+    """`workers == 1` is HST in this process; more (default: all cores) is a process pool."""
+    workers = workers or available_cores()
+    return SerialExecutor() if workers == 1 else ProcessExecutor(workers)

@@ -4,6 +4,7 @@ summary.json). The CLI commands `validate` and `run` and the studio's "Validate 
 
 from __future__ import annotations
 
+import json
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -11,7 +12,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 from core.candidates import Candidate
-from core.config import Config
+from core.config import Config, config_from_dict
+from core.errors import InputError
 from core.executors import Executor, SceneSpec, SerialExecutor
 from core.fileio import append_jsonl, read_jsonl, truncate_partial_jsonl, write_json
 from core.grasp_file import Grasp, GraspSet, now_iso, software_versions, write_grasps
@@ -22,6 +24,8 @@ from core.trial import TrialResult
 CANDIDATES_JSONL = "candidates.jsonl"
 GRASPS_XML = "grasps.xml"
 SUMMARY_JSON = "summary.json"
+RUN_JSON = "run.json"
+CANDIDATES_JSON = "candidates.json"
 
 ProgressCallback = Callable[[int, int, TrialResult], None]
 
@@ -52,11 +56,80 @@ class RunFolder:
         """Counts, stage times, time per candidate and per validated grasp."""
         return self.path / SUMMARY_JSON
 
+    @property
+    def run_json(self) -> Path:
+        """What the run was made from: object path, gripper, config (so a run folder can be replayed)."""
+        return self.path / RUN_JSON
+
+    @property
+    def candidates_json(self) -> Path:
+        """The candidates a `run` sampled (a candidate file), so a resumed run validates the same ones."""
+        return self.path / CANDIDATES_JSON
+
+    def write_run_info(self, spec: SceneSpec, prepared: PreparedObject) -> None:
+        """Record the object path and hash, gripper and config of the run (atomic)."""
+        write_json(self.run_json, _run_info(spec, prepared))
+
+    def read_run_info(self) -> SceneSpec:
+        """The SceneSpec a run folder was made from."""
+        try:
+            info = json.loads(self.run_json.read_text())
+            return SceneSpec(
+                object_path=info["object_path"], gripper=info["gripper"], config=config_from_dict(info["config"])
+            )
+        except FileNotFoundError:
+            raise InputError("not a run folder (no run.json)", path=self.path) from None
+        except (ValueError, KeyError, TypeError) as exc:
+            raise InputError(f"run.json is malformed ({exc})", path=self.run_json) from None
+
     def finished_results(self) -> dict[int, TrialResult]:
         """Results already in candidates.jsonl (a half-written last line is dropped)."""
         if not self.candidates_jsonl.exists():
             return {}
-        return {int(r["id"]): TrialResult.from_dict(r) for r in read_jsonl(self.candidates_jsonl)}
+        try:
+            return {int(r["id"]): TrialResult.from_dict(r) for r in read_jsonl(self.candidates_jsonl)}
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"a line of candidates.jsonl is not a trial result ({exc})", path=self.candidates_jsonl) from None
+
+
+def _run_info(spec: SceneSpec, prepared: PreparedObject) -> dict[str, Any]:
+    return {
+        "object_path": str(Path(spec.object_path).resolve()),
+        "object_sha256": prepared.sha256,
+        "gripper": spec.gripper,
+        "config": spec.config.to_dict(),
+    }
+
+
+def open_run_folder(
+    folder: RunFolder, *, spec: SceneSpec, prepared: PreparedObject, candidate_ids: set[int], resume: bool
+) -> dict[int, TrialResult]:
+    """Start a run folder afresh, or (resume) check it belongs to this run and return the results it holds."""
+    if resume and folder.run_json.exists():
+        try:
+            info = json.loads(folder.run_json.read_text())
+        except ValueError as exc:
+            raise InputError(f"run.json is malformed ({exc})", path=folder.run_json) from None
+        expected = _run_info(spec, prepared)
+        for key in ("object_sha256", "gripper", "config"):
+            if info.get(key) != expected[key]:
+                raise InputError(
+                    f"cannot resume: this run folder was made with a different {key.split('_')[0]} "
+                    "(use another --out, or leave out --resume to start over)",
+                    path=folder.path,
+                )
+        truncate_partial_jsonl(folder.candidates_jsonl)
+        done = folder.finished_results()
+        unknown = set(done) - candidate_ids
+        if unknown:
+            raise InputError(f"cannot resume: candidates.jsonl holds ids not in this run ({sorted(unknown)[:5]})", path=folder.path)
+        return done
+    folder.path.mkdir(parents=True, exist_ok=True)
+    for stale in (folder.grasps_xml, folder.summary_json):
+        stale.unlink(missing_ok=True)
+    folder.write_run_info(spec, prepared)
+    folder.candidates_jsonl.write_bytes(b"")
+    return {}
 
 
 def candidate_record(candidate: Candidate, result: TrialResult) -> dict[str, Any]:
@@ -171,14 +244,8 @@ def validate_into_folder(
     from a killed process, is cut off first).
     """
     stage_wall_s = dict(stage_wall_s or {})
-    folder.path.mkdir(parents=True, exist_ok=True)
-    done: dict[int, TrialResult] = {}
-    if resume and folder.candidates_jsonl.exists():
-        truncate_partial_jsonl(folder.candidates_jsonl)
-        done = folder.finished_results()
-    else:
-        folder.candidates_jsonl.unlink(missing_ok=True)
-        folder.candidates_jsonl.touch()
+    done = open_run_folder(folder, spec=spec, prepared=prepared, candidate_ids={c.id for c in candidates}, resume=resume)
+    resumed = len(done)
     todo = [c for c in candidates if c.id not in done]
     by_id = {c.id: c for c in candidates}
     begin = time.perf_counter()
@@ -191,7 +258,7 @@ def validate_into_folder(
         if progress is not None:
             progress(finished, len(candidates), result)
     stage_wall_s["validate"] = stage_wall_s.get("validate", 0.0) + time.perf_counter() - begin
-    results = [done[c.id] for c in candidates]
+    results = [done[c.id] for c in candidates]  # candidate order, whatever order they finished in
     begin = time.perf_counter()
     grasps = grasps_from_results(candidates, results)
     write_grasp_set(folder.grasps_xml, prepared=prepared, gripper_name=spec.gripper, config=spec.config, grasps=grasps)
@@ -204,5 +271,6 @@ def validate_into_folder(
         workers=workers,
         note=note,
     )
+    summary["resumed_candidates"] = resumed
     write_json(folder.summary_json, summary)
     return RunReport(folder=folder, results=results, grasps=grasps, summary=summary, stage_wall_s=stage_wall_s)

@@ -107,6 +107,15 @@ class Scene:
         out[:3, 3] = rot_t @ (world_T_object[:3, 3] - world_T_gripper[:3, 3])
         return out
 
+    def object_in_gripper(self, data: mujoco.MjData, com_out: np.ndarray, quat_out: np.ndarray) -> None:
+        """Object centre of mass and orientation (wxyz) in g_ref, written in place (the trial's hot path)."""
+        gripper, obj = self.g_ref_body, self.object_body
+        offset = data.xipos[obj] - data.xpos[gripper]
+        mujoco.mju_mulMatTVec3(com_out, data.xmat[gripper], offset)
+        inverse = np.empty(4)
+        mujoco.mju_negQuat(inverse, data.xquat[gripper])
+        mujoco.mju_mulQuat(quat_out, inverse, data.xquat[obj])
+
     def export_xml(self, path: str | Path) -> Path:
         """Write the scene as MJCF with its meshes as STL files beside it (for MuJoCo's own tools)."""
         from core.scene_export import export_scene_xml
@@ -188,6 +197,7 @@ def build_scene(obj: "PreparedObject", gripper: Gripper, config: Config | None =
     config = config or Config()
     spec = gripper.build_spec()
     apply_physics_options(spec, config.physics)
+    gripper.configure_options(spec)  # again, after the config: what the gripper needs must survive it
     add_object(spec, obj)
     model = spec.compile()
     object_body = model.body(OBJECT_BODY).id

@@ -31,7 +31,7 @@ from core.score import (
     classify,
     score_motion,
 )
-from core.transforms import Pose, matrix_to_quat, quat_angle
+from core.transforms import Pose, quat_angle
 
 PLACE, CLOSE, SETTLE, LIFT, HOLD, DONE = "place", "close", "settle", "lift", "hold", "done"
 PHASES = (PLACE, CLOSE, SETTLE, LIFT, HOLD, DONE)
@@ -160,7 +160,10 @@ class TrialResult:
             mode=record["mode"],
             outcome=record["outcome"],
             reason=record.get("reason", ""),
-            settled_gripper_T_object=None if settled is None else Pose.from_arrays(settled["pos"], settled["quat"]),
+            # Exactly as written (no re-normalisation), so a resumed run equals an uninterrupted one.
+            settled_gripper_T_object=None
+            if settled is None
+            else Pose(tuple(map(float, settled["pos"])), tuple(map(float, settled["quat"]))),
             **fields,
         )
 
@@ -194,14 +197,9 @@ class TrialState:
     outcome: str | None = None
     reason: str = ""
     record_start_tick: int | None = None
-    times_s: list[float] = field(default_factory=list)
-    """Simulated time of each record."""
-    positions_m: list[np.ndarray] = field(default_factory=list)
-    """Object centre of mass in g_ref, one per recorded tick."""
-    quats: list[np.ndarray] = field(default_factory=list)
-    """Object orientation in g_ref (wxyz), one per recorded tick."""
-    fingers_touching: tuple[bool, bool] = (False, False)
-    last_gripper_T_object: np.ndarray = field(default_factory=lambda: np.eye(4))
+    records: np.ndarray = field(default_factory=lambda: np.zeros((0, 8)))
+    """One row per record: time, object centre of mass in g_ref (3), object orientation in g_ref (wxyz)."""
+    num_records: int = 0
     start_object_z_m: float = 0.0
     max_drift_m: float = 0.0
     full_score: MotionScore | None = None
@@ -224,18 +222,39 @@ class TrialState:
         """Inner grasp: fingers start closed inside a hole and open against its walls."""
         return self.candidate.mode == "inner"
 
+    @property
+    def times_s(self) -> np.ndarray:
+        """Simulated time of each record."""
+        return self.records[: self.num_records, 0]
+
+    @property
+    def positions_m(self) -> np.ndarray:
+        """Object centre of mass in g_ref, one row per record."""
+        return self.records[: self.num_records, 1:4]
+
+    @property
+    def quats(self) -> np.ndarray:
+        """Object orientation in g_ref (wxyz), one row per record."""
+        return self.records[: self.num_records, 4:8]
+
+    def fingers_touching(self) -> tuple[bool, bool]:
+        """Whether each finger touches the object now."""
+        return touching_fingers(self.scene, self.data)
+
+    def gripper_T_object(self) -> Pose:
+        """The object's current pose in g_ref."""
+        return self.scene.gripper_T_object(self.data)
+
     def drift(self) -> tuple[float, float]:
         """(translation m, rotation rad) of the object in the gripper since recording began."""
-        if not self.positions_m:
+        if self.num_records == 0:
             return 0.0, 0.0
-        return (
-            float(np.linalg.norm(self.positions_m[-1] - self.positions_m[0])),
-            float(quat_angle(self.quats[-1], self.quats[0])),
-        )
+        first, last = self.records[0], self.records[self.num_records - 1]
+        return float(np.linalg.norm(last[1:4] - first[1:4])), float(quat_angle(last[4:8], first[4:8]))
 
     def running_score(self) -> MotionScore | None:
         """Score of the records so far (what the studio and recorder show while it runs)."""
-        if len(self.positions_m) < 2:
+        if self.num_records < 2:
             return None
         return score_motion(self.times_s, self.positions_m, self.quats, self.scene.config.score)
 
@@ -246,9 +265,10 @@ def start_trial(scene: Scene, candidate: Candidate, *, data: mujoco.MjData | Non
     data = data if data is not None else scene.new_data()
     inner = candidate.mode == "inner"
     scene.place_object(data, candidate.gripper_T_object, closed=inner)
-    state = TrialState(scene=scene, candidate=candidate, data=data, schedule=Schedule.from_scene(scene))
+    schedule = Schedule.from_scene(scene)
+    state = TrialState(scene=scene, candidate=candidate, data=data, schedule=schedule)
+    state.records = np.zeros((schedule.hold_end + 2, 8))
     state.start_object_z_m = float(data.qpos[scene.object_qpos.start + 2])
-    state.last_gripper_T_object = scene.gripper_T_object_matrix(data)
     depth = max_penetration_m(scene, data)
     if depth > scene.config.trial.max_penetration_m:
         _finish(state, COLLISION, f"initial penetration {depth * 1e3:.1f} mm > {scene.config.trial.max_penetration_m * 1e3:.1f} mm")
@@ -297,7 +317,7 @@ def step_trial(state: TrialState) -> TrialState:
             if data.ncon and all(touching_fingers(scene, data)):
                 mujoco.mj_kinematics(model, data)
                 state.record_start_tick = tick
-                _record(state, scene.gripper_T_object_matrix(data))
+                _record(state)
                 break
         if done_steps < schedule.steps_per_tick:
             mujoco.mj_step(model, data, nstep=schedule.steps_per_tick - done_steps)
@@ -309,14 +329,11 @@ def step_trial(state: TrialState) -> TrialState:
 
     if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.isfinite(data.qpos).all():
         return _finish(state, UNSTABLE, f"numerical instability at t={data.time:.3f} s ({state.phase})")
-    gripper_T_object = scene.gripper_T_object_matrix(data)
-    state.last_gripper_T_object = gripper_T_object
-    state.fingers_touching = touching_fingers(scene, data)
     if state.record_start_tick is None:
         if tick >= schedule.close_end:
-            return _finish(state, NO_CONTACT, _no_contact_reason(state.fingers_touching))
+            return _finish(state, NO_CONTACT, _no_contact_reason(touching_fingers(scene, data)))
     else:
-        drift = _record(state, gripper_T_object)
+        drift = _record(state)
         if drift > scene.config.trial.fall_distance_m:
             return _finish(state, FALL, f"object moved {drift * 1e3:.0f} mm in the gripper at t={data.time:.2f} s ({state.phase})")
     if tick >= schedule.hold_end:
@@ -324,14 +341,15 @@ def step_trial(state: TrialState) -> TrialState:
     return state
 
 
-def _record(state: TrialState, gripper_T_object: np.ndarray) -> float:
+def _record(state: TrialState) -> float:
     """Append one record (time, centre of mass and orientation in g_ref); return the drift since the first."""
-    com = gripper_T_object[:3, :3] @ state.scene.object.com_m + gripper_T_object[:3, 3]
-    state.times_s.append(float(state.data.time))
-    state.positions_m.append(com)
-    state.quats.append(matrix_to_quat(gripper_T_object[:3, :3]))
-    drift = float(np.linalg.norm(com - state.positions_m[0]))
-    state.max_drift_m = max(state.max_drift_m, drift)
+    row = state.records[state.num_records]
+    state.num_records += 1
+    row[0] = state.data.time
+    state.scene.object_in_gripper(state.data, row[1:4], row[4:8])
+    drift = mujoco.mju_dist3(row[1:4], state.records[0, 1:4])
+    if drift > state.max_drift_m:
+        state.max_drift_m = drift
     return drift
 
 
@@ -343,7 +361,7 @@ def _no_contact_reason(touching: tuple[bool, bool]) -> str:
 
 def _score(state: TrialState) -> None:
     config = state.scene.config.score
-    times, positions, quats = np.array(state.times_s), np.array(state.positions_m), np.array(state.quats)
+    times, positions, quats = state.times_s, state.positions_m, state.quats
     full = score_motion(times, positions, quats, config)
     half = len(positions) // 2
     second = score_motion(times[half:], positions[half:], quats[half:], config)
@@ -369,7 +387,7 @@ def trial_result(state: TrialState) -> TrialResult:
         raise RuntimeError("trial_result() needs a finished trial; call step_trial until state.done")
     full, second = state.full_score, state.second_half_score
     scored = full is not None and state.outcome in (GOOD, DISCOVERY, BAD)
-    contact_time = state.times_s[0] if state.times_s else None
+    contact_time = float(state.records[0, 0]) if state.num_records else None
     return TrialResult(
         candidate_id=state.candidate.id,
         mode=state.candidate.mode,
@@ -382,7 +400,7 @@ def trial_result(state: TrialState) -> TrialResult:
         speed_m_s=_finite(full.speed_m_s) if scored else None,
         angular_speed_rad_s=_finite(full.angular_speed_rad_s) if scored else None,
         settled_gripper_T_object=(
-            Pose.from_matrix(state.last_gripper_T_object) if state.outcome not in (COLLISION, UNSTABLE) else None
+            state.gripper_T_object() if state.outcome not in (COLLISION, UNSTABLE) else None
         ),
         contact_time_s=contact_time,
         end_time_s=float(state.data.time),

@@ -7,13 +7,20 @@ Commands from other packages (the browser studio) register through the entry-poi
 from __future__ import annotations
 
 import argparse
+import importlib
+import pkgutil
 import sys
 from importlib import metadata
 
 from core.errors import GraspStudioError
+from core.render import command_renders, select_gl_backend
 
-# Modules of core.cli that each define `register(subparsers)`.
-_CORE_COMMANDS = ("validate", "export_scene")
+
+
+def _core_command_modules() -> list[str]:
+    """Modules of core.cli that define a command (each has `register(subparsers)`), sorted by name."""
+    names = [m.name for m in pkgutil.iter_modules(__path__) if m.name != "common"]
+    return sorted(names)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -24,9 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"graspstudio {_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    import importlib
-
-    for name in _CORE_COMMANDS:
+    for name in _core_command_modules():
         importlib.import_module(f"core.cli.{name}").register(subparsers)
     for entry_point in metadata.entry_points(group="graspstudio.commands"):
         entry_point.load()(subparsers)
@@ -42,6 +47,8 @@ def _version() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
+    # Before the command modules import mujoco: probe the GL backend only when this command renders.
+    select_gl_backend(probe=command_renders(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

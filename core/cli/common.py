@@ -52,7 +52,7 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace) -> Config:
     """Defaults, then --config, then --set, then the dedicated flags (--units)."""
-    overrides = list(args.overrides)
+    overrides = list(args.overrides) + sampler_overrides(args)
     if getattr(args, "units", None):
         overrides.append(f'object.units="{args.units}"')
     return load_config(args.config, overrides)
@@ -74,20 +74,19 @@ def prepare(args: argparse.Namespace, config: Config, stage_wall_s: dict[str, fl
 
 
 class Progress:
-    """A progress bar on a terminal, plain progress lines in logs."""
+    """A progress bar on a terminal, plain progress lines in logs (the total comes with the first call)."""
 
-    def __init__(self, total: int, *, label: str = "validate", stream: Any = None) -> None:
+    def __init__(self, total: int = 0, *, label: str = "validate", stream: Any = None) -> None:
         self.stream = stream or sys.stderr
-        self.total = total
         self.label = label
         self._bar = None
         self._last_line = 0.0
-        if self.stream.isatty() and total:
-            from tqdm import tqdm
-
-            self._bar = tqdm(total=total, desc=label, unit="cand", file=self.stream)
 
     def __call__(self, done: int, total: int, result: TrialResult) -> None:
+        if self._bar is None and self.stream.isatty():
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=self.label, unit="cand", file=self.stream)
         if self._bar is not None:
             self._bar.n = done
             self._bar.refresh()
@@ -119,3 +118,68 @@ def print_summary(summary: dict[str, Any], folder: Path) -> None:
     for key, value in rows:
         print(f"{key:<{width}}  {value}")
     print(f"run folder: {folder}")
+
+
+def add_sampler_arguments(parser: argparse.ArgumentParser) -> None:
+    """--mode, --num, --seed and the sampler's main parameters (all also settable as sampler.* in --config)."""
+    parser.add_argument("--mode", choices=("outer", "inner", "both"), default="outer", help="grasp mode (default: outer)")
+    parser.add_argument("--num", type=int, metavar="N", help="at most N candidates (sampler.max_candidates)")
+    parser.add_argument("--seed", type=int, metavar="S", help="random seed (sampler.seed); the same seed gives the same candidates")
+    parser.add_argument("--samples", type=int, metavar="K", help="surface points sampled (sampler.num_samples)")
+    parser.add_argument("--orientations", type=int, metavar="K", help="hand rotations about the curvature axis (sampler.num_orientations)")
+    parser.add_argument("--placements", type=int, metavar="K", help="lateral finger placements (sampler.num_placements)")
+    parser.add_argument("--deepen-step", type=float, metavar="M", help="deepening step in m (sampler.deepen_step_m)")
+    parser.add_argument("--friction-angle", type=float, metavar="DEG", help="antipodal friction cone in degrees (sampler.friction_angle_deg)")
+
+
+_SAMPLER_FLAGS = {
+    "num": "max_candidates",
+    "seed": "seed",
+    "samples": "num_samples",
+    "orientations": "num_orientations",
+    "placements": "num_placements",
+    "deepen_step": "deepen_step_m",
+    "friction_angle": "friction_angle_deg",
+}
+
+
+def sampler_overrides(args: argparse.Namespace) -> list[str]:
+    """The sampler flags that were given, as sampler.* overrides."""
+    return [
+        f"sampler.{key}={getattr(args, flag)}" for flag, key in _SAMPLER_FLAGS.items() if getattr(args, flag, None) is not None
+    ]
+
+
+def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
+    """--workers, --executor process|ray, --ray-address, --resume."""
+    from core.executors import available_cores
+
+    parser.add_argument(
+        "--workers", type=int, metavar="N", default=None,
+        help=f"worker processes (default: all cores, {available_cores()} here; 1 = this process only, HST)",
+    )
+    parser.add_argument(
+        "--executor", choices=("process", "ray"), default="process",
+        help="where trials run: worker processes on this machine, or a Ray cluster (pip install 'graspstudio[ray]')",
+    )
+    parser.add_argument("--ray-address", metavar="ADDR", help="Ray cluster to join, e.g. 'auto' or 'ray://head:10001' (default: start a local one)")
+    parser.add_argument(
+        "--resume", action="store_true",
+        help="continue a killed run in the same --out folder: finished candidates are not run again",
+    )
+
+
+def executor_from_args(args: argparse.Namespace):
+    """(executor, worker count) for --workers / --executor / --ray-address."""
+    from core.errors import ConfigError
+    from core.executors import available_cores, make_executor
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    if args.executor == "ray":
+        from core.ray_executor import RayExecutor
+
+        executor = RayExecutor(args.ray_address, num_cpus=args.workers)
+        return executor, args.workers or available_cores()
+    workers = args.workers or available_cores()
+    return make_executor(workers), workers

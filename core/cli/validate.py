@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.candidates import read_candidates
 from core.cli.common import (
     Progress,
     add_config_arguments,
@@ -15,8 +14,10 @@ from core.cli.common import (
     prepare,
     print_summary,
 )
+from core.errors import InputError
 from core.executors import SceneSpec, SerialExecutor
 from core.grippers import load_gripper
+from core.interop import add_import_arguments, candidates_from_args
 from core.pipeline import RunFolder, default_run_dir, validate_into_folder
 from core.scene import build_scene
 
@@ -30,23 +31,41 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "process and write the run folder: candidates.jsonl (as each finishes), grasps.xml, summary.json.",
     )
     add_object_argument(parser)
-    parser.add_argument("--candidates", required=True, metavar="FILE", help="candidate file (JSON, gripper_T_object in metres, wxyz)")
+    parser.add_argument(
+        "--candidates", required=True, metavar="FILE",
+        help="candidate file: graspstudio JSON (gripper_T_object in metres, wxyz), grasps.xml, isaac_grasp YAML "
+        "or MultiGripperGrasp JSON (format detected)",
+    )
+    add_import_arguments(parser)
     add_gripper_argument(parser)
     add_config_arguments(parser)
     parser.add_argument("--out", metavar="DIR", help="run folder (default: out/<object>__<gripper>/)")
+    parser.add_argument(
+        "--record", choices=("all", "failures"), default=None,
+        help="also write an MP4 of every trial (all) or of every trial that is not good (failures)",
+    )
+    parser.add_argument("--record-dir", metavar="DIR", default=None, help="folder for the MP4s (default: recordings/)")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Check every input first, then validate; the run folder appears only once the inputs are good."""
     config = config_from_args(args)
-    candidates = read_candidates(args.candidates)
+    candidates = candidates_from_args(args.candidates, args)
     gripper = load_gripper(args.gripper)
     stage_wall_s: dict[str, float] = {}
     prepared = prepare(args, config, stage_wall_s)
     scene = build_scene(prepared, gripper, config)
     folder = RunFolder(Path(args.out) if args.out else default_run_dir(prepared.name, gripper.name))
     spec = SceneSpec(object_path=str(Path(args.object).resolve()), gripper=args.gripper, config=config)
+    executor = SerialExecutor(scene)
+    if args.record or args.record_dir:
+        from core.recorder import DEFAULT_RECORDINGS_DIR, RecordingExecutor
+
+        if not args.record:
+            raise InputError("--record-dir needs --record all|failures")
+        executor = RecordingExecutor(scene, which=args.record, out_dir=args.record_dir or DEFAULT_RECORDINGS_DIR)
+        executor.start_renderer()  # a machine that cannot render says so before the run folder appears
     progress = Progress(len(candidates))
     try:
         report = validate_into_folder(
@@ -54,11 +73,18 @@ def run(args: argparse.Namespace) -> int:
             prepared=prepared,
             candidates=candidates,
             folder=folder,
-            executor=SerialExecutor(scene),
+            executor=executor,
             stage_wall_s=stage_wall_s,
             progress=progress,
         )
     finally:
         progress.close()
+        executor.close()
     print_summary(report.summary, folder.path)
+    recordings = getattr(executor, "recordings", None)
+    if recordings is not None:
+        where = args.record_dir or "recordings"
+        print(f"recordings: {len(recordings)} MP4s ({args.record}) in {where}/")
+        if executor.mismatches:
+            print(f"warning: recorded trials differed from their unrendered runs: candidates {executor.mismatches}")
     return 0

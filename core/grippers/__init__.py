@@ -20,9 +20,44 @@ _REGISTRY: dict[str, tuple[Callable[[], Gripper], str]] = {
 }
 
 
-def register_gripper(name: str, factory: Callable[[], Gripper], description: str) -> None:
-    """Make a gripper available by name."""
+# name -> (source, availability): where a gripper comes from, and whether it can be built offline now.
+_SOURCES: dict[str, tuple[str, Callable[[], tuple[bool, str]]]] = {}
+
+
+def register_gripper(
+    name: str,
+    factory: Callable[[], Gripper],
+    description: str,
+    *,
+    source: str = "embedded",
+    availability: Callable[[], tuple[bool, str]] | None = None,
+) -> None:
+    """Make a gripper available by name; `availability()` says (offline now?, where from) without fetching."""
     _REGISTRY[name] = (factory, description)
+    _SOURCES[name] = (source, availability or (lambda: (True, "built in")))
+
+
+def gripper_source(name: str) -> tuple[str, bool, str]:
+    """(source, available offline now, where from or what is missing) of a registered gripper."""
+    source, availability = _SOURCES.get(name, ("embedded", lambda: (True, "built in")))
+    available, where = availability()
+    return source, available, where
+
+
+def _register_menagerie() -> None:
+    from core.grippers import menagerie
+
+    for entry in menagerie.ENTRIES.values():
+        register_gripper(
+            entry.name,
+            lambda entry=entry: menagerie.load_menagerie_gripper(entry.name),
+            entry.summary,
+            source="menagerie",
+            availability=lambda entry=entry: menagerie.availability(entry),
+        )
+
+
+_register_menagerie()
 
 
 def known_grippers() -> dict[str, str]:
@@ -52,7 +87,11 @@ def gripper_from_toml(path: Path) -> Gripper:
     name = str(data.pop("name", path.stem))
     if kind == "parallel_jaw":
         return ParallelJawGripper(_params_from_dict(ParallelJawParams, data, path), name=name)
-    raise GripperError(f"unknown gripper type {kind!r} (known: parallel_jaw)", path=path)
+    if kind == "mjcf":
+        from core.grippers.mjcf import MjcfGripper, description_from_toml
+
+        return MjcfGripper(description_from_toml(data, path, name))
+    raise GripperError(f"unknown gripper type {kind!r} (known: parallel_jaw, mjcf)", path=path)
 
 
 def _params_from_dict(cls: type, data: dict[str, Any], path: Path) -> Any:
@@ -75,6 +114,7 @@ __all__ = [
     "ParallelJawGripper",
     "ParallelJawParams",
     "gripper_from_toml",
+    "gripper_source",
     "known_grippers",
     "load_gripper",
     "register_gripper",

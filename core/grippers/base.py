@@ -49,7 +49,8 @@ class FingerGeometry:
 
     Each finger is a box `finger_thickness_m` along x, `finger_width_m` along y, spanning
     z in [-finger_length_m, 0] (tips at z = 0). At opening w the inner faces are at x = ±w/2.
-    Behind the fingers (z < -finger_length_m) lies the palm, `palm_width_m` along x.
+    Behind the fingers (z < -finger_length_m) lies the palm: `palm_width_m` along x, `palm_breadth_m`
+    along y, `palm_depth_m` along the approach.
     """
 
     max_opening_m: float
@@ -58,6 +59,8 @@ class FingerGeometry:
     finger_thickness_m: float
     palm_width_m: float
     palm_depth_m: float = 0.02
+    palm_breadth_m: float = 0.0
+    """Palm extent along y; 0 means as broad as the fingers."""
 
     def finger_boxes(self, opening_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
         """(lower, upper) corners of the two finger boxes in g_ref at the given opening."""

@@ -65,11 +65,15 @@ class ParallelJawGripper(Gripper):
             finger_thickness_m=p.finger_thickness_m,
             palm_width_m=self._palm_width(),
             palm_depth_m=p.palm_thickness_m,
+            palm_breadth_m=self._palm_breadth(),
         )
 
     def _palm_width(self) -> float:
         p = self.params
         return p.palm_width_m or p.max_opening_m + 2.0 * p.finger_thickness_m
+
+    def _palm_breadth(self) -> float:
+        return self.params.finger_width_m + 0.01
 
     def _add_hand(self, spec: mujoco.MjSpec, mount: mujoco.MjsBody) -> None:
         p = self.params
@@ -78,7 +82,7 @@ class ParallelJawGripper(Gripper):
         palm.add_geom(
             name="palm",
             type=mujoco.mjtGeom.mjGEOM_BOX,
-            size=[0.5 * self._palm_width(), 0.5 * p.finger_width_m + 0.005, 0.5 * p.palm_thickness_m],
+            size=[0.5 * self._palm_width(), 0.5 * self._palm_breadth(), 0.5 * p.palm_thickness_m],
             mass=p.palm_mass_kg,
             rgba=[0.25, 0.27, 0.30, 1.0],
             contype=GRIPPER_CONTYPE,

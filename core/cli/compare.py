@@ -1,0 +1,53 @@
+"""`graspstudio compare RUN_A RUN_B [...] --ground-truth GT.xml`: systems side by side, plots overlaid."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from core.cli.evaluate import add_evaluation_arguments
+from core.evaluate import comparison_rows, compare, write_comparison
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `compare` command."""
+    parser = subparsers.add_parser(
+        "compare",
+        help="compare runs (or other systems' grasp files) side by side: grasps, time per grasp, coverage, "
+        "precision, centering",
+        description="Evaluate several run folders, or other systems' grasp files (MultiGripperGrasp JSON, "
+        "isaac_grasp YAML, grasps.xml), on the same object against the same ground truth, and write a "
+        "side-by-side table (comparison.md, comparison.json) with the plots overlaid.",
+    )
+    parser.add_argument("runs", nargs="+", metavar="RUN", help="run folders or grasp files (two or more)")
+    add_evaluation_arguments(parser)
+    parser.add_argument("--names", metavar="A,B,...", default=None,
+                        help="comma-separated names for the systems, in order (default: folder or file names)")
+    parser.add_argument("--out", metavar="DIR", default="comparison",
+                        help="where to write comparison.md and the plots (default: ./comparison/)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Compare, print the table and write the report."""
+    names = None if args.names is None else [n.strip() for n in args.names.split(",")]
+    evaluations = compare(
+        args.runs,
+        ground_truth=args.ground_truth,
+        object_path=args.object,
+        units=args.units,
+        symmetric=not args.asymmetric,
+        base_to_tcp=args.base_to_tcp,
+        names=names,
+    )
+    header, rows = comparison_rows(evaluations)
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
+    for row in rows:
+        print("  ".join(v.ljust(w) for v, w in zip(row, widths)))
+    for e in evaluations:
+        for warning in e.warnings:
+            print(f"warning ({e.source.name}): {warning}")
+    report = write_comparison(evaluations, Path(args.out))
+    print(f"report: {report}")
+    return 0

@@ -1,0 +1,199 @@
+"""`graspstudio record (RUN_DIR | OBJECT) --candidate ID`: replay one trial and write it as an MP4.
+
+The trial runs through the engine's single stepping function and is rendered offscreen between ticks
+(core.recorder), so the video shows exactly the trial that validation computed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tomllib
+from pathlib import Path
+
+from core.candidates import Candidate
+from core.cli.common import add_config_arguments, config_from_args
+from core.config import Config, apply_override, config_from_dict
+from core.errors import ConfigError, InputError
+from core.fileio import read_jsonl
+from core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
+from core.interop import add_import_arguments, candidates_from_args
+from core.objects import prepare_object
+from core.pipeline import RunFolder
+from core.recorder import DEFAULT_RECORDINGS_DIR, RecordOptions, record_trial, same_result
+from core.render import require_rendering
+from core.scene import build_scene
+from core.trial import TrialResult
+
+_CANDIDATE_KEYS = ("id", "mode", "gripper_T_object", "opening_m", "antipodal", "source")
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'640x480' -> (640, 480)."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must look like 640x480, got {text!r}") from None
+    return width, height
+
+
+def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
+    """--fps, --size, --contacts, --side-view, --track, --shadows, --no-overlay."""
+    parser.add_argument("--fps", type=int, default=30, help="frames per second (default: 30)")
+    parser.add_argument("--size", type=parse_size, default=(640, 480), metavar="WxH", help="video size in pixels (default: 640x480)")
+    parser.add_argument("--contacts", action="store_true", help="show contact points and contact forces")
+    parser.add_argument("--side-view", action="store_true", help="add a second view along the closing axis (each view half as wide)")
+    parser.add_argument("--track", action="store_true", help="camera follows the gripper (default: fixed, framing the whole lift)")
+    parser.add_argument("--shadows", action="store_true", help="render shadows (several times slower on a CPU)")
+    parser.add_argument("--no-overlay", action="store_true", help="leave out the text overlay (phase, time, score, outcome)")
+
+
+def record_options_from_args(args: argparse.Namespace) -> RecordOptions:
+    """RecordOptions from the recording arguments (ConfigError for impossible values)."""
+    width, height = args.size
+    try:
+        return RecordOptions(
+            fps=args.fps, width=width, height=height, contacts=args.contacts, side_view=args.side_view,
+            track=args.track, shadows=args.shadows, overlay=not args.no_overlay,
+        )
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `record` command."""
+    parser = subparsers.add_parser(
+        "record",
+        help="replay one trial and write an MP4 (headless, CPU rendering)",
+        description="Replay one candidate's trial through the validation engine and render it offscreen to an "
+        "H.264 MP4 (phase, time, running score and outcome overlaid). From a run folder the object, gripper, "
+        "configuration and candidate come from the folder; from a mesh file give --candidates.",
+    )
+    parser.add_argument("source", metavar="RUN_DIR|OBJECT", help="a run folder (out/<object>__<gripper>/) or a mesh file")
+    parser.add_argument("--candidate", required=True, type=int, metavar="ID", help="id of the candidate to record")
+    parser.add_argument(
+        "--candidates", metavar="FILE",
+        help="candidate file (required with OBJECT; with RUN_DIR the folder's candidates.jsonl is used)",
+    )
+    add_import_arguments(parser)
+    parser.add_argument(
+        "--gripper", default=None, metavar="G",
+        help=f"gripper name ({', '.join(known_grippers())}) or .toml file (default: the run's, else {DEFAULT_GRIPPER})",
+    )
+    parser.add_argument(
+        "--units", choices=("auto", "m", "mm", "cm"), default=None,
+        help="units of the mesh file (default: the run's, else auto)",
+    )
+    add_config_arguments(parser)
+    add_recording_arguments(parser)
+    parser.add_argument(
+        "--out", metavar="FILE.mp4",
+        help=f"MP4 to write (default: {DEFAULT_RECORDINGS_DIR}/<object>__<gripper>__c<ID>__<outcome>.mp4)",
+    )
+    parser.set_defaults(handler=run)
+
+
+def _config_on(base: Config, args: argparse.Namespace) -> Config:
+    """The run's configuration, then --config, then --set, then --units."""
+    config = base
+    if args.config:
+        path = Path(args.config)
+        try:
+            data = tomllib.loads(path.read_text())
+        except FileNotFoundError:
+            raise ConfigError("config file not found", path=path) from None
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"not valid TOML ({exc})", path=path) from None
+        config = config_from_dict(data, base=config, source=str(path))
+    for item in args.overrides:
+        config = apply_override(config, item)
+    if args.units:
+        config = apply_override(config, f'object.units="{args.units}"')
+    return config
+
+
+def _from_run_folder(folder: RunFolder, candidate_id: int) -> tuple[Candidate | None, TrialResult | None]:
+    """The candidate (and the run's result for it) from candidates.jsonl, else candidates.json."""
+    if folder.candidates_jsonl.exists():
+        for record in read_jsonl(folder.candidates_jsonl):
+            if record.get("id") == candidate_id:
+                where = f"candidates.jsonl id {candidate_id}"
+                candidate = Candidate.from_dict(
+                    {k: record[k] for k in _CANDIDATE_KEYS if k in record}, where=where, path=folder.candidates_jsonl
+                )
+                try:
+                    stored = TrialResult.from_dict(record)
+                except (KeyError, TypeError, ValueError):
+                    stored = None
+                return candidate, stored
+    if folder.candidates_json.exists():
+        for candidate in candidates_from_args(folder.candidates_json, argparse.Namespace()):
+            if candidate.id == candidate_id:
+                return candidate, None
+    return None, None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Check the inputs and the renderer, replay the trial, write the MP4."""
+    options = record_options_from_args(args)
+    source = Path(args.source)
+    stored: TrialResult | None = None
+    candidate: Candidate | None = None
+    if source.is_dir():
+        folder = RunFolder(source)
+        spec = folder.read_run_info()
+        object_path = Path(spec.object_path)
+        if not object_path.is_absolute():
+            object_path = source / object_path
+        if not object_path.exists():
+            raise InputError(
+                f"run.json names the object {spec.object_path!r}, which does not exist; record from the mesh instead: "
+                f"graspstudio record OBJECT --candidates FILE --candidate {args.candidate}",
+                path=source,
+            )
+        config = _config_on(spec.config, args)
+        gripper_name = args.gripper or spec.gripper
+        if args.candidates:
+            candidates = candidates_from_args(args.candidates, args)
+        else:
+            candidate, stored = _from_run_folder(folder, args.candidate)
+            if candidate is None:
+                raise InputError(f"no candidate with id {args.candidate} in this run folder", path=source)
+            candidates = [candidate]
+    else:
+        if not args.candidates:
+            raise InputError("recording from a mesh needs --candidates FILE (or give a run folder)", path=source)
+        object_path = source
+        config = config_from_args(args)
+        gripper_name = args.gripper or DEFAULT_GRIPPER
+        candidates = candidates_from_args(args.candidates, args)
+    if candidate is None:
+        by_id = {c.id: c for c in candidates}
+        if args.candidate not in by_id:
+            raise InputError(f"no candidate with id {args.candidate}", path=args.candidates)
+        candidate = by_id[args.candidate]
+    if stored is not None and args.gripper and args.gripper != spec.gripper:
+        stored = None  # another gripper than the run's: nothing to compare with
+    require_rendering()
+    gripper = load_gripper(gripper_name)
+    prepared = prepare_object(object_path, config.object)
+    for line in prepared.report:
+        print(f"  {line}")
+    scene = build_scene(prepared, gripper, config)
+    recording = record_trial(scene, candidate, args.out, options)
+    result = recording.result
+    print(
+        f"recorded candidate {candidate.id} ({candidate.mode}): {result.outcome}, score {result.score:.3f}, "
+        f"{result.end_time_s:.2f} s of trial in {recording.frames} frames at {options.fps} fps "
+        f"({options.width}x{options.height}), {recording.wall_s:.2f} s with MUJOCO_GL={os.environ.get('MUJOCO_GL', 'unset')}"
+    )
+    if stored is not None:
+        if same_result(stored, result):
+            print(f"same outcome and score as in the run folder ({stored.outcome}, {stored.score:.3f})")
+        else:
+            print(
+                f"note: the run folder has {stored.outcome} (score {stored.score:.3f}) for this candidate; "
+                "the configuration, the mesh or the software changed since that run"
+            )
+    print(f"wrote {recording.path}")
+    return 0

@@ -1,0 +1,65 @@
+"""`graspstudio run [OBJECT]`: the main job: prepare, sample, validate on all cores, write the run folder."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from core.cli.common import (
+    DEFAULT_OBJECT,
+    Progress,
+    add_config_arguments,
+    add_executor_arguments,
+    add_gripper_argument,
+    add_object_argument,
+    add_sampler_arguments,
+    config_from_args,
+    executor_from_args,
+    object_path,
+    print_summary,
+)
+from core.grippers import load_gripper
+from core.jobs import Job, run_job
+from core.pipeline import RunFolder, default_run_dir
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `run` command."""
+    parser = subparsers.add_parser(
+        "run",
+        help="the main job: sample candidates on a mesh and validate them all on all cores",
+        description="Prepare the object, sample GPD-style candidates, validate every one in MuJoCo on all "
+        "cores (HMT; --workers 1 is HST), and write the run folder: candidates.jsonl (as each finishes), "
+        f"grasps.xml, summary.json. With no OBJECT it runs the bundled {DEFAULT_OBJECT.name} with the default gripper.",
+    )
+    add_object_argument(parser, optional=True)
+    add_gripper_argument(parser)
+    add_sampler_arguments(parser)
+    add_executor_arguments(parser)
+    add_config_arguments(parser)
+    parser.add_argument("--out", metavar="DIR", help="run folder (default: out/<object>__<gripper>/)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Sample and validate; an empty candidate set is a normal outcome (exit 0, empty grasps.xml)."""
+    config = config_from_args(args)
+    path = object_path(args)
+    gripper = load_gripper(args.gripper)
+    folder = RunFolder(Path(args.out) if args.out else default_run_dir(path.stem, gripper.name))
+    executor, workers = executor_from_args(args)
+    progress = Progress(0)
+    try:
+        with executor:
+            report = run_job(
+                Job(object_path=path, gripper=args.gripper, config=config, mode=args.mode),
+                folder=folder,
+                executor=executor,
+                workers=workers,
+                resume=args.resume,
+                progress=progress,
+            )
+    finally:
+        progress.close()
+    print_summary(report.summary, folder.path)
+    return 0
