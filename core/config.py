@@ -43,6 +43,15 @@ class TrialConfig:
     fall_distance_m: float = 0.03
     max_penetration_m: float = 0.001
     """Initial gripper/object penetration above this is outcome `collision` (no simulation)."""
+    disturb: bool = False
+    """Disturbance test after the hold (good and discovery trials only): push the object along ±x, ±y, ±z
+    of g_ref in turn, each push from the state at the end of the hold. Off by default; it never changes
+    a trial's outcome or score (those are computed over close -> end of hold)."""
+    disturb_force_mg: float = 1.0
+    """Push force in units of the object's weight m·g (k in k·m·g), applied at its centre of mass."""
+    disturb_duration_s: float = 0.3
+    """Duration of each of the six pushes; a push fails when the object moves more than fall_distance_m
+    in the gripper (from its pose at the end of the hold)."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +115,24 @@ class SamplerConfig:
 
 
 @dataclass(frozen=True)
+class RobustnessConfig:
+    """Perturbed re-trials of each good/discovery grasp (label robustness; see core/robustness.py)."""
+
+    trials: int = 0
+    """K re-trials per grasp; 0 = no robustness figures."""
+    pose_noise_m: float = 0.002
+    """σ of the Gaussian gripper-pose translation error, per axis of g_ref."""
+    pose_noise_deg: float = 3.0
+    """σ of the Gaussian gripper-pose rotation error (rotation vector about the TCP), per axis of g_ref."""
+    param_noise_fraction: float = 0.3
+    """Friction and object mass are each scaled by a factor drawn uniformly from [1 - f, 1 + f]."""
+    seed: int = 0
+    """Each re-trial's noise comes from (seed, candidate id, trial index): independent of workers and order."""
+    min_robustness: float = 0.0
+    """Grasps whose robustness is below this are left out of grasps.xml (they stay in candidates.jsonl)."""
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration of a run."""
 
@@ -114,6 +141,7 @@ class Config:
     score: ScoreConfig = field(default_factory=ScoreConfig)
     object: ObjectConfig = field(default_factory=ObjectConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (what TOML and the grasp file carry)."""

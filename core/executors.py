@@ -5,6 +5,10 @@ Results may arrive out of candidate order (worker pools); callers that need cand
 
 An executor gets a `SceneSpec` (small, picklable) rather than a compiled scene, so that workers in
 other processes or on other machines compile the scene themselves, once each.
+
+`run` validates plain candidates; `run_requests` runs `TrialRequest`s (a candidate plus a perturbation
+of the scene and the disturbance test on or off: the robustness re-trials) through the same workers and
+the same `run_trial`, and yields `(request.key, result)` pairs.
 """
 
 from __future__ import annotations
@@ -13,12 +17,17 @@ import abc
 import multiprocessing
 import os
 from dataclasses import dataclass, field
-from typing import Iterator, Sequence
+from typing import Hashable, Iterator, Sequence, Union
 
 from core.candidates import Candidate
 from core.config import Config
+from core.perturbation import TrialRequest, run_request
 from core.scene import Scene, build_scene
 from core.trial import TrialResult, run_trial
+
+RequestResult = tuple[Hashable, TrialResult]
+"""What `run_requests` yields: the request's key and its result."""
+TrialItem = Union[Candidate, TrialRequest]
 
 
 @dataclass(frozen=True)
@@ -47,6 +56,17 @@ class Executor(abc.ABC):
     def run(self, spec: SceneSpec, candidates: Sequence[Candidate]) -> Iterator[TrialResult]:
         """Yield one result per candidate as each becomes available (any order)."""
 
+    def run_requests(self, spec: SceneSpec, requests: Sequence[TrialRequest]) -> Iterator[RequestResult]:
+        """Yield `(key, result)` per request as each becomes available (any order).
+
+        This default runs them one after the other in this process; the pools fan them out."""
+        if not requests:
+            return
+        scene = spec.build()
+        data = scene.new_data()
+        for request in requests:
+            yield request.key, run_request(scene, request, data=data)
+
     def close(self) -> None:
         """Release workers."""
 
@@ -70,6 +90,15 @@ class SerialExecutor(Executor):
         for candidate in candidates:
             yield run_trial(scene, candidate, data=data)
 
+    def run_requests(self, spec: SceneSpec, requests: Sequence[TrialRequest]) -> Iterator[RequestResult]:
+        """Run the requests one after the other in this process (on the scene passed in, if any)."""
+        if not requests:
+            return
+        scene = self._scene if self._scene is not None else spec.build()
+        data = scene.new_data()
+        for request in requests:
+            yield request.key, run_request(scene, request, data=data)
+
 
 def available_cores() -> int:
     """CPU cores this process may use."""
@@ -88,12 +117,20 @@ def chunk_size_for(num_candidates: int, workers: int) -> int:
 _WORKER_SCENES: dict[SceneSpec, Scene] = {}
 
 
-def _run_chunk(spec: SceneSpec, candidates: Sequence[Candidate]) -> list[TrialResult]:
+def run_items(scene: Scene, items: Sequence[TrialItem]) -> list[TrialResult | RequestResult]:
+    """A chunk's trials on one scene: a result per candidate, a (key, result) pair per TrialRequest."""
+    data = scene.new_data()
+    return [
+        run_trial(scene, item, data=data) if isinstance(item, Candidate) else (item.key, run_request(scene, item, data=data))
+        for item in items
+    ]
+
+
+def _run_chunk(spec: SceneSpec, candidates: Sequence[TrialItem]) -> list[TrialResult | RequestResult]:
     scene = _WORKER_SCENES.get(spec)
     if scene is None:
         scene = _WORKER_SCENES[spec] = spec.build()
-    data = scene.new_data()
-    return [run_trial(scene, candidate, data=data) for candidate in candidates]
+    return run_items(scene, candidates)
 
 
 class ProcessExecutor(Executor):
@@ -106,13 +143,20 @@ class ProcessExecutor(Executor):
 
     def run(self, spec: SceneSpec, candidates: Sequence[Candidate]) -> Iterator[TrialResult]:
         """Fan the candidates out in chunks; yield results chunk by chunk as workers finish them."""
-        if not candidates:
+        yield from self._fan_out(spec, candidates)
+
+    def run_requests(self, spec: SceneSpec, requests: Sequence[TrialRequest]) -> Iterator[RequestResult]:
+        """Fan the requests out in chunks like candidates; yield (key, result) as workers finish them."""
+        yield from self._fan_out(spec, requests)
+
+    def _fan_out(self, spec: SceneSpec, items: Sequence[TrialItem]) -> Iterator:
+        if not items:
             return
         if self._pool is None:
             context = multiprocessing.get_context("spawn")  # fork would copy MuJoCo/GL state; spawn is clean
             self._pool = context.Pool(self.workers)
-        size = self.chunk_size or chunk_size_for(len(candidates), self.workers)
-        chunks = [(spec, list(candidates[i : i + size])) for i in range(0, len(candidates), size)]
+        size = self.chunk_size or chunk_size_for(len(items), self.workers)
+        chunks = [(spec, list(items[i : i + size])) for i in range(0, len(items), size)]
         for results in self._pool.imap_unordered(_star_run_chunk, chunks):
             yield from results
 
@@ -124,7 +168,7 @@ class ProcessExecutor(Executor):
             self._pool = None
 
 
-def _star_run_chunk(args: tuple[SceneSpec, Sequence[Candidate]]) -> list[TrialResult]:
+def _star_run_chunk(args: tuple[SceneSpec, Sequence[TrialItem]]) -> list[TrialResult | RequestResult]:
     return _run_chunk(*args)
 
 

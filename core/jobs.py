@@ -39,8 +39,11 @@ def run_job(
     resume: bool = False,
     progress: ProgressCallback | None = None,
     log: Log = print,
+    robustness_progress: ProgressCallback | None = None,
 ) -> RunReport:
-    """Prepare, sample (or, resuming, reload the sampled candidates), validate, write the run folder."""
+    """Prepare, sample (or, resuming, reload the sampled candidates), validate, write the run folder.
+
+    With `config.robustness.trials` > 0 the robustness stage follows validation (see core/robustness.py)."""
     stage_wall_s: dict[str, float] = {}
     gripper = load_gripper(job.gripper)
     begin = time.perf_counter()
@@ -75,6 +78,7 @@ def run_job(
         resume=resume,
         workers=workers,
         note=message,
+        robustness_progress=robustness_progress,
     )
 
 

@@ -1,5 +1,11 @@
 """A run: validate candidates into a run folder (candidates.jsonl as they finish, then grasps.xml and
 summary.json). The CLI commands `validate` and `run` and the studio's "Validate all" all call this.
+
+With `robustness.trials` K > 0 in the config (or the disturbance test asked for grasps that lack it), a
+robustness stage follows validation (core/robustness.py): re-trials are journalled to robustness.jsonl
+as they finish, the figures are added to the grasps' lines of candidates.jsonl (rewritten atomically,
+same line order), to grasps.xml (attributes) and to summary.json. `add_robustness` does the same for
+an existing run folder (`graspstudio robustness RUN_DIR`).
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ from core.candidates import Candidate
 from core.config import Config, config_from_dict
 from core.errors import InputError
 from core.executors import Executor, SceneSpec, SerialExecutor
-from core.fileio import append_jsonl, read_jsonl, truncate_partial_jsonl, write_json
+from core.fileio import append_jsonl, atomic_write_text, read_jsonl, truncate_partial_jsonl, write_json
 from core.grasp_file import Grasp, GraspSet, now_iso, software_versions, write_grasps
 from core.objects import PreparedObject
 from core.score import DISCOVERY, GOOD, OUTCOMES
@@ -55,6 +61,13 @@ class RunFolder:
     def summary_json(self) -> Path:
         """Counts, stage times, time per candidate and per validated grasp."""
         return self.path / SUMMARY_JSON
+
+    @property
+    def robustness_jsonl(self) -> Path:
+        """Robustness re-trials (and nominal disturbance re-runs), appended as each finishes."""
+        from core.robustness import ROBUSTNESS_JSONL
+
+        return self.path / ROBUSTNESS_JSONL
 
     @property
     def run_json(self) -> Path:
@@ -125,7 +138,7 @@ def open_run_folder(
             raise InputError(f"cannot resume: candidates.jsonl holds ids not in this run ({sorted(unknown)[:5]})", path=folder.path)
         return done
     folder.path.mkdir(parents=True, exist_ok=True)
-    for stale in (folder.grasps_xml, folder.summary_json):
+    for stale in (folder.grasps_xml, folder.summary_json, folder.robustness_jsonl):
         stale.unlink(missing_ok=True)
     folder.write_run_info(spec, prepared)
     folder.candidates_jsonl.write_bytes(b"")
@@ -137,8 +150,20 @@ def candidate_record(candidate: Candidate, result: TrialResult) -> dict[str, Any
     return {**candidate.to_dict(), **result.to_dict()}
 
 
-def grasps_from_results(candidates: Sequence[Candidate], results: Sequence[TrialResult]) -> list[Grasp]:
-    """`good` candidates as validated grasps (candidate pose), `discovery` ones as discovered (settled pose)."""
+def grasps_from_results(
+    candidates: Sequence[Candidate],
+    results: Sequence[TrialResult],
+    *,
+    robustness: dict[int, Any] | None = None,
+    min_robustness: float = 0.0,
+) -> list[Grasp]:
+    """`good` candidates as validated grasps (candidate pose), `discovery` ones as discovered (settled pose).
+
+    `robustness` (candidate id -> RobustnessFigure) adds the robustness attributes, and grasps whose
+    figure is below `min_robustness` are left out; disturbance results become attributes too."""
+    from core.robustness import grasp_attributes
+
+    robustness = robustness or {}
     grasps: list[Grasp] = []
     for candidate, result in zip(candidates, results):
         if result.outcome == GOOD:
@@ -146,6 +171,9 @@ def grasps_from_results(candidates: Sequence[Candidate], results: Sequence[Trial
         elif result.outcome == DISCOVERY and result.settled_gripper_T_object is not None:
             pose, kind = result.settled_gripper_T_object, "discovered"
         else:
+            continue
+        figure = robustness.get(candidate.id)
+        if figure is not None and figure.robustness < min_robustness:
             continue
         grasps.append(
             Grasp(
@@ -158,6 +186,7 @@ def grasps_from_results(candidates: Sequence[Candidate], results: Sequence[Trial
                 candidate_id=candidate.id,
                 opening_m=candidate.opening_m,
                 settled_gripper_T_object=result.settled_gripper_T_object,
+                extra=grasp_attributes(result, figure),
             )
         )
     return grasps
@@ -237,11 +266,13 @@ def validate_into_folder(
     resume: bool = False,
     workers: int = 1,
     note: str = "",
+    robustness_progress: ProgressCallback | None = None,
 ) -> RunReport:
-    """Validate `candidates`, appending each result to candidates.jsonl; then write grasps.xml and summary.json.
+    """Validate `candidates`, appending each result to candidates.jsonl; then (robustness.trials > 0) the
+    robustness stage; then write grasps.xml and summary.json.
 
     With `resume`, candidates already in candidates.jsonl are not run again (a half-written last line,
-    from a killed process, is cut off first).
+    from a killed process, is cut off first), nor are re-trials already in robustness.jsonl.
     """
     stage_wall_s = dict(stage_wall_s or {})
     done = open_run_folder(folder, spec=spec, prepared=prepared, candidate_ids={c.id for c in candidates}, resume=resume)
@@ -258,9 +289,14 @@ def validate_into_folder(
         if progress is not None:
             progress(finished, len(candidates), result)
     stage_wall_s["validate"] = stage_wall_s.get("validate", 0.0) + time.perf_counter() - begin
+    stage = _robustness_stage(spec, folder, candidates, done, executor, robustness_progress)
+    if stage is not None:
+        stage_wall_s["robustness"] = stage.wall_s
     results = [done[c.id] for c in candidates]  # candidate order, whatever order they finished in
     begin = time.perf_counter()
-    grasps = grasps_from_results(candidates, results)
+    grasps = grasps_from_results(
+        candidates, results, robustness=stage.figures if stage else None, min_robustness=spec.config.robustness.min_robustness
+    )
     write_grasp_set(folder.grasps_xml, prepared=prepared, gripper_name=spec.gripper, config=spec.config, grasps=grasps)
     stage_wall_s["write"] = time.perf_counter() - begin
     summary = summarize(
@@ -272,5 +308,127 @@ def validate_into_folder(
         note=note,
     )
     summary["resumed_candidates"] = resumed
+    _add_robustness_summary(summary, spec.config, results, stage, grasps)
     write_json(folder.summary_json, summary)
     return RunReport(folder=folder, results=results, grasps=grasps, summary=summary, stage_wall_s=stage_wall_s)
+
+
+def _robustness_stage(
+    spec: SceneSpec,
+    folder: RunFolder,
+    candidates: Sequence[Candidate],
+    done: dict[int, TrialResult],
+    executor: Executor,
+    progress: ProgressCallback | None,
+):
+    """Run the robustness stage when the config asks for it; update `done` and candidates.jsonl."""
+    from core.robustness import needs_robustness_stage, robustness_stage, update_candidate_records
+
+    if not needs_robustness_stage(spec.config, done):
+        return None
+    stage = robustness_stage(
+        executor=executor, spec=spec, journal=folder.robustness_jsonl, candidates=candidates, results=done, progress=progress
+    )
+    done.update(stage.results)
+    if stage.updated_ids:
+        records = update_candidate_records(read_jsonl(folder.candidates_jsonl, strict=True), stage)
+        atomic_write_text(folder.candidates_jsonl, "".join(json.dumps(r, ensure_ascii=False) + "\n" for r in records))
+    return stage
+
+
+def _add_robustness_summary(summary: dict[str, Any], config: Config, results: Sequence[TrialResult], stage, grasps) -> None:
+    """summary.json's `robustness` block (when re-trials ran) and `disturbance` block (when tested)."""
+    from core.robustness import disturbance_summary, robustness_summary
+
+    if stage is not None and config.robustness.trials > 0:
+        summary["robustness"] = robustness_summary(
+            stage.figures,
+            config.robustness,
+            stage=stage,
+            grasps_written=len(grasps),
+            validate_wall_s=summary["stage_wall_s"].get("validate"),
+        )
+    disturbance = disturbance_summary(results)
+    if disturbance is not None:
+        if stage is not None and stage.disturbance_mismatches:
+            disturbance["rerun_mismatches"] = sorted(stage.disturbance_mismatches)
+        summary["disturbance"] = disturbance
+
+
+def add_robustness(
+    folder: RunFolder,
+    *,
+    config: Config,
+    executor: Executor | None = None,
+    progress: ProgressCallback | None = None,
+) -> RunReport:
+    """Add robustness (and, with trial.disturb, disturbance) figures to a finished run folder.
+
+    `config` is the run's config (run.json) with the robustness section and trial.disturb as wanted;
+    the rest must be the run's own. Re-trials already in robustness.jsonl are not run again. Rewrites
+    candidates.jsonl, run.json, grasps.xml and summary.json, each atomically.
+    """
+    from core.objects import prepare_object
+    from core.robustness import check_robustness_config
+
+    check_robustness_config(config.robustness)
+    run_spec = folder.read_run_info()
+    if _physics_only(run_spec.config) != _physics_only(config):
+        raise InputError("add_robustness may change only the robustness section and trial.disturb of the run's config")
+    spec = SceneSpec(object_path=run_spec.object_path, gripper=run_spec.gripper, config=config)
+    prepared = prepare_object(spec.object_path, config.object)
+    info = json.loads(folder.run_json.read_text())
+    if info.get("object_sha256") not in (None, prepared.sha256):
+        raise InputError("the object file changed since this run (its sha256 differs from run.json)", path=spec.object_path)
+    if not folder.candidates_jsonl.exists():
+        raise InputError("no candidates.jsonl (not a run folder?)", path=folder.path)
+    records = read_jsonl(folder.candidates_jsonl)
+    if records.dropped:
+        raise InputError("the run did not finish (candidates.jsonl ends mid-line): finish it with `graspstudio run ... --resume`", path=folder.path)
+    try:
+        candidates = [Candidate.from_dict({k: r[k] for k in _CANDIDATE_KEYS if k in r}) for r in records]
+        done = {int(r["id"]): TrialResult.from_dict(r) for r in records}
+    except (KeyError, TypeError, ValueError, InputError) as exc:
+        raise InputError(f"a line of candidates.jsonl is not a trial result ({exc})", path=folder.candidates_jsonl) from None
+    if folder.candidates_json.exists():
+        from core.candidates import read_candidates
+
+        missing = {c.id for c in read_candidates(folder.candidates_json)} - set(done)
+        if missing:
+            raise InputError(
+                f"the run did not finish ({len(missing)} candidates have no result): finish it with `graspstudio run ... --resume`",
+                path=folder.path,
+            )
+    previous = json.loads(folder.summary_json.read_text()) if folder.summary_json.exists() else None
+    executor = executor or SerialExecutor()
+    stage = _robustness_stage(spec, folder, candidates, done, executor, progress)
+    folder.write_run_info(spec, prepared)
+    results = [done[c.id] for c in candidates]
+    begin = time.perf_counter()
+    grasps = grasps_from_results(
+        candidates, results, robustness=stage.figures if stage else None, min_robustness=config.robustness.min_robustness
+    )
+    write_grasp_set(folder.grasps_xml, prepared=prepared, gripper_name=spec.gripper, config=config, grasps=grasps)
+    if previous is None:
+        summary = summarize(results, stage_wall_s={}, object_name=prepared.name, gripper_name=spec.gripper, workers=1)
+    else:
+        summary = previous
+        summary.pop("robustness", None)
+        summary.pop("disturbance", None)
+    summary["stage_wall_s"] = dict(summary.get("stage_wall_s", {}))
+    if stage is not None:
+        summary["stage_wall_s"]["robustness"] = stage.wall_s
+    summary["stage_wall_s"]["write"] = time.perf_counter() - begin
+    _add_robustness_summary(summary, config, results, stage, grasps)
+    write_json(folder.summary_json, summary)
+    return RunReport(folder=folder, results=results, grasps=grasps, summary=summary, stage_wall_s=summary["stage_wall_s"])
+
+
+_CANDIDATE_KEYS = ("id", "mode", "gripper_T_object", "opening_m", "antipodal", "source")
+
+
+def _physics_only(config: Config) -> dict[str, Any]:
+    data = config.to_dict()
+    data.pop("robustness", None)
+    data["trial"].pop("disturb", None)
+    return data

@@ -1,6 +1,6 @@
 """The Ray backend: the same trials as tasks on a Ray cluster (`pip install graspstudio[ray]`).
 
-Tasks are (object, chunk of candidates). The mesh file travels through Ray's object store, so worker
+Tasks are (object, chunk of candidates or of robustness re-trial requests). The mesh file travels through Ray's object store, so worker
 nodes need no shared filesystem; each worker process compiles the scene once and keeps it.
 """
 
@@ -14,9 +14,10 @@ from typing import Any, Iterator, Sequence
 
 from core.candidates import Candidate
 from core.errors import GraspStudioError
-from core.executors import Executor, SceneSpec, chunk_size_for
+from core.executors import Executor, RequestResult, SceneSpec, TrialItem, chunk_size_for, run_items
+from core.perturbation import TrialRequest
 from core.scene import Scene
-from core.trial import TrialResult, run_trial
+from core.trial import TrialResult
 
 # Per worker process: scenes by (mesh sha256, gripper, config).
 _SCENES: dict[tuple[str, str, Any], Scene] = {}
@@ -36,10 +37,8 @@ def _worker_scene(spec: SceneSpec, mesh_bytes: bytes) -> Scene:
     return _SCENES[key]
 
 
-def _run_chunk(spec: SceneSpec, mesh_bytes: bytes, candidates: Sequence[Candidate]) -> list[TrialResult]:
-    scene = _worker_scene(spec, mesh_bytes)
-    data = scene.new_data()
-    return [run_trial(scene, candidate, data=data) for candidate in candidates]
+def _run_chunk(spec: SceneSpec, mesh_bytes: bytes, candidates: Sequence[TrialItem]) -> list[TrialResult | RequestResult]:
+    return run_items(_worker_scene(spec, mesh_bytes), candidates)
 
 
 class RayExecutor(Executor):
@@ -74,16 +73,23 @@ class RayExecutor(Executor):
 
     def run(self, spec: SceneSpec, candidates: Sequence[Candidate]) -> Iterator[TrialResult]:
         """Submit every chunk, then yield results chunk by chunk as tasks finish."""
-        if not candidates:
+        yield from self._submit(spec, candidates)
+
+    def run_requests(self, spec: SceneSpec, requests: Sequence[TrialRequest]) -> Iterator[RequestResult]:
+        """Robustness re-trials as tasks like candidates; yield (key, result) as tasks finish."""
+        yield from self._submit(spec, requests)
+
+    def _submit(self, spec: SceneSpec, items: Sequence[TrialItem]) -> Iterator:
+        if not items:
             return
         self._connect()
         ray = self._ray
         workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
-        size = self.chunk_size or chunk_size_for(len(candidates), workers)
+        size = self.chunk_size or chunk_size_for(len(items), workers)
         remote = ray.remote(num_cpus=1)(_run_chunk)
         spec_ref = ray.put(spec)
         mesh_ref = ray.put(Path(spec.object_path).read_bytes())
-        pending = [remote.remote(spec_ref, mesh_ref, list(candidates[i : i + size])) for i in range(0, len(candidates), size)]
+        pending = [remote.remote(spec_ref, mesh_ref, list(items[i : i + size])) for i in range(0, len(items), size)]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for results in ray.get(done):

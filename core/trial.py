@@ -4,6 +4,15 @@
 (`record_every_steps` physics steps: controls are set once per tick, the pose recorded once per tick).
 A batch calls `run_trial` (step to the end); the studio calls `step_trial` at wall-clock pace; the
 recorder renders between ticks. All of them therefore compute the same result.
+
+Optional disturbance test (`trial.disturb`, or `disturb=True`): once a trial ends the hold as `good` or
+`discovery`, the same stepping function goes on with six pushes of `disturb_force_mg` × m·g on the
+object's centre of mass along +x, -x, +y, -y, +z, -z of g_ref, `disturb_duration_s` each, each push
+starting again from the state at the end of the hold. A push fails when the object's centre of mass
+moves more than `fall_distance_m` in the gripper (the push stops there). The trial's outcome, scores,
+settled pose, end time and lift stay those of the end of the hold, so turning the test on changes no
+outcome; `disturbance_passed` / `disturbance_failed` / `disturbance_drift_m` are added (and `steps`,
+`wall_time_s` include the pushes).
 """
 
 from __future__ import annotations
@@ -33,8 +42,13 @@ from core.score import (
 )
 from core.transforms import Pose, quat_angle
 
-PLACE, CLOSE, SETTLE, LIFT, HOLD, DONE = "place", "close", "settle", "lift", "hold", "done"
-PHASES = (PLACE, CLOSE, SETTLE, LIFT, HOLD, DONE)
+PLACE, CLOSE, SETTLE, LIFT, HOLD, DISTURB, DONE = "place", "close", "settle", "lift", "hold", "disturb", "done"
+PHASES = (PLACE, CLOSE, SETTLE, LIFT, HOLD, DISTURB, DONE)
+DISTURB_DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
+"""The six push directions of the disturbance test, in g_ref axes, in the order they are applied."""
+_DISTURB_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+# What a push restores before it starts: everything that integrates, but not the clock (time runs on).
+_DISTURB_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION) & ~int(mujoco.mjtState.mjSTATE_TIME)
 
 
 @dataclass(frozen=True)
@@ -48,11 +62,16 @@ class Schedule:
     lift_end: int
     hold_end: int
     lift_height_m: float
+    disturb_ticks: int = 0
+    """Ticks of each of the six disturbance pushes after the hold; 0 = no disturbance test."""
+    disturb_force_mg: float = 1.0
 
     @staticmethod
-    def from_scene(scene: Scene) -> "Schedule":
-        """Ticks of each phase boundary for the scene's timestep and trial config."""
+    def from_scene(scene: Scene, *, disturb: bool | None = None) -> "Schedule":
+        """Ticks of each phase boundary for the scene's timestep and trial config (`disturb` overrides
+        `trial.disturb`)."""
         trial = scene.config.trial
+        disturb = trial.disturb if disturb is None else disturb
         steps = trial.record_every_steps
         tick_s = scene.model.opt.timestep * steps
 
@@ -67,7 +86,18 @@ class Schedule:
             lift_end=ticks(trial.lift_end_s),
             hold_end=ticks(trial.hold_end_s),
             lift_height_m=trial.lift_height_m,
+            disturb_ticks=ticks(trial.disturb_duration_s) if disturb else 0,
+            disturb_force_mg=trial.disturb_force_mg,
         )
+
+    @property
+    def disturb_end(self) -> int:
+        """Tick at which the disturbance pushes end (= hold_end without the test)."""
+        return self.hold_end + len(DISTURB_DIRECTIONS) * self.disturb_ticks
+
+    def disturb_direction(self, tick: int) -> int:
+        """Index into DISTURB_DIRECTIONS of the push that tick `tick` (>= hold_end) belongs to."""
+        return (tick - self.hold_end) // self.disturb_ticks
 
     def phase(self, tick: int) -> str:
         """Phase that tick `tick` (0-based, the tick about to run) belongs to."""
@@ -79,6 +109,8 @@ class Schedule:
             return LIFT
         if tick < self.hold_end:
             return HOLD
+        if tick < self.disturb_end:
+            return DISTURB
         return DONE
 
     def finger_ctrl(self, tick: int, *, inner: bool) -> float:
@@ -120,6 +152,12 @@ class TrialResult:
     max_drift_m: float = 0.0
     steps: int = 0
     wall_time_s: float = 0.0
+    disturbance_passed: bool | None = None
+    """Disturbance test: True when no push moved the object more than fall_distance_m; None = not run."""
+    disturbance_failed: tuple[str, ...] | None = None
+    """The push directions (DISTURB_DIRECTIONS) that failed, e.g. ("+x", "-z")."""
+    disturbance_drift_m: tuple[float, ...] | None = None
+    """Largest centre-of-mass displacement in the gripper during each push, in DISTURB_DIRECTIONS order."""
 
     @property
     def is_grasp(self) -> bool:
@@ -148,6 +186,14 @@ class TrialResult:
         }
         if self.settled_gripper_T_object is not None:
             out["settled_gripper_T_object"] = self.settled_gripper_T_object.to_dict()
+        if self.disturbance_passed is not None:  # only when the test ran: plain results stay as they were
+            out["disturbance_passed"] = self.disturbance_passed
+            out["disturbance_failed"] = list(self.disturbance_failed or ())
+            if self.disturbance_drift_m is not None:
+                # null for a push that blew up numerically (JSON has no inf)
+                out["disturbance_drift_m"] = {
+                    d: (v if math.isfinite(v) else None) for d, v in zip(DISTURB_DIRECTIONS, self.disturbance_drift_m)
+                }
         return out
 
     @staticmethod
@@ -155,6 +201,14 @@ class TrialResult:
         """Inverse of `to_dict` (for resumed runs and loaded run folders)."""
         settled = record.get("settled_gripper_T_object")
         fields = {k: record[k] for k in _RESULT_FIELDS if k in record}
+        if record.get("disturbance_passed") is not None:
+            fields["disturbance_passed"] = bool(record["disturbance_passed"])
+            fields["disturbance_failed"] = tuple(str(d) for d in record.get("disturbance_failed") or ())
+            drift = record.get("disturbance_drift_m")
+            if isinstance(drift, dict):
+                fields["disturbance_drift_m"] = tuple(
+                    math.inf if drift.get(d) is None else float(drift[d]) for d in DISTURB_DIRECTIONS
+                )
         return TrialResult(
             candidate_id=int(record["id"]),
             mode=record["mode"],
@@ -206,6 +260,10 @@ class TrialState:
     second_half_score: MotionScore | None = None
     steps: int = 0
     wall_time_s: float = 0.0
+    held: "_HoldEnd | None" = None
+    """Set when the hold ended as a grasp and the disturbance pushes follow: the result of the hold."""
+    disturb_failed: list[str] = field(default_factory=list)
+    disturb_drift_m: list[float] = field(default_factory=list)
 
     @property
     def done(self) -> bool:
@@ -259,13 +317,35 @@ class TrialState:
         return score_motion(self.times_s, self.positions_m, self.quats, self.scene.config.score)
 
 
-def start_trial(scene: Scene, candidate: Candidate, *, data: mujoco.MjData | None = None) -> TrialState:
-    """Place the object at the candidate pose and run the penetration pre-check (no stepping)."""
+@dataclass(eq=False)
+class _HoldEnd:
+    """The trial as it stood at the end of the hold (what its result reports), and the state to push from."""
+
+    outcome: str
+    reason: str
+    settled_gripper_T_object: Pose
+    end_time_s: float
+    object_z_m: float
+    saved: np.ndarray
+    """MjData integration state (without the time) at the end of the hold; each push starts from it."""
+    com_m: np.ndarray
+    """Object centre of mass in g_ref at the end of the hold."""
+    world_R_gripper: np.ndarray
+    push_warnings: int = 0
+    """Bad-qacc warnings counted when the current push began."""
+
+
+def start_trial(
+    scene: Scene, candidate: Candidate, *, data: mujoco.MjData | None = None, disturb: bool | None = None
+) -> TrialState:
+    """Place the object at the candidate pose and run the penetration pre-check (no stepping).
+
+    `disturb` turns the disturbance test on or off for this trial (default: `trial.disturb`)."""
     begin = time.perf_counter()
     data = data if data is not None else scene.new_data()
     inner = candidate.mode == "inner"
     scene.place_object(data, candidate.gripper_T_object, closed=inner)
-    schedule = Schedule.from_scene(scene)
+    schedule = Schedule.from_scene(scene, disturb=disturb)
     state = TrialState(scene=scene, candidate=candidate, data=data, schedule=schedule)
     state.records = np.zeros((schedule.hold_end + 2, 8))
     state.start_object_z_m = float(data.qpos[scene.object_qpos.start + 2])
@@ -302,6 +382,8 @@ def step_trial(state: TrialState) -> TrialState:
     """Advance the trial by one tick (controls, physics, recording, checks). No-op once done."""
     if state.done:
         return state
+    if state.held is not None:
+        return _step_disturbance(state)
     begin = time.perf_counter()
     scene, data, schedule, tick = state.scene, state.data, state.schedule, state.tick
     model = scene.model
@@ -371,7 +453,70 @@ def _score(state: TrialState) -> None:
         f"score {full.score:.3f} (v {full.speed_m_s * 1e3:.2f} mm/s, ω {full.angular_speed_rad_s:.3f} rad/s); "
         f"second half {second.score:.3f}"
     )
+    if state.schedule.disturb_ticks > 0 and outcome in (GOOD, DISCOVERY):
+        _begin_disturbance(state, outcome, reason)
+        return
     _finish(state, outcome, reason)
+
+
+def _begin_disturbance(state: TrialState, outcome: str, reason: str) -> None:
+    """Keep the result of the hold and the state to push from; the pushes follow tick by tick."""
+    scene, data = state.scene, state.data
+    saved = np.empty(mujoco.mj_stateSize(scene.model, _DISTURB_STATE))
+    mujoco.mj_getState(scene.model, data, saved, _DISTURB_STATE)
+    com, quat = np.empty(3), np.empty(4)
+    scene.object_in_gripper(data, com, quat)
+    state.held = _HoldEnd(
+        outcome=outcome,
+        reason=reason,
+        settled_gripper_T_object=state.gripper_T_object(),
+        end_time_s=float(data.time),
+        object_z_m=float(data.qpos[scene.object_qpos.start + 2]),
+        saved=saved,
+        com_m=com,
+        world_R_gripper=data.xmat[scene.g_ref_body].reshape(3, 3).copy(),
+    )
+    state.disturb_drift_m = [0.0] * len(DISTURB_DIRECTIONS)
+
+
+def _step_disturbance(state: TrialState) -> TrialState:
+    """One tick of the disturbance pushes (part of `step_trial`)."""
+    begin = time.perf_counter()
+    scene, data, schedule, held = state.scene, state.data, state.schedule, state.held
+    model, tick = scene.model, state.tick
+    direction = schedule.disturb_direction(tick)
+    badqacc = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+    if (tick - schedule.hold_end) % schedule.disturb_ticks == 0:
+        mujoco.mj_setState(model, data, held.saved, _DISTURB_STATE)  # every push starts from the end of the hold
+        held.push_warnings = badqacc.number
+    state.phase = DISTURB
+    data.ctrl[scene.finger_actuator] = schedule.finger_ctrl(tick, inner=state.inner)
+    data.ctrl[scene.lift_actuator] = schedule.lift_target_m(tick)
+    force_n = schedule.disturb_force_mg * scene.object_weight_n
+    data.xfrc_applied[scene.object_body, :3] = force_n * (held.world_R_gripper @ _DISTURB_AXES[direction])
+    data.xfrc_applied[scene.object_body, 3:] = 0.0
+    mujoco.mj_step(model, data, nstep=schedule.steps_per_tick)
+    state.steps += schedule.steps_per_tick
+    state.tick = tick = tick + 1
+
+    failed = False
+    if badqacc.number > held.push_warnings or not np.isfinite(data.qpos).all():
+        failed = True
+        state.disturb_drift_m[direction] = math.inf
+    else:
+        com, quat = np.empty(3), np.empty(4)
+        scene.object_in_gripper(data, com, quat)
+        drift = mujoco.mju_dist3(com, held.com_m)
+        state.disturb_drift_m[direction] = max(state.disturb_drift_m[direction], drift)
+        failed = drift > scene.config.trial.fall_distance_m
+    if failed:
+        state.disturb_failed.append(DISTURB_DIRECTIONS[direction])
+        state.tick = tick = schedule.hold_end + (direction + 1) * schedule.disturb_ticks  # on to the next push
+    if tick >= schedule.disturb_end:
+        data.xfrc_applied[scene.object_body] = 0.0
+        _finish(state, held.outcome, held.reason)  # the hold's outcome and reason, whatever the pushes did
+    state.wall_time_s += time.perf_counter() - begin
+    return state
 
 
 def _finish(state: TrialState, outcome: str, reason: str) -> TrialState:
@@ -388,6 +533,30 @@ def trial_result(state: TrialState) -> TrialResult:
     full, second = state.full_score, state.second_half_score
     scored = full is not None and state.outcome in (GOOD, DISCOVERY, BAD)
     contact_time = float(state.records[0, 0]) if state.num_records else None
+    held = state.held
+    if held is not None:
+        return TrialResult(
+            candidate_id=state.candidate.id,
+            mode=state.candidate.mode,
+            outcome=state.outcome or "",
+            reason=state.reason,
+            score=full.score,
+            translation_score=full.translation_score,
+            rotation_score=full.rotation_score,
+            score_second_half=second.score,
+            speed_m_s=_finite(full.speed_m_s),
+            angular_speed_rad_s=_finite(full.angular_speed_rad_s),
+            settled_gripper_T_object=held.settled_gripper_T_object,
+            contact_time_s=contact_time,
+            end_time_s=held.end_time_s,
+            lift_m=held.object_z_m - state.start_object_z_m,
+            max_drift_m=state.max_drift_m,
+            steps=state.steps,
+            wall_time_s=state.wall_time_s,
+            disturbance_passed=not state.disturb_failed,
+            disturbance_failed=tuple(d for d in DISTURB_DIRECTIONS if d in state.disturb_failed),
+            disturbance_drift_m=tuple(state.disturb_drift_m),
+        )
     return TrialResult(
         candidate_id=state.candidate.id,
         mode=state.candidate.mode,
@@ -415,9 +584,11 @@ def _finite(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def run_trial(scene: Scene, candidate: Candidate, *, data: mujoco.MjData | None = None) -> TrialResult:
+def run_trial(
+    scene: Scene, candidate: Candidate, *, data: mujoco.MjData | None = None, disturb: bool | None = None
+) -> TrialResult:
     """Validate one candidate: start, step to the end (or the early exit), return the result."""
-    state = start_trial(scene, candidate, data=data)
+    state = start_trial(scene, candidate, data=data, disturb=disturb)
     while not state.done:
         step_trial(state)
     return trial_result(state)

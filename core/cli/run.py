@@ -18,6 +18,7 @@ from core.cli.common import (
     object_path,
     print_summary,
 )
+from core.cli.robustness import TrialProgress, add_robustness_arguments, apply_robustness_arguments, print_robustness
 from core.grippers import load_gripper
 from core.jobs import Job, run_job
 from core.pipeline import RunFolder, default_run_dir
@@ -30,25 +31,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the main job: sample candidates on a mesh and validate them all on all cores",
         description="Prepare the object, sample GPD-style candidates, validate every one in MuJoCo on all "
         "cores (HMT; --workers 1 is HST), and write the run folder: candidates.jsonl (as each finishes), "
-        f"grasps.xml, summary.json. With no OBJECT it runs the bundled {DEFAULT_OBJECT.name} with the default gripper.",
+        f"grasps.xml, summary.json. With no OBJECT it runs the bundled {DEFAULT_OBJECT.name} with the default gripper. "
+        "--robustness K adds K perturbed re-trials per good/discovery grasp (robustness.jsonl, and the figures in "
+        "the three files); --disturb adds the disturbance test.",
     )
     add_object_argument(parser, optional=True)
     add_gripper_argument(parser)
     add_sampler_arguments(parser)
     add_executor_arguments(parser)
     add_config_arguments(parser)
+    add_robustness_arguments(parser, trials_default="default: 0, none")
     parser.add_argument("--out", metavar="DIR", help="run folder (default: out/<object>__<gripper>/)")
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Sample and validate; an empty candidate set is a normal outcome (exit 0, empty grasps.xml)."""
-    config = config_from_args(args)
+    config = apply_robustness_arguments(config_from_args(args), args)
     path = object_path(args)
     gripper = load_gripper(args.gripper)
     folder = RunFolder(Path(args.out) if args.out else default_run_dir(path.stem, gripper.name))
     executor, workers = executor_from_args(args)
     progress = Progress(0)
+    retrial_progress = TrialProgress()
     try:
         with executor:
             report = run_job(
@@ -58,8 +63,11 @@ def run(args: argparse.Namespace) -> int:
                 workers=workers,
                 resume=args.resume,
                 progress=progress,
+                robustness_progress=retrial_progress,
             )
     finally:
         progress.close()
+        retrial_progress.close()
+    print_robustness(report.summary)
     print_summary(report.summary, folder.path)
     return 0

@@ -1,0 +1,32 @@
+"""`graspstudio bench [--quick]`: the fixed benchmark; writes bench/results.json and BENCHMARKS.md."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from core.bench import run_bench
+from core.bench_report import write_results
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `bench` command."""
+    parser = subparsers.add_parser(
+        "bench",
+        help="run the fixed, seeded benchmark and write bench/results.json and BENCHMARKS.md",
+        description="Benchmark every stage on the bundled objects (default gripper; bar and cylinder with the "
+        "Robotiq 2F-85 when available): object preparation cold and cached, sampling, validation with 1 and all "
+        "workers against the engine floor (mujoco.rollout, no Python per step), peak RSS per worker, scaling "
+        "from 1,000 to 10,000 candidates, recording. Medians of repeated runs.",
+    )
+    parser.add_argument("--quick", action="store_true", help="a small workload (one repeat) for a smoke check")
+    parser.add_argument("--out", metavar="DIR", default=".", help="where bench/results.json and BENCHMARKS.md go (default: .)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run and write the results."""
+    results = run_bench(quick=args.quick)
+    json_path, markdown_path = write_results(results, Path(args.out))
+    print(f"wrote {json_path} and {markdown_path}")
+    return 0

@@ -1,0 +1,163 @@
+"""`graspstudio robustness RUN_DIR`: add robustness (perturbed re-trials) and disturbance figures to a run
+folder; also the robustness flags that `graspstudio run` shares."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from core.config import Config
+from core.errors import ConfigError
+from core.robustness import DEFAULT_TRIALS, check_robustness_config, parse_pose_noise
+from core.trial import TrialResult
+
+
+def add_robustness_arguments(parser: argparse.ArgumentParser, *, trials_default: str) -> None:
+    """--robustness K, --pose-noise, --param-noise, --robustness-seed, --disturb, --min-robustness."""
+    group = parser.add_argument_group("robustness (perturbed re-trials of each good/discovery grasp)")
+    group.add_argument(
+        "--robustness", type=int, metavar="K", default=None,
+        help=f"K re-trials per grasp with the gripper pose, friction and mass perturbed; the grasp's robustness is "
+        f"the fraction that stay good or discovery ({trials_default})",
+    )
+    group.add_argument(
+        "--pose-noise", metavar="LEN,ANGLE", default=None,
+        help="σ of the gripper pose error per axis of g_ref, units mm|m and deg|rad (default: 2mm,3deg)",
+    )
+    group.add_argument(
+        "--param-noise", type=float, metavar="F", default=None,
+        help="friction and object mass each scaled by a factor uniform in [1-F, 1+F] (default: 0.3)",
+    )
+    group.add_argument("--robustness-seed", type=int, metavar="S", default=None, help="seed of the re-trials' noise (default: 0)")
+    group.add_argument(
+        "--disturb", action="store_true",
+        help="disturbance test after the hold: push the object with m·g along ±x, ±y, ±z of the gripper for 0.3 s each "
+        "(trial.disturb_force_mg, trial.disturb_duration_s); record which directions let it move more than fall_distance_m",
+    )
+    group.add_argument(
+        "--min-robustness", type=float, metavar="R", default=None,
+        help="only grasps with robustness >= R go into grasps.xml (all stay in candidates.jsonl; default: 0)",
+    )
+
+
+def apply_robustness_arguments(config: Config, args: argparse.Namespace, *, default_trials: int | None = None) -> Config:
+    """The config with the robustness flags that were given put in (checked)."""
+    changes: dict[str, Any] = {}
+    if args.robustness is not None:
+        changes["trials"] = args.robustness
+    elif default_trials is not None and config.robustness.trials == 0:
+        changes["trials"] = default_trials
+    if args.pose_noise is not None:
+        changes["pose_noise_m"], changes["pose_noise_deg"] = parse_pose_noise(args.pose_noise)
+    if args.param_noise is not None:
+        changes["param_noise_fraction"] = args.param_noise
+    if args.robustness_seed is not None:
+        changes["seed"] = args.robustness_seed
+    if args.min_robustness is not None:
+        changes["min_robustness"] = args.min_robustness
+    robustness = dataclasses.replace(config.robustness, **changes)
+    check_robustness_config(robustness)
+    trial = dataclasses.replace(config.trial, disturb=True) if args.disturb else config.trial
+    return config.replace(robustness=robustness, trial=trial)
+
+
+class TrialProgress:
+    """Progress of the re-trials: a bar on a terminal, plain lines in logs."""
+
+    def __init__(self, label: str = "robustness", stream: Any = None) -> None:
+        self.stream = stream or sys.stderr
+        self.label = label
+        self._bar = None
+        self._last_line = 0.0
+
+    def __call__(self, done: int, total: int, result: TrialResult) -> None:
+        if self._bar is None and self.stream.isatty():
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=self.label, unit="trial", file=self.stream)
+        if self._bar is not None:
+            self._bar.n = done
+            self._bar.refresh()
+            return
+        now = time.monotonic()
+        if done == total or now - self._last_line >= 2.0:
+            self._last_line = now
+            print(f"{self.label}: {done}/{total} re-trials", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def print_robustness(summary: dict[str, Any]) -> None:
+    """The robustness and disturbance lines of a run's summary (nothing when neither ran)."""
+    block = summary.get("robustness")
+    if block:
+        mean = "-" if block["mean"] is None else f"{block['mean']:.3f}"
+        median = "-" if block["median"] is None else f"{block['median']:.3f}"
+        print(
+            f"robustness: {block['grasps']} grasps x {block['trials_per_grasp']} re-trials, mean {mean}, median {median}; "
+            f"{block['at_least_min_robustness']} with robustness >= {block['min_robustness']:g}"
+            + (f", {block['grasps_written']} in grasps.xml" if "grasps_written" in block else "")
+        )
+        print(f"robustness histogram (0-1, 10 bins): {' '.join(map(str, block['histogram']['counts']))}")
+        if block.get("time_per_grasp_s") is not None:
+            print(f"robustness wall {block['wall_s']:.2f} s, {block['time_per_grasp_s']:.4f} s per grasp")
+    disturbance = summary.get("disturbance")
+    if disturbance:
+        failed = ", ".join(f"{d} {n}" for d, n in disturbance["failed_by_direction"].items() if n) or "none"
+        print(f"disturbance: {disturbance['passed']}/{disturbance['tested']} grasps passed; failures by direction: {failed}")
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `robustness` command."""
+    parser = subparsers.add_parser(
+        "robustness",
+        help="add robustness (perturbed re-trials) and disturbance figures to a run folder (resumable)",
+        description="For every good/discovery grasp of a run folder, run K re-trials with the gripper pose, "
+        "friction and object mass perturbed, and (--disturb) the disturbance test; add the figures to "
+        "candidates.jsonl, grasps.xml and summary.json. Re-trials are appended to robustness.jsonl as they "
+        "finish: running the command again (after a kill, or with a larger K) does not redo them. The object, "
+        "gripper and configuration come from the folder's run.json; the noise settings default to the ones "
+        "it already holds.",
+    )
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (made by run or validate)")
+    add_robustness_arguments(parser, trials_default=f"default: the run's own, else {DEFAULT_TRIALS}")
+    parser.add_argument(
+        "--workers", type=int, metavar="N", default=None, help="worker processes (default: all cores; 1 = this process only)"
+    )
+    parser.add_argument(
+        "--executor", choices=("process", "ray"), default="process",
+        help="where trials run: worker processes on this machine, or a Ray cluster (pip install 'graspstudio[ray]')",
+    )
+    parser.add_argument("--ray-address", metavar="ADDR", help="Ray cluster to join (default: start a local one)")
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Re-trials into the run folder; then grasps.xml and summary.json are rewritten."""
+    from core.cli.common import executor_from_args
+    from core.pipeline import RunFolder, add_robustness
+
+    folder = RunFolder(Path(args.run_dir))
+    spec = folder.read_run_info()
+    if args.robustness is not None and args.robustness < 1:
+        raise ConfigError(f"--robustness must be at least 1, got {args.robustness}")
+    config = apply_robustness_arguments(spec.config, args, default_trials=DEFAULT_TRIALS)
+    executor, _ = executor_from_args(args)
+    progress = TrialProgress()
+    try:
+        with executor:
+            report = add_robustness(folder, config=config, executor=executor, progress=progress)
+    finally:
+        progress.close()
+    print_robustness(report.summary)
+    mismatches = report.summary.get("disturbance", {}).get("rerun_mismatches")
+    if mismatches:
+        print(f"warning: the disturbance re-runs did not reproduce the stored trials of candidates {mismatches}")
+    print(f"run folder: {folder.path}")
+    return 0

@@ -1,0 +1,83 @@
+"""The hand-authored ground truth: a list of manual grasps with add, delete and undo, saved as a
+grasps.xml (kind `manual`) in the run folder through core's grasp file writer and reader."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from core.config import Config
+from core.grasp_file import Grasp, read_grasps
+from core.objects import PreparedObject
+from core.pipeline import write_grasp_set
+from core.transforms import Pose
+
+DEFAULT_FILE = "ground_truth.xml"
+MAX_UNDO = 100
+
+
+@dataclass(eq=False)
+class GroundTruth:
+    """Authored grasps; every change can be undone (add, delete, load, clear)."""
+
+    grasps: list[Grasp] = field(default_factory=list)
+    _history: list[list[Grasp]] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.grasps)
+
+    def _remember(self) -> None:
+        self._history.append(list(self.grasps))
+        del self._history[:-MAX_UNDO]
+
+    @property
+    def can_undo(self) -> bool:
+        """Whether there is a change to undo."""
+        return bool(self._history)
+
+    def add(self, gripper_T_object: Pose, *, mode: str = "outer", opening_m: float | None = None,
+            score: float | None = None, note: str = "") -> Grasp:
+        """Append a manual grasp (the object pose in g_ref, as every grasp file stores it)."""
+        self._remember()
+        extra = {"note": note} if note else {}
+        grasp = Grasp(id=len(self.grasps), kind="manual", mode=mode, gripper_T_object=gripper_T_object,
+                      score=score, opening_m=opening_m, extra=extra)
+        self.grasps.append(grasp)
+        return grasp
+
+    def delete(self, index: int) -> Grasp:
+        """Remove the grasp at `index` (IndexError when there is none)."""
+        if not 0 <= index < len(self.grasps):
+            raise IndexError(f"no authored grasp at index {index} (there are {len(self.grasps)})")
+        self._remember()
+        return self.grasps.pop(index)
+
+    def clear(self) -> None:
+        """Remove every grasp."""
+        if self.grasps:
+            self._remember()
+            self.grasps = []
+
+    def undo(self) -> bool:
+        """Revert the last change; False when there is nothing to undo."""
+        if not self._history:
+            return False
+        self.grasps = self._history.pop()
+        return True
+
+    def renumbered(self) -> list[Grasp]:
+        """The grasps with ids 0..n-1 and kind manual (what a saved file holds)."""
+        return [replace(g, id=i, kind="manual") for i, g in enumerate(self.grasps)]
+
+    def save(self, path: Path, *, prepared: PreparedObject, gripper_name: str, config: Config) -> Path:
+        """Write the grasps as grasps.xml (kind manual) at `path`, atomically."""
+        write_grasp_set(path, prepared=prepared, gripper_name=gripper_name, config=config, grasps=self.renumbered())
+        return path
+
+    def load(self, path: Path, *, undoable: bool = True) -> int:
+        """Replace the list with the grasps of a grasp file; returns how many were read."""
+        grasp_set = read_grasps(path)
+        if undoable:
+            self._remember()
+        self.grasps = list(grasp_set.grasps)
+        return len(self.grasps)

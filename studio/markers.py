@@ -1,0 +1,161 @@
+"""The candidate set as the studio shows it: arrays for one batched marker set, outcome colours, filters.
+
+Everything here is plain numpy (no viser), vectorised, so that 10,000 candidates load and re-filter in
+milliseconds; the candidates panel turns the filtered rows into one batched mesh.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from core.candidates import Candidate
+from core.score import BAD, COLLISION, DISCOVERY, FALL, GOOD, NO_CONTACT, UNSTABLE
+from core.trial import TrialResult
+from core.visual import object_T_gripper_arrays
+
+NOT_VALIDATED = "not_validated"
+CATEGORIES = (NOT_VALIDATED, GOOD, DISCOVERY, BAD, FALL, COLLISION, NO_CONTACT, UNSTABLE)
+"""Marker categories, in the order the filters list them."""
+COLOURS: dict[str, tuple[int, int, int]] = {
+    # Saturated: the viewer's lighting washes colours out.
+    NOT_VALIDATED: (120, 120, 120),  # grey
+    GOOD: (0, 150, 40),  # green
+    DISCOVERY: (20, 80, 225),  # blue
+    BAD: (240, 110, 0),  # orange
+    FALL: (210, 20, 20),  # red
+    COLLISION: (125, 40, 190),  # purple
+    NO_CONTACT: (125, 40, 190),  # purple
+    UNSTABLE: (30, 30, 30),  # near black
+}
+_CODE = {name: code for code, name in enumerate(CATEGORIES)}
+_PALETTE = np.array([COLOURS[name] for name in CATEGORIES], dtype=np.uint8)
+MODE_FILTERS = ("all", "outer", "inner")
+
+
+def category_code(outcome: str | None) -> int:
+    """Integer code of an outcome (None or an unknown outcome: not validated)."""
+    return _CODE.get(outcome or NOT_VALIDATED, 0)
+
+
+@dataclass(frozen=True)
+class Filter:
+    """Which candidates are shown: outcome categories, mode, minimum score.
+
+    A minimum score above 0 hides candidates that have no score yet (not validated).
+    """
+
+    outcomes: frozenset[str] = frozenset(CATEGORIES)
+    mode: str = "all"
+    min_score: float = 0.0
+
+    def __post_init__(self) -> None:
+        unknown = set(self.outcomes) - set(CATEGORIES)
+        if unknown:
+            raise ValueError(f"unknown outcome categories {sorted(unknown)} (known: {', '.join(CATEGORIES)})")
+        if self.mode not in MODE_FILTERS:
+            raise ValueError(f"mode filter must be one of {MODE_FILTERS}, got {self.mode!r}")
+
+
+@dataclass(eq=False)
+class CandidateSet:
+    """Candidates and what is known about them, as arrays (row = position in `candidates`)."""
+
+    candidates: list[Candidate] = field(default_factory=list)
+    results: list[TrialResult | None] = field(default_factory=list)
+    positions: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    """object_T_gripper positions (the gripper in the object frame = the studio's world frame)."""
+    wxyzs: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    openings_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Opening at contact (NaN when the sampler gave none)."""
+    inner: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    codes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    scores: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Score of each validated candidate (NaN when not validated)."""
+    row_of_id: dict[int, int] = field(default_factory=dict)
+
+    @staticmethod
+    def build(candidates: Sequence[Candidate], results: Iterable[TrialResult] = ()) -> "CandidateSet":
+        """Arrays for `candidates`, with any results already known (matched by candidate id)."""
+        candidates = list(candidates)
+        positions, wxyzs = object_T_gripper_arrays([c.gripper_T_object for c in candidates])
+        n = len(candidates)
+        out = CandidateSet(
+            candidates=candidates,
+            results=[None] * n,
+            positions=positions,
+            wxyzs=wxyzs,
+            openings_m=np.array([np.nan if c.opening_m is None else c.opening_m for c in candidates], dtype=float),
+            inner=np.array([c.mode == "inner" for c in candidates], dtype=bool),
+            codes=np.zeros(n, dtype=np.int8),
+            scores=np.full(n, np.nan),
+            row_of_id={c.id: row for row, c in enumerate(candidates)},
+        )
+        for result in results:
+            out.set_result(result)
+        return out
+
+    def __len__(self) -> int:
+        return len(self.candidates)
+
+    def set_result(self, result: TrialResult) -> int | None:
+        """Record a trial result; returns its row (None when the candidate is not in the set)."""
+        row = self.row_of_id.get(result.candidate_id)
+        if row is None:
+            return None
+        self.results[row] = result
+        self.codes[row] = category_code(result.outcome)
+        self.scores[row] = result.score
+        return row
+
+    def clear_results(self) -> None:
+        """Forget every result (before validating again)."""
+        self.results = [None] * len(self)
+        self.codes[:] = 0
+        self.scores[:] = np.nan
+
+    def mask(self, flt: Filter) -> np.ndarray:
+        """Boolean mask of the candidates the filter shows."""
+        allowed = np.zeros(len(CATEGORIES), dtype=bool)
+        allowed[[_CODE[name] for name in flt.outcomes]] = True
+        keep = allowed[self.codes] if len(self) else np.zeros(0, dtype=bool)
+        if flt.mode == "outer":
+            keep &= ~self.inner
+        elif flt.mode == "inner":
+            keep &= self.inner
+        if flt.min_score > 0.0:
+            with np.errstate(invalid="ignore"):
+                keep &= self.scores >= flt.min_score
+        return keep
+
+    def rows(self, flt: Filter) -> np.ndarray:
+        """Rows the filter shows, in candidate order."""
+        return np.flatnonzero(self.mask(flt))
+
+    def colours(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """(k, 3) uint8 outcome colours of `rows` (default: all)."""
+        codes = self.codes if rows is None else self.codes[rows]
+        return _PALETTE[codes]
+
+    def counts(self, rows: np.ndarray | None = None) -> dict[str, int]:
+        """Number of candidates per category (of `rows`, default all)."""
+        codes = self.codes if rows is None else self.codes[rows]
+        tally = np.bincount(codes.astype(np.int64), minlength=len(CATEGORIES))
+        return {name: int(tally[code]) for code, name in enumerate(CATEGORIES)}
+
+    def outcome_counts(self) -> dict[str, int]:
+        """Counts per trial outcome of the validated candidates (the keys of summary.json's outcomes)."""
+        counts = self.counts()
+        counts.pop(NOT_VALIDATED)
+        return counts
+
+    def instance_scales(self, rows: np.ndarray, reference_opening_m: float) -> np.ndarray:
+        """(k, 3) per-instance scales: x stretches the marker (drawn at `reference_opening_m`) to each
+        candidate's opening; candidates without one keep the reference."""
+        openings = self.openings_m[rows]
+        factor = np.where(np.isfinite(openings), np.maximum(openings, 0.004) / reference_opening_m, 1.0)
+        scales = np.ones((len(rows), 3), dtype=np.float32)
+        scales[:, 0] = factor
+        return scales

@@ -1,0 +1,1 @@
+"""The studio's panels, one module each: candidates, playback, authoring, recording."""

@@ -1,0 +1,114 @@
+"""What the studio is working on: one object, one gripper, its compiled scene, its run folder and its
+candidates (with whatever results are known). No viser here: a session can be built and tested alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from core.candidates import Candidate, read_candidates, write_candidates
+from core.config import Config
+from core.errors import InputError
+from core.executors import SceneSpec
+from core.fileio import read_jsonl
+from core.grippers import Gripper, load_gripper
+from core.objects import PreparedObject, prepare_object
+from core.pipeline import RunFolder, default_run_dir
+from core.scene import Scene, build_scene
+from core.trial import TrialResult
+
+CANDIDATES_JSON = "candidates.json"
+"""The studio keeps its sampled candidates in the run folder (the `graspstudio sample` file format)."""
+_CANDIDATE_KEYS = ("id", "mode", "gripper_T_object", "opening_m", "antipodal", "source")
+
+
+@dataclass(eq=False)
+class Session:
+    """One object + gripper: the scene the trials run in and the run folder the studio writes to."""
+
+    spec: SceneSpec
+    prepared: PreparedObject
+    gripper: Gripper
+    scene: Scene
+    folder: RunFolder
+    candidates: list[Candidate]
+    results: list[TrialResult]
+
+    @property
+    def candidates_json(self) -> Path:
+        """Where the studio saves its sampled candidates."""
+        return self.folder.path / CANDIDATES_JSON
+
+    @staticmethod
+    def for_object(object_path: str | Path, *, gripper: str, config: Config | None = None,
+                   out_root: str | Path = "out", run_dir: str | Path | None = None) -> "Session":
+        """A session on a mesh file; the run folder is `run_dir` or `<out_root>/<object>__<gripper>/`.
+
+        Candidates and results already in that run folder are loaded.
+        """
+        config = config or Config()
+        object_path = Path(object_path).resolve()
+        prepared = prepare_object(object_path, config.object)
+        gripper_model = load_gripper(gripper)
+        folder = RunFolder(Path(run_dir) if run_dir is not None else default_run_dir(prepared.name, gripper_model.name, out_root))
+        spec = SceneSpec(object_path=str(object_path), gripper=gripper, config=config)
+        session = Session(spec=spec, prepared=prepared, gripper=gripper_model,
+                          scene=build_scene(prepared, gripper_model, config), folder=folder, candidates=[], results=[])
+        session.candidates, session.results = load_run_candidates(folder)
+        return session
+
+    @staticmethod
+    def for_run(run_dir: str | Path) -> "Session":
+        """A session on an existing run folder (its run.json names the object, gripper and config)."""
+        folder = RunFolder(Path(run_dir))
+        spec = folder.read_run_info()
+        if not Path(spec.object_path).exists():
+            raise InputError(f"the run's object file {spec.object_path} no longer exists", path=folder.run_json)
+        return Session.for_object(spec.object_path, gripper=spec.gripper, config=spec.config, run_dir=folder.path)
+
+    def save_candidates(self, candidates: list[Candidate]) -> None:
+        """Make `candidates` the session's set (results forgotten) and keep them in the run folder."""
+        self.folder.path.mkdir(parents=True, exist_ok=True)
+        write_candidates(self.candidates_json, candidates)
+        self.candidates, self.results = list(candidates), []
+
+
+def is_run_folder(path: str | Path) -> bool:
+    """A folder with a run.json."""
+    return (Path(path) / "run.json").is_file()
+
+
+def _candidate_from_record(record: dict[str, Any], where: str, path: Path) -> Candidate:
+    return Candidate.from_dict({k: record[k] for k in _CANDIDATE_KEYS if k in record}, where=where, path=path)
+
+
+def load_run_candidates(folder: RunFolder) -> tuple[list[Candidate], list[TrialResult]]:
+    """The candidates of a run folder and their results: candidates.jsonl (validated ones, with results)
+    plus the studio's candidates.json (candidates not validated yet)."""
+    candidates: dict[int, Candidate] = {}
+    results: list[TrialResult] = []
+    saved = folder.path / CANDIDATES_JSON
+    if saved.is_file():
+        for candidate in read_candidates(saved):
+            candidates[candidate.id] = candidate
+    if folder.candidates_jsonl.is_file():
+        for line, record in enumerate(read_jsonl(folder.candidates_jsonl), start=1):
+            where = f"line {line}"
+            try:
+                candidate = _candidate_from_record(record, where, folder.candidates_jsonl)
+                result = TrialResult.from_dict(record)
+            except (KeyError, TypeError, ValueError) as exc:
+                raise InputError(f"{where}: not a candidate record ({exc})", path=folder.candidates_jsonl) from None
+            candidates.setdefault(candidate.id, candidate)
+            results.append(result)
+    return sorted(candidates.values(), key=lambda c: c.id), results
+
+
+def find_run_folders(root: str | Path) -> list[Path]:
+    """Run folders (with a run.json) directly under `root`, sorted by name."""
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    return sorted(p for p in root.iterdir() if p.is_dir() and is_run_folder(p))

@@ -1,0 +1,254 @@
+"""End to end in a real browser: Playwright driving Debian's chromium (installed by `make test`) against
+a studio served in-process. Clicks, slider/text edits and gizmo drags go through the real viser client.
+
+The 3D view is WebGL rendered by SwiftShader (software); screen positions of markers and of the gizmo
+are computed from the camera the browser reports to the server.
+"""
+
+from __future__ import annotations
+
+import io
+import shutil
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
+
+from core.grasp_file import read_grasps
+from core.transforms import quat_to_matrix
+from studio.markers import COLOURS
+from studio_fixtures import SMALL_SET_OUTCOMES, make_studio, small_candidates, wait_for
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = [
+    "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking",
+    "--disable-component-update", "--disable-sync", "--no-first-run",
+]
+VIEWPORT = {"width": 1280, "height": 860}
+# viser's client receives on a Web Worker and posts each websocket message (a batch of updates) to the
+# page; this records when the page gets each batch, and the page's animation frames.
+COUNTERS = """
+(() => {
+  const Original = window.Worker;
+  window.__batches = [];
+  window.__frames = [];
+  window.Worker = class extends Original {
+    constructor(...args) {
+      super(...args);
+      this.addEventListener("message", () => window.__batches.push(performance.now()));
+    }
+  };
+  const tick = (t) => { window.__frames.push(t); requestAnimationFrame(tick); };
+  requestAnimationFrame(tick);
+})();
+"""
+
+playwright_api = pytest.importorskip("playwright.sync_api", reason="Playwright (the test extra) is not installed")
+pytestmark = pytest.mark.skipif(
+    not Path(CHROMIUM).exists() and shutil.which("chromium") is None,
+    reason=f"Debian chromium is not installed at {CHROMIUM} (`make test` installs it)",
+)
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    studio = make_studio(tmp_path_factory.mktemp("out"), workers=2)  # Validate all with 2 worker processes
+    studio.candidates.set_candidates(small_candidates())
+    yield studio
+    studio.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        yield browser
+        browser.close()
+
+
+class Tab:
+    """One browser tab on the studio, counting the update batches it receives."""
+
+    def __init__(self, browser, studio) -> None:
+        self.studio = studio
+        before = set(studio.server.get_clients())
+        self.page = browser.new_page(viewport=VIEWPORT)
+        self.page.add_init_script(COUNTERS)
+        self.page.goto(studio.url)
+        new = wait_for(lambda: set(studio.server.get_clients()) - before, timeout=60)
+        self.client = studio.server.get_clients()[next(iter(new))]
+        self.page.locator("canvas").first.wait_for(timeout=30_000)
+
+    def now_ms(self) -> float:
+        return self.page.evaluate("performance.now()")
+
+    def rates(self, begin_ms: float, end_ms: float) -> tuple[float, float]:
+        """(update batches received per second, animation frames per second) between two page times."""
+        counts = self.page.evaluate(
+            "([a, b]) => [window.__batches.filter(t => t >= a && t <= b).length,"
+            " window.__frames.filter(t => t >= a && t <= b).length]", [begin_ms, end_ms])
+        seconds = (end_ms - begin_ms) / 1000.0
+        return counts[0] / seconds, counts[1] / seconds
+
+    def tab(self, name: str) -> None:
+        self.page.get_by_role("tab", name=name).click()
+
+    def button(self, name: str):
+        return self.page.get_by_role("button", name=name, exact=True)
+
+    def project(self, point) -> np.ndarray:
+        """Page pixel coordinates of a point of the studio's world frame, from the browser's camera."""
+        camera = self.client.camera
+        rotation = quat_to_matrix(np.asarray(camera.wxyz))
+        p = rotation.T @ (np.asarray(point, dtype=float) - np.asarray(camera.position))
+        height, width = camera.image_height, camera.image_width
+        focal = 0.5 * height / np.tan(0.5 * camera.fov)
+        box = self.page.locator("canvas").first.bounding_box()
+        u = (focal * p[0] / p[2] + 0.5 * width) / width * box["width"] + box["x"]
+        v = (focal * p[1] / p[2] + 0.5 * height) / height * box["height"] + box["y"]
+        return np.array([u, v])
+
+    def drag(self, start, end, steps: int = 12) -> None:
+        mouse = self.page.mouse
+        mouse.move(*start)
+        mouse.down()
+        for k in range(1, steps + 1):
+            mouse.move(*(start + (end - start) * k / steps))
+            time.sleep(0.03)
+        mouse.up()
+
+
+@pytest.fixture(scope="module")
+def tab(browser, studio):
+    tab = Tab(browser, studio)
+    yield tab
+    tab.page.close()
+
+
+def _validated(studio) -> None:
+    if studio.candidates.last_report is None:
+        studio.candidates.validate_all().join(timeout=120)
+
+
+def test_page_connects_and_the_canvas_is_not_blank(tab, studio):
+    import imageio.v3 as iio
+
+    wait_for(lambda: studio.server.get_clients())
+    time.sleep(1.5)  # a few frames of the software renderer
+    png = tab.page.locator("canvas").first.screenshot()
+    pixels = iio.imread(io.BytesIO(png)).astype(float)[..., :3]
+    assert pixels.std() > 10.0, pixels.std()  # the object, markers and grid, not a flat colour
+    assert tab.page.get_by_text("6 candidates").first.is_visible()
+
+
+def test_validate_all_ends_with_the_runs_outcome_counts(tab, studio):
+    tab.tab("Candidates")
+    tab.button("Validate all").click()
+    wait_for(lambda: studio.candidates.validating, timeout=10)
+    report = wait_for(lambda: studio.candidates.last_report if not studio.candidates.validating else None, timeout=120)
+    assert report.summary["workers"] == 2
+    assert [r.outcome for r in studio.candidates.set.results] == SMALL_SET_OUTCOMES
+    assert studio.candidates.set.outcome_counts() == report.summary["outcomes"]
+    colours = studio.candidates.markers.batched_colors
+    assert tuple(colours[0]) == COLOURS["good"] and tuple(colours[2]) == COLOURS["collision"]
+    tab.page.get_by_text("good 3").first.wait_for(timeout=10_000)  # the counts reached the browser
+
+
+def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
+    _validated(studio)
+    panel = studio.candidates
+    tab.tab("Candidates")
+    fingers = studio.session.gripper.finger_geometry
+    row = 1  # the discovery candidate: its marker stands apart from the others
+    rotation = quat_to_matrix(panel.set.wxyzs[row])
+    scale = panel.set.instance_scales(np.array([row]), fingers.max_opening_m)[0]
+    on_finger = np.array([0.5 * fingers.max_opening_m * scale[0] + 0.001, 0.0, -0.8 * fingers.finger_length_m])
+    point = tab.project(rotation @ on_finger + panel.set.positions[row])
+    tab.page.mouse.click(*point)
+    wait_for(lambda: panel.selected_row == row, timeout=10)
+    tab.page.get_by_text(f"Candidate {panel.set.candidates[row].id}").first.wait_for(timeout=10_000)
+    tab.tab("Playback")
+    tab.button("Play").click()
+    wait_for(lambda: studio.playback.player is not None and studio.playback.player.playing, timeout=10)
+    begin = tab.now_ms()
+    result = wait_for(lambda: studio.playback.last_result, timeout=20)
+    end = tab.now_ms()
+    player = studio.playback.player
+    batch = panel.set.results[row]
+    assert result.outcome == batch.outcome == "discovery" and result.score == batch.score
+    assert player.stats.real_time_factor == pytest.approx(1.0, abs=0.05)
+    assert player.stats.updates_per_s >= 30.0
+    # Pose updates reaching the browser while the trial played (one batch per server window).
+    received, drawn = tab.rates(begin, end)
+    print(f"\nserver: {player.stats.updates_per_s:.1f} pose updates/s at real-time factor "
+          f"{player.stats.real_time_factor:.3f}; browser: {received:.1f} update batches/s received, "
+          f"{drawn:.1f} frames/s drawn (software WebGL)")
+    assert received >= 30.0
+    tab.page.get_by_text("Outcome: discovery").first.wait_for(timeout=10_000)
+    tab.button("Stop").click()
+    wait_for(lambda: studio.playback.player is None, timeout=10)
+
+
+def test_dragging_the_gizmo_changes_the_authored_pose(tab, studio):
+    panel = studio.authoring
+    tab.tab("Authoring")
+    tab.page.locator("label", has_text="Show ghost gripper").click()
+    wait_for(lambda: panel.gizmo.visible, timeout=10)
+    time.sleep(1.0)
+    before = panel.pose.matrix.copy()
+    updates = panel.updates
+    scale = panel.gizmo.scale
+    moved = False
+    for axis in range(3):  # the gizmo's translation arrows
+        matrix = panel.pose.matrix
+        start = tab.project(matrix[:3, :3] @ (np.eye(3)[axis] * 0.6 * scale) + matrix[:3, 3])
+        end = tab.project(matrix[:3, :3] @ (np.eye(3)[axis] * 1.0 * scale) + matrix[:3, 3])
+        tab.drag(start, end)
+        try:
+            wait_for(lambda: not np.allclose(panel.pose.matrix, before), timeout=3)
+            moved = True
+            print(f"\ngizmo moved by dragging axis {axis}")
+            break
+        except AssertionError:
+            continue
+    assert moved, "no drag of the gizmo reached the server"
+    assert panel.updates > updates  # the collision check ran on the gizmo's updates
+    assert np.linalg.norm(panel.pose.matrix[:3, 3] - before[:3, 3]) > 1e-3
+
+
+def test_add_to_ground_truth_then_save_writes_grasps_xml(tab, studio):
+    panel = studio.authoring
+    tab.tab("Authoring")
+    authored = panel.pose
+    tab.button("Add to ground truth").click()
+    wait_for(lambda: len(panel.ground_truth) == 1, timeout=10)
+    field = tab.page.locator("div.mantine-Flex-root", has=tab.page.locator("label", has_text="File (in the run folder)"))
+    field.locator("input").last.fill("browser_truth.xml")
+    tab.page.keyboard.press("Enter")
+    wait_for(lambda: panel.file_name.value == "browser_truth.xml", timeout=10)
+    tab.button("Save").click()
+    path = studio.session.folder.path / "browser_truth.xml"
+    wait_for(path.is_file, timeout=10)
+    grasp_set = read_grasps(path)  # the reader validates against the XSD
+    assert len(grasp_set.grasps) == 1 and grasp_set.grasps[0].kind == "manual"
+    assert np.allclose(grasp_set.grasps[0].object_T_gripper.matrix, authored.matrix, atol=1e-9)
+    assert grasp_set.object_sha256 == studio.prepared.sha256
+
+
+def test_two_tabs_share_the_session_and_a_closed_tab_is_harmless(browser, tab, studio):
+    second = Tab(browser, studio)
+    assert len(studio.server.get_clients()) == 2
+    second.page.get_by_text("6 candidates").first.wait_for(timeout=20_000)  # the same session
+    second.page.close()
+    wait_for(lambda: len(studio.server.get_clients()) == 1, timeout=20)
+    # The remaining tab still drives the server.
+    tab.tab("Candidates")
+    shown = len(studio.candidates.rows)
+    tab.page.locator("label", has_text="not validated").click()  # any filter click round-trips
+    tab.page.locator("label", has_text="good").first.click()
+    wait_for(lambda: len(studio.candidates.rows) != shown, timeout=10)
+    tab.page.locator("label", has_text="good").first.click()
+    wait_for(lambda: len(studio.candidates.rows) == shown, timeout=10)

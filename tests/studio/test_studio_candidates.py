@@ -1,0 +1,126 @@
+"""The candidates panel, driven in-process through its viser handles (values set from Python run the
+callbacks; a button's callbacks run when its value is set to True)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
+
+from conftest import bundled
+from core.errors import InputError, ObjectError
+from core.grasp_file import read_grasps
+from studio.markers import COLOURS
+from studio_fixtures import SMALL_SET_OUTCOMES, FakeClickEvent, make_studio, small_candidates, wait_for
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    studio = make_studio(tmp_path_factory.mktemp("out"))
+    yield studio
+    studio.stop()
+
+
+def test_markers_are_one_batched_mesh_coloured_grey(studio):
+    panel = studio.candidates
+    panel.set_candidates(small_candidates())
+    assert panel.markers is not None and len(panel.rows) == 6
+    assert np.array_equal(panel.markers.batched_colors, np.tile(COLOURS["not_validated"], (6, 1)))
+    expected = np.array([c.object_T_gripper.pos for c in panel.set.candidates])
+    assert np.allclose(panel.markers.batched_positions, expected, atol=1e-6)
+    assert "6 candidates" in panel.status.content
+
+
+def test_validate_all_recolours_and_matches_the_run(studio):
+    panel = studio.candidates
+    panel.set_candidates(small_candidates())
+    panel.validate_button.value = True  # the button's click callback
+    wait_for(lambda: panel.last_report is not None and not panel.validating, timeout=60)
+    outcomes = [r.outcome for r in panel.set.results]
+    assert outcomes == SMALL_SET_OUTCOMES
+    summary = json.loads(studio.session.folder.summary_json.read_text())
+    assert panel.set.outcome_counts() == summary["outcomes"]
+    assert tuple(panel.markers.batched_colors[0]) == COLOURS["good"]
+    assert tuple(panel.markers.batched_colors[2]) == COLOURS["collision"]
+    assert len(read_grasps(studio.session.folder.grasps_xml).grasps) == 4  # 3 good + 1 discovery
+    assert "good 3" in panel.status.content and not panel.progress.visible
+
+
+def test_filters_from_the_gui(studio):
+    panel = studio.candidates
+    if panel.last_report is None:
+        test_validate_all_recolours_and_matches_the_run(studio)
+    panel.outcome_boxes["good"].value = False
+    assert [panel.set.results[r].outcome for r in panel.rows] == ["discovery", "collision", "no_contact"]
+    assert len(panel.markers.batched_positions) == 3
+    panel.outcome_boxes["good"].value = True
+    panel.min_score.value = 0.9
+    assert [int(r) for r in panel.rows] == [0, 4, 5]
+    panel.min_score.value = 0.0
+    panel.mode_filter.value = "inner"
+    assert len(panel.rows) == 0 and panel.markers is None and panel.index_slider.disabled
+    panel.mode_filter.value = "all"
+    assert len(panel.rows) == 6
+
+
+def test_select_by_slider_and_by_marker_click(studio):
+    panel = studio.candidates
+    panel.outcome_boxes["good"].value = False  # shown: rows 1, 2, 3
+    try:
+        panel.index_slider.value = 1
+        assert panel.selected_row == 2 and panel.selected_candidate().id == 2
+        assert "Candidate 2" in panel.details.content
+        panel._on_marker_click(FakeClickEvent(instance_index=2))  # instance 2 of the shown markers
+        assert panel.selected_row == 3 and panel.index_slider.value == 2
+        assert np.allclose(panel.selected_frame.position, panel.set.positions[3])
+        panel._on_marker_click(FakeClickEvent(instance_index=None))  # not a marker instance: ignored
+        assert panel.selected_row == 3
+    finally:
+        panel.outcome_boxes["good"].value = True
+    if panel.set.results[3] is not None:
+        assert "no_contact" in panel.details.content and "reason" in panel.details.content
+
+
+def test_generate_with_gui_parameters(studio):
+    panel = studio.candidates
+    panel.num_samples.value = 30
+    panel.max_candidates.value = 7
+    panel.seed.value = 3
+    n = panel.generate()
+    assert 0 < n <= 7 and len(panel.set) == n and panel.selected_row is None
+    assert (studio.session.folder.path / "candidates.json").is_file()
+    assert panel.counts()["not_validated"] == n
+
+
+def test_upload_limits_and_bad_meshes(studio, tmp_path):
+    panel = studio.candidates
+    limit = studio.max_upload_bytes
+    try:
+        studio.max_upload_bytes = 1000
+        with pytest.raises(InputError, match="upload limit"):
+            panel.accept_upload("big.stl", b"x" * 1001)
+    finally:
+        studio.max_upload_bytes = limit
+    with pytest.raises(InputError, match="not a mesh file"):
+        panel.accept_upload("notes.txt", b"hello")
+    with pytest.raises(ObjectError):
+        panel.accept_upload("../../garbage.stl", b"solid nothing\nendsolid\n")
+    assert not (studio.out_root / "garbage__parallel_jaw" / "garbage.stl").exists()
+    assert not any(p.name == "garbage.stl" for p in studio.out_root.parent.rglob("garbage.stl"))
+
+
+def test_upload_of_a_good_mesh_switches_the_session(tmp_path):
+    studio = make_studio(tmp_path)
+    try:
+        session = studio.candidates.accept_upload("my cylinder.stl", bundled("cylinder").read_bytes())
+        assert studio.session is session and session.prepared.name == "my_cylinder"
+        assert session.folder.path == tmp_path / "my_cylinder__parallel_jaw"
+        assert (session.folder.path / "my_cylinder.stl").is_file()
+        assert len(studio.candidates.set) == 0
+        studio.candidates.refresh_run_folders()
+        assert "my_cylinder__parallel_jaw" not in studio.candidates.run_folders.options  # no run.json yet
+    finally:
+        studio.stop()

@@ -1,0 +1,73 @@
+"""`graspstudio studio`: registered through the entry-point group, prints the URL, serves, stops cleanly."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
+
+import signal
+import subprocess
+import time
+import urllib.request
+
+from cli_helpers import GRASPSTUDIO, assert_one_line_error, graspstudio
+from conftest import bundled
+from studio_fixtures import free_port
+
+
+def _start(*args: str, cwd) -> subprocess.Popen:
+    return subprocess.Popen([GRASPSTUDIO, "studio", *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+
+
+def _read_url(proc: subprocess.Popen, timeout: float = 60.0) -> str:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        if line.startswith("open http"):
+            return line.split()[1]
+    proc.kill()
+    raise AssertionError(f"no URL printed; stderr: {proc.stderr.read()}")
+
+
+def test_help_lists_the_studio():
+    proc = graspstudio("--help")
+    assert proc.returncode == 0 and "studio" in proc.stdout
+    proc = graspstudio("studio", "--help")
+    assert proc.returncode == 0 and "--host" in proc.stdout and "no authentication" in proc.stdout
+
+
+def test_serves_on_localhost_and_stops_on_ctrl_c(tmp_path):
+    port = free_port()
+    proc = _start(str(bundled("bar")), "--port", str(port), "--out", str(tmp_path / "out"), "--workers", "1",
+                  cwd=tmp_path)
+    try:
+        url = _read_url(proc)
+        assert url == f"http://127.0.0.1:{port}"
+        assert b"<html" in urllib.request.urlopen(url, timeout=10).read().lower()
+    finally:
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "warning" not in err
+
+
+def test_another_host_warns_about_no_authentication(tmp_path):
+    proc = _start(str(bundled("bar")), "--host", "0.0.0.0", "--port", str(free_port()), "--out", str(tmp_path),
+                  cwd=tmp_path)
+    try:
+        url = _read_url(proc)
+        assert url.startswith("http://localhost:")
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+    assert "no authentication" in err
+
+
+def test_bad_arguments_are_one_line_errors(tmp_path):
+    assert_one_line_error(graspstudio("studio", str(tmp_path / "missing.stl"), cwd=tmp_path), "missing.stl")
+    assert_one_line_error(graspstudio("studio", str(tmp_path), cwd=tmp_path), "not a run folder")
+    assert_one_line_error(graspstudio("studio", "--port", "0", cwd=tmp_path), "--port")

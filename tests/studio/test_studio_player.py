@@ -1,0 +1,69 @@
+"""studio.player: real-time playback through core.trial.step_trial gives the batch's result, on pace."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from conftest import bar_candidate
+from core.trial import run_trial
+from studio.player import TrialPlayer
+
+
+def _same(a, b) -> bool:
+    strip = lambda r: {k: v for k, v in r.to_dict().items() if k != "wall_time_s"}  # noqa: E731
+    return strip(a) == strip(b)
+
+
+def test_real_time_playback_matches_the_batch_and_keeps_pace(bar_scene):
+    candidate = bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0)  # discovery: the bar turns
+    frames = []
+    player = TrialPlayer(bar_scene, candidate, on_frame=lambda state: frames.append(state.time_s), speed=1.0)
+    try:
+        player.play()
+        assert player.wait_done(timeout=15.0)
+        time.sleep(0.05)
+        assert _same(player.result, run_trial(bar_scene, candidate))
+        stats = player.stats
+        assert stats.real_time_factor == pytest.approx(1.0, abs=0.05), stats
+        assert stats.updates_per_s >= 30.0, stats
+        assert frames == sorted(frames) and frames[-1] == pytest.approx(2.7, abs=1e-6)
+    finally:
+        player.close()
+
+
+def test_pause_step_restart_and_speed(bar_scene):
+    candidate = bar_candidate([0.0, 0.0, -0.015])
+    player = TrialPlayer(bar_scene, candidate, speed=5.0)
+    try:
+        assert player.speed == 1.0  # clamped to 0.1..1
+        player.speed = 0.01
+        assert player.speed == 0.1
+        assert player.state.time_s == 0.0 and not player.playing
+        player.step()
+        player.step()
+        assert player.state.tick == 2 and player.state.time_s == pytest.approx(0.04)
+        player.speed = 0.5
+        player.play()
+        time.sleep(0.4)
+        player.pause()
+        t = player.state.time_s
+        assert 0.1 < t - 0.04 < 0.35  # about 0.2 s of sim time at half speed
+        assert player.stats.real_time_factor == pytest.approx(1.0, abs=0.15)
+        time.sleep(0.1)
+        assert player.state.time_s == t  # paused
+        player.restart()
+        assert player.state.time_s == 0.0 and player.state.tick == 0 and player.result is None
+    finally:
+        player.close()
+
+
+def test_a_collision_is_decided_before_any_step(bar_scene):
+    player = TrialPlayer(bar_scene, bar_candidate([0.0425, 0.0, -0.015]))
+    try:
+        assert player.done and player.result.outcome == "collision"
+        player.play()  # nothing to play
+        assert not player.playing
+    finally:
+        player.close()

@@ -1,0 +1,52 @@
+"""studio.session: a mesh or a run folder becomes a session; candidates and results are reloaded."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
+
+from conftest import bundled
+from core.errors import InputError
+from core.executors import SerialExecutor
+from core.pipeline import validate_into_folder
+from studio.app import open_session
+from studio.session import CANDIDATES_JSON, Session, find_run_folders, load_run_candidates
+from studio_fixtures import small_candidates
+
+
+def test_a_mesh_session_and_its_run_folder(tmp_path):
+    session = Session.for_object(bundled("bar"), gripper="parallel_jaw", out_root=tmp_path)
+    assert session.folder.path == tmp_path / "bar__parallel_jaw"
+    assert session.candidates == [] and session.results == []
+    candidates = small_candidates()
+    session.save_candidates(candidates)
+    assert (session.folder.path / CANDIDATES_JSON).is_file()
+    again, results = load_run_candidates(session.folder)
+    assert [c.id for c in again] == [c.id for c in candidates] and results == []
+
+
+def test_a_run_folder_reopens_with_its_results(tmp_path):
+    session = Session.for_object(bundled("bar"), gripper="parallel_jaw", out_root=tmp_path)
+    candidates = small_candidates()
+    session.save_candidates(candidates + [])
+    validate_into_folder(spec=session.spec, prepared=session.prepared, candidates=candidates[:4],
+                         folder=session.folder, executor=SerialExecutor(session.scene))
+    reopened = open_session(session.folder.path)
+    assert [c.id for c in reopened.candidates] == [c.id for c in candidates]  # 4 validated + 2 not yet
+    assert sorted(r.candidate_id for r in reopened.results) == [0, 1, 2, 3]
+    assert reopened.spec.object_path == session.spec.object_path
+    assert find_run_folders(tmp_path) == [session.folder.path]
+
+
+def test_bad_sources_are_one_line_errors(tmp_path):
+    with pytest.raises(InputError, match="not a run folder"):
+        open_session(tmp_path)
+    run = tmp_path / "broken"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"object_path": str(tmp_path / "gone.stl"), "gripper": "parallel_jaw",
+                                              "config": {}}))
+    with pytest.raises(InputError, match="no longer exists"):
+        open_session(run)
