@@ -153,23 +153,28 @@ def rollout_batch_s(scene: Scene, candidates: Sequence[Candidate], *, threads: i
     return time.perf_counter() - begin
 
 
-def _validate(spec: SceneSpec, candidates: Sequence[Candidate], workers: int) -> tuple[float, list[TrialResult], float]:
-    """(wall s, results in candidate order, peak RSS MB of a worker) of validating with `workers`."""
+def _validate(spec: SceneSpec, candidates: Sequence[Candidate], workers: int) -> tuple[float, list[TrialResult], float, float]:
+    """(wall s, results in candidate order, peak RSS MB of a worker, cold-pool wall s) with `workers`.
+
+    With several workers the pool is warm, as in `run`, where the workers start and compile the scene
+    while the parent samples; the cold figure (spawning, importing, compiling included) is kept too.
+    """
     if workers == 1:
         scene = spec.build()
         begin = time.perf_counter()
         results = list(SerialExecutor(scene).run(spec, candidates))
         wall = time.perf_counter() - begin
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    else:
-        executor = ProcessExecutor(workers)
+        return wall, sorted(results, key=lambda r: r.candidate_id), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, wall
+    with ProcessExecutor(workers) as executor:
+        begin = time.perf_counter()
+        list(executor.run(spec, candidates[: 2 * workers]))
+        cold_start = time.perf_counter() - begin
         begin = time.perf_counter()
         results = list(executor.run(spec, candidates))
         wall = time.perf_counter() - begin
-        executor.close()
-        rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
     results.sort(key=lambda r: r.candidate_id)
-    return wall, results, rss
+    return wall, results, rss, cold_start
 
 
 def bench_pair(
@@ -198,12 +203,15 @@ def bench_pair(
     spec = SceneSpec(object_path=str(path), gripper=gripper, config=config)
     runs: dict[int, list[float]] = {1: [], workers: []}
     rss: dict[int, float] = {}
+    pool_start: list[float] = []
     results: list[TrialResult] = []
     for _ in range(size.repeats):
         for count in sorted(runs):
-            wall, results, peak = _validate(spec, candidates, count)
+            wall, results, peak, cold = _validate(spec, candidates, count)
             runs[count].append(wall)
             rss[count] = max(rss.get(count, 0.0), peak)
+            if count > 1:
+                pool_start.append(cold)
     scene = build_scene(prepared, hand, config)
     floor = statistics.median(engine_floor_s(scene, candidates, results) for _ in range(size.repeats))
     rollout_2 = rollout_batch_s(scene, candidates[: min(len(candidates), 200)], threads=workers)
@@ -222,6 +230,7 @@ def bench_pair(
         "sampler_s_per_1000": 1000.0 * sample_s / len(candidates) if candidates else None,
         "validate_wall_s": {"1": wall_1, str(workers): wall_n},
         "validate_runs_s": {str(k): v for k, v in runs.items()},
+        "pool_start_s": statistics.median(pool_start) if pool_start else None,
         "candidates_per_s": {"1": len(candidates) / wall_1, str(workers): len(candidates) / wall_n},
         "time_per_validated_grasp_s": {
             "1": (sample_s + wall_1) / validated if validated else None,

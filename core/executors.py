@@ -67,6 +67,9 @@ class Executor(abc.ABC):
         for request in requests:
             yield request.key, run_request(scene, request, data=data)
 
+    def start(self, spec: SceneSpec | None = None) -> None:
+        """Get workers ready ahead of `run` (and, given `spec`, compile its scene), while the caller samples."""
+
     def close(self) -> None:
         """Release workers."""
 
@@ -126,11 +129,15 @@ def run_items(scene: Scene, items: Sequence[TrialItem]) -> list[TrialResult | Re
     ]
 
 
-def _run_chunk(spec: SceneSpec, candidates: Sequence[TrialItem]) -> list[TrialResult | RequestResult]:
+def _worker_scene(spec: SceneSpec) -> Scene:
     scene = _WORKER_SCENES.get(spec)
     if scene is None:
         scene = _WORKER_SCENES[spec] = spec.build()
-    return run_items(scene, candidates)
+    return scene
+
+
+def _run_chunk(spec: SceneSpec, candidates: Sequence[TrialItem]) -> list[TrialResult | RequestResult]:
+    return run_items(_worker_scene(spec), candidates)
 
 
 class ProcessExecutor(Executor):
@@ -149,12 +156,19 @@ class ProcessExecutor(Executor):
         """Fan the requests out in chunks like candidates; yield (key, result) as workers finish them."""
         yield from self._fan_out(spec, requests)
 
-    def _fan_out(self, spec: SceneSpec, items: Sequence[TrialItem]) -> Iterator:
-        if not items:
-            return
+    def start(self, spec: SceneSpec | None = None) -> None:
+        """Spawn the workers (they import the engine) and, given `spec`, have them compile its scene."""
         if self._pool is None:
             context = multiprocessing.get_context("spawn")  # fork would copy MuJoCo/GL state; spawn is clean
             self._pool = context.Pool(self.workers)
+        if spec is not None:
+            for _ in range(self.workers):
+                self._pool.apply_async(_worker_scene, (spec,))
+
+    def _fan_out(self, spec: SceneSpec, items: Sequence[TrialItem]) -> Iterator:
+        if not items:
+            return
+        self.start()
         size = self.chunk_size or chunk_size_for(len(items), self.workers)
         chunks = [(spec, list(items[i : i + size])) for i in range(0, len(items), size)]
         for results in self._pool.imap_unordered(_star_run_chunk, chunks):

@@ -51,6 +51,8 @@ def run_job(
     stage_wall_s["prepare"] = time.perf_counter() - begin
     for line in prepared.report:
         log(f"  {line}")
+    spec = SceneSpec(object_path=str(Path(job.object_path).resolve()), gripper=job.gripper, config=job.config)
+    executor.start(spec)  # workers start and compile the scene while this process samples
     message = ""
     if resume and folder.candidates_json.exists():
         candidates = read_candidates(folder.candidates_json)
@@ -66,7 +68,6 @@ def run_job(
             log(message)
         folder.path.mkdir(parents=True, exist_ok=True)
         write_candidates(folder.candidates_json, candidates)
-    spec = SceneSpec(object_path=str(Path(job.object_path).resolve()), gripper=job.gripper, config=job.config)
     return validate_into_folder(
         spec=spec,
         prepared=prepared,

@@ -55,6 +55,10 @@ class RayExecutor(Executor):
         self.chunk_size = chunk_size
         self._started_here = False
 
+    def start(self, spec: SceneSpec | None = None) -> None:
+        """Connect to (or start) Ray ahead of the first tasks."""
+        self._connect()
+
     def _connect(self) -> None:
         ray = self._ray
         if ray.is_initialized():

@@ -461,7 +461,7 @@ def trial_frames(state: TrialState, renderer: TrialRenderer, options: RecordOpti
     Ends with the trial; a trial that ended early gets `tail_s` more frames of its final state.
     """
     options = options or renderer.options
-    tick_s, end_tick = state.schedule.tick_s, state.schedule.hold_end
+    tick_s, end_tick = state.schedule.tick_s, state.schedule.disturb_end  # = hold_end without the disturbance test
     last_k = math.floor(end_tick * tick_s * options.fps + 1e-9)
     for k in range(last_k + 1):
         # The tick nearest the frame time; the last frame shows the end of the trial (and its outcome).

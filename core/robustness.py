@@ -505,3 +505,25 @@ def journal_retrials(journal: Path, candidate_id: int) -> list[dict[str, Any]]:
         return []
     lines = [r for r in read_jsonl(journal) if r.get("id") == candidate_id and isinstance(r.get("trial"), int)]
     return sorted(lines, key=lambda r: r["trial"])
+
+
+def retrial_request(record: Mapping[str, Any]) -> TrialRequest:
+    """The trial a robustness.jsonl re-trial line describes, ready to replay (e.g. frame by frame in the
+    studio: `with perturbed(scene, request.perturbation):` around start_trial/step_trial)."""
+    from core.candidates import parse_pose
+
+    def fail(problem: str) -> ValueError:
+        return ValueError(f"robustness.jsonl line of candidate {record.get('id')}: {problem}")
+
+    candidate = Candidate(
+        id=int(record["id"]),
+        mode=record["mode"],
+        gripper_T_object=parse_pose(record["gripper_T_object"], fail=fail, name="gripper_T_object"),
+    )
+    perturbation = Perturbation(float(record["friction_scale"]), float(record["mass_scale"]))
+    return TrialRequest(
+        key=(candidate.id, record["trial"]),
+        candidate=candidate,
+        perturbation=IDENTITY if perturbation.is_identity else perturbation,
+        disturb=False,
+    )

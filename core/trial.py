@@ -17,6 +17,7 @@ outcome; `disturbance_passed` / `disturbance_failed` / `disturbance_drift_m` are
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -533,31 +534,7 @@ def trial_result(state: TrialState) -> TrialResult:
     full, second = state.full_score, state.second_half_score
     scored = full is not None and state.outcome in (GOOD, DISCOVERY, BAD)
     contact_time = float(state.records[0, 0]) if state.num_records else None
-    held = state.held
-    if held is not None:
-        return TrialResult(
-            candidate_id=state.candidate.id,
-            mode=state.candidate.mode,
-            outcome=state.outcome or "",
-            reason=state.reason,
-            score=full.score,
-            translation_score=full.translation_score,
-            rotation_score=full.rotation_score,
-            score_second_half=second.score,
-            speed_m_s=_finite(full.speed_m_s),
-            angular_speed_rad_s=_finite(full.angular_speed_rad_s),
-            settled_gripper_T_object=held.settled_gripper_T_object,
-            contact_time_s=contact_time,
-            end_time_s=held.end_time_s,
-            lift_m=held.object_z_m - state.start_object_z_m,
-            max_drift_m=state.max_drift_m,
-            steps=state.steps,
-            wall_time_s=state.wall_time_s,
-            disturbance_passed=not state.disturb_failed,
-            disturbance_failed=tuple(d for d in DISTURB_DIRECTIONS if d in state.disturb_failed),
-            disturbance_drift_m=tuple(state.disturb_drift_m),
-        )
-    return TrialResult(
+    result = TrialResult(
         candidate_id=state.candidate.id,
         mode=state.candidate.mode,
         outcome=state.outcome or "",
@@ -577,6 +554,19 @@ def trial_result(state: TrialState) -> TrialResult:
         max_drift_m=state.max_drift_m,
         steps=state.steps,
         wall_time_s=state.wall_time_s,
+    )
+    held = state.held
+    if held is None:
+        return result
+    # The disturbance test ran: the result is the hold's, plus what the pushes found.
+    return dataclasses.replace(
+        result,
+        settled_gripper_T_object=held.settled_gripper_T_object,
+        end_time_s=held.end_time_s,
+        lift_m=held.object_z_m - state.start_object_z_m,
+        disturbance_passed=not state.disturb_failed,
+        disturbance_failed=tuple(d for d in DISTURB_DIRECTIONS if d in state.disturb_failed),
+        disturbance_drift_m=tuple(state.disturb_drift_m),
     )
 
 

@@ -195,3 +195,18 @@ def test_ray_gives_the_same_figures():
     assert {cid: [_strip(r) for _, r in t] for cid, t in ray_trials.items()} == {
         cid: [_strip(r) for _, r in t] for cid, t in serial_trials.items()
     }
+
+
+def test_a_journalled_retrial_replays_to_the_same_result(tmp_path, bar_scene):
+    from core.robustness import journal_retrials, retrial_request
+
+    spec = dataclasses.replace(BAR_SPEC, config=Config().replace(robustness=RobustnessConfig(trials=2)))
+    journal = tmp_path / ROBUSTNESS_JSONL
+    results = {TILTED_25.id: run_trial(bar_scene, TILTED_25)}
+    robustness_stage(executor=SerialExecutor(bar_scene), spec=spec, journal=journal, candidates=[TILTED_25], results=results)
+    lines = journal_retrials(journal, TILTED_25.id)
+    assert [line["trial"] for line in lines] == [0, 1]
+    for line in lines:
+        replayed = _strip(run_request(bar_scene, retrial_request(line)))
+        stored = {k: line[k] for k in replayed}
+        assert replayed == stored
