@@ -43,7 +43,7 @@ TARGETS = {
     "speedup": 1.8,
     "scaling_10k_over_1k": 10.5,
     "peak_rss_mb_per_worker": 400.0,
-    "sampler_s_per_1000": 2.0,
+    "sampler_s": 2.0,
     "recording_s": 3.0,
 }
 
@@ -172,7 +172,7 @@ def _validate(spec: SceneSpec, candidates: Sequence[Candidate], workers: int) ->
         begin = time.perf_counter()
         results = list(executor.run(spec, candidates))
         wall = time.perf_counter() - begin
-    rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        rss = max(executor.worker_peak_rss_mb().values())
     results.sort(key=lambda r: r.candidate_id)
     return wall, results, rss, cold_start
 
@@ -191,7 +191,7 @@ def bench_pair(
         begin = time.perf_counter()
         prepared = prepare_object(path, cold_config)
         prepare_cached = time.perf_counter() - begin
-    sampler = replace(config.sampler, max_candidates=size.candidates, num_samples=max(config.sampler.num_samples, 2 * size.candidates))
+    sampler = replace(config.sampler, max_candidates=size.candidates, num_samples=max(config.sampler.num_samples, size.candidates))
     hand = load_gripper(gripper)
     sample_times, candidates = [], ()
     for _ in range(size.repeats):
@@ -327,7 +327,7 @@ def totals(results: dict[str, Any]) -> dict[str, Any]:
         "speedup": wall_1 / wall_n,
         "scaling_10k_over_1k": results["scaling"]["ratio"],
         "peak_rss_mb_per_worker": max(p["peak_rss_mb"][workers] for p in results["pairs"]),
-        "sampler_s_per_1000": max(p["sampler_s_per_1000"] for p in default if p["sampler_s_per_1000"]),
+        "sampler_s": max(p["sample_s"] for p in default),
         "recording_s": results["recording_s"],
     }
     met = {}

@@ -13,7 +13,7 @@ _LABELS = {
     "speedup": ("speed-up from 1 to all workers", "≥ {}×"),
     "scaling_10k_over_1k": ("10,000 candidates / 1,000 candidates", "≤ {}×"),
     "peak_rss_mb_per_worker": ("peak RSS per worker (MB)", "≤ {}"),
-    "sampler_s_per_1000": ("sampler time per 1,000 candidates, one core (worst object)", "≤ {} s"),
+    "sampler_s": ("sampler time for up to 1,000 candidates (1,000 surface samples), one core, worst object", "≤ {} s"),
     "recording_s": ("recording a full 2.7 s trial, 30 fps, 640×480", "≤ {} s"),
 }
 

@@ -102,8 +102,9 @@ class SamplerConfig:
     duplicate_distance_m: float = 0.003
     duplicate_angle_deg: float = 10.0
     seed: int = 0
-    cloud_points: int = 4000
-    """Reference surface points (KD-tree) for local frames and the finger/palm collision checks."""
+    cloud_spacing_m: float = 0.002
+    """Mean spacing of the reference surface points (KD-tree) for local frames and the finger/palm
+    collision checks: their number follows the object's area (1,000 to 20,000 points)."""
     clearance_m: float = 0.001
     """Free margin kept around the fingers and the palm (the trial flags > 1 mm initial penetration)."""
     min_bite_m: float = 0.01

@@ -174,12 +174,26 @@ class ProcessExecutor(Executor):
         for results in self._pool.imap_unordered(_star_run_chunk, chunks):
             yield from results
 
+    def worker_peak_rss_mb(self) -> dict[int, float]:
+        """Peak resident memory (MB) of each worker process so far, by pid (empty before `start`)."""
+        if self._pool is None:
+            return {}
+        return dict(self._pool.map(_peak_rss_mb, range(4 * self.workers), chunksize=1))
+
     def close(self) -> None:
         """Stop the worker processes."""
         if self._pool is not None:
             self._pool.terminate()
             self._pool.join()
             self._pool = None
+
+
+def _peak_rss_mb(_: int) -> tuple[int, float]:
+    import resource
+    import time
+
+    time.sleep(0.05)  # long enough that every worker takes one of these tasks
+    return os.getpid(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _star_run_chunk(args: tuple[SceneSpec, Sequence[TrialItem]]) -> list[TrialResult | RequestResult]:

@@ -122,7 +122,8 @@ def sample_candidates(obj: PreparedObject, fingers: FingerGeometry, config: Samp
                                                                 seed=np.random.default_rng(seeds[0]))
     sample_points = np.array(sample_points, dtype=np.float64)
     sample_normals = np.array(np.asarray(mesh.face_normals)[sample_faces], dtype=np.float64)
-    cloud = _reference_cloud(obj, config.cloud_points, seed=np.random.default_rng(seeds[1]))
+    cloud_points = int(np.clip(obj.mesh.area / config.cloud_spacing_m**2, 1000, 20000))
+    cloud = _reference_cloud(obj, cloud_points, seed=np.random.default_rng(seeds[1]))
     stats: dict[str, int] = {}
     per_mode: dict[str, _Raw] = {}
     too_wide_sites = np.zeros(len(sample_points), dtype=bool)
@@ -651,8 +652,8 @@ def _check_config(c: SamplerConfig) -> None:
         problems.append(f"max_contact_angle_deg must be in (0, 90], got {c.max_contact_angle_deg}")
     if c.max_candidates < 0:
         problems.append(f"max_candidates must be >= 0, got {c.max_candidates}")
-    if c.cloud_points < 100:
-        problems.append(f"cloud_points must be >= 100, got {c.cloud_points}")
+    if not c.cloud_spacing_m > 0:
+        problems.append(f"cloud_spacing_m must be > 0, got {c.cloud_spacing_m}")
     if c.clearance_m < 0 or c.min_bite_m < 0 or c.antipodal_band_m <= 0:
         problems.append("clearance_m, min_bite_m must be >= 0 and antipodal_band_m > 0")
     if problems:

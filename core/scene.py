@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_joint"
+FINGER_CONTACT = "finger_contact_"
 # Where the object waits while the empty gripper's open/closed joint values are measured.
 PARKED_POS = (0.0, 0.0, 10.0)
 _INTEGRATORS = {
@@ -62,9 +63,9 @@ class Scene:
     finger_actuator: int
     lift_actuator: int
     lift_qpos: int
-    geom_finger: np.ndarray
-    """Per geom: 0 or 1 for the two fingers' geoms, -1 otherwise."""
     geom_is_object: np.ndarray
+    finger_contact_adr: tuple[int, int]
+    """sensordata addresses of the two fingers' contact sensors (number of contacts with the object)."""
     gripper_qpos: np.ndarray
     """qpos indices of the gripper's own joints (everything but the object's free joint)."""
     qpos_open: np.ndarray
@@ -186,6 +187,22 @@ def add_object(spec: mujoco.MjSpec, obj: "PreparedObject") -> mujoco.MjsBody:
     return body
 
 
+def add_finger_contact_sensors(spec: mujoco.MjSpec, gripper: Gripper) -> None:
+    """One contact sensor per finger (its body subtree against the object): the trial reads two numbers
+    per physics step instead of scanning the contact list in Python."""
+    found = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
+    for side, body_name in enumerate(gripper.finger_bodies):
+        spec.add_sensor(
+            name=f"{FINGER_CONTACT}{side}",
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_XBODY,  # XBODY: the body's whole subtree
+            objname=body_name,
+            reftype=mujoco.mjtObj.mjOBJ_BODY,
+            refname=OBJECT_BODY,
+            intprm=[found, 0, 1],
+        )
+
+
 def _rotation_to_matrix4(rotation: np.ndarray) -> np.ndarray:
     out = np.eye(4)
     out[:3, :3] = rotation
@@ -199,19 +216,11 @@ def build_scene(obj: "PreparedObject", gripper: Gripper, config: Config | None =
     apply_physics_options(spec, config.physics)
     gripper.configure_options(spec)  # again, after the config: what the gripper needs must survive it
     add_object(spec, obj)
+    add_finger_contact_sensors(spec, gripper)
     model = spec.compile()
     object_body = model.body(OBJECT_BODY).id
     joint = model.joint(OBJECT_JOINT)
     qadr, dadr = int(joint.qposadr[0]), int(joint.dofadr[0])
-    finger_side = np.full(model.ngeom, -1, dtype=np.int64)
-    for side, body_name in enumerate(gripper.finger_bodies):
-        root = model.body(body_name).id
-        for geom in range(model.ngeom):
-            body = int(model.geom_bodyid[geom])
-            while body > 0 and body != root:
-                body = int(model.body_parentid[body])
-            if body == root:
-                finger_side[geom] = side
     gripper_qpos = np.array([i for i in range(model.nq) if not qadr <= i < qadr + 7], dtype=np.int64)
     scene = Scene(
         model=model,
@@ -226,8 +235,8 @@ def build_scene(obj: "PreparedObject", gripper: Gripper, config: Config | None =
         finger_actuator=model.actuator(FINGER_ACTUATOR).id,
         lift_actuator=model.actuator(LIFT_ACTUATOR).id,
         lift_qpos=int(model.joint(LIFT_JOINT).qposadr[0]),
-        geom_finger=finger_side,
         geom_is_object=model.geom_bodyid == object_body,
+        finger_contact_adr=tuple(int(model.sensor(f"{FINGER_CONTACT}{side}").adr[0]) for side in (0, 1)),
         gripper_qpos=gripper_qpos,
         qpos_open=np.zeros(len(gripper_qpos)),
         qpos_closed=np.zeros(len(gripper_qpos)),

@@ -18,6 +18,7 @@ outcome; `disturbance_passed` / `disturbance_failed` / `disturbance_drift_m` are
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -43,6 +44,9 @@ from core.score import (
 )
 from core.transforms import Pose, quat_angle
 
+_BAD_QPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BAD_QVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 PLACE, CLOSE, SETTLE, LIFT, HOLD, DISTURB, DONE = "place", "close", "settle", "lift", "hold", "disturb", "done"
 PHASES = (PLACE, CLOSE, SETTLE, LIFT, HOLD, DISTURB, DONE)
 DISTURB_DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -129,6 +133,19 @@ class Schedule:
     def gravity_compensated(self, tick: int) -> bool:
         """The object floats (it can be pushed, it cannot fall) until the lift starts."""
         return tick < self.settle_end
+
+    def ticks(self, *, inner: bool) -> tuple[tuple[str, float, float, bool], ...]:
+        """(phase, finger command, lift target, object floating) of every tick up to the end of the hold."""
+        return _tick_table(self, inner)
+
+
+@functools.lru_cache(maxsize=64)
+def _tick_table(schedule: Schedule, inner: bool) -> tuple[tuple[str, float, float, bool], ...]:
+    # Computed once per schedule: the trial's hot loop only indexes it.
+    return tuple(
+        (schedule.phase(t), schedule.finger_ctrl(t, inner=inner), schedule.lift_target_m(t), schedule.gravity_compensated(t))
+        for t in range(schedule.hold_end)
+    )
 
 
 @dataclass(frozen=True)
@@ -249,6 +266,10 @@ class TrialState:
     schedule: Schedule
     tick: int = 0
     phase: str = PLACE
+    tick_table: tuple[tuple[str, float, float, bool], ...] = ()
+    """schedule.ticks() for this trial's mode (looked up once, indexed every tick)."""
+    weight_n: float = 0.0
+    """m·g of the object in this trial (follows a perturbed mass)."""
     outcome: str | None = None
     reason: str = ""
     record_start_tick: int | None = None
@@ -348,6 +369,8 @@ def start_trial(
     scene.place_object(data, candidate.gripper_T_object, closed=inner)
     schedule = Schedule.from_scene(scene, disturb=disturb)
     state = TrialState(scene=scene, candidate=candidate, data=data, schedule=schedule)
+    state.tick_table = schedule.ticks(inner=candidate.mode == "inner")
+    state.weight_n = scene.object_weight_n
     state.records = np.zeros((schedule.hold_end + 2, 8))
     state.start_object_z_m = float(data.qpos[scene.object_qpos.start + 2])
     depth = max_penetration_m(scene, data)
@@ -369,14 +392,10 @@ def max_penetration_m(scene: Scene, data: mujoco.MjData) -> float:
 
 
 def touching_fingers(scene: Scene, data: mujoco.MjData) -> tuple[bool, bool]:
-    """Whether each finger's geoms touch the object now."""
-    if data.ncon == 0:
-        return False, False
-    geoms = data.contact.geom
-    sides = np.where(scene.geom_is_object[geoms[:, 0]], scene.geom_finger[geoms[:, 1]], scene.geom_finger[geoms[:, 0]])
-    with_object = scene.geom_is_object[geoms[:, 0]] | scene.geom_is_object[geoms[:, 1]]
-    sides = sides[with_object]
-    return bool((sides == 0).any()), bool((sides == 1).any())
+    """Whether each finger (its body subtree) touches the object, from the fingers' contact sensors."""
+    sensordata = data.sensordata
+    first, second = scene.finger_contact_adr
+    return bool(sensordata[first] > 0), bool(sensordata[second] > 0)
 
 
 def step_trial(state: TrialState) -> TrialState:
@@ -388,16 +407,19 @@ def step_trial(state: TrialState) -> TrialState:
     begin = time.perf_counter()
     scene, data, schedule, tick = state.scene, state.data, state.schedule, state.tick
     model = scene.model
-    state.phase = schedule.phase(tick)
-    data.ctrl[scene.finger_actuator] = schedule.finger_ctrl(tick, inner=state.inner)
-    data.ctrl[scene.lift_actuator] = schedule.lift_target_m(tick)
-    data.xfrc_applied[scene.object_body, 2] = scene.object_weight_n if schedule.gravity_compensated(tick) else 0.0
+    state.phase, finger, lift, floating = state.tick_table[tick]
+    ctrl = data.ctrl
+    ctrl[scene.finger_actuator] = finger
+    ctrl[scene.lift_actuator] = lift
+    data.xfrc_applied[scene.object_body, 2] = state.weight_n if floating else 0.0
     if state.record_start_tick is None:
         # Step singly until both fingers touch: a light part can turn within one tick, and motion after
         # first two-finger contact counts against the grasp.
+        sensordata = data.sensordata
+        first, second = scene.finger_contact_adr
         for done_steps in range(1, schedule.steps_per_tick + 1):
             mujoco.mj_step(model, data)
-            if data.ncon and all(touching_fingers(scene, data)):
+            if sensordata[first] > 0 and sensordata[second] > 0:
                 mujoco.mj_kinematics(model, data)
                 state.record_start_tick = tick
                 _record(state)
@@ -410,7 +432,8 @@ def step_trial(state: TrialState) -> TrialState:
     state.tick = tick = tick + 1
     state.wall_time_s += time.perf_counter() - begin
 
-    if data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0 or not np.isfinite(data.qpos).all():
+    warnings = data.warning.number  # MuJoCo flags (and resets on) NaN/huge qpos, qvel and qacc itself
+    if warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC]:
         return _finish(state, UNSTABLE, f"numerical instability at t={data.time:.3f} s ({state.phase})")
     if state.record_start_tick is None:
         if tick >= schedule.close_end:

@@ -33,6 +33,9 @@ COLOURS: dict[str, tuple[int, int, int]] = {
 _CODE = {name: code for code, name in enumerate(CATEGORIES)}
 _PALETTE = np.array([COLOURS[name] for name in CATEGORIES], dtype=np.uint8)
 MODE_FILTERS = ("all", "outer", "inner")
+COLOUR_BY = ("outcome", "robustness")
+"""Marker colouring: by outcome, or by robustness (red 0 → green 1; grey where not measured)."""
+_ROBUST_LOW, _ROBUST_HIGH = np.array(COLOURS[FALL], dtype=float), np.array(COLOURS[GOOD], dtype=float)
 
 
 def category_code(outcome: str | None) -> int:
@@ -74,11 +77,15 @@ class CandidateSet:
     codes: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
     scores: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Score of each validated candidate (NaN when not validated)."""
+    robustness: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Robustness (fraction of perturbed re-trials that held) of each grasp (NaN when not measured)."""
     row_of_id: dict[int, int] = field(default_factory=dict)
 
     @staticmethod
-    def build(candidates: Sequence[Candidate], results: Iterable[TrialResult] = ()) -> "CandidateSet":
-        """Arrays for `candidates`, with any results already known (matched by candidate id)."""
+    def build(
+        candidates: Sequence[Candidate], results: Iterable[TrialResult] = (), robustness: dict[int, float] | None = None
+    ) -> "CandidateSet":
+        """Arrays for `candidates`, with any results and robustness figures already known (by candidate id)."""
         candidates = list(candidates)
         positions, wxyzs = object_T_gripper_arrays([c.gripper_T_object for c in candidates])
         n = len(candidates)
@@ -91,10 +98,14 @@ class CandidateSet:
             inner=np.array([c.mode == "inner" for c in candidates], dtype=bool),
             codes=np.zeros(n, dtype=np.int8),
             scores=np.full(n, np.nan),
+            robustness=np.full(n, np.nan),
             row_of_id={c.id: row for row, c in enumerate(candidates)},
         )
         for result in results:
             out.set_result(result)
+        for candidate_id, value in (robustness or {}).items():
+            if candidate_id in out.row_of_id:
+                out.robustness[out.row_of_id[candidate_id]] = value
         return out
 
     def __len__(self) -> int:
@@ -134,8 +145,14 @@ class CandidateSet:
         """Rows the filter shows, in candidate order."""
         return np.flatnonzero(self.mask(flt))
 
-    def colours(self, rows: np.ndarray | None = None) -> np.ndarray:
-        """(k, 3) uint8 outcome colours of `rows` (default: all)."""
+    def colours(self, rows: np.ndarray | None = None, *, by: str = "outcome") -> np.ndarray:
+        """(k, 3) uint8 colours of `rows` (default: all), by outcome or by robustness."""
+        if by == "robustness":
+            values = self.robustness if rows is None else self.robustness[rows]
+            known = np.isfinite(values)
+            t = np.clip(np.nan_to_num(values), 0.0, 1.0)[:, None]
+            blend = (_ROBUST_LOW + t * (_ROBUST_HIGH - _ROBUST_LOW)).astype(np.uint8)
+            return np.where(known[:, None], blend, _PALETTE[category_code(NOT_VALIDATED)])
         codes = self.codes if rows is None else self.codes[rows]
         return _PALETTE[codes]
 

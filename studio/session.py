@@ -106,6 +106,15 @@ def load_run_candidates(folder: RunFolder) -> tuple[list[Candidate], list[TrialR
     return sorted(candidates.values(), key=lambda c: c.id), results
 
 
+def load_robustness(folder: RunFolder) -> dict[int, float]:
+    """Robustness figures in a run folder's candidates.jsonl (written by `graspstudio robustness` / `run --robustness`)."""
+    if not folder.candidates_jsonl.is_file():
+        return {}
+    return {
+        int(r["id"]): float(r["robustness"]) for r in read_jsonl(folder.candidates_jsonl) if r.get("robustness") is not None
+    }
+
+
 def find_run_folders(root: str | Path) -> list[Path]:
     """Run folders (with a run.json) directly under `root`, sorted by name."""
     root = Path(root)

@@ -21,9 +21,9 @@ from core.pipeline import RunReport, default_run_dir, validate_into_folder
 from core.sampler import sample_candidates
 from core.trial import TrialResult
 from core.visual import gripper_marker_mesh
-from studio.markers import CATEGORIES, COLOURS, MODE_FILTERS, NOT_VALIDATED, CandidateSet, Filter
+from studio.markers import CATEGORIES, COLOUR_BY, COLOURS, MODE_FILTERS, NOT_VALIDATED, CandidateSet, Filter
 from studio.paths import inside, sanitize_file_name
-from studio.session import Session, find_run_folders
+from studio.session import Session, find_run_folders, load_robustness
 
 if TYPE_CHECKING:
     from studio.app import Studio
@@ -118,6 +118,9 @@ class CandidatesPanel:
             self.min_score = gui.add_slider("Min score", 0.0, 1.0, 0.05, 0.0,
                                             hint="above 0, candidates without a score are hidden")
             self.min_score.on_update(lambda _: self.apply_filter())
+            self.colour_by = gui.add_dropdown("Colour by", COLOUR_BY, initial_value="outcome",
+                                              hint="robustness: red 0 to green 1 (graspstudio robustness RUN_DIR)")
+            self.colour_by.on_update(lambda _: self.refresh())
         with gui.add_folder("Selection"):
             self.index_slider = gui.add_slider("Index", 0, 1, 1, 0, hint="position among the shown candidates")
             self.index_slider.on_update(lambda _: self._on_index())
@@ -132,7 +135,7 @@ class CandidatesPanel:
         fingers = session.gripper.finger_geometry
         self.reference_opening_m = float(fingers.max_opening_m)
         self.marker_vertices, self.marker_faces = gripper_marker_mesh(fingers)
-        self.set_candidates(session.candidates, session.results)
+        self.set_candidates(session.candidates, session.results, load_robustness(session.folder))
         self._update_info()
 
     def _update_info(self) -> None:
@@ -152,11 +155,13 @@ class CandidatesPanel:
 
     # ------------------------------------------------------------------ markers
 
-    def set_candidates(self, candidates: list[Candidate], results: list[TrialResult] = ()) -> None:
-        """Replace the candidate set (results matched by id) and redraw; the selection is cleared."""
+    def set_candidates(
+        self, candidates: list[Candidate], results: list[TrialResult] = (), robustness: dict[int, float] | None = None
+    ) -> None:
+        """Replace the candidate set (results and robustness matched by id) and redraw; the selection is cleared."""
         begin = time.perf_counter()
         with self.studio.lock:
-            self.set = CandidateSet.build(candidates, results)
+            self.set = CandidateSet.build(candidates, results, robustness)
             self.selected_row = None
             self.rows = np.zeros(0, dtype=np.int64)
             self._render(force=True)
@@ -184,7 +189,7 @@ class CandidatesPanel:
         rows = self.set.rows(self.filter)
         scene = self.studio.server.scene
         if not force and self.markers is not None and np.array_equal(rows, self.rows) and len(rows):
-            self.markers.batched_colors = self.set.colours(rows)
+            self.markers.batched_colors = self.set.colours(rows, by=self.colour_by.value)
         elif len(rows) == 0:
             if self.markers is not None:
                 self.markers.remove()
@@ -197,7 +202,7 @@ class CandidatesPanel:
                 batched_wxyzs=self.set.wxyzs[rows].astype(np.float32),
                 batched_positions=self.set.positions[rows].astype(np.float32),
                 batched_scales=self.set.instance_scales(rows, self.reference_opening_m),
-                batched_colors=self.set.colours(rows),
+                batched_colors=self.set.colours(rows, by=self.colour_by.value),
                 lod="off",
                 material="toon3",
                 cast_shadow=False,
@@ -346,6 +351,9 @@ class CandidatesPanel:
             lines.append(f"- max drift {result.max_drift_m * 1e3:.1f} mm, lift {result.lift_m * 1e3:.1f} mm, "
                          f"ended at {result.end_time_s:.2f} s")
             lines.append(f"- reason: {result.reason}")
+        robustness = self.set.robustness[row]
+        if np.isfinite(robustness):
+            lines.append(f"- robustness: {robustness:.2f} (fraction of perturbed re-trials that held)")
         return "\n".join(lines)
 
     # ------------------------------------------------------------------ generate / load / upload

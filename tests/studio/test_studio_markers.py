@@ -47,6 +47,17 @@ def test_outcome_colours_and_counts():
     assert category_code(None) == category_code("nonsense") == 0
 
 
+def test_robustness_colours_run_from_red_to_green_and_grey_when_unknown():
+    candidates = [bar_candidate([0.001 * i, 0.0, -0.015], id=i) for i in range(3)]
+    cs = CandidateSet.build(candidates, [_result(0, "good", 0.95), _result(1, "good", 0.9)], {0: 1.0, 1: 0.0, 7: 0.5})
+    colours = cs.colours(by="robustness")
+    assert tuple(colours[0]) == COLOURS["good"]  # robustness 1: green
+    assert tuple(colours[1]) == COLOURS["fall"]  # robustness 0: red
+    assert tuple(colours[2]) == COLOURS[NOT_VALIDATED]  # not measured: grey
+    assert np.isnan(cs.robustness[2])
+    assert tuple(cs.colours(by="outcome")[1]) == COLOURS["good"]
+
+
 def test_filters_by_outcome_mode_and_score():
     cs = _set()
     assert list(cs.rows(Filter())) == list(range(6))
