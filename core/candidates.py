@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from core.errors import InputError
-from core.fileio import write_json
+from core.fileio import read_input_text, write_json
 from core.transforms import QUAT_NORM_TOLERANCE, Pose
 
 MODES = ("outer", "inner")
@@ -152,16 +152,7 @@ def unit_quat(quat: Iterable[float], *, fail: Any, name: str) -> tuple[float, fl
 def read_candidates(path: str | Path) -> list[Candidate]:
     """Candidates from a JSON candidate file, strictly validated (InputError naming the file and the entry)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("candidate file not found", path=path) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, expected a JSON candidate file", path=path) from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"not a UTF-8 text file ({exc.reason})", path=path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read ({exc.strerror})", path=path) from None
+    text = read_input_text(path, expected="a JSON candidate file", missing="candidate file not found")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

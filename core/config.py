@@ -197,9 +197,11 @@ def config_from_dict(data: dict[str, Any], *, base: Config | None = None, source
     return config.replace(**replaced)
 
 
-def load_config(path: str | Path | None = None, overrides: list[str] | None = None) -> Config:
-    """Defaults, then the TOML file at `path` (if any), then `section.key=value` overrides."""
-    config = Config()
+def load_config(
+    path: str | Path | None = None, overrides: list[str] | None = None, *, base: Config | None = None
+) -> Config:
+    """`base` (default: the defaults), then the TOML file at `path` (if any), then `section.key=value` overrides."""
+    config = base or Config()
     if path is not None:
         path = Path(path)
         try:

@@ -112,8 +112,8 @@ def available_cores() -> int:
 
 
 def chunk_size_for(num_candidates: int, workers: int) -> int:
-    """Chunks small enough to balance the workers, large enough to keep messaging negligible."""
-    return max(1, min(32, num_candidates // (workers * 8) or 1))
+    """Chunks small enough that no worker idles long at the end, large enough to keep messaging negligible."""
+    return max(1, min(16, num_candidates // (workers * 32)))
 
 
 # Compiled scenes of this worker process, by spec: a pool serves many runs (a batch) without recompiling.
@@ -193,6 +193,13 @@ def _peak_rss_mb(_: int) -> tuple[int, float]:
     import time
 
     time.sleep(0.05)  # long enough that every worker takes one of these tasks
+    try:
+        # VmHWM starts afresh at exec; ru_maxrss would keep the forked parent's size.
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                return os.getpid(), int(line.split()[1]) / 1024
+    except OSError:
+        pass
     return os.getpid(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 

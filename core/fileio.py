@@ -142,17 +142,32 @@ def _scan_jsonl(data: bytes, path: Path, *, strict: bool) -> tuple[list[dict[str
     return records, 0, len(data)
 
 
+def read_input(path: str | Path, *, expected: str, error: type[InputError] = InputError, missing: str = "file not found") -> bytes:
+    """The bytes of an input file, or a one-line `error` naming it (missing, a directory, unreadable)."""
+    path = Path(path)
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise error(missing, path=path) from None
+    except IsADirectoryError:
+        raise error(f"is a directory, expected {expected}", path=path) from None
+    except OSError as exc:
+        raise error(f"cannot read ({exc.strerror})", path=path) from None
+
+
+def read_input_text(path: str | Path, *, expected: str, missing: str = "file not found") -> str:
+    """The UTF-8 text of an input file, or a one-line InputError naming it."""
+    data = read_input(path, expected=expected, missing=missing)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"not a UTF-8 text file ({exc.reason})", path=Path(path)) from None
+
+
 def read_jsonl(path: str | Path, *, strict: bool = False) -> JsonlRecords:
     """Records of a JSON Lines file; a half-written last line is dropped (counted in `.dropped`) unless `strict`."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("file not found", path=path) from None
-    except IsADirectoryError:
-        raise InputError("is a directory, expected a .jsonl file", path=path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read ({exc.strerror})", path=path) from None
+    data = read_input(path, expected="a .jsonl file")
     records, dropped, _ = _scan_jsonl(data, path, strict=strict)
     return JsonlRecords(records, dropped)
 

@@ -24,7 +24,7 @@ from lxml import etree
 
 from core.candidates import unit_quat
 from core.errors import GraspFileError
-from core.fileio import atomic_write_bytes
+from core.fileio import atomic_write_bytes, read_input
 from core.transforms import Pose, invert_transform, pose_to_matrix
 
 FORMAT_VERSION = "1"
@@ -367,12 +367,5 @@ def _parse(data: bytes, path: Path) -> GraspSet:
 def read_grasps(path: str | Path) -> GraspSet:
     """Read and validate a grasps.xml; every problem is a one-line GraspFileError naming the file."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise GraspFileError("grasp file not found", path=path) from None
-    except IsADirectoryError:
-        raise GraspFileError("is a directory, expected a grasps.xml file", path=path) from None
-    except OSError as exc:
-        raise GraspFileError(f"cannot read ({exc.strerror})", path=path) from None
+    data = read_input(path, expected="a grasps.xml file", error=GraspFileError, missing="grasp file not found")
     return _parse(data, path)

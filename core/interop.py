@@ -34,7 +34,12 @@ import numpy as np
 
 from core.candidates import Candidate, read_candidates, unit_quat
 from core.errors import InputError
-from core.fileio import atomic_write_bytes, atomic_write_text, read_jsonl
+from core.fileio import (
+    atomic_write_bytes,
+    atomic_write_text,
+    read_input_text,
+    read_jsonl,
+)
 from core.grasp_file import Grasp, read_grasps
 from core.transforms import Pose
 
@@ -147,16 +152,7 @@ def _candidate_from_object_T_base(
 
 
 def _read_text(path: Path, what: str) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{what} not found", path=path) from None
-    except IsADirectoryError:
-        raise InputError(f"is a directory, expected a {what}", path=path) from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"not a UTF-8 text file ({exc.reason})", path=path) from None
-    except OSError as exc:
-        raise InputError(f"cannot read ({exc.strerror})", path=path) from None
+    return read_input_text(path, expected=f"a {what}", missing=f"{what} not found")
 
 
 def _load_json(text: str, path: Path) -> Any:

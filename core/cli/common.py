@@ -50,12 +50,12 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def config_from_args(args: argparse.Namespace) -> Config:
-    """Defaults, then --config, then --set, then the dedicated flags (--units)."""
+def config_from_args(args: argparse.Namespace, *, base: Config | None = None) -> Config:
+    """`base` (default: the defaults), then --config, then --set, then the dedicated flags (--units)."""
     overrides = list(args.overrides) + sampler_overrides(args)
     if getattr(args, "units", None):
         overrides.append(f'object.units="{args.units}"')
-    return load_config(args.config, overrides)
+    return load_config(args.config, overrides, base=base)
 
 
 def object_path(args: argparse.Namespace) -> Path:
@@ -76,9 +76,13 @@ def prepare(args: argparse.Namespace, config: Config, stage_wall_s: dict[str, fl
 class Progress:
     """A progress bar on a terminal, plain progress lines in logs (the total comes with the first call)."""
 
-    def __init__(self, total: int = 0, *, label: str = "validate", stream: Any = None) -> None:
+    def __init__(
+        self, total: int = 0, *, label: str = "validate", unit: str = "cand", noun: str = "candidates", stream: Any = None
+    ) -> None:
         self.stream = stream or sys.stderr
         self.label = label
+        self.unit = unit
+        self.noun = noun
         self._bar = None
         self._last_line = 0.0
 
@@ -86,7 +90,7 @@ class Progress:
         if self._bar is None and self.stream.isatty():
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, desc=self.label, unit="cand", file=self.stream)
+            self._bar = tqdm(total=total, desc=self.label, unit=self.unit, file=self.stream)
         if self._bar is not None:
             self._bar.n = done
             self._bar.refresh()
@@ -94,7 +98,7 @@ class Progress:
         now = time.monotonic()
         if done == total or now - self._last_line >= 2.0:
             self._last_line = now
-            print(f"{self.label}: {done}/{total} candidates", file=self.stream, flush=True)
+            print(f"{self.label}: {done}/{total} {self.noun}", file=self.stream, flush=True)
 
     def close(self) -> None:
         if self._bar is not None:

@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import argparse
 import os
-import tomllib
 from pathlib import Path
 
 from core.candidates import Candidate
 from core.cli.common import add_config_arguments, config_from_args
-from core.config import Config, apply_override, config_from_dict
 from core.errors import ConfigError, InputError
 from core.fileio import read_jsonl
 from core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
@@ -93,25 +91,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
-def _config_on(base: Config, args: argparse.Namespace) -> Config:
-    """The run's configuration, then --config, then --set, then --units."""
-    config = base
-    if args.config:
-        path = Path(args.config)
-        try:
-            data = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError("config file not found", path=path) from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"not valid TOML ({exc})", path=path) from None
-        config = config_from_dict(data, base=config, source=str(path))
-    for item in args.overrides:
-        config = apply_override(config, item)
-    if args.units:
-        config = apply_override(config, f'object.units="{args.units}"')
-    return config
-
-
 def _from_run_folder(folder: RunFolder, candidate_id: int) -> tuple[Candidate | None, TrialResult | None]:
     """The candidate (and the run's result for it) from candidates.jsonl, else candidates.json."""
     if folder.candidates_jsonl.exists():
@@ -151,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
                 f"graspstudio record OBJECT --candidates FILE --candidate {args.candidate}",
                 path=source,
             )
-        config = _config_on(spec.config, args)
+        config = config_from_args(args, base=spec.config)
         gripper_name = args.gripper or spec.gripper
         if args.candidates:
             candidates = candidates_from_args(args.candidates, args)

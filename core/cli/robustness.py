@@ -5,15 +5,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
-import time
 from pathlib import Path
 from typing import Any
 
+from core.cli.common import Progress
 from core.config import Config
 from core.errors import ConfigError
 from core.robustness import DEFAULT_TRIALS, check_robustness_config, parse_pose_noise
-from core.trial import TrialResult
 
 
 def add_robustness_arguments(parser: argparse.ArgumentParser, *, trials_default: str) -> None:
@@ -65,32 +63,9 @@ def apply_robustness_arguments(config: Config, args: argparse.Namespace, *, defa
     return config.replace(robustness=robustness, trial=trial)
 
 
-class TrialProgress:
+def retrial_progress() -> Progress:
     """Progress of the re-trials: a bar on a terminal, plain lines in logs."""
-
-    def __init__(self, label: str = "robustness", stream: Any = None) -> None:
-        self.stream = stream or sys.stderr
-        self.label = label
-        self._bar = None
-        self._last_line = 0.0
-
-    def __call__(self, done: int, total: int, result: TrialResult) -> None:
-        if self._bar is None and self.stream.isatty():
-            from tqdm import tqdm
-
-            self._bar = tqdm(total=total, desc=self.label, unit="trial", file=self.stream)
-        if self._bar is not None:
-            self._bar.n = done
-            self._bar.refresh()
-            return
-        now = time.monotonic()
-        if done == total or now - self._last_line >= 2.0:
-            self._last_line = now
-            print(f"{self.label}: {done}/{total} re-trials", file=self.stream, flush=True)
-
-    def close(self) -> None:
-        if self._bar is not None:
-            self._bar.close()
+    return Progress(label="robustness", unit="trial", noun="re-trials")
 
 
 def print_robustness(summary: dict[str, Any]) -> None:
@@ -149,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--robustness must be at least 1, got {args.robustness}")
     config = apply_robustness_arguments(spec.config, args, default_trials=DEFAULT_TRIALS)
     executor, _ = executor_from_args(args)
-    progress = TrialProgress()
+    progress = retrial_progress()
     try:
         with executor:
             report = add_robustness(folder, config=config, executor=executor, progress=progress)

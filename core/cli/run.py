@@ -18,7 +18,7 @@ from core.cli.common import (
     object_path,
     print_summary,
 )
-from core.cli.robustness import TrialProgress, add_robustness_arguments, apply_robustness_arguments, print_robustness
+from core.cli.robustness import add_robustness_arguments, apply_robustness_arguments, print_robustness, retrial_progress
 from core.grippers import load_gripper
 from core.jobs import Job, run_job
 from core.pipeline import RunFolder, default_run_dir
@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     folder = RunFolder(Path(args.out) if args.out else default_run_dir(path.stem, gripper.name))
     executor, workers = executor_from_args(args)
     progress = Progress(0)
-    retrial_progress = TrialProgress()
+    retrials = retrial_progress()
     try:
         with executor:
             report = run_job(
@@ -63,11 +63,11 @@ def run(args: argparse.Namespace) -> int:
                 workers=workers,
                 resume=args.resume,
                 progress=progress,
-                robustness_progress=retrial_progress,
+                robustness_progress=retrials,
             )
     finally:
         progress.close()
-        retrial_progress.close()
+        retrials.close()
     print_robustness(report.summary)
     print_summary(report.summary, folder.path)
     return 0

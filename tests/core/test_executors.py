@@ -26,5 +26,6 @@ def test_two_workers_match_one_process():
 
 def test_chunks_balance_the_workers():
     assert chunk_size_for(10, 2) == 1
-    assert chunk_size_for(1000, 2) == 32
-    assert 1 <= chunk_size_for(100, 2) <= 8
+    assert chunk_size_for(1000, 2) == 15
+    assert chunk_size_for(100000, 2) == 16
+    assert chunk_size_for(100, 2) == 1
