@@ -87,6 +87,20 @@ def markdown(results: dict[str, Any]) -> str:
         batch = p["rollout_batch_full_length_s"]
         share = p["validate_wall_s"][workers] * batch["candidates"] / p["candidates"]
         lines.append(f"| {p['object']} | {p['gripper']} | {batch['candidates']} | {_fmt(batch['wall_s'], 2)} | {_fmt(share, 2)} |")
+    lines += [
+        "",
+        "## Notes",
+        "",
+        "- The engine floor is `mujoco.rollout` (one thread) replaying each trial's steps with the same controls from the same "
+        "initial state (a test checks that it reproduces the trial's final state). Rollout copies the state out every step, so "
+        "on light scenes the pipeline can come in under its floor (overhead < 1).",
+        "- Validation with several workers is timed with the pool already started and the scene compiled, as in `run`, where "
+        "the workers start while the parent samples; `pool_start_s` in results.json is the cold start.",
+        "- Rollout batches run every trial to the end (open loop, no early stop); process workers stop a trial at its "
+        "outcome, which is why they are kept.",
+        "- These machines are shared virtual machines: repeated full runs of this benchmark differed by up to about 10% "
+        "per figure; medians of the repeats are reported.",
+    ]
     extra = [k for k in results if k not in {"machine", "quick", "size", "workers", "pairs", "scaling", "recording_s", "totals", "robotiq_2f85_skipped"}]
     if extra:
         lines += ["", "## Other benchmarks", ""]
