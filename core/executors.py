@@ -60,12 +60,7 @@ class Executor(abc.ABC):
         """Yield `(key, result)` per request as each becomes available (any order).
 
         This default runs them one after the other in this process; the pools fan them out."""
-        if not requests:
-            return
-        scene = spec.build()
-        data = scene.new_data()
-        for request in requests:
-            yield request.key, run_request(scene, request, data=data)
+        yield from SerialExecutor().run_requests(spec, requests)
 
     def start(self, spec: SceneSpec | None = None) -> None:
         """Get workers ready ahead of `run` (and, given `spec`, compile its scene), while the caller samples."""

@@ -14,7 +14,7 @@ import json
 import os
 import secrets
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 from core.errors import InputError
 
@@ -72,14 +72,23 @@ def write_json(path: str | Path, obj: Any) -> None:
     atomic_write_text(path, text)
 
 
+def _jsonl_line(record: dict[str, Any]) -> str:
+    # json.dumps never emits a raw newline, so one record is always exactly one line.
+    return json.dumps(record, ensure_ascii=False) + "\n"
+
+
+def write_jsonl(path: str | Path, records: Iterable[dict[str, Any]]) -> None:
+    """Replace a JSON Lines file with `records`, atomically (used to rewrite, never to grow, a file)."""
+    atomic_write_text(path, "".join(_jsonl_line(r) for r in records))
+
+
 def append_jsonl(path: str | Path, record: dict[str, Any], *, fsync: bool = False) -> None:
     """Append `record` as one JSON line and flush it (and fsync it when `fsync=True`)."""
     if not isinstance(record, dict):
         raise TypeError(f"append_jsonl needs a dict, got {type(record).__name__}")
     path = Path(path)
-    # Serialise first so a bad record never leaves a fragment in the file; json.dumps never emits
-    # a raw newline, so one record is always exactly one line.
-    line = (json.dumps(record, ensure_ascii=False) + "\n").encode("utf-8")
+    # Serialise first so a bad record never leaves a fragment in the file.
+    line = _jsonl_line(record).encode("utf-8")
     with open(path, "a+b") as f:
         end = f.seek(0, os.SEEK_END)
         if end > 0:

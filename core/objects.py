@@ -119,8 +119,6 @@ def _read_trimesh(path: Path, ext: str) -> trimesh.Trimesh:
 def load_mesh(path: str | Path, units: str = "auto") -> tuple[trimesh.Trimesh, float, str, list[str]]:
     """Load a mesh file, decide its units and scale it to metres: (mesh, scale, units, report lines)."""
     path = Path(path)
-    if units not in ("auto", *UNIT_SCALES):
-        raise ConfigError(f"object units must be auto, m, mm or cm, got {units!r}")
     ext = path.suffix.lower().lstrip(".")
     if not path.exists():
         raise ObjectError("file not found", path=path)

@@ -21,7 +21,13 @@ from core.candidates import Candidate
 from core.config import Config, config_from_dict
 from core.errors import InputError
 from core.executors import Executor, SceneSpec, SerialExecutor
-from core.fileio import append_jsonl, atomic_write_text, read_jsonl, truncate_partial_jsonl, write_json
+from core.fileio import (
+    append_jsonl,
+    read_jsonl,
+    truncate_partial_jsonl,
+    write_json,
+    write_jsonl,
+)
 from core.grasp_file import Grasp, GraspSet, now_iso, software_versions, write_grasps
 from core.objects import PreparedObject
 from core.score import DISCOVERY, GOOD, OUTCOMES
@@ -322,7 +328,11 @@ def _robustness_stage(
     progress: ProgressCallback | None,
 ):
     """Run the robustness stage when the config asks for it; update `done` and candidates.jsonl."""
-    from core.robustness import needs_robustness_stage, robustness_stage, update_candidate_records
+    from core.robustness import (
+        needs_robustness_stage,
+        robustness_stage,
+        update_candidate_records,
+    )
 
     if not needs_robustness_stage(spec.config, done):
         return None
@@ -332,7 +342,7 @@ def _robustness_stage(
     done.update(stage.results)
     if stage.updated_ids:
         records = update_candidate_records(read_jsonl(folder.candidates_jsonl, strict=True), stage)
-        atomic_write_text(folder.candidates_jsonl, "".join(json.dumps(r, ensure_ascii=False) + "\n" for r in records))
+        write_jsonl(folder.candidates_jsonl, records)
     return stage
 
 

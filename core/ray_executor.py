@@ -14,7 +14,15 @@ from typing import Any, Iterator, Sequence
 
 from core.candidates import Candidate
 from core.errors import GraspStudioError
-from core.executors import Executor, RequestResult, SceneSpec, TrialItem, chunk_size_for, run_items
+from core.executors import (
+    Executor,
+    RequestResult,
+    SceneSpec,
+    TrialItem,
+    chunk_size_for,
+    run_items,
+)
+from core.fileio import atomic_write_bytes
 from core.perturbation import TrialRequest
 from core.scene import Scene
 from core.trial import TrialResult
@@ -30,9 +38,7 @@ def _worker_scene(spec: SceneSpec, mesh_bytes: bytes) -> Scene:
         local = Path(tempfile.gettempdir()) / "graspstudio-ray" / digest / Path(spec.object_path).name
         if not local.exists():
             local.parent.mkdir(parents=True, exist_ok=True)
-            partial = local.with_suffix(local.suffix + ".part")
-            partial.write_bytes(mesh_bytes)
-            partial.replace(local)
+            atomic_write_bytes(local, mesh_bytes)
         _SCENES[key] = replace(spec, object_path=str(local)).build()
     return _SCENES[key]
 

@@ -48,11 +48,16 @@ from scipy.spatial.transform import Rotation
 from core.candidates import Candidate
 from core.config import Config, RobustnessConfig
 from core.errors import ConfigError
-from core.fileio import append_jsonl, atomic_write_text, read_jsonl, truncate_partial_jsonl
+from core.fileio import (
+    append_jsonl,
+    read_jsonl,
+    truncate_partial_jsonl,
+    write_jsonl,
+)
 from core.perturbation import IDENTITY, Perturbation, TrialRequest
 from core.score import DISCOVERY, GOOD
-from core.trial import DISTURB_DIRECTIONS, TrialResult
 from core.transforms import Pose
+from core.trial import DISTURB_DIRECTIONS, TrialResult
 
 DEFAULT_TRIALS = 8
 """K when robustness is asked for without a number (graspstudio robustness RUN_DIR)."""
@@ -301,7 +306,7 @@ def _journal_records(path: Path, keep: Callable[[dict[str, Any]], bool]) -> list
     records = list(read_jsonl(path))
     kept = [r for r in records if keep(r)]
     if len(kept) != len(records):
-        atomic_write_text(path, "".join(json.dumps(r, ensure_ascii=False) + "\n" for r in kept))
+        write_jsonl(path, kept)
     return kept
 
 

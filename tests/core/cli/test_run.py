@@ -66,7 +66,7 @@ def test_users_own_non_convex_mesh_in_millimetres_runs_end_to_end(tmp_path):
     out = tmp_path / "run"
     proc = graspstudio("run", mesh, "--units", "mm", "--num", "20", "--out", out)
     assert proc.returncode == 0, proc.stderr
-    assert "units: mm" in proc.stdout or "chose mm" in proc.stdout or "mm" in proc.stdout
+    assert "units: mm as given (largest extent 50 in file units = 0.050 m)" in proc.stdout
     summary = json.loads((out / "summary.json").read_text())
     assert summary["candidates"] == 20
     assert summary["validated"] + summary["discovered"] > 0
