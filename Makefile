@@ -18,7 +18,7 @@ $(VENV)/.installed: pyproject.toml | $(BIN)/python
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install -q -e ".[test,studio]"
+	$(BIN)/python -m pip install -q -e ".[test]"
 	touch $(VENV)/.installed $@
 
 install: $(VENV)/.installed

@@ -2,6 +2,6 @@
 
 import sys
 
-from core.cli import main
+from graspstudio.core.cli import main
 
 sys.exit(main())

@@ -32,3 +32,11 @@ class GripperError(GraspStudioError):
 
 class GraspFileError(InputError):
     """A grasps.xml (or other grasp file) is malformed."""
+
+
+def one_line(exc: BaseException | str, *, max_chars: int = 200) -> str:
+    """An exception (or text) as one short line: whitespace folded, never empty, cut at `max_chars`."""
+    text = " ".join(str(exc).split())
+    if not text and isinstance(exc, BaseException):
+        text = type(exc).__name__
+    return text if len(text) <= max_chars else text[: max_chars - 3] + "..."

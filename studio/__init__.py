@@ -13,7 +13,7 @@ __all__ = ["Studio"]
 
 def __getattr__(name: str) -> Any:
     if name == "Studio":
-        from studio.app import Studio
+        from graspstudio.studio.app import Studio
 
         return Studio
     raise AttributeError(f"module 'studio' has no attribute {name!r}")

@@ -22,12 +22,12 @@ from typing import Any
 import numpy as np
 import viser
 
-from core.candidates import Candidate
-from core.config import Config
-from core.errors import GraspStudioError
-from core.grippers import DEFAULT_GRIPPER
-from studio.cli import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
-from studio.session import Session, is_run_folder
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.config import Config
+from graspstudio.core.errors import GraspStudioError
+from graspstudio.core.grippers import DEFAULT_GRIPPER
+from graspstudio.studio.cli import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
+from graspstudio.studio.session import Session, is_run_folder
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_MAX_UPLOAD_BYTES", "DEFAULT_PORT", "LOCAL_HOSTS", "Studio", "open_session"]
 
@@ -36,7 +36,7 @@ OBJECT_COLOUR = (120, 170, 215)
 
 def default_object() -> Path:
     """The bundled default object (what `graspstudio run` uses with no OBJECT)."""
-    from core.cli.common import DEFAULT_OBJECT
+    from graspstudio.core.cli.common import DEFAULT_OBJECT
 
     return DEFAULT_OBJECT
 
@@ -46,7 +46,7 @@ def open_session(source: str | Path | None, *, gripper: str = DEFAULT_GRIPPER, c
     """A session on a mesh file or an existing run folder (None: the bundled default object)."""
     if source is not None and Path(source).is_dir():
         if not is_run_folder(source):
-            from core.errors import InputError
+            from graspstudio.core.errors import InputError
 
             raise InputError("is a folder but not a run folder (no run.json)", path=source)
         return Session.for_run(source)
@@ -62,10 +62,10 @@ class Studio:
                  config: Config | None = None, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
                  out_root: str | Path | None = None, workers: int | None = None,
                  max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES, session: Session | None = None) -> None:
-        from studio.panels.authoring import AuthoringPanel
-        from studio.panels.candidates import CandidatesPanel
-        from studio.panels.playback import PlaybackPanel
-        from studio.panels.recording import RecordingPanel
+        from graspstudio.studio.panels.authoring import AuthoringPanel
+        from graspstudio.studio.panels.candidates import CandidatesPanel
+        from graspstudio.studio.panels.playback import PlaybackPanel
+        from graspstudio.studio.panels.recording import RecordingPanel
 
         if out_root is None:
             out_root = Path(source).parent if source is not None and Path(source).is_dir() else Path("out")

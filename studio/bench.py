@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from core.candidates import Candidate
-from core.transforms import Pose, quat_from_axis_angle
-from studio.markers import Filter
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle
+from graspstudio.studio.markers import Filter
 
 
 def _free_port() -> int:
@@ -31,7 +31,7 @@ def _free_port() -> int:
 
 
 def _studio(out_root: Path):
-    from studio.app import Studio, default_object
+    from graspstudio.studio.app import Studio, default_object
 
     return Studio(source=default_object(), port=_free_port(), out_root=out_root, workers=1)
 
@@ -45,7 +45,7 @@ def _centred_bar_grasp(cid: int = 0, yaw_deg: float = 0.0) -> Candidate:
 def bench_playback(*, speed: float = 1.0, repeats: int = 1) -> dict[str, Any]:
     """Play the centred bar grasp (2.7 s of simulated time) `repeats` times; the worst real-time factor
     (farthest from 1.0) and the lowest update rate, plus whether the result matched the batch."""
-    from core.trial import run_trial
+    from graspstudio.core.sim.trial import run_trial
 
     with tempfile.TemporaryDirectory() as tmp:
         studio = _studio(Path(tmp))

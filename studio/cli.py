@@ -8,8 +8,8 @@ import sys
 import time
 from pathlib import Path
 
-from core.cli.common import add_config_arguments, add_gripper_argument, config_from_args
-from core.errors import GraspStudioError
+from graspstudio.core.cli.common import add_config_arguments, add_gripper_argument, config_from_args
+from graspstudio.core.errors import GraspStudioError
 
 # Kept here, not imported from studio.app: this module must import without viser.
 DEFAULT_HOST = "127.0.0.1"
@@ -50,13 +50,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Start the studio and serve until interrupted."""
-    from core.errors import ConfigError
+    from graspstudio.core.errors import ConfigError
 
     try:
         import viser  # noqa: F401
     except ImportError:
         raise GraspStudioError('the studio needs viser: pip install "graspstudio[studio]"') from None
-    from studio.app import Studio
+    from graspstudio.studio.app import Studio
 
     if not 0 < args.port < 65536:
         raise ConfigError(f"--port must be 1..65535, got {args.port}")
@@ -66,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-upload-mb must be positive, got {args.max_upload_mb}")
     config = config_from_args(args)
     if args.source is not None and not Path(args.source).exists():
-        from core.errors import InputError
+        from graspstudio.core.errors import InputError
 
         raise InputError("no such mesh file or run folder", path=args.source)
     if args.host not in LOCAL_HOSTS:

@@ -6,11 +6,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from core.config import Config
-from core.grasp_file import Grasp, read_grasps
-from core.objects import PreparedObject
-from core.pipeline import write_grasp_set
-from core.transforms import Pose
+from graspstudio.core.config import Config
+from graspstudio.core.formats.grasp_file import Grasp, read_grasps
+from graspstudio.core.geometry.objects import PreparedObject
+from graspstudio.core.run.pipeline import write_grasp_set
+from graspstudio.core.geometry.transforms import Pose
 
 DEFAULT_FILE = "ground_truth.xml"
 MAX_UNDO = 100

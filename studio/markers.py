@@ -11,31 +11,31 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from core.candidates import Candidate
-from core.score import BAD, COLLISION, DISCOVERY, FALL, GOOD, NO_CONTACT, UNSTABLE
-from core.trial import TrialResult
-from core.visual import object_T_gripper_arrays
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.sim.trial import TrialResult
+from graspstudio.core.render.visual import object_T_gripper_arrays
+from graspstudio.core.vocabulary import Outcome
 
 NOT_VALIDATED = "not_validated"
-CATEGORIES = (NOT_VALIDATED, GOOD, DISCOVERY, BAD, FALL, COLLISION, NO_CONTACT, UNSTABLE)
+CATEGORIES = (NOT_VALIDATED, Outcome.GOOD, Outcome.DISCOVERY, Outcome.BAD, Outcome.FALL, Outcome.COLLISION, Outcome.NO_CONTACT, Outcome.UNSTABLE)
 """Marker categories, in the order the filters list them."""
 COLOURS: dict[str, tuple[int, int, int]] = {
     # Saturated: the viewer's lighting washes colours out.
     NOT_VALIDATED: (120, 120, 120),  # grey
-    GOOD: (0, 150, 40),  # green
-    DISCOVERY: (20, 80, 225),  # blue
-    BAD: (240, 110, 0),  # orange
-    FALL: (210, 20, 20),  # red
-    COLLISION: (125, 40, 190),  # purple
-    NO_CONTACT: (125, 40, 190),  # purple
-    UNSTABLE: (30, 30, 30),  # near black
+    Outcome.GOOD: (0, 150, 40),  # green
+    Outcome.DISCOVERY: (20, 80, 225),  # blue
+    Outcome.BAD: (240, 110, 0),  # orange
+    Outcome.FALL: (210, 20, 20),  # red
+    Outcome.COLLISION: (125, 40, 190),  # purple
+    Outcome.NO_CONTACT: (125, 40, 190),  # purple
+    Outcome.UNSTABLE: (30, 30, 30),  # near black
 }
 _CODE = {name: code for code, name in enumerate(CATEGORIES)}
 _PALETTE = np.array([COLOURS[name] for name in CATEGORIES], dtype=np.uint8)
 MODE_FILTERS = ("all", "outer", "inner")
 COLOUR_BY = ("outcome", "robustness")
 """Marker colouring: by outcome, or by robustness (red 0 → green 1; grey where not measured)."""
-_ROBUST_LOW, _ROBUST_HIGH = np.array(COLOURS[FALL], dtype=float), np.array(COLOURS[GOOD], dtype=float)
+_ROBUST_LOW, _ROBUST_HIGH = np.array(COLOURS[Outcome.FALL], dtype=float), np.array(COLOURS[Outcome.GOOD], dtype=float)
 
 
 def category_code(outcome: str | None) -> int:

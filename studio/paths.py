@@ -10,7 +10,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from core.errors import InputError
+from graspstudio.core.errors import InputError
 
 MAX_NAME_LENGTH = 120
 _SAFE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._\-]*$")

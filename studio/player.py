@@ -1,4 +1,4 @@
-"""Real-time playback of one trial: `core.trial.step_trial` at wall-clock pace on a background thread.
+"""Real-time playback of one trial: `core.sim.trial.step_trial` at wall-clock pace on a background thread.
 
 There is no second physics loop: the player only decides *when* to call the trial's own stepping
 function (one tick = `record_every_steps` physics steps), so the outcome is the batch's. After each
@@ -15,9 +15,9 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from core.candidates import Candidate
-from core.scene import Scene
-from core.trial import TrialResult, TrialState, start_trial, step_trial, trial_result
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.sim.scene import Scene
+from graspstudio.core.sim.trial import TrialResult, TrialState, start_trial, step_trial, trial_result
 
 MIN_SPEED = 0.1
 MAX_SPEED = 1.0

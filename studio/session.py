@@ -8,16 +8,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from core.candidates import Candidate, read_candidates, write_candidates
-from core.config import Config
-from core.errors import InputError
-from core.executors import SceneSpec
-from core.fileio import read_jsonl
-from core.grippers import Gripper, load_gripper
-from core.objects import PreparedObject, prepare_object
-from core.pipeline import RunFolder, default_run_dir
-from core.scene import Scene, build_scene
-from core.trial import TrialResult
+from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
+from graspstudio.core.config import Config
+from graspstudio.core.errors import InputError
+from graspstudio.core.run.executors import SceneSpec
+from graspstudio.core.formats.fileio import read_jsonl
+from graspstudio.core.grippers import Gripper, load_gripper
+from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.run.pipeline import RunFolder, default_run_dir
+from graspstudio.core.sim.scene import Scene, build_scene
+from graspstudio.core.sim.trial import TrialResult
 
 CANDIDATES_JSON = "candidates.json"
 """The studio keeps its sampled candidates in the run folder (the `graspstudio sample` file format)."""

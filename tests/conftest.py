@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.candidates import Candidate
-from core.config import Config, ObjectConfig
-from core.grippers import ParallelJawGripper
-from core.objects import prepare_object
-from core.scene import build_scene
-from core.transforms import Pose, quat_from_axis_angle
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.config import Config, ObjectConfig
+from graspstudio.core.grippers import ParallelJawGripper
+from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle
 
 REPO = Path(__file__).resolve().parents[1]
 OBJECTS = REPO / "assets" / "objects"

@@ -12,8 +12,8 @@ import pkgutil
 import sys
 from importlib import metadata
 
-from core.errors import GraspStudioError
-from core.render import command_renders, select_gl_backend
+from graspstudio.core.errors import GraspStudioError
+from graspstudio.core.render.backend import command_renders, select_gl_backend
 
 
 
@@ -32,7 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"graspstudio {_version()}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for name in _core_command_modules():
-        importlib.import_module(f"core.cli.{name}").register(subparsers)
+        importlib.import_module(f"graspstudio.core.cli.{name}").register(subparsers)
     for entry_point in metadata.entry_points(group="graspstudio.commands"):
         entry_point.load()(subparsers)
     return parser

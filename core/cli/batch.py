@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.cli.common import (
+from graspstudio.core.cli.common import (
     Progress,
     add_config_arguments,
     add_executor_arguments,
@@ -13,8 +13,8 @@ from core.cli.common import (
     config_from_args,
     executor_from_args,
 )
-from core.grippers import DEFAULT_GRIPPER, known_grippers
-from core.jobs import jobs_from_source, run_batch
+from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
+from graspstudio.core.run.jobs import jobs_from_source, run_batch
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.bench import run_bench
-from core.bench_report import write_results
+from graspstudio.core.bench.runner import run_bench
+from graspstudio.core.bench.report import write_results
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -8,14 +8,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from core.config import Config, load_config
-from core.grippers import DEFAULT_GRIPPER, known_grippers
-from core.objects import PreparedObject, prepare_object
-from core.score import OUTCOMES
-from core.trial import TrialResult
+from graspstudio import assets
+from graspstudio.core.config import Config, load_config
+from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
+from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.sim.trial import TrialResult
+from graspstudio.core.vocabulary import OUTCOMES
 
-ASSETS_DIR = Path(__file__).resolve().parents[2] / "assets"
-DEFAULT_OBJECT = ASSETS_DIR / "objects" / "bar.stl"
+DEFAULT_OBJECT = assets.object_path()
 
 
 def add_object_argument(parser: argparse.ArgumentParser, *, optional: bool = False) -> None:
@@ -156,7 +156,7 @@ def sampler_overrides(args: argparse.Namespace) -> list[str]:
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     """--workers, --executor process|ray, --ray-address, --resume."""
-    from core.executors import available_cores
+    from graspstudio.core.run.executors import available_cores
 
     parser.add_argument(
         "--workers", type=int, metavar="N", default=None,
@@ -175,13 +175,13 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
 
 def executor_from_args(args: argparse.Namespace):
     """(executor, worker count) for --workers / --executor / --ray-address."""
-    from core.errors import ConfigError
-    from core.executors import available_cores, make_executor
+    from graspstudio.core.errors import ConfigError
+    from graspstudio.core.run.executors import available_cores, make_executor
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     if args.executor == "ray":
-        from core.ray_executor import RayExecutor
+        from graspstudio.core.run.ray_executor import RayExecutor
 
         executor = RayExecutor(args.ray_address, num_cpus=args.workers)
         return executor, args.workers or available_cores()

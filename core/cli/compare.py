@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.cli.evaluate import add_evaluation_arguments
-from core.evaluate import comparison_rows, compare, write_comparison
+from graspstudio.core.cli.evaluate import add_evaluation_arguments
+from graspstudio.core.evaluation.evaluate import comparison_rows, compare, write_comparison
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.evaluate import DEFAULT_EVALUATION_DIR, evaluate, summary_rows, write_report
-from core.interop import add_import_arguments
+from graspstudio.core.evaluation.evaluate import DEFAULT_EVALUATION_DIR, evaluate, summary_rows, write_report
+from graspstudio.core.formats.interop import add_import_arguments
 
 
 def add_evaluation_arguments(parser: argparse.ArgumentParser) -> None:

@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.errors import InputError
-from core.grasp_file import KINDS, read_grasps
-from core.interop import OPENING_JOINT, export_npz, read_run_records, write_isaac_grasp
+from graspstudio.core.errors import InputError
+from graspstudio.core.formats.grasp_file import KINDS, read_grasps
+from graspstudio.core.formats.interop import OPENING_JOINT, export_npz, read_run_records, write_isaac_grasp
 
 EXPORT_FORMATS = ("isaac_grasp", "npz")
 
@@ -36,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _max_opening(gripper_name: str) -> float | None:
     try:
-        from core.grippers import load_gripper
+        from graspstudio.core.grippers import load_gripper
 
         return float(load_gripper(gripper_name).finger_geometry.max_opening_m)
     except Exception:  # an unknown or unavailable gripper only costs the pregrasp opening

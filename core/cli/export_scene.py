@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.cli.common import add_config_arguments, add_gripper_argument, add_object_argument, config_from_args, prepare
-from core.grippers import load_gripper
-from core.scene import build_scene
+from graspstudio.core.cli.common import add_config_arguments, add_gripper_argument, add_object_argument, config_from_args, prepare
+from graspstudio.core.grippers import load_gripper
+from graspstudio.core.sim.scene import build_scene
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -6,8 +6,8 @@ import argparse
 import json
 from typing import Any
 
-from core.errors import GripperError
-from core.grippers import known_grippers, gripper_source, load_gripper
+from graspstudio.core.errors import GripperError
+from graspstudio.core.grippers import known_grippers, gripper_source, load_gripper
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

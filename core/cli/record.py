@@ -1,7 +1,7 @@
 """`graspstudio record (RUN_DIR | OBJECT) --candidate ID`: replay one trial and write it as an MP4.
 
 The trial runs through the engine's single stepping function and is rendered offscreen between ticks
-(core.recorder), so the video shows exactly the trial that validation computed.
+(core.render.recorder), so the video shows exactly the trial that validation computed.
 """
 
 from __future__ import annotations
@@ -10,18 +10,18 @@ import argparse
 import os
 from pathlib import Path
 
-from core.candidates import Candidate
-from core.cli.common import add_config_arguments, config_from_args
-from core.errors import ConfigError, InputError
-from core.fileio import read_jsonl
-from core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
-from core.interop import add_import_arguments, candidates_from_args
-from core.objects import prepare_object
-from core.pipeline import RunFolder
-from core.recorder import DEFAULT_RECORDINGS_DIR, RecordOptions, record_trial, same_result
-from core.render import require_rendering
-from core.scene import build_scene
-from core.trial import TrialResult
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.cli.common import add_config_arguments, config_from_args
+from graspstudio.core.errors import ConfigError, InputError
+from graspstudio.core.formats.fileio import read_jsonl
+from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
+from graspstudio.core.formats.interop import add_import_arguments, candidates_from_args
+from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.run.pipeline import RunFolder
+from graspstudio.core.render.recorder import DEFAULT_RECORDINGS_DIR, RecordOptions, record_trial, same_result
+from graspstudio.core.render.backend import require_rendering
+from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.sim.trial import TrialResult
 
 _CANDIDATE_KEYS = ("id", "mode", "gripper_T_object", "opening_m", "antipodal", "source")
 

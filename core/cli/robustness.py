@@ -8,10 +8,10 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from core.cli.common import Progress
-from core.config import Config
-from core.errors import ConfigError
-from core.robustness import DEFAULT_TRIALS, check_robustness_config, parse_pose_noise
+from graspstudio.core.cli.common import Progress
+from graspstudio.core.config import Config
+from graspstudio.core.errors import ConfigError
+from graspstudio.core.run.robustness import DEFAULT_TRIALS, check_robustness_config, parse_pose_noise
 
 
 def add_robustness_arguments(parser: argparse.ArgumentParser, *, trials_default: str) -> None:
@@ -115,8 +115,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Re-trials into the run folder; then grasps.xml and summary.json are rewritten."""
-    from core.cli.common import executor_from_args
-    from core.pipeline import RunFolder, add_robustness
+    from graspstudio.core.cli.common import executor_from_args
+    from graspstudio.core.run.pipeline import RunFolder, add_robustness
 
     folder = RunFolder(Path(args.run_dir))
     spec = folder.read_run_info()

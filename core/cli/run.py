@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.cli.common import (
+from graspstudio.core.cli.common import (
     DEFAULT_OBJECT,
     Progress,
     add_config_arguments,
@@ -18,10 +18,10 @@ from core.cli.common import (
     object_path,
     print_summary,
 )
-from core.cli.robustness import add_robustness_arguments, apply_robustness_arguments, print_robustness, retrial_progress
-from core.grippers import load_gripper
-from core.jobs import Job, run_job
-from core.pipeline import RunFolder, default_run_dir
+from graspstudio.core.cli.robustness import add_robustness_arguments, apply_robustness_arguments, print_robustness, retrial_progress
+from graspstudio.core.grippers import load_gripper
+from graspstudio.core.run.jobs import Job, run_job
+from graspstudio.core.run.pipeline import RunFolder, default_run_dir
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -6,8 +6,8 @@ import argparse
 import time
 from pathlib import Path
 
-from core.candidates import write_candidates
-from core.cli.common import (
+from graspstudio.core.formats.candidates import write_candidates
+from graspstudio.core.cli.common import (
     add_config_arguments,
     add_gripper_argument,
     add_object_argument,
@@ -15,8 +15,8 @@ from core.cli.common import (
     config_from_args,
     prepare,
 )
-from core.grippers import load_gripper
-from core.sampler import sample_candidates
+from graspstudio.core.grippers import load_gripper
+from graspstudio.core.sampling.sampler import sample_candidates
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

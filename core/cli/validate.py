@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from core.cli.common import (
+from graspstudio.core.cli.common import (
     Progress,
     add_config_arguments,
     add_gripper_argument,
@@ -14,12 +14,12 @@ from core.cli.common import (
     prepare,
     print_summary,
 )
-from core.errors import InputError
-from core.executors import SceneSpec, SerialExecutor
-from core.grippers import load_gripper
-from core.interop import add_import_arguments, candidates_from_args
-from core.pipeline import RunFolder, default_run_dir, validate_into_folder
-from core.scene import build_scene
+from graspstudio.core.errors import InputError
+from graspstudio.core.run.executors import SceneSpec, SerialExecutor
+from graspstudio.core.grippers import load_gripper
+from graspstudio.core.formats.interop import add_import_arguments, candidates_from_args
+from graspstudio.core.run.pipeline import RunFolder, default_run_dir, validate_into_folder
+from graspstudio.core.sim.scene import build_scene
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     spec = SceneSpec(object_path=str(Path(args.object).resolve()), gripper=args.gripper, config=config)
     executor = SerialExecutor(scene)
     if args.record or args.record_dir:
-        from core.recorder import DEFAULT_RECORDINGS_DIR, RecordingExecutor
+        from graspstudio.core.render.recorder import DEFAULT_RECORDINGS_DIR, RecordingExecutor
 
         if not args.record:
             raise InputError("--record-dir needs --record all|failures")

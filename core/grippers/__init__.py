@@ -8,9 +8,9 @@ import typing
 from pathlib import Path
 from typing import Any, Callable
 
-from core.errors import GripperError
-from core.grippers.base import FingerGeometry, Gripper
-from core.grippers.parallel_jaw import ParallelJawGripper, ParallelJawParams
+from graspstudio.core.errors import GripperError
+from graspstudio.core.grippers.base import FingerGeometry, Gripper
+from graspstudio.core.grippers.parallel_jaw import ParallelJawGripper, ParallelJawParams
 
 DEFAULT_GRIPPER = "parallel_jaw"
 
@@ -45,7 +45,7 @@ def gripper_source(name: str) -> tuple[str, bool, str]:
 
 
 def _register_menagerie() -> None:
-    from core.grippers import menagerie
+    from graspstudio.core.grippers import menagerie
 
     for entry in menagerie.ENTRIES.values():
         register_gripper(
@@ -88,7 +88,7 @@ def gripper_from_toml(path: Path) -> Gripper:
     if kind == "parallel_jaw":
         return ParallelJawGripper(_params_from_dict(ParallelJawParams, data, path), name=name)
     if kind == "mjcf":
-        from core.grippers.mjcf import MjcfGripper, description_from_toml
+        from graspstudio.core.grippers.mjcf import MjcfGripper, description_from_toml
 
         return MjcfGripper(description_from_toml(data, path, name))
     raise GripperError(f"unknown gripper type {kind!r} (known: parallel_jaw, mjcf)", path=path)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from core.transforms import Pose
+from graspstudio.core.geometry.transforms import Pose
 
 G_REF = "g_ref"
 FINGER_ACTUATOR = "finger_actuator"

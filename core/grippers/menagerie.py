@@ -17,8 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from core.errors import GripperError
-from core.grippers.mjcf import MjcfGripper, MjcfGripperDescription, PadContact, SolverOptions
+from graspstudio.core.errors import GripperError
+from graspstudio.core.grippers.mjcf import MjcfGripper, MjcfGripperDescription, PadContact, SolverOptions
 
 ROOT_VARIABLE = "MENAGERIE_ROOT"
 

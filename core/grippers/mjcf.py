@@ -29,8 +29,8 @@ from typing import Any, Callable, Iterator
 import mujoco
 import numpy as np
 
-from core.errors import GripperError
-from core.grippers.base import (
+from graspstudio.core.errors import GripperError, one_line
+from graspstudio.core.grippers.base import (
     CTRL_CLOSED,
     FINGER_ACTUATOR,
     G_REF,
@@ -39,7 +39,7 @@ from core.grippers.base import (
     FingerGeometry,
     Gripper,
 )
-from core.transforms import Pose, matrix_to_quat
+from graspstudio.core.geometry.transforms import Pose, matrix_to_quat
 
 # Every name of the MJCF gets this prefix in the scene (so none can clash with the scene's own names),
 # except the finger actuator, renamed to `finger_actuator`.
@@ -199,7 +199,7 @@ class MjcfGripper(Gripper):
         try:
             return mujoco.MjSpec.from_file(str(path))
         except Exception as exc:  # MuJoCo reports parse errors as ValueError with several lines
-            raise GripperError(f"{path.name} is not a usable MJCF ({_one_line(exc)})", path=path) from None
+            raise GripperError(f"{path.name} is not a usable MJCF ({one_line(exc)})", path=path) from None
 
     def _prepared_child(self) -> tuple[mujoco.MjSpec, dict[str, list[str]]]:
         """The MJCF as a spec, validated and edited into the standard form's pieces (not yet attached),
@@ -271,9 +271,6 @@ def _reported_at(description: MjcfGripperDescription) -> Iterator[None]:
         raise GripperError(exc.problem, path=description.described_in) from None
 
 
-def _one_line(exc: BaseException) -> str:
-    text = " ".join(str(exc).split())
-    return text or type(exc).__name__
 
 
 def _names(elements: Any, limit: int = 12) -> str:
@@ -452,7 +449,7 @@ def _calibrate(gripper: MjcfGripper) -> Calibration:
     try:
         model = child.compile()
     except Exception as exc:
-        raise GripperError(f"{path.name} does not compile ({_one_line(exc)})", path=path) from None
+        raise GripperError(f"{path.name} does not compile ({one_line(exc)})", path=path) from None
     data = mujoco.MjData(model)
     actuator = model.actuator(FINGER_ACTUATOR).id
     base = model.body(d.base_body).id

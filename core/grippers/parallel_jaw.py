@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import mujoco
 
-from core.grippers.base import (
+from graspstudio.core.grippers.base import (
     CONTACT_SOLIMP,
     CONTACT_SOLREF,
     CTRL_CLOSED,

@@ -12,14 +12,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 import viser
 
-from core.candidates import Candidate
-from core.transforms import Pose
-from core.visual import GraspProbe, PoseCheck, approach_pose, body_meshes, ray_cast
-from studio.groundtruth import DEFAULT_FILE, GroundTruth
-from studio.paths import inside
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.render.visual import GraspProbe, PoseCheck, approach_pose, body_meshes, ray_cast
+from graspstudio.studio.groundtruth import DEFAULT_FILE, GroundTruth
+from graspstudio.studio.paths import inside
 
 if TYPE_CHECKING:
-    from studio.app import Studio
+    from graspstudio.studio.app import Studio
 
 GIZMO = "/author/gizmo"
 MANUAL_CANDIDATE_ID = -1

@@ -14,19 +14,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import viser
 
-from core.candidates import Candidate
-from core.executors import ProcessExecutor, SerialExecutor, available_cores
-from core.objects import CAD_EXTENSIONS, MESH_EXTENSIONS
-from core.pipeline import RunReport, default_run_dir, validate_into_folder
-from core.sampler import sample_candidates
-from core.trial import TrialResult
-from core.visual import gripper_marker_mesh
-from studio.markers import CATEGORIES, COLOUR_BY, COLOURS, MODE_FILTERS, NOT_VALIDATED, CandidateSet, Filter
-from studio.paths import inside, sanitize_file_name
-from studio.session import Session, find_run_folders, load_robustness
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.run.executors import ProcessExecutor, SerialExecutor, available_cores
+from graspstudio.core.geometry.objects import CAD_EXTENSIONS, MESH_EXTENSIONS
+from graspstudio.core.run.pipeline import RunReport, default_run_dir, validate_into_folder
+from graspstudio.core.sampling.sampler import sample_candidates
+from graspstudio.core.sim.trial import TrialResult
+from graspstudio.core.render.visual import gripper_marker_mesh
+from graspstudio.studio.markers import CATEGORIES, COLOUR_BY, COLOURS, MODE_FILTERS, NOT_VALIDATED, CandidateSet, Filter
+from graspstudio.studio.paths import inside, sanitize_file_name
+from graspstudio.studio.session import Session, find_run_folders, load_robustness
 
 if TYPE_CHECKING:
-    from studio.app import Studio
+    from graspstudio.studio.app import Studio
 
 MARKERS = "/candidates/markers"
 SELECTED = "/candidates/selected"
@@ -401,7 +401,7 @@ class CandidatesPanel:
                 self.generating = False
                 self.generate_button.disabled = False
 
-        from studio.app import run_in_thread
+        from graspstudio.studio.app import run_in_thread
 
         return run_in_thread(work, name="studio-generate")
 
@@ -409,7 +409,7 @@ class CandidatesPanel:
         """Open a run folder (by name, under the output root) as the session (blocking)."""
         path = self.studio.out_root / name
         if name not in {p.name for p in find_run_folders(self.studio.out_root)}:
-            from core.errors import InputError
+            from graspstudio.core.errors import InputError
 
             raise InputError("not a run folder under the studio's output root", path=path)
         session = Session.for_run(path)
@@ -427,13 +427,13 @@ class CandidatesPanel:
             except Exception as exc:
                 self.studio.error(exc, client=client, title="Cannot load the run folder")
 
-        from studio.app import run_in_thread
+        from graspstudio.studio.app import run_in_thread
 
         return run_in_thread(work, name="studio-load")
 
     def accept_upload(self, name: str, content: bytes) -> Session:
         """Take an uploaded mesh (size and type checked), save it in its own run folder and open it."""
-        from core.errors import InputError, ObjectError
+        from graspstudio.core.errors import InputError, ObjectError
 
         limit = self.studio.max_upload_bytes
         if len(content) > limit:
@@ -449,7 +449,7 @@ class CandidatesPanel:
         folder.mkdir(parents=True, exist_ok=True)
         path = inside(folder, safe)
         existed = path.exists()
-        from core.fileio import atomic_write_bytes
+        from graspstudio.core.formats.fileio import atomic_write_bytes
 
         atomic_write_bytes(path, content)
         try:
@@ -478,7 +478,7 @@ class CandidatesPanel:
             except Exception as exc:
                 self.studio.error(exc, client=client, title="Upload rejected")
 
-        from studio.app import run_in_thread
+        from graspstudio.studio.app import run_in_thread
 
         return run_in_thread(work, name="studio-upload")
 
@@ -552,7 +552,7 @@ class CandidatesPanel:
                 self.validating = False
                 self.validate_button.disabled = False
 
-        from studio.app import run_in_thread
+        from graspstudio.studio.app import run_in_thread
 
         self.validate_thread = run_in_thread(work, name="studio-validate")
         return self.validate_thread

@@ -1,7 +1,7 @@
 """Playback panel: the selected candidate's trial in real time (play, pause, step, restart, speed
 0.1x-1x), MuJoCo body poses streamed to the browser, the phase, contacts as points and a live uPlot of
 the object's drift in the gripper frame; the outcome and score when it ends (the batch's own, since
-`core.trial.step_trial` is the only stepping function).
+`core.sim.trial.step_trial` is the only stepping function).
 
 The gripper's meshes are sent once, one node per body under `/sim`; each frame only sets the body
 nodes' poses inside `server.atomic()`. `/sim` maps the simulation world into the studio's frame:
@@ -20,15 +20,15 @@ import numpy as np
 import viser
 import viser.uplot as uplot
 
-from core.candidates import Candidate
-from core.grippers.base import WORLD_T_GRIPPER_REST
-from core.transforms import invert_transform, matrix_to_quat, quat_angle
-from core.trial import TrialResult, TrialState
-from core.visual import body_meshes, body_poses, object_contacts, world_T_body
-from studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
+from graspstudio.core.geometry.transforms import invert_transform, matrix_to_quat, quat_angle
+from graspstudio.core.sim.trial import TrialResult, TrialState
+from graspstudio.core.render.visual import body_meshes, body_poses, object_contacts, world_T_body
+from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
 
 if TYPE_CHECKING:
-    from studio.app import Studio
+    from graspstudio.studio.app import Studio
 
 SIM = "/sim"
 TEXT_INTERVAL_S = 0.1

@@ -9,18 +9,18 @@ from typing import TYPE_CHECKING, Any
 
 import viser
 
-from core.candidates import Candidate
+from graspstudio.core.formats.candidates import Candidate
 
 if TYPE_CHECKING:
-    from studio.app import Studio
+    from graspstudio.studio.app import Studio
 
 RECORDINGS = "recordings"
 
 
 def find_recorder() -> tuple[Any, Any] | None:
-    """(record_trial, RecordOptions) from core.recorder, or None when the recorder is not available."""
+    """(record_trial, RecordOptions) from core.render.recorder, or None when the recorder is not available."""
     try:
-        from core.recorder import RecordOptions, record_trial
+        from graspstudio.core.render.recorder import RecordOptions, record_trial
     except ImportError:
         return None
     return record_trial, RecordOptions
@@ -43,10 +43,10 @@ class RecordingPanel:
         self.button = gui.add_button(
             "Record selected trial (MP4)", icon=viser.Icon.VIDEO, disabled=not available,
             hint="renders headless with mujoco.Renderer, then offers the MP4 as a download" if available
-            else "the recorder (core.recorder) is not available in this installation",
+            else "the recorder (core.render.recorder) is not available in this installation",
         )
         self.button.on_click(lambda event: self.record_async(client=event.client))
-        self.status = gui.add_markdown("" if available else "Recording is unavailable: core.recorder is missing.")
+        self.status = gui.add_markdown("" if available else "Recording is unavailable: core.render.recorder is missing.")
 
     def on_session(self) -> None:
         """Nothing to rebuild."""
@@ -63,10 +63,10 @@ class RecordingPanel:
     def record(self, candidate: Candidate | None = None) -> Path:
         """Record one trial (blocking) into recordings/; returns the MP4 path."""
         if self.recorder is None:
-            raise RuntimeError("the recorder (core.recorder) is not available")
+            raise RuntimeError("the recorder (core.render.recorder) is not available")
         candidate = candidate or self.target()
         if candidate is None:
-            from core.errors import InputError
+            from graspstudio.core.errors import InputError
 
             raise InputError("select a candidate (or load a trial) to record")
         record_trial, RecordOptions = self.recorder
@@ -107,7 +107,7 @@ class RecordingPanel:
                 self.recording = False
                 self.button.disabled = self.recorder is None
 
-        from studio.app import run_in_thread
+        from graspstudio.studio.app import run_in_thread
 
         self.thread = run_in_thread(work, name="studio-record")
         return self.thread

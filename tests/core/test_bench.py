@@ -7,8 +7,8 @@ import numpy as np
 from mujoco import rollout
 
 from conftest import bar_candidate
-from core.bench import engine_floor_s, trial_controls
-from core.trial import run_trial, start_trial, step_trial
+from graspstudio.core.bench.runner import engine_floor_s, trial_controls
+from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
 
 
 def test_rollout_with_the_trial_controls_reproduces_the_trial(bar_scene):

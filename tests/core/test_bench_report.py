@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from core.bench import BenchSize, totals
-from core.bench_report import markdown
+from graspstudio.core.bench.runner import BenchSize, totals
+from graspstudio.core.bench.report import markdown
 
 
 def test_report_lists_every_target():

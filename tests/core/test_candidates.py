@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from core.candidates import Candidate, read_candidates, write_candidates
-from core.errors import InputError
-from core.transforms import Pose
+from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
+from graspstudio.core.errors import InputError
+from graspstudio.core.geometry.transforms import Pose
 
 
 def _candidates() -> list[Candidate]:

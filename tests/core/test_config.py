@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from core.config import Config, apply_override, config_to_toml, load_config
-from core.errors import ConfigError
+from graspstudio.core.config import Config, apply_override, config_to_toml, load_config
+from graspstudio.core.errors import ConfigError
 
 
 def test_defaults_match_the_design():

@@ -1,4 +1,4 @@
-"""Evaluation of a run folder (core.evaluate) on a hand-made run: counts, times, centering, similarity, report."""
+"""Evaluation of a run folder (core.evaluation.evaluate) on a hand-made run: counts, times, centering, similarity, report."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import math
 import pytest
 
 from conftest import bar_candidate, bundled
-from core.errors import InputError
-from core.evaluate import PLOTS, compare, comparison_rows, evaluate, write_comparison, write_report
-from core.fileio import append_jsonl, write_json
-from core.grasp_file import Grasp, GraspSet, write_grasps
-from core.objects import content_sha256
-from core.transforms import Pose
+from graspstudio.core.errors import InputError
+from graspstudio.core.evaluation.evaluate import PLOTS, compare, comparison_rows, evaluate, write_comparison, write_report
+from graspstudio.core.formats.fileio import append_jsonl, write_json
+from graspstudio.core.formats.grasp_file import Grasp, GraspSet, write_grasps
+from graspstudio.core.geometry.objects import content_sha256
+from graspstudio.core.geometry.transforms import Pose
 
 SHIFT_Y = 0.004  # the first grasp's closing line passes this far (plus its depth) from the bar's centre
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 from conftest import bar_candidate, bundled
-from core.config import Config
-from core.executors import ProcessExecutor, SceneSpec, SerialExecutor, chunk_size_for
+from graspstudio.core.config import Config
+from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, chunk_size_for
 
 
 def _strip(result):

@@ -7,9 +7,9 @@ import os
 
 import pytest
 
-from core import fileio
-from core.errors import InputError
-from core.fileio import (
+from graspstudio.core.formats import fileio
+from graspstudio.core.errors import InputError
+from graspstudio.core.formats.fileio import (
     append_jsonl,
     atomic_write_bytes,
     atomic_write_text,

@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 from lxml import etree
 
-import core
-from core import fileio, grasp_file
-from core.config import Config
-from core.errors import GraspFileError
-from core.grasp_file import Grasp, GraspSet, now_iso, read_grasps, software_versions, write_grasps
-from core.transforms import Pose
+import graspstudio.core.formats
+from graspstudio.core.formats import fileio, grasp_file
+from graspstudio.core.config import Config
+from graspstudio.core.errors import GraspFileError
+from graspstudio.core.formats.grasp_file import Grasp, GraspSet, now_iso, read_grasps, software_versions, write_grasps
+from graspstudio.core.geometry.transforms import Pose
 
-XSD = Path(core.__file__).parent / "schemas" / "grasps.xsd"
+XSD = Path(graspstudio.core.formats.__file__).parent / "schemas" / "grasps.xsd"
 SHA = "0123456789abcdef" * 4
 
 

@@ -1,4 +1,4 @@
-"""Grasp exchange formats: isaac_grasp YAML, MultiGripperGrasp JSON, grasps.xml, npz (core.interop)."""
+"""Grasp exchange formats: isaac_grasp YAML, MultiGripperGrasp JSON, grasps.xml, npz (core.formats.interop)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from core.candidates import Candidate, write_candidates
-from core.errors import GraspFileError, InputError
-from core.grasp_file import Grasp, GraspSet, write_grasps
-from core.interop import (
+from graspstudio.core.formats.candidates import Candidate, write_candidates
+from graspstudio.core.errors import GraspFileError, InputError
+from graspstudio.core.formats.grasp_file import Grasp, GraspSet, write_grasps
+from graspstudio.core.formats.interop import (
     BASE_TO_TCP,
     OPENING_JOINT,
     candidate_arrays,
@@ -24,7 +24,7 @@ from core.interop import (
     read_mgg_json,
     write_isaac_grasp,
 )
-from core.transforms import Pose, invert_transform, quat_from_axis_angle
+from graspstudio.core.geometry.transforms import Pose, invert_transform, quat_from_axis_angle
 
 
 def random_pose(rng) -> Pose:

@@ -14,8 +14,8 @@ import pytest
 
 from cli_helpers import GRASPSTUDIO, graspstudio
 from conftest import bundled
-from core.fileio import read_jsonl
-from core.grasp_file import read_grasps
+from graspstudio.core.formats.fileio import read_jsonl
+from graspstudio.core.formats.grasp_file import read_grasps
 
 
 def _comparable(folder):

@@ -10,10 +10,10 @@ import pytest
 import trimesh
 from scipy.spatial import Delaunay
 
-import core.objects as objects
-from core.config import ObjectConfig
-from core.errors import ObjectError
-from core.objects import PreparedObject, decompose, load_mesh, prepare_object
+import graspstudio.core.geometry.objects as objects
+from graspstudio.core.config import ObjectConfig
+from graspstudio.core.errors import ObjectError
+from graspstudio.core.geometry.objects import PreparedObject, decompose, load_mesh, prepare_object
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets" / "objects"
 BUNDLED = ["bar", "cylinder", "ring", "l_bracket", "hex_nut"]
@@ -36,7 +36,7 @@ def _l_shape(scale: float = 0.001) -> trimesh.Trimesh:
 
 @pytest.fixture
 def spy(monkeypatch):
-    """Count calls of coacd.run_coacd (the attribute core.objects calls)."""
+    """Count calls of coacd.run_coacd (the attribute core.geometry.objects calls)."""
     calls = []
     original = objects.coacd.run_coacd
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from conftest import bar_candidate, bundled
-from core.config import Config
-from core.executors import ProcessExecutor, SceneSpec
+from graspstudio.core.config import Config
+from graspstudio.core.run.executors import ProcessExecutor, SceneSpec
 
 ray = pytest.importorskip("ray", reason="Ray is not installed: pip install 'graspstudio[ray]'")
 
@@ -19,7 +19,7 @@ def local_ray():
 
 
 def test_ray_matches_the_process_executor(local_ray):
-    from core.ray_executor import RayExecutor
+    from graspstudio.core.run.ray_executor import RayExecutor
 
     candidates = [bar_candidate([x, 0.0, -0.015], yaw_deg=yaw, id=i) for i, (x, yaw) in enumerate(
         [(0.0, 0.0), (0.002, 10.0), (0.0, 25.0), (0.0425, 0.0), (0.0, -30.0)]

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from conftest import bar_candidate
-from core.config import Config
-from core.executors import SceneSpec, SerialExecutor
-from core.grippers import ParallelJawGripper
-from core.pipeline import RunFolder, validate_into_folder
-from core.recorder import (
+from graspstudio.core.config import Config
+from graspstudio.core.run.executors import SceneSpec, SerialExecutor
+from graspstudio.core.grippers import ParallelJawGripper
+from graspstudio.core.run.pipeline import RunFolder, validate_into_folder
+from graspstudio.core.render.recorder import (
     RecordOptions,
     RecordingExecutor,
     bench_recording,
@@ -26,9 +26,9 @@ from core.recorder import (
     same_result,
     write_mp4,
 )
-from core.render import command_renders
-from core.scene import build_scene
-from core.trial import run_trial
+from graspstudio.core.render.backend import command_renders
+from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.sim.trial import run_trial
 
 CENTRED = bar_candidate([0.0, 0.0, -0.015], id=0)
 TILTED_25 = bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0, id=1)
@@ -200,7 +200,7 @@ def test_gl_backend_defaults_to_egl_and_respects_the_users_choice():
 
 def test_no_gl_backend_gives_one_line_naming_the_debian_packages():
     code = (
-        "import os, core.render as r\n"
+        "import os, graspstudio.core.render.backend as r\n"
         "r.libraries_present = lambda backend: False\n"
         "print(r.select_gl_backend(probe=True), os.environ.get('MUJOCO_GL'))\n"
         "print(r.rendering_problem())\n"
@@ -216,7 +216,7 @@ def test_no_gl_backend_gives_one_line_naming_the_debian_packages():
 
 def test_probe_falls_back_to_osmesa_when_egl_does_not_render():
     code = (
-        "import os, core.render as r\n"
+        "import os, graspstudio.core.render.backend as r\n"
         "r.libraries_present = lambda backend: True\n"
         "r.probe_backend = lambda backend: 'no EGL device' if backend == 'egl' else None\n"
         "print(r.select_gl_backend(probe=True), os.environ.get('MUJOCO_GL'), r.rendering_problem())\n"

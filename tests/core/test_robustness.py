@@ -8,21 +8,21 @@ import numpy as np
 import pytest
 
 from conftest import bar_candidate, bundled
-from core.config import Config, ObjectConfig, RobustnessConfig
-from core.errors import ConfigError
-from core.executors import ProcessExecutor, SceneSpec, SerialExecutor
-from core.grippers import ParallelJawGripper
-from core.objects import prepare_object
-from core.perturbation import IDENTITY, Perturbation, TrialRequest, contact_geoms, perturbed, run_request
-from core.robustness import (
+from graspstudio.core.config import Config, ObjectConfig, RobustnessConfig
+from graspstudio.core.errors import ConfigError
+from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
+from graspstudio.core.grippers import ParallelJawGripper
+from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.sim.perturbation import IDENTITY, Perturbation, TrialRequest, contact_geoms, perturbed, run_request
+from graspstudio.core.run.robustness import (
     ROBUSTNESS_JSONL,
     draw_retrial,
     measure_robustness,
     parse_pose_noise,
     robustness_stage,
 )
-from core.scene import build_scene
-from core.trial import DISTURB_DIRECTIONS, run_trial
+from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.sim.trial import DISTURB_DIRECTIONS, run_trial
 
 CENTRED = bar_candidate([0.0, 0.0, -0.015], id=0)
 EDGE_2MM = bar_candidate([0.0, 0.038, 0.008], id=1)  # the ~2 mm corner sliver of test_trial.py
@@ -182,7 +182,7 @@ def test_bad_pose_noise_is_a_one_line_config_error(text):
 
 def test_ray_gives_the_same_figures():
     ray = pytest.importorskip("ray", reason="Ray is not installed: pip install 'graspstudio[ray]'")
-    from core.ray_executor import RayExecutor
+    from graspstudio.core.run.ray_executor import RayExecutor
 
     config = RobustnessConfig(trials=3, seed=3)
     bases = [CENTRED, EDGE_2MM]
@@ -198,7 +198,7 @@ def test_ray_gives_the_same_figures():
 
 
 def test_a_journalled_retrial_replays_to_the_same_result(tmp_path, bar_scene):
-    from core.robustness import journal_retrials, retrial_request
+    from graspstudio.core.run.robustness import journal_retrials, retrial_request
 
     spec = dataclasses.replace(BAR_SPEC, config=Config().replace(robustness=RobustnessConfig(trials=2)))
     journal = tmp_path / ROBUSTNESS_JSONL

@@ -10,14 +10,14 @@ import pytest
 import trimesh
 
 from conftest import bundled
-from core.config import Config, ObjectConfig, SamplerConfig
-from core.errors import ConfigError
-from core.grippers import ParallelJawGripper, ParallelJawParams
-from core.objects import prepare_object
-from core.sampler import SampleResult, sample_candidates
-from core.scene import build_scene
-from core.transforms import transform_points
-from core.trial import run_trial, start_trial
+from graspstudio.core.config import Config, ObjectConfig, SamplerConfig
+from graspstudio.core.errors import ConfigError
+from graspstudio.core.grippers import ParallelJawGripper, ParallelJawParams
+from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.sampling.sampler import SampleResult, sample_candidates
+from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.geometry.transforms import transform_points
+from graspstudio.core.sim.trial import run_trial, start_trial
 
 BUNDLED = ("bar", "cylinder", "ring", "l_bracket", "hex_nut")
 FINGERS = ParallelJawGripper().finger_geometry

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 
 from conftest import bar_candidate
-from core.grippers.base import WORLD_T_GRIPPER_REST
-from core.scene import OBJECT_BODY
-from core.transforms import Pose, transform_points
+from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
+from graspstudio.core.sim.scene import OBJECT_BODY
+from graspstudio.core.geometry.transforms import Pose, transform_points
 
 
 def test_object_is_placed_at_world_T_gripper_times_gripper_T_object(bar_scene):

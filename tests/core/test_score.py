@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.config import ScoreConfig
-from core.score import BAD, DISCOVERY, GOOD, classify, score_motion
-from core.transforms import quat_from_axis_angle
+from graspstudio.core.config import ScoreConfig
+from graspstudio.core.sim.score import classify, score_motion
+from graspstudio.core.geometry.transforms import quat_from_axis_angle
+from graspstudio.core.vocabulary import Outcome
 
 DT = 0.02
 
@@ -50,9 +51,9 @@ def test_classification_thresholds():
     config = ScoreConfig()
     still = score_motion(*_records(50), config)
     turned = score_motion(*_records(116, turn_rad=np.radians(25)), config)
-    assert classify(still, still, config) == GOOD
-    assert classify(turned, still, config) == DISCOVERY
-    assert classify(turned, turned, config) == BAD
+    assert classify(still, still, config) == Outcome.GOOD
+    assert classify(turned, still, config) == Outcome.DISCOVERY
+    assert classify(turned, turned, config) == Outcome.BAD
 
 
 def test_fewer_than_two_records_score_zero():

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from core.similarity import (
+from graspstudio.core.geometry.similarity import (
     GraspPoses,
     centering,
     closing_line_distance,
@@ -17,7 +17,7 @@ from core.similarity import (
     similarity,
     similarity_matrix,
 )
-from core.transforms import Pose, quat_from_axis_angle, quat_multiply
+from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle, quat_multiply
 
 X, Y, Z = np.eye(3)
 

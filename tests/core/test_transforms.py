@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.transforms import (
+from graspstudio.core.geometry.transforms import (
     Pose,
     invert_transform,
     matrix_to_quat,

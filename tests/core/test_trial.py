@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from conftest import bar_candidate
-from core.candidates import Candidate
-from core.trial import run_trial, start_trial, step_trial, trial_result
-from core.transforms import Pose
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.sim.trial import run_trial, start_trial, step_trial, trial_result
+from graspstudio.core.geometry.transforms import Pose
 
 # Finger pads span z in [-45, 0] mm and y in [-10, 10] mm of g_ref; the bar is 60 x 20 x 20 mm.
 CENTRED = bar_candidate([0.0, 0.0, -0.015])
@@ -87,9 +87,9 @@ def test_too_heavy_object_falls_and_the_trial_stops_early(bar_object):
     # 5 kg against 2 x 20 N of grip at friction 1: it slides out once gravity comes on for the lift.
     import dataclasses
 
-    from core.config import Config
-    from core.grippers import ParallelJawGripper
-    from core.scene import build_scene
+    from graspstudio.core.config import Config
+    from graspstudio.core.grippers import ParallelJawGripper
+    from graspstudio.core.sim.scene import build_scene
 
     heavy = dataclasses.replace(bar_object, mass_kg=5.0, inertia_kg_m2=bar_object.inertia_kg_m2 * (5.0 / bar_object.mass_kg))
     scene = build_scene(heavy, ParallelJawGripper(), Config())

@@ -1,4 +1,4 @@
-"""core.visual: body meshes and poses, ray cast, approach pose, marker mesh, live collision check."""
+"""graspstudio.core.render.visual: body meshes and poses, ray cast, approach pose, marker mesh, live collision check."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pytest
 import trimesh
 
 from conftest import bar_candidate
-from core.transforms import Pose, quat_from_axis_angle, transform_points
-from core.trial import start_trial
-from core.visual import (
+from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle, transform_points
+from graspstudio.core.sim.trial import start_trial
+from graspstudio.core.render.visual import (
     GraspProbe,
     approach_pose,
     body_meshes,
@@ -108,7 +108,7 @@ def test_probe_matches_the_trial_precheck(bar_scene):
 
 
 def test_contacts_during_a_trial(bar_scene):
-    from core.trial import step_trial
+    from graspstudio.core.sim.trial import step_trial
 
     state = start_trial(bar_scene, bar_candidate([0.0, 0.0, -0.015]))
     points, depth = object_contacts(bar_scene, state.data)

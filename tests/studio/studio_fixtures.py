@@ -41,7 +41,7 @@ def free_port() -> int:
 
 def make_studio(out_root: Path, **kwargs: Any):
     """A studio on the bundled bar, serving on a free port, its run folders under `out_root`."""
-    from studio.app import Studio
+    from graspstudio.studio.app import Studio
 
     kwargs.setdefault("workers", 1)
     return Studio(source=bundled("bar"), port=free_port(), out_root=out_root, **kwargs)

@@ -12,9 +12,9 @@ import pytest
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
 from conftest import bundled
-from core.executors import SerialExecutor
-from core.pipeline import validate_into_folder
-from studio.app import Studio, open_session
+from graspstudio.core.run.executors import SerialExecutor
+from graspstudio.core.run.pipeline import validate_into_folder
+from graspstudio.studio.app import Studio, open_session
 from studio_fixtures import free_port, make_studio, small_candidates
 
 

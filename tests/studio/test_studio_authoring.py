@@ -9,10 +9,10 @@ import pytest
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
 from conftest import bar_candidate
-from core.errors import InputError
-from core.grasp_file import read_grasps
-from core.transforms import Pose
-from studio.panels.authoring import GHOST_COLOURS
+from graspstudio.core.errors import InputError
+from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.core.geometry.transforms import Pose
+from graspstudio.studio.panels.authoring import GHOST_COLOURS
 from studio_fixtures import FakeClickEvent, make_studio, wait_for
 
 

@@ -1,4 +1,4 @@
-"""studio.bench: the committed benchmark numbers hold (10,000 markers load and re-filter in <= 1 s of
+"""graspstudio.studio.bench: the committed benchmark numbers hold (10,000 markers load and re-filter in <= 1 s of
 server time; the real-time playback numbers are asserted in test_studio_playback and the browser test)."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from studio.bench import bench_markers
+from graspstudio.studio.bench import bench_markers
 
 
 def test_ten_thousand_markers_load_and_refilter_within_a_second():

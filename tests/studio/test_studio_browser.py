@@ -17,9 +17,9 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from core.grasp_file import read_grasps
-from core.transforms import quat_to_matrix
-from studio.markers import COLOURS
+from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.core.geometry.transforms import quat_to_matrix
+from graspstudio.studio.markers import COLOURS
 from studio_fixtures import SMALL_SET_OUTCOMES, make_studio, small_candidates, wait_for
 
 CHROMIUM = "/usr/bin/chromium"

@@ -11,9 +11,9 @@ import pytest
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
 from conftest import bundled
-from core.errors import InputError, ObjectError
-from core.grasp_file import read_grasps
-from studio.markers import COLOURS
+from graspstudio.core.errors import InputError, ObjectError
+from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.studio.markers import COLOURS
 from studio_fixtures import SMALL_SET_OUTCOMES, FakeClickEvent, make_studio, small_candidates, wait_for
 
 

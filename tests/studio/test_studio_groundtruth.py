@@ -1,4 +1,4 @@
-"""studio.groundtruth: manual grasps with add, delete, undo; saved as a valid grasps.xml (kind manual)."""
+"""graspstudio.studio.groundtruth: manual grasps with add, delete, undo; saved as a valid grasps.xml (kind manual)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from conftest import bar_candidate
-from core.config import Config
-from core.grasp_file import read_grasps
-from studio.groundtruth import GroundTruth
+from graspstudio.core.config import Config
+from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.studio.groundtruth import GroundTruth
 
 
 def test_add_delete_undo():

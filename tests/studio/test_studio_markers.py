@@ -1,4 +1,4 @@
-"""studio.markers: the candidate set as arrays, outcome colours, filters (vectorised, 10k in milliseconds)."""
+"""graspstudio.studio.markers: the candidate set as arrays, outcome colours, filters (vectorised, 10k in milliseconds)."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from conftest import bar_candidate
-from core.candidates import Candidate
-from core.transforms import Pose
-from core.trial import TrialResult
-from studio.markers import CATEGORIES, COLOURS, NOT_VALIDATED, CandidateSet, Filter, category_code
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.sim.trial import TrialResult
+from graspstudio.studio.markers import CATEGORIES, COLOURS, NOT_VALIDATED, CandidateSet, Filter, category_code
 
 
 def _result(cid: int, outcome: str, score: float = 0.0) -> TrialResult:

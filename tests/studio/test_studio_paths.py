@@ -1,11 +1,11 @@
-"""studio.paths: names from the browser cannot escape the run folder."""
+"""graspstudio.studio.paths: names from the browser cannot escape the run folder."""
 
 from __future__ import annotations
 
 import pytest
 
-from core.errors import InputError
-from studio.paths import check_file_name, inside, sanitize_file_name
+from graspstudio.core.errors import InputError
+from graspstudio.studio.paths import check_file_name, inside, sanitize_file_name
 
 
 @pytest.mark.parametrize("name", ["../x.xml", "a/b.xml", "/etc/passwd", "..", ".", ".hidden.xml", "",

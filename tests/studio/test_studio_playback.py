@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from core.trial import run_trial
+from graspstudio.core.sim.trial import run_trial
 from studio_fixtures import make_studio, small_candidates, wait_for
 
 

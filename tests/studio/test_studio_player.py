@@ -1,4 +1,4 @@
-"""studio.player: real-time playback through core.trial.step_trial gives the batch's result, on pace."""
+"""graspstudio.studio.player: real-time playback through core.sim.trial.step_trial gives the batch's result, on pace."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import time
 import pytest
 
 from conftest import bar_candidate
-from core.trial import run_trial
-from studio.player import TrialPlayer
+from graspstudio.core.sim.trial import run_trial
+from graspstudio.studio.player import TrialPlayer
 
 
 def _same(a, b) -> bool:

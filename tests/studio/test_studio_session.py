@@ -1,4 +1,4 @@
-"""studio.session: a mesh or a run folder becomes a session; candidates and results are reloaded."""
+"""graspstudio.studio.session: a mesh or a run folder becomes a session; candidates and results are reloaded."""
 
 from __future__ import annotations
 
@@ -9,11 +9,11 @@ import pytest
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
 from conftest import bundled
-from core.errors import InputError
-from core.executors import SerialExecutor
-from core.pipeline import validate_into_folder
-from studio.app import open_session
-from studio.session import CANDIDATES_JSON, Session, find_run_folders, load_run_candidates
+from graspstudio.core.errors import InputError
+from graspstudio.core.run.executors import SerialExecutor
+from graspstudio.core.run.pipeline import validate_into_folder
+from graspstudio.studio.app import open_session
+from graspstudio.studio.session import CANDIDATES_JSON, Session, find_run_folders, load_run_candidates
 from studio_fixtures import small_candidates
 
 

@@ -12,9 +12,9 @@ import pytest
 
 from cli_helpers import assert_one_line_error, graspstudio
 from conftest import bar_candidate, bundled
-from core.fileio import read_jsonl
-from core.grasp_file import Grasp, GraspSet, write_grasps
-from core.interop import BASE_TO_TCP
+from graspstudio.core.formats.fileio import read_jsonl
+from graspstudio.core.formats.grasp_file import Grasp, GraspSet, write_grasps
+from graspstudio.core.formats.interop import BASE_TO_TCP
 
 OUTCOMES = ["good", "discovery", "collision"]
 
@@ -80,7 +80,7 @@ def test_mgg_json_imports_validates_and_evaluates_end_to_end(mgg_run):
 
 
 def test_export_isaac_grasp_revalidates_and_npz_holds_every_candidate(mgg_run):
-    from core.cli import main
+    from graspstudio.core.cli import main
 
     root, mgg, run, gt = mgg_run
     yaml_path = root / "bar.yaml"
@@ -143,7 +143,7 @@ def test_malformed_yaml_json_xml_give_one_line_errors_with_exit_code_2(tmp_path)
 
 @pytest.mark.parametrize("name", sorted(BAD_FILES))
 def test_every_malformed_candidate_file_is_one_line(tmp_path, capsys, name):
-    from core.cli import main
+    from graspstudio.core.cli import main
 
     path = tmp_path / name
     path.write_text(BAD_FILES[name])
@@ -156,7 +156,7 @@ def test_every_malformed_candidate_file_is_one_line(tmp_path, capsys, name):
 
 @pytest.mark.parametrize("case", ["ground_truth", "broken_run", "no_object", "npz_needs_run"])
 def test_evaluate_and_export_errors_are_one_line(mgg_run, tmp_path, capsys, case):
-    from core.cli import main
+    from graspstudio.core.cli import main
 
     _, _, run, _ = mgg_run
     if case == "ground_truth":
@@ -180,7 +180,7 @@ def test_evaluate_and_export_errors_are_one_line(mgg_run, tmp_path, capsys, case
 
 
 def test_help_lists_the_new_commands_and_options(capsys):
-    from core.cli import build_parser, main
+    from graspstudio.core.cli import build_parser, main
 
     top = build_parser().format_help()
     for command in ("evaluate", "compare", "export"):

@@ -7,8 +7,8 @@ import pytest
 
 from cli_helpers import assert_one_line_error, graspstudio
 from conftest import bar_candidate, bundled
-from core.candidates import write_candidates
-from core.fileio import read_jsonl
+from graspstudio.core.formats.candidates import write_candidates
+from graspstudio.core.formats.fileio import read_jsonl
 
 
 @pytest.fixture()
@@ -74,7 +74,7 @@ def test_without_a_gl_backend_record_says_which_debian_packages_to_install(tmp_p
     # Pretend no GL library loads (sitecustomize runs in the CLI process before its main).
     site = tmp_path / "site"
     site.mkdir()
-    (site / "sitecustomize.py").write_text("import core.render\ncore.render.libraries_present = lambda backend: False\n")
+    (site / "sitecustomize.py").write_text("import graspstudio.core.render.backend\ngraspstudio.core.render.backend.libraries_present = lambda backend: False\n")
     import os
     import subprocess
 
@@ -98,7 +98,7 @@ def test_without_a_gl_backend_record_says_which_debian_packages_to_install(tmp_p
 
 
 def test_record_falls_back_to_osmesa_when_egl_cannot_render(tmp_path, candidates_file):
-    from core.render import libraries_present
+    from graspstudio.core.render.backend import libraries_present
 
     if not libraries_present("osmesa"):
         pytest.skip("libosmesa6 is not installed (make test installs it)")

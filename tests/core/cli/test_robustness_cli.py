@@ -6,8 +6,8 @@ import json
 
 from cli_helpers import assert_one_line_error, graspstudio
 from conftest import bundled
-from core.fileio import read_jsonl
-from core.grasp_file import read_grasps
+from graspstudio.core.formats.fileio import read_jsonl
+from graspstudio.core.formats.grasp_file import read_grasps
 
 
 def test_run_with_robustness_and_disturbance_then_more_retrials(tmp_path):

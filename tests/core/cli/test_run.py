@@ -9,9 +9,9 @@ import trimesh
 
 from cli_helpers import graspstudio
 from conftest import bundled
-from core.candidates import read_candidates
-from core.fileio import read_jsonl
-from core.grasp_file import read_grasps
+from graspstudio.core.formats.candidates import read_candidates
+from graspstudio.core.formats.fileio import read_jsonl
+from graspstudio.core.formats.grasp_file import read_grasps
 
 
 def test_run_with_no_object_uses_the_bundled_default(tmp_path):

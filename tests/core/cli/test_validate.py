@@ -10,9 +10,9 @@ import trimesh
 
 from cli_helpers import assert_one_line_error, graspstudio
 from conftest import bar_candidate, bundled
-from core.candidates import write_candidates
-from core.grasp_file import read_grasps, schema_path
-from core.fileio import read_jsonl
+from graspstudio.core.formats.candidates import write_candidates
+from graspstudio.core.formats.grasp_file import read_grasps, schema_path
+from graspstudio.core.formats.fileio import read_jsonl
 
 
 @pytest.fixture()

@@ -6,11 +6,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from core.config import Config
-from core.errors import GripperError
-from core.grippers import ParallelJawGripper, ParallelJawParams, load_gripper
-from core.grippers.base import FINGER_ACTUATOR, G_REF, LIFT_ACTUATOR, LIFT_JOINT
-from core.scene import apply_physics_options
+from graspstudio.core.config import Config
+from graspstudio.core.errors import GripperError
+from graspstudio.core.grippers import ParallelJawGripper, ParallelJawParams, load_gripper
+from graspstudio.core.grippers.base import FINGER_ACTUATOR, G_REF, LIFT_ACTUATOR, LIFT_JOINT
+from graspstudio.core.sim.scene import apply_physics_options
 
 
 def _settled(gripper, ctrl: float):

@@ -1,0 +1,121 @@
+"""BENCHMARKS.md and bench/results.json from the results of `core.bench.run_bench`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from graspstudio.core.formats.fileio import atomic_write_text, write_json
+
+_LABELS = {
+    "time_per_validated_grasp_s": ("time per validated grasp, all workers", "≤ {} s"),
+    "overhead": ("overhead (validation wall × workers / engine floor)", "≤ {}"),
+    "speedup": ("speed-up from 1 to all workers", "≥ {}×"),
+    "scaling_10k_over_1k": ("10,000 candidates / 1,000 candidates", "≤ {}×"),
+    "peak_rss_mb_per_worker": ("peak RSS per worker (MB)", "≤ {}"),
+    "sampler_s": ("sampler time for up to 1,000 candidates (1,000 surface samples), one core, worst object", "≤ {} s"),
+    "recording_s": ("recording a full 2.7 s trial, 30 fps, 640×480", "≤ {} s"),
+}
+
+
+def _fmt(value: Any, digits: int = 3) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.{digits}f}"
+    return str(value)
+
+
+def markdown(results: dict[str, Any]) -> str:
+    """The readable report."""
+    machine = results["machine"]
+    workers = str(results["workers"])
+    size = results["size"]
+    lines = [
+        "# Benchmarks",
+        "",
+        f"Measured by `graspstudio bench{' --quick' if results['quick'] else ''}` on {machine['date']}: "
+        f"{machine['cpu']}, {machine['cores']} cores, {machine['memory_gib']} GiB, Python {machine['python']}, "
+        f"MuJoCo {machine['mujoco']}, graspstudio {machine['graspstudio']}.",
+        f"Workload: every bundled object with the default gripper (and bar and cylinder with the Robotiq 2F-85), "
+        f"{size['candidates']} sampled candidates each (seed 0), {size['repeats']} repeats; medians reported. "
+        "Raw numbers: `bench/results.json`.",
+        "",
+        "## Targets",
+        "",
+        "| figure | target | measured | met |",
+        "|---|---|---|---|",
+    ]
+    totals = results["totals"]
+    for key, (label, target) in _LABELS.items():
+        value = totals["measured"].get(key)
+        lines.append(f"| {label} | {target.format(totals['targets'][key])} | {_fmt(value)} | {'yes' if totals['met'][key] else '**no**'} |")
+    lines += [
+        "",
+        f"One worker: time per validated grasp {_fmt(totals['measured']['time_per_validated_grasp_1_worker_s'], 4)} s, "
+        f"overhead {_fmt(totals['measured']['overhead_1_worker'])}. Reference figures: PBSS-GPD 0.1487 s per validated "
+        "grasp on a many-core CPU; MultiGripperGrasp (Isaac Sim) 2.6372 s.",
+        "",
+        "## Per object and gripper",
+        "",
+        f"| object | gripper | candidates | good | discovery | prepare cold / cached (s) | sample (s) | validate 1 / {workers} workers (s) "
+        f"| engine floor (s) | overhead 1 / {workers} | speed-up | s per validated grasp ({workers} workers) | peak RSS (MB) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for p in results["pairs"]:
+        lines.append(
+            f"| {p['object']} | {p['gripper']} | {p['candidates']} | {p['outcomes'].get('good', 0)} | "
+            f"{p['outcomes'].get('discovery', 0)} | {_fmt(p['prepare_cold_s'], 2)} / {_fmt(p['prepare_cached_s'], 3)} | "
+            f"{_fmt(p['sample_s'], 2)} | {_fmt(p['validate_wall_s']['1'], 2)} / {_fmt(p['validate_wall_s'][workers], 2)} | "
+            f"{_fmt(p['engine_floor_s'], 2)} | {_fmt(p['overhead']['1'], 2)} / {_fmt(p['overhead'][workers], 2)} | "
+            f"{_fmt(p['speedup'], 2)} | {_fmt(p['time_per_validated_grasp_s'][workers], 4)} | {_fmt(p['peak_rss_mb'][workers], 0)} |"
+        )
+    scaling = results["scaling"]
+    lines += [
+        "",
+        "## Scaling",
+        "",
+        f"{scaling['counts'][0]} candidates: {_fmt(scaling['wall_s'][0], 2)} s; {scaling['counts'][1]} candidates: "
+        f"{_fmt(scaling['wall_s'][1], 2)} s (ratio {_fmt(scaling['ratio'], 2)}), {scaling['object']}, {workers} workers, warm pool.",
+        "",
+        "## Process workers against `mujoco.rollout` batches",
+        "",
+        "| object | gripper | candidates | rollout batch, full length, no early stop (s) | process workers, same count (s, scaled) |",
+        "|---|---|---|---|---|",
+    ]
+    for p in results["pairs"]:
+        batch = p["rollout_batch_full_length_s"]
+        share = p["validate_wall_s"][workers] * batch["candidates"] / p["candidates"]
+        lines.append(f"| {p['object']} | {p['gripper']} | {batch['candidates']} | {_fmt(batch['wall_s'], 2)} | {_fmt(share, 2)} |")
+    lines += [
+        "",
+        "## Notes",
+        "",
+        "- The engine floor is `mujoco.rollout` (one thread) replaying each trial's steps with the same controls from the same "
+        "initial state (a test checks that it reproduces the trial's final state). Rollout copies the state out every step, so "
+        "on light scenes the pipeline can come in under its floor (overhead < 1).",
+        "- Validation with several workers is timed with the pool already started and the scene compiled, as in `run`, where "
+        "the workers start while the parent samples; `pool_start_s` in results.json is the cold start.",
+        "- Rollout batches run every trial to the end (open loop, no early stop); process workers stop a trial at its "
+        "outcome, which is why they are kept.",
+        "- These machines are shared virtual machines: repeated full runs of this benchmark differed by up to about 10% "
+        "per figure; medians of the repeats are reported.",
+    ]
+    extra = [k for k in results if k not in {"machine", "quick", "size", "workers", "pairs", "scaling", "recording_s", "totals", "robotiq_2f85_skipped"}]
+    if extra:
+        lines += ["", "## Other benchmarks", ""]
+        for key in extra:
+            lines.append(f"- `{key}`: {results[key]}")
+    if "robotiq_2f85_skipped" in results:
+        lines += ["", f"Robotiq 2F-85 skipped: {results['robotiq_2f85_skipped']}"]
+    return "\n".join(lines) + "\n"
+
+
+def write_results(results: dict[str, Any], root: Path) -> tuple[Path, Path]:
+    """Write bench/results.json and BENCHMARKS.md under `root` (atomically)."""
+    json_path = root / "bench" / "results.json"
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    write_json(json_path, results)
+    markdown_path = root / "BENCHMARKS.md"
+    atomic_write_text(markdown_path, markdown(results))
+    return json_path, markdown_path

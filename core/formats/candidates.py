@@ -1,0 +1,195 @@
+"""Grasp candidates: the poses a trial validates, and their JSON file format.
+
+File format (metres, wxyz quaternions, frame g_ref; DESIGN §2, §7):
+
+    {"frame": "g_ref", "units": "m", "quaternion_order": "wxyz",
+     "candidates": [{"id": 0, "mode": "outer",
+                     "gripper_T_object": {"pos": [x, y, z], "quat": [w, x, y, z]},
+                     "opening_m": 0.04, "antipodal": true, "source": "sampler"}, ...]}
+
+Only "candidates" is required at the top level, and only id, mode and gripper_T_object per entry;
+the frame/units/quaternion_order keys, when present, must have exactly these values.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable
+
+from graspstudio.core.errors import InputError
+from graspstudio.core.formats.fileio import read_input_text, write_json
+from graspstudio.core.geometry.transforms import QUAT_NORM_TOLERANCE, Pose
+from graspstudio.core.vocabulary import MODES
+
+_REQUIRED = ("id", "mode", "gripper_T_object")
+_OPTIONAL = ("opening_m", "antipodal", "source")
+# The metadata a file may state about itself; anything else would be silently misread, so refuse it.
+_FILE_CONVENTIONS = {"frame": "g_ref", "units": "m", "quaternion_order": "wxyz"}
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One grasp candidate: the object pose in g_ref coordinates, plus what the sampler knew about it."""
+
+    id: int
+    mode: str
+    gripper_T_object: Pose
+    opening_m: float | None = None
+    """Opening width at contact (m), from the sampler."""
+    antipodal: bool | None = None
+    """The sampler's own antipodal flag."""
+    source: str = ""
+    """Where the candidate came from: "sampler", "manual", "isaac_grasp", ..."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"candidate {self.id}: mode must be one of {MODES}, got {self.mode!r}")
+
+    @property
+    def object_T_gripper(self) -> Pose:
+        """The gripper pose in object coordinates (what a robot needs)."""
+        return self.gripper_T_object.inverse()
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form; optional fields are left out when unset."""
+        d: dict[str, Any] = {"id": self.id, "mode": self.mode, "gripper_T_object": self.gripper_T_object.to_dict()}
+        if self.opening_m is not None:
+            d["opening_m"] = self.opening_m
+        if self.antipodal is not None:
+            d["antipodal"] = self.antipodal
+        if self.source:
+            d["source"] = self.source
+        return d
+
+    @staticmethod
+    def from_dict(d: Any, *, where: str = "candidate", path: str | Path | None = None) -> "Candidate":
+        """A Candidate from its JSON form, strictly checked; errors are InputError("<where>: <problem>")."""
+
+        def fail(problem: str) -> InputError:
+            return InputError(f"{where}: {problem}", path=path)
+
+        if not isinstance(d, dict):
+            raise fail(f"must be a JSON object, got {_type_name(d)}")
+        for key in _REQUIRED:
+            if key not in d:
+                raise fail(f"missing field {key!r}")
+        unknown = sorted(set(d) - set(_REQUIRED) - set(_OPTIONAL))
+        if unknown:
+            raise fail(f"unknown field(s) {', '.join(map(repr, unknown))} (known: {', '.join(_REQUIRED + _OPTIONAL)})")
+        cid = d["id"]
+        if not _is_int(cid):
+            raise fail(f"'id' must be an integer, got {_type_name(cid)} {cid!r}")
+        mode = d["mode"]
+        if not isinstance(mode, str):
+            raise fail(f"'mode' must be a string, got {_type_name(mode)}")
+        if mode not in MODES:
+            raise fail(f"'mode' must be 'outer' or 'inner', got {mode!r}")
+        pose = parse_pose(d["gripper_T_object"], fail=fail, name="gripper_T_object")
+        opening = d.get("opening_m")
+        if opening is not None:
+            if not _is_number(opening) or not math.isfinite(opening) or opening < 0:
+                raise fail(f"'opening_m' must be a finite number >= 0 or null, got {opening!r}")
+            opening = float(opening)
+        antipodal = d.get("antipodal")
+        if antipodal is not None and not isinstance(antipodal, bool):
+            raise fail(f"'antipodal' must be true, false or null, got {antipodal!r}")
+        source = d.get("source", "")
+        if not isinstance(source, str):
+            raise fail(f"'source' must be a string, got {_type_name(source)}")
+        return Candidate(id=cid, mode=mode, gripper_T_object=pose, opening_m=opening, antipodal=antipodal, source=source)
+
+
+def _type_name(value: Any) -> str:
+    """JSON-flavoured type name for error messages."""
+    if value is None:
+        return "null"
+    return {bool: "boolean", int: "integer", float: "number", str: "string", list: "array", dict: "object"}.get(
+        type(value), type(value).__name__
+    )
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def parse_pose(value: Any, *, fail: Any, name: str) -> Pose:
+    """A Pose from {"pos": [3 numbers], "quat": [4 numbers, unit norm]}; `fail(problem)` builds the error."""
+    if not isinstance(value, dict):
+        raise fail(f"{name!r} must be an object with 'pos' and 'quat', got {_type_name(value)}")
+    for key in ("pos", "quat"):
+        if key not in value:
+            raise fail(f"{name!r} is missing {key!r}")
+    extra = sorted(set(value) - {"pos", "quat"})
+    if extra:
+        raise fail(f"{name!r} has unknown field(s) {', '.join(map(repr, extra))}")
+    pos, quat = value["pos"], value["quat"]
+    if not (isinstance(pos, list) and len(pos) == 3 and all(_is_number(v) and math.isfinite(v) for v in pos)):
+        raise fail(f"{name}.pos must be 3 finite numbers [x, y, z] in metres, got {pos!r}")
+    if not (isinstance(quat, list) and len(quat) == 4 and all(_is_number(v) and math.isfinite(v) for v in quat)):
+        raise fail(f"{name}.quat must be 4 finite numbers [w, x, y, z], got {quat!r}")
+    return Pose(tuple(float(v) for v in pos), unit_quat(quat, fail=fail, name=f"{name}.quat"))
+
+
+def unit_quat(quat: Iterable[float], *, fail: Any, name: str) -> tuple[float, float, float, float]:
+    """Check a quaternion is unit norm within QUAT_NORM_TOLERANCE and normalise it (sign kept)."""
+    q = tuple(float(v) for v in quat)
+    norm = math.sqrt(sum(v * v for v in q))
+    if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
+        raise fail(f"{name} is not a unit quaternion (norm {norm:.6g}, tolerance {QUAT_NORM_TOLERANCE:g})")
+    # Digits already unit to machine precision are kept as written, so write -> read is exact.
+    if abs(norm - 1.0) > 1e-12:
+        q = tuple(v / norm for v in q)
+    return q  # type: ignore[return-value]
+
+
+def read_candidates(path: str | Path) -> list[Candidate]:
+    """Candidates from a JSON candidate file, strictly validated (InputError naming the file and the entry)."""
+    path = Path(path)
+    text = read_input_text(path, expected="a JSON candidate file", missing="candidate file not found")
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path=path) from None
+    if not isinstance(data, dict):
+        raise InputError(f'top level must be an object {{"candidates": [...]}}, got {_type_name(data)}', path=path)
+    if "candidates" not in data:
+        raise InputError('no "candidates" list at the top level', path=path)
+    entries = data["candidates"]
+    if not isinstance(entries, list):
+        raise InputError(f'"candidates" must be a list, got {_type_name(entries)}', path=path)
+    for key, expected in _FILE_CONVENTIONS.items():
+        if key in data and data[key] != expected:
+            raise InputError(f"{key} is {data[key]!r}; graspstudio candidate files use {expected!r}", path=path)
+    candidates: list[Candidate] = []
+    first_index: dict[int, int] = {}
+    for index, entry in enumerate(entries):
+        where = f"candidate {index}"
+        if isinstance(entry, dict) and _is_int(entry.get("id")):
+            where += f" (id {entry['id']})"
+        candidate = Candidate.from_dict(entry, where=where, path=path)
+        if candidate.id in first_index:
+            raise InputError(
+                f"{where}: duplicate id {candidate.id} (also candidate {first_index[candidate.id]})", path=path
+            )
+        first_index[candidate.id] = index
+        candidates.append(candidate)
+    return candidates
+
+
+def write_candidates(path: str | Path, candidates: Iterable[Candidate]) -> None:
+    """Write candidates as a JSON candidate file, atomically."""
+    items = list(candidates)
+    seen: set[int] = set()
+    for c in items:
+        # Refuse to write what read_candidates would refuse to read.
+        if c.id in seen:
+            raise ValueError(f"duplicate candidate id {c.id}")
+        seen.add(c.id)
+    write_json(path, {**_FILE_CONVENTIONS, "candidates": [c.to_dict() for c in items]})

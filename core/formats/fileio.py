@@ -1,0 +1,204 @@
+"""Crash-safe file output: atomic whole-file writes and append-only JSON Lines.
+
+Whole files (grasps.xml, summary.json, candidate files) are written to a temporary file in the
+target's directory and renamed over the target, so a reader sees either the old file or the new
+one, never half of one. Per-candidate results go to a JSON Lines file, one line appended and flushed
+as each candidate finishes; a run killed mid-write leaves at most one half-written last line, which
+`read_jsonl` drops and `truncate_partial_jsonl` cuts off before a resumed run appends again.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import secrets
+from pathlib import Path
+from typing import Any, Iterable
+
+from graspstudio.core.errors import InputError
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Best-effort fsync of a directory so a rename survives a power cut (not supported everywhere)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> None:
+    """Write `data` to `path` atomically: temp file in the same directory, fsync, os.replace."""
+    path = Path(path)
+    directory = path.parent
+    # Same directory as the target: os.replace is only atomic within one filesystem.
+    # os.open with mode 0o666 lets the umask decide the permissions, as for an ordinary file
+    # (tempfile.mkstemp would force 0o600).
+    while True:
+        tmp = directory / f".{path.name}.{secrets.token_hex(4)}.tmp"
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+            break
+        except FileExistsError:
+            continue
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_directory(directory)
+
+
+def atomic_write_text(path: str | Path, text: str, *, encoding: str = "utf-8") -> None:
+    """Write `text` to `path` atomically (see atomic_write_bytes)."""
+    atomic_write_bytes(path, text.encode(encoding))
+
+
+def write_json(path: str | Path, obj: Any) -> None:
+    """Write `obj` as pretty JSON (indent 2, trailing newline) atomically."""
+    # Serialise fully before touching the disk: a serialisation error leaves the target as it was.
+    text = json.dumps(obj, indent=2, ensure_ascii=False) + "\n"
+    atomic_write_text(path, text)
+
+
+def _jsonl_line(record: dict[str, Any]) -> str:
+    # json.dumps never emits a raw newline, so one record is always exactly one line.
+    return json.dumps(record, ensure_ascii=False) + "\n"
+
+
+def write_jsonl(path: str | Path, records: Iterable[dict[str, Any]]) -> None:
+    """Replace a JSON Lines file with `records`, atomically (used to rewrite, never to grow, a file)."""
+    atomic_write_text(path, "".join(_jsonl_line(r) for r in records))
+
+
+def append_jsonl(path: str | Path, record: dict[str, Any], *, fsync: bool = False) -> None:
+    """Append `record` as one JSON line and flush it (and fsync it when `fsync=True`)."""
+    if not isinstance(record, dict):
+        raise TypeError(f"append_jsonl needs a dict, got {type(record).__name__}")
+    path = Path(path)
+    # Serialise first so a bad record never leaves a fragment in the file.
+    line = _jsonl_line(record).encode("utf-8")
+    with open(path, "a+b") as f:
+        end = f.seek(0, os.SEEK_END)
+        if end > 0:
+            f.seek(end - 1)
+            if f.read(1) != b"\n":
+                # Appending now would glue this record onto a half-written line and corrupt both.
+                raise InputError(
+                    "ends with a half-written line; call truncate_partial_jsonl before appending", path=path
+                )
+        f.write(line)  # one write call: the line lands whole or (on a crash) as a prefix
+        f.flush()
+        if fsync:
+            os.fsync(f.fileno())
+
+
+class JsonlRecords(list):
+    """The records of a JSON Lines file (a list of dicts); `dropped` counts half-written tail lines dropped."""
+
+    def __init__(self, records: list[dict[str, Any]], dropped: int = 0) -> None:
+        super().__init__(records)
+        self.dropped = dropped
+
+
+def _scan_jsonl(data: bytes, path: Path, *, strict: bool) -> tuple[list[dict[str, Any]], int, int]:
+    """Parse JSONL bytes: (records, number of dropped tail lines, byte offset where the good part ends)."""
+    segments = data.split(b"\n")
+    # The final segment is whatever follows the last newline: b"" for a cleanly ended file.
+    nonblank = [i for i, seg in enumerate(segments) if seg.strip()]
+    last = nonblank[-1] if nonblank else -1
+    records: list[dict[str, Any]] = []
+    offset = 0
+    for i, seg in enumerate(segments):
+        start = offset
+        offset += len(seg) + 1
+        if not seg.strip():
+            continue  # blank lines are harmless
+        unterminated = i == len(segments) - 1
+        problem = None
+        parse_failed = False
+        record: Any = None
+        if unterminated:
+            problem = "half-written last line (no trailing newline)"
+        else:
+            try:
+                record = json.loads(seg.decode("utf-8"))
+            except UnicodeDecodeError as exc:
+                problem, parse_failed = f"not UTF-8 ({exc.reason})", True
+            except json.JSONDecodeError as exc:
+                problem, parse_failed = f"not valid JSON ({exc.msg} at column {exc.colno})", True
+            else:
+                if not isinstance(record, dict):
+                    problem = f"a line must be a JSON object, got {type(record).__name__}"
+        if problem is None:
+            records.append(record)
+            continue
+        # Only the very last line can be the victim of a crash mid-write; anything earlier is damage.
+        if i == last and not strict and (unterminated or parse_failed):
+            return records, 1, start
+        raise InputError(f"line {i + 1}: {problem}", path=path)
+    return records, 0, len(data)
+
+
+def read_input(path: str | Path, *, expected: str, error: type[InputError] = InputError, missing: str = "file not found") -> bytes:
+    """The bytes of an input file, or a one-line `error` naming it (missing, a directory, unreadable)."""
+    path = Path(path)
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise error(missing, path=path) from None
+    except IsADirectoryError:
+        raise error(f"is a directory, expected {expected}", path=path) from None
+    except OSError as exc:
+        raise error(f"cannot read ({exc.strerror})", path=path) from None
+
+
+def read_input_text(path: str | Path, *, expected: str, missing: str = "file not found") -> str:
+    """The UTF-8 text of an input file, or a one-line InputError naming it."""
+    data = read_input(path, expected=expected, missing=missing)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"not a UTF-8 text file ({exc.reason})", path=Path(path)) from None
+
+
+def read_jsonl(path: str | Path, *, strict: bool = False) -> JsonlRecords:
+    """Records of a JSON Lines file; a half-written last line is dropped (counted in `.dropped`) unless `strict`."""
+    path = Path(path)
+    data = read_input(path, expected="a .jsonl file")
+    records, dropped, _ = _scan_jsonl(data, path, strict=strict)
+    return JsonlRecords(records, dropped)
+
+
+def truncate_partial_jsonl(path: str | Path) -> int:
+    """Cut a half-written last line off a JSON Lines file (before resuming); returns the bytes removed."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return 0  # nothing to resume from: nothing to cut
+    except OSError as exc:
+        raise InputError(f"cannot read ({exc.strerror})", path=path) from None
+    _, _, keep = _scan_jsonl(data, path, strict=False)
+    # Also cut trailing blanks after the last newline, so the file ends with "\n" (or is empty)
+    # and append_jsonl can go on.
+    last_newline = data.rfind(b"\n")
+    keep = min(keep, last_newline + 1)
+    removed = len(data) - keep
+    if removed:
+        with open(path, "r+b") as f:
+            f.truncate(keep)
+            f.flush()
+            os.fsync(f.fileno())
+    return removed

@@ -1,0 +1,534 @@
+"""Label robustness: perturbed re-trials of each validated grasp, so a `good` label is one that survives
+the gap between the simulation and a real cell.
+
+A real robot never puts the gripper exactly at the commanded pose, and real friction and mass are never
+the simulated ones. For every `good` or `discovery` grasp, K re-trials (`robustness.trials`) each:
+
+- move the gripper by a random rigid error δ in its own frame g_ref: a translation with Gaussian
+  components of σ = `pose_noise_m` and a rotation about the TCP whose rotation vector has Gaussian
+  components of σ = `pose_noise_deg` (the robot ends up at object_T_gripper · δ, so the trial places
+  the object at δ⁻¹ · gripper_T_object);
+- scale the contact friction and the object's mass (and inertia) by factors drawn uniformly from
+  [1 - f, 1 + f], f = `param_noise_fraction`, independently;
+
+and run through the same `run_trial` and the same executors as validation (the disturbance test is
+not repeated in re-trials). The pose perturbed is the one grasps.xml stores, what a robot commands: the
+candidate pose of a validated grasp, the settled pose of a discovered one. A grasp's **robustness** is
+the fraction of its re-trials whose outcome is `good` or `discovery`.
+
+Every re-trial's random numbers come from `numpy.random.SeedSequence([seed, candidate id, trial index])`,
+so the figures do not depend on the number of workers, on the order trials finish, or on K (trial k is
+the same whatever K is: raising K adds trials, it does not redo the first ones). With zero noise a
+re-trial is exactly the original trial (same pose object, the scene untouched).
+
+Run folders: each re-trial is appended to `robustness.jsonl` as it finishes (its perturbation, the
+perturbed pose and its full result), so a killed stage loses only the trials in flight and the next
+`run --resume` or `graspstudio robustness RUN_DIR` does not redo the others. Records are only reused
+when they were made with the same noise settings, seed, configuration and grasp pose (a fingerprint
+and the base pose are stored in each line). The per-grasp figures (`robustness`, `robustness_trials`,
+`robustness_outcomes`) are then added to that grasp's line of `candidates.jsonl`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import re
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.config import Config, RobustnessConfig
+from graspstudio.core.errors import ConfigError
+from graspstudio.core.formats.fileio import (
+    append_jsonl,
+    read_jsonl,
+    truncate_partial_jsonl,
+    write_jsonl,
+)
+from graspstudio.core.sim.perturbation import IDENTITY, Perturbation, TrialRequest
+from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.sim.trial import DISTURB_DIRECTIONS, TrialResult
+from graspstudio.core.vocabulary import Outcome
+
+DEFAULT_TRIALS = 8
+"""K when robustness is asked for without a number (graspstudio robustness RUN_DIR)."""
+ROBUSTNESS_JSONL = "robustness.jsonl"
+ROBUST_OUTCOMES = (Outcome.GOOD, Outcome.DISCOVERY)
+"""Re-trial outcomes that count as the grasp surviving the perturbation."""
+RECORD_KEYS = ("robustness", "robustness_trials", "robustness_outcomes")
+"""The keys a grasp's candidates.jsonl line gets."""
+DISTURB_TRIAL = "disturb"
+"""`trial` of a journal line that holds a nominal re-run with the disturbance test (not a re-trial)."""
+HISTOGRAM_BINS = 10
+
+ProgressCallback = Callable[[int, int, TrialResult], None]
+
+
+# ------------------------------------------------------------------------------------ settings
+
+
+_LENGTH_UNITS = {"mm": 1e-3, "m": 1.0}
+_ANGLE_UNITS = {"deg": 1.0, "rad": 180.0 / math.pi}
+_QUANTITY = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([a-z]+)\s*$")
+
+
+def parse_pose_noise(text: str) -> tuple[float, float]:
+    """`2mm,3deg` -> (0.002 m, 3.0 deg). Units are required: mm|m for the first, deg|rad for the second."""
+    usage = f"--pose-noise must be LENGTH,ANGLE with units mm|m and deg|rad, e.g. 2mm,3deg; got {text!r}"
+    parts = str(text).split(",")
+    if len(parts) != 2:
+        raise ConfigError(usage)
+    values = []
+    for part, units in zip(parts, (_LENGTH_UNITS, _ANGLE_UNITS)):
+        match = _QUANTITY.match(part)
+        if match is None or match.group(2) not in units:
+            raise ConfigError(usage)
+        value = float(match.group(1)) * units[match.group(2)]
+        if not math.isfinite(value):
+            raise ConfigError(usage)
+        values.append(value)
+    return values[0], values[1]
+
+
+def check_robustness_config(config: RobustnessConfig) -> None:
+    """One-line ConfigError for settings that cannot be run."""
+    if config.trials < 0:
+        raise ConfigError(f"robustness.trials (--robustness) must be >= 0, got {config.trials}")
+    for name in ("pose_noise_m", "pose_noise_deg"):
+        value = getattr(config, name)
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ConfigError(f"robustness.{name} must be a finite number >= 0, got {value!r}")
+    if not (0.0 <= config.param_noise_fraction < 1.0):
+        raise ConfigError(
+            f"robustness.param_noise_fraction (--param-noise) must be in [0, 1), got {config.param_noise_fraction!r}"
+        )
+    if config.seed < 0:
+        raise ConfigError(f"robustness.seed must be >= 0, got {config.seed}")
+    if not (0.0 <= config.min_robustness <= 1.0):
+        raise ConfigError(f"robustness.min_robustness (--min-robustness) must be in [0, 1], got {config.min_robustness!r}")
+    if config.min_robustness > 0.0 and config.trials == 0:
+        raise ConfigError("--min-robustness needs robustness figures: add --robustness K")
+
+
+# ------------------------------------------------------------------------------------ re-trials
+
+
+@dataclass(frozen=True)
+class Retrial:
+    """One perturbed re-trial of a grasp: what was changed, and the request an executor runs."""
+
+    candidate_id: int
+    index: int
+    candidate: Candidate
+    """The candidate as this re-trial places it (the perturbed pose, the source candidate's id and mode)."""
+    perturbation: Perturbation
+    translation_m: tuple[float, float, float]
+    """δ's translation, in g_ref."""
+    rotation_rad: tuple[float, float, float]
+    """δ's rotation vector, in g_ref (about the TCP)."""
+
+    @property
+    def key(self) -> tuple[int, int]:
+        """(candidate id, trial index): the request key."""
+        return self.candidate_id, self.index
+
+    @property
+    def offset_m(self) -> float:
+        """Length of the gripper's position error."""
+        return float(np.linalg.norm(self.translation_m))
+
+    @property
+    def offset_deg(self) -> float:
+        """Angle of the gripper's orientation error."""
+        return float(np.degrees(np.linalg.norm(self.rotation_rad)))
+
+    def request(self) -> TrialRequest:
+        """The trial to run (without the disturbance test)."""
+        return TrialRequest(key=self.key, candidate=self.candidate, perturbation=self.perturbation, disturb=False)
+
+
+def retrial_rng(seed: int, candidate_id: int, index: int) -> np.random.Generator:
+    """The random numbers of re-trial `index` of candidate `candidate_id`: from these three numbers only."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(candidate_id), int(index)]))
+
+
+def perturb_pose(gripper_T_object: Pose, translation_m: np.ndarray, rotation_rad: np.ndarray) -> Pose:
+    """The object in the frame of a gripper that landed at g_ref · δ (δ = rotation about the TCP, then
+    translation, both in g_ref): δ⁻¹ · gripper_T_object."""
+    delta = np.eye(4)
+    delta[:3, :3] = Rotation.from_rotvec(np.asarray(rotation_rad, dtype=float)).as_matrix()
+    delta[:3, 3] = translation_m
+    inverse = np.eye(4)
+    inverse[:3, :3] = delta[:3, :3].T
+    inverse[:3, 3] = -delta[:3, :3].T @ delta[:3, 3]
+    return Pose.from_matrix(inverse @ gripper_T_object.matrix)
+
+
+def draw_retrial(base: Candidate, index: int, config: RobustnessConfig) -> Retrial:
+    """Re-trial `index` of the grasp `base` (its pose is the one perturbed). Deterministic."""
+    rng = retrial_rng(config.seed, base.id, index)
+    # Always the same draws in the same order, so one noise set to zero leaves the others as they were.
+    translation = rng.standard_normal(3) * config.pose_noise_m
+    rotation = rng.standard_normal(3) * math.radians(config.pose_noise_deg)
+    friction_u, mass_u = rng.uniform(-1.0, 1.0, 2)
+    fraction = config.param_noise_fraction
+    perturbation = Perturbation(friction_scale=1.0 + fraction * float(friction_u), mass_scale=1.0 + fraction * float(mass_u))
+    if translation.any() or rotation.any():
+        candidate = dataclasses.replace(base, gripper_T_object=perturb_pose(base.gripper_T_object, translation, rotation))
+    else:
+        candidate = base  # exactly the original trial
+    return Retrial(
+        candidate_id=base.id,
+        index=index,
+        candidate=candidate,
+        perturbation=IDENTITY if perturbation.is_identity else perturbation,
+        translation_m=tuple(float(v) for v in translation),
+        rotation_rad=tuple(float(v) for v in rotation),
+    )
+
+
+def retrial_base(candidate: Candidate, result: TrialResult) -> Candidate | None:
+    """The grasp whose pose the re-trials perturb: the candidate (good), the settled pose (discovery),
+    or None (not a grasp: no robustness figure)."""
+    if result.outcome == Outcome.GOOD:
+        return candidate
+    if result.outcome == Outcome.DISCOVERY and result.settled_gripper_T_object is not None:
+        return dataclasses.replace(candidate, gripper_T_object=result.settled_gripper_T_object)
+    return None
+
+
+@dataclass(frozen=True)
+class RobustnessFigure:
+    """A grasp's robustness: the fraction of its K re-trials that were good or discovery."""
+
+    robustness: float
+    trials: int
+    outcomes: tuple[str, ...]
+    """Each re-trial's outcome, in trial order."""
+
+    @staticmethod
+    def from_outcomes(outcomes: Iterable[str]) -> "RobustnessFigure":
+        """The figure of these re-trial outcomes."""
+        outcomes = tuple(outcomes)
+        survived = sum(outcome in ROBUST_OUTCOMES for outcome in outcomes)
+        return RobustnessFigure(survived / len(outcomes) if outcomes else 0.0, len(outcomes), outcomes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The keys added to the grasp's candidates.jsonl line."""
+        return {"robustness": self.robustness, "robustness_trials": self.trials, "robustness_outcomes": list(self.outcomes)}
+
+
+def measure_robustness(
+    executor: Any, spec: Any, bases: Sequence[Candidate], config: RobustnessConfig
+) -> tuple[dict[int, RobustnessFigure], dict[int, list[tuple[Retrial, TrialResult]]]]:
+    """K re-trials of each grasp in `bases` on `executor` (no files): (figures, re-trials with results)."""
+    retrials = {r.key: r for base in bases for r in (draw_retrial(base, k, config) for k in range(config.trials))}
+    done: dict[tuple[int, int], TrialResult] = {}
+    for key, result in executor.run_requests(spec, [r.request() for r in retrials.values()]):
+        done[key] = result
+    per_grasp: dict[int, list[tuple[Retrial, TrialResult]]] = {}
+    for base in bases:
+        per_grasp[base.id] = [(retrials[(base.id, k)], done[(base.id, k)]) for k in range(config.trials)]
+    figures = {cid: RobustnessFigure.from_outcomes(r.outcome for _, r in trials) for cid, trials in per_grasp.items()}
+    return figures, per_grasp
+
+
+# ------------------------------------------------------------------------------------ run folders
+
+
+def _fingerprint(payload: Any) -> str:
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _physics_config(config: Config) -> dict[str, Any]:
+    """The configuration that shapes a trial, without the robustness section and the disturbance switch."""
+    data = config.to_dict()
+    data.pop("robustness", None)
+    data["trial"] = {k: v for k, v in data["trial"].items() if k != "disturb"}
+    return data
+
+
+def retrial_fingerprint(config: Config) -> str:
+    """What re-trial results depend on besides the grasp pose: noise, seed, the trial's configuration.
+    (Not K: trial k is the same for every K.)"""
+    r = config.robustness
+    noise = {"seed": r.seed, "pose_noise_m": r.pose_noise_m, "pose_noise_deg": r.pose_noise_deg, "param_noise_fraction": r.param_noise_fraction}
+    return _fingerprint({"noise": noise, "config": _physics_config(config)})
+
+
+def disturbance_fingerprint(config: Config) -> str:
+    """What a nominal re-run with the disturbance test depends on besides the candidate."""
+    return _fingerprint({"disturb": True, "config": _physics_config(config)})
+
+
+@dataclass
+class RobustnessStage:
+    """What `robustness_stage` did and found."""
+
+    figures: dict[int, RobustnessFigure]
+    results: dict[int, TrialResult]
+    """The candidates' results, with disturbance figures added where the stage ran the test."""
+    retrials_run: int = 0
+    retrials_reused: int = 0
+    disturbance_run: int = 0
+    wall_s: float = 0.0
+    retrial_wall_s: float = 0.0
+    """Sum of the re-trials' own wall times (all of them, reused ones included)."""
+    retrial_steps: int = 0
+    updated_ids: set[int] = field(default_factory=set)
+    """Candidates whose candidates.jsonl line changes."""
+    disturbance_mismatches: list[int] = field(default_factory=list)
+    """Grasps whose nominal re-run (for the disturbance test) did not reproduce the stored result: another
+    machine or MuJoCo version made the run. Their disturbance figure is still added."""
+
+
+def needs_robustness_stage(config: Config, results: Mapping[int, TrialResult]) -> bool:
+    """Re-trials are asked for, or the disturbance test is on and some grasp has no disturbance figure."""
+    if config.robustness.trials > 0:
+        return True
+    return config.trial.disturb and any(r.is_grasp and r.disturbance_passed is None for r in results.values())
+
+
+def _journal_records(path: Path, keep: Callable[[dict[str, Any]], bool]) -> list[dict[str, Any]]:
+    """The journal's usable lines; a half-written last line is cut off, stale lines are dropped from the file."""
+    if not path.exists():
+        return []
+    truncate_partial_jsonl(path)
+    records = list(read_jsonl(path))
+    kept = [r for r in records if keep(r)]
+    if len(kept) != len(records):
+        write_jsonl(path, kept)
+    return kept
+
+
+def robustness_stage(
+    *,
+    executor: Any,
+    spec: Any,
+    journal: Path,
+    candidates: Sequence[Candidate],
+    results: Mapping[int, TrialResult],
+    progress: ProgressCallback | None = None,
+) -> RobustnessStage:
+    """Re-trials (and missing disturbance tests) of every grasp among `results`, journalled to `journal`.
+
+    Lines already in the journal with the same fingerprint and base pose are reused, not run again.
+    """
+    begin = time.perf_counter()
+    config: Config = spec.config
+    check_robustness_config(config.robustness)
+    trials = config.robustness.trials
+    retrial_fp, disturb_fp = retrial_fingerprint(config), disturbance_fingerprint(config)
+    bases: dict[int, Candidate] = {}
+    for candidate in candidates:
+        result = results.get(candidate.id)
+        base = retrial_base(candidate, result) if result is not None else None
+        if base is not None:
+            bases[base.id] = base
+    by_id = {c.id: c for c in candidates}
+
+    def usable(record: dict[str, Any]) -> bool:
+        cid = record.get("id")
+        if record.get("trial") == DISTURB_TRIAL:
+            return record.get("fingerprint") == disturb_fp and cid in bases
+        base = bases.get(cid)
+        return (
+            base is not None
+            and record.get("fingerprint") == retrial_fp
+            and isinstance(record.get("trial"), int)
+            and record.get("base_gripper_T_object") == base.gripper_T_object.to_dict()
+        )
+
+    done: dict[tuple[int, Any], TrialResult] = {}
+    for record in _journal_records(journal, usable):
+        done[(int(record["id"]), record["trial"])] = TrialResult.from_dict(record)
+    reused = sum(1 for (cid, k) in done if k != DISTURB_TRIAL and k < trials)
+
+    requests: list[TrialRequest] = []
+    retrials: dict[tuple[int, Any], Retrial] = {}
+    for cid, base in bases.items():
+        for k in range(trials):
+            if (cid, k) not in done:
+                retrial = draw_retrial(base, k, config.robustness)
+                retrials[retrial.key] = retrial
+                requests.append(retrial.request())
+        if config.trial.disturb and results[cid].disturbance_passed is None and (cid, DISTURB_TRIAL) not in done:
+            # The nominal trial again, from the candidate pose, with the pushes after the hold.
+            requests.append(TrialRequest(key=(cid, DISTURB_TRIAL), candidate=by_id[cid], disturb=True))
+
+    journal.parent.mkdir(parents=True, exist_ok=True)
+    for number, (key, result) in enumerate(executor.run_requests(spec, requests), start=1):
+        cid, k = key
+        record: dict[str, Any] = {"trial": k}
+        if k == DISTURB_TRIAL:
+            record["fingerprint"] = disturb_fp
+        else:
+            retrial = retrials[key]
+            record.update(
+                fingerprint=retrial_fp,
+                base_gripper_T_object=bases[cid].gripper_T_object.to_dict(),
+                gripper_T_object=retrial.candidate.gripper_T_object.to_dict(),
+                offset_m=retrial.offset_m,
+                offset_deg=retrial.offset_deg,
+                **retrial.perturbation.to_dict(),
+            )
+        append_jsonl(journal, {**result.to_dict(), **record})
+        done[key] = result
+        if progress is not None:
+            progress(number, len(requests), result)
+
+    figures: dict[int, RobustnessFigure] = {}
+    updated = dict(results)
+    stage = RobustnessStage(figures=figures, results=updated, retrials_reused=reused)
+    stage.retrials_run = sum(1 for r in requests if r.key[1] != DISTURB_TRIAL)
+    stage.disturbance_run = len(requests) - stage.retrials_run
+    for cid in bases:
+        if trials:
+            outcomes = [done[(cid, k)] for k in range(trials)]
+            figures[cid] = RobustnessFigure.from_outcomes(r.outcome for r in outcomes)
+            stage.retrial_wall_s += sum(r.wall_time_s for r in outcomes)
+            stage.retrial_steps += sum(r.steps for r in outcomes)
+            stage.updated_ids.add(cid)
+        nominal = done.get((cid, DISTURB_TRIAL))
+        if nominal is not None and updated[cid].disturbance_passed is None:
+            if _main_fields(nominal) != _main_fields(updated[cid]):
+                stage.disturbance_mismatches.append(cid)
+            updated[cid] = dataclasses.replace(
+                updated[cid],
+                disturbance_passed=nominal.disturbance_passed,
+                disturbance_failed=nominal.disturbance_failed,
+                disturbance_drift_m=nominal.disturbance_drift_m,
+            )
+            stage.updated_ids.add(cid)
+    stage.wall_s = time.perf_counter() - begin
+    return stage
+
+
+_NOT_MAIN = ("wall_time_s", "steps", "reason", "disturbance_passed", "disturbance_failed", "disturbance_drift_m")
+
+
+def _main_fields(result: TrialResult) -> dict[str, Any]:
+    """The fields the disturbance test leaves as they were."""
+    return {k: v for k, v in result.to_dict().items() if k not in _NOT_MAIN}
+
+
+def update_candidate_records(records: Iterable[dict[str, Any]], stage: RobustnessStage) -> list[dict[str, Any]]:
+    """candidates.jsonl lines with the stage's figures put in (old robustness keys replaced), same order."""
+    out = []
+    for record in records:
+        cid = record.get("id")
+        if cid in stage.updated_ids:
+            record = {k: v for k, v in record.items() if k not in RECORD_KEYS}
+            record.update(stage.results[cid].to_dict())
+            figure = stage.figures.get(cid)
+            if figure is not None:
+                record.update(figure.to_dict())
+        out.append(record)
+    return out
+
+
+def grasp_attributes(result: TrialResult, figure: RobustnessFigure | None) -> dict[str, str]:
+    """The extra grasps.xml attributes of a grasp (declared in grasps.xsd)."""
+    extra: dict[str, str] = {}
+    if figure is not None:
+        extra["robustness"] = repr(float(figure.robustness))
+        extra["robustness_trials"] = str(figure.trials)
+    if result.disturbance_passed is not None:
+        extra["disturbance_passed"] = "true" if result.disturbance_passed else "false"
+        extra["disturbance_failed"] = " ".join(result.disturbance_failed or ())
+    return extra
+
+
+def robustness_summary(
+    figures: Mapping[int, RobustnessFigure],
+    config: RobustnessConfig,
+    *,
+    stage: RobustnessStage | None = None,
+    grasps_written: int | None = None,
+    validate_wall_s: float | None = None,
+) -> dict[str, Any]:
+    """summary.json's `robustness` block: settings, distribution over grasps, cost."""
+    values = sorted(f.robustness for f in figures.values())
+    counts = [0] * HISTOGRAM_BINS
+    for value in values:
+        counts[min(HISTOGRAM_BINS - 1, int(value * HISTOGRAM_BINS))] += 1
+    block: dict[str, Any] = {
+        "trials_per_grasp": config.trials,
+        "pose_noise_m": config.pose_noise_m,
+        "pose_noise_deg": config.pose_noise_deg,
+        "param_noise_fraction": config.param_noise_fraction,
+        "seed": config.seed,
+        "grasps": len(values),
+        "mean": statistics.fmean(values) if values else None,
+        "median": statistics.median(values) if values else None,
+        "min": values[0] if values else None,
+        "histogram": {"bin_edges": [i / HISTOGRAM_BINS for i in range(HISTOGRAM_BINS + 1)], "counts": counts},
+        "min_robustness": config.min_robustness,
+        "at_least_min_robustness": sum(v >= config.min_robustness for v in values),
+    }
+    if grasps_written is not None:
+        block["grasps_written"] = grasps_written
+    if stage is not None:
+        block["retrials_run"] = stage.retrials_run
+        block["retrials_reused"] = stage.retrials_reused
+        block["disturbance_reruns"] = stage.disturbance_run
+        block["wall_s"] = stage.wall_s
+        fresh = stage.retrials_run == len(values) * config.trials and stage.retrials_run > 0
+        # Wall-time costs only mean something when this stage ran every re-trial itself (not resumed).
+        block["time_per_grasp_s"] = stage.wall_s / len(values) if fresh else None
+        block["cost_vs_validation"] = stage.wall_s / validate_wall_s if fresh and validate_wall_s else None
+        total = len(values) * config.trials
+        block["time_per_retrial_s"] = stage.retrial_wall_s / total if total else None
+    return block
+
+
+def disturbance_summary(results: Iterable[TrialResult]) -> dict[str, Any] | None:
+    """summary.json's `disturbance` block, or None when no trial ran the test."""
+    tested = [r for r in results if r.disturbance_passed is not None]
+    if not tested:
+        return None
+    return {
+        "tested": len(tested),
+        "passed": sum(r.disturbance_passed for r in tested),
+        "failed_by_direction": {d: sum(d in (r.disturbance_failed or ()) for r in tested) for d in DISTURB_DIRECTIONS},
+    }
+
+
+def journal_retrials(journal: Path, candidate_id: int) -> list[dict[str, Any]]:
+    """A grasp's re-trial lines (perturbation, perturbed pose, result) from robustness.jsonl, by trial index
+    (for viewers: the studio's "perturbed trials" of a grasp)."""
+    if not journal.exists():
+        return []
+    lines = [r for r in read_jsonl(journal) if r.get("id") == candidate_id and isinstance(r.get("trial"), int)]
+    return sorted(lines, key=lambda r: r["trial"])
+
+
+def retrial_request(record: Mapping[str, Any]) -> TrialRequest:
+    """The trial a robustness.jsonl re-trial line describes, ready to replay (e.g. frame by frame in the
+    studio: `with perturbed(scene, request.perturbation):` around start_trial/step_trial)."""
+    from graspstudio.core.formats.candidates import parse_pose
+
+    def fail(problem: str) -> ValueError:
+        return ValueError(f"robustness.jsonl line of candidate {record.get('id')}: {problem}")
+
+    candidate = Candidate(
+        id=int(record["id"]),
+        mode=record["mode"],
+        gripper_T_object=parse_pose(record["gripper_T_object"], fail=fail, name="gripper_T_object"),
+    )
+    perturbation = Perturbation(float(record["friction_scale"]), float(record["mass_scale"]))
+    return TrialRequest(
+        key=(candidate.id, record["trial"]),
+        candidate=candidate,
+        perturbation=IDENTITY if perturbation.is_identity else perturbation,
+        disturb=False,
+    )

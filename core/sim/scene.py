@@ -1,0 +1,256 @@
+"""The trial scene: one gripper in standard form plus one free object, compiled once per (object, gripper).
+
+Per candidate only `MjData` is reset and the object's free joint set (`place_object`); the model is
+never recompiled.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from graspstudio.core.config import Config, PhysicsConfig
+from graspstudio.core.grippers.base import (
+    CONTACT_SOLIMP,
+    CONTACT_SOLREF,
+    CTRL_CLOSED,
+    CTRL_OPEN,
+    FINGER_ACTUATOR,
+    G_REF,
+    LIFT_ACTUATOR,
+    LIFT_JOINT,
+    OBJECT_CONAFFINITY,
+    OBJECT_CONTYPE,
+    WORLD_T_GRIPPER_REST,
+    Gripper,
+)
+from graspstudio.core.geometry.transforms import Pose
+
+if TYPE_CHECKING:
+    from graspstudio.core.geometry.objects import PreparedObject
+
+OBJECT_BODY = "object"
+OBJECT_JOINT = "object_joint"
+FINGER_CONTACT = "finger_contact_"
+# Where the object waits while the empty gripper's open/closed joint values are measured.
+PARKED_POS = (0.0, 0.0, 10.0)
+_INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+_CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
+
+
+@dataclass(eq=False)
+class Scene:
+    """A compiled trial scene and the indices a trial needs."""
+
+    model: mujoco.MjModel
+    spec: mujoco.MjSpec
+    gripper: Gripper
+    object: "PreparedObject"
+    config: Config
+    object_body: int
+    object_qpos: slice
+    object_dof: slice
+    g_ref_body: int
+    finger_actuator: int
+    lift_actuator: int
+    lift_qpos: int
+    geom_is_object: np.ndarray
+    finger_contact_adr: tuple[int, int]
+    """sensordata addresses of the two fingers' contact sensors (number of contacts with the object)."""
+    gripper_qpos: np.ndarray
+    """qpos indices of the gripper's own joints (everything but the object's free joint)."""
+    qpos_open: np.ndarray
+    qpos_closed: np.ndarray
+    """Gripper joint values of the empty gripper settled at ctrl 0 and ctrl 255."""
+
+    @property
+    def object_weight_n(self) -> float:
+        """m·g of the object."""
+        return float(self.model.body_mass[self.object_body] * np.linalg.norm(self.model.opt.gravity))
+
+    def new_data(self) -> mujoco.MjData:
+        """Fresh MjData for this scene (one per thread or process)."""
+        return mujoco.MjData(self.model)
+
+    def place_object(self, data: mujoco.MjData, gripper_T_object: Pose, *, closed: bool) -> None:
+        """Reset `data`: gripper open (or closed, for inner grasps), object at the candidate pose."""
+        mujoco.mj_resetData(self.model, data)
+        data.qpos[self.gripper_qpos] = self.qpos_closed if closed else self.qpos_open
+        data.ctrl[self.finger_actuator] = CTRL_CLOSED if closed else CTRL_OPEN
+        world_T_object = WORLD_T_GRIPPER_REST @ gripper_T_object
+        data.qpos[self.object_qpos] = np.concatenate([world_T_object.pos, world_T_object.quat])
+        mujoco.mj_forward(self.model, data)
+
+    def gripper_T_object(self, data: mujoco.MjData) -> Pose:
+        """Current pose of the object in the g_ref frame (from the last kinematics pass)."""
+        return Pose.from_matrix(self.gripper_T_object_matrix(data))
+
+    def gripper_T_object_matrix(self, data: mujoco.MjData) -> np.ndarray:
+        """4x4 pose of the object in g_ref (both bodies from the same kinematics pass)."""
+        world_T_gripper = np.eye(4)
+        world_T_gripper[:3, :3] = data.xmat[self.g_ref_body].reshape(3, 3)
+        world_T_gripper[:3, 3] = data.xpos[self.g_ref_body]
+        world_T_object = np.eye(4)
+        world_T_object[:3, :3] = data.xmat[self.object_body].reshape(3, 3)
+        world_T_object[:3, 3] = data.xpos[self.object_body]
+        rot_t = world_T_gripper[:3, :3].T
+        out = np.eye(4)
+        out[:3, :3] = rot_t @ world_T_object[:3, :3]
+        out[:3, 3] = rot_t @ (world_T_object[:3, 3] - world_T_gripper[:3, 3])
+        return out
+
+    def object_in_gripper(self, data: mujoco.MjData, com_out: np.ndarray, quat_out: np.ndarray) -> None:
+        """Object centre of mass and orientation (wxyz) in g_ref, written in place (the trial's hot path)."""
+        gripper, obj = self.g_ref_body, self.object_body
+        offset = data.xipos[obj] - data.xpos[gripper]
+        mujoco.mju_mulMatTVec3(com_out, data.xmat[gripper], offset)
+        inverse = np.empty(4)
+        mujoco.mju_negQuat(inverse, data.xquat[gripper])
+        mujoco.mju_mulQuat(quat_out, inverse, data.xquat[obj])
+
+    def export_xml(self, path: str | Path) -> Path:
+        """Write the scene as MJCF with its meshes as STL files beside it (for MuJoCo's own tools)."""
+        from graspstudio.core.sim.export import export_scene_xml
+
+        return export_scene_xml(self, Path(path))
+
+
+def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
+    """Solver options of the trial (timestep, integrator, cone, impratio, noslip)."""
+    try:
+        spec.option.integrator = _INTEGRATORS[physics.integrator]
+        spec.option.cone = _CONES[physics.cone]
+    except KeyError as exc:
+        from graspstudio.core.errors import ConfigError
+
+        raise ConfigError(f"physics: unknown value {exc.args[0]!r}") from None
+    spec.option.timestep = physics.timestep_s
+    spec.option.impratio = physics.impratio
+    spec.option.noslip_iterations = physics.noslip_iterations
+    spec.option.iterations = physics.solver_iterations
+
+
+def add_object(spec: mujoco.MjSpec, obj: "PreparedObject") -> mujoco.MjsBody:
+    """Add the object as one free body: convex collision parts, one visual mesh, inertia from the mesh."""
+    body = spec.worldbody.add_body(name=OBJECT_BODY, pos=list(PARKED_POS))
+    body.add_freejoint(name=OBJECT_JOINT)
+    body.mass = float(obj.mass_kg)
+    body.ipos = [float(v) for v in obj.com_m]
+    eigvals, eigvecs = np.linalg.eigh(np.asarray(obj.inertia_kg_m2))
+    if np.linalg.det(eigvecs) < 0:
+        eigvecs[:, 0] *= -1.0
+    body.inertia = [float(max(v, 1e-12)) for v in eigvals]
+    body.iquat = list(Pose.from_matrix(_rotation_to_matrix4(eigvecs)).quat)
+    body.explicitinertial = True
+    for index, (vertices, faces) in enumerate(obj.parts):
+        spec.add_mesh(
+            name=f"object_part_{index}",
+            uservert=np.asarray(vertices, dtype=float).ravel().tolist(),
+            userface=np.asarray(faces, dtype=np.int32).ravel().tolist(),
+        )
+        body.add_geom(
+            name=f"object_collision_{index}",
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname=f"object_part_{index}",
+            friction=[obj.friction, 0.005, 0.0001],
+            condim=3,
+            solref=list(CONTACT_SOLREF),
+            solimp=list(CONTACT_SOLIMP),
+            contype=OBJECT_CONTYPE,
+            conaffinity=OBJECT_CONAFFINITY,
+            group=3,
+            rgba=[0.3, 0.6, 0.9, 0.5],
+        )
+    spec.add_mesh(
+        name="object_visual",
+        uservert=np.asarray(obj.mesh.vertices, dtype=float).ravel().tolist(),
+        userface=np.asarray(obj.mesh.faces, dtype=np.int32).ravel().tolist(),
+    )
+    body.add_geom(
+        name="object_visual",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="object_visual",
+        contype=0,
+        conaffinity=0,
+        group=1,
+        rgba=[0.35, 0.62, 0.86, 1.0],
+    )
+    return body
+
+
+def add_finger_contact_sensors(spec: mujoco.MjSpec, gripper: Gripper) -> None:
+    """One contact sensor per finger (its body subtree against the object): the trial reads two numbers
+    per physics step instead of scanning the contact list in Python."""
+    found = 1 << int(mujoco.mjtConDataField.mjCONDATA_FOUND)
+    for side, body_name in enumerate(gripper.finger_bodies):
+        spec.add_sensor(
+            name=f"{FINGER_CONTACT}{side}",
+            type=mujoco.mjtSensor.mjSENS_CONTACT,
+            objtype=mujoco.mjtObj.mjOBJ_XBODY,  # XBODY: the body's whole subtree
+            objname=body_name,
+            reftype=mujoco.mjtObj.mjOBJ_BODY,
+            refname=OBJECT_BODY,
+            intprm=[found, 0, 1],
+        )
+
+
+def _rotation_to_matrix4(rotation: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    out[:3, :3] = rotation
+    return out
+
+
+def build_scene(obj: "PreparedObject", gripper: Gripper, config: Config | None = None) -> Scene:
+    """Compile gripper + object once and measure the empty gripper's open and closed joint values."""
+    config = config or Config()
+    spec = gripper.build_spec()
+    apply_physics_options(spec, config.physics)
+    gripper.configure_options(spec)  # again, after the config: what the gripper needs must survive it
+    add_object(spec, obj)
+    add_finger_contact_sensors(spec, gripper)
+    model = spec.compile()
+    object_body = model.body(OBJECT_BODY).id
+    joint = model.joint(OBJECT_JOINT)
+    qadr, dadr = int(joint.qposadr[0]), int(joint.dofadr[0])
+    gripper_qpos = np.array([i for i in range(model.nq) if not qadr <= i < qadr + 7], dtype=np.int64)
+    scene = Scene(
+        model=model,
+        spec=spec,
+        gripper=gripper,
+        object=obj,
+        config=config,
+        object_body=object_body,
+        object_qpos=slice(qadr, qadr + 7),
+        object_dof=slice(dadr, dadr + 6),
+        g_ref_body=model.body(G_REF).id,
+        finger_actuator=model.actuator(FINGER_ACTUATOR).id,
+        lift_actuator=model.actuator(LIFT_ACTUATOR).id,
+        lift_qpos=int(model.joint(LIFT_JOINT).qposadr[0]),
+        geom_is_object=model.geom_bodyid == object_body,
+        finger_contact_adr=tuple(int(model.sensor(f"{FINGER_CONTACT}{side}").adr[0]) for side in (0, 1)),
+        gripper_qpos=gripper_qpos,
+        qpos_open=np.zeros(len(gripper_qpos)),
+        qpos_closed=np.zeros(len(gripper_qpos)),
+    )
+    scene.qpos_open = settle_empty_gripper(scene, CTRL_OPEN)
+    scene.qpos_closed = settle_empty_gripper(scene, CTRL_CLOSED)
+    return scene
+
+
+def settle_empty_gripper(scene: Scene, ctrl: float, *, duration_s: float = 1.0) -> np.ndarray:
+    """Gripper joint values after holding `finger_actuator` at `ctrl` with the object parked away."""
+    model, data = scene.model, scene.new_data()
+    data.qpos[scene.object_qpos] = [*PARKED_POS, 1.0, 0.0, 0.0, 0.0]
+    data.ctrl[scene.finger_actuator] = ctrl
+    data.xfrc_applied[scene.object_body, 2] = scene.object_weight_n
+    mujoco.mj_step(model, data, nstep=max(1, int(round(duration_s / model.opt.timestep))))
+    return data.qpos[scene.gripper_qpos].copy()

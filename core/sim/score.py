@@ -1,0 +1,52 @@
+"""Score of a trial from the recorded object poses in the gripper frame, and the outcome (DESIGN §6)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from graspstudio.core.config import ScoreConfig
+from graspstudio.core.geometry.transforms import quat_angle
+from graspstudio.core.vocabulary import Outcome
+
+
+
+@dataclass(frozen=True)
+class MotionScore:
+    """Mean object speeds in the gripper frame and the resulting scores."""
+
+    score: float
+    translation_score: float
+    rotation_score: float
+    speed_m_s: float
+    angular_speed_rad_s: float
+
+
+def score_motion(times_s: np.ndarray, positions_m: np.ndarray, quats: np.ndarray, config: ScoreConfig) -> MotionScore:
+    """S = w_t·max(0, 1 − v/v_max) + w_r·max(0, 1 − ω/ω_max) from records of the object in the gripper frame.
+
+    v = Σ‖p_{i+1} − p_i‖ / (t_n − t_0) and ω = Σ angle(q_i, q_{i+1}) / (t_n − t_0): the mean of the
+    per-record speeds when records are evenly spaced, and exact when the first interval is shorter.
+    """
+    times_s = np.asarray(times_s, dtype=float)
+    positions_m = np.asarray(positions_m, dtype=float)
+    quats = np.asarray(quats, dtype=float)
+    duration = float(times_s[-1] - times_s[0]) if len(times_s) >= 2 else 0.0
+    if duration <= 0.0:
+        return MotionScore(0.0, 0.0, 0.0, float("nan"), float("nan"))
+    speed = float(np.sum(np.linalg.norm(np.diff(positions_m, axis=0), axis=1)) / duration)
+    angular_speed = float(np.sum(quat_angle(quats[:-1], quats[1:])) / duration)
+    s_t = max(0.0, 1.0 - speed / config.v_max_m_s)
+    s_r = max(0.0, 1.0 - angular_speed / config.omega_max_rad_s)
+    w_t = config.weight_translation
+    return MotionScore(w_t * s_t + (1.0 - w_t) * s_r, s_t, s_r, speed, angular_speed)
+
+
+def classify(full: MotionScore, second_half: MotionScore, config: ScoreConfig) -> str:
+    """`good` at score ≥ τ_good; else `discovery` if the second half alone settled (≥ τ_discovery); else `bad`."""
+    if full.score >= config.tau_good:
+        return Outcome.GOOD
+    if second_half.score >= config.tau_discovery:
+        return Outcome.DISCOVERY
+    return Outcome.BAD

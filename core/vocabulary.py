@@ -1,0 +1,59 @@
+"""The project's one vocabulary: trial outcomes, grasp modes and trial phases, as string enums.
+
+They are `StrEnum`s, so they compare equal to (and serialise as) the plain strings that files carry:
+`Outcome.GOOD == "good"`, and `json.dumps(Outcome.GOOD)` writes `"good"`.
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+
+class Outcome(StrEnum):
+    """The outcome of one trial, in the order reports list them."""
+
+    GOOD = "good"
+    DISCOVERY = "discovery"
+    BAD = "bad"
+    FALL = "fall"
+    NO_CONTACT = "no_contact"
+    COLLISION = "collision"
+    UNSTABLE = "unstable"
+
+    @property
+    def is_grasp(self) -> bool:
+        """True for the outcomes that `grasps.xml` stores (good and discovery)."""
+        return self in (Outcome.GOOD, Outcome.DISCOVERY)
+
+
+class Mode(StrEnum):
+    """Where the fingers are: around the material (outer) or inside a hole pressing outwards (inner)."""
+
+    OUTER = "outer"
+    INNER = "inner"
+
+
+class SamplingMode(StrEnum):
+    """Which candidates the sampler makes: one mode, or both."""
+
+    OUTER = "outer"
+    INNER = "inner"
+    BOTH = "both"
+
+
+class Phase(StrEnum):
+    """The phases of a trial, in order."""
+
+    PLACE = "place"
+    CLOSE = "close"
+    SETTLE = "settle"
+    LIFT = "lift"
+    HOLD = "hold"
+    DISTURB = "disturb"
+    DONE = "done"
+
+
+# The same lists as plain strings, for messages, argparse choices and file checks.
+OUTCOMES: tuple[str, ...] = tuple(o.value for o in Outcome)
+MODES: tuple[str, ...] = tuple(m.value for m in Mode)
+SAMPLING_MODES: tuple[str, ...] = tuple(m.value for m in SamplingMode)
