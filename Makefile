@@ -7,17 +7,17 @@ DEBIAN_RENDER := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 DEBIAN_TEST := $(DEBIAN_RENDER) chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test install install-test debian-render debian-test clean
+.PHONY: demo test lint format install install-test debian-render debian-test clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
-$(VENV)/.installed: pyproject.toml | $(BIN)/python
+$(VENV)/.installed: pyproject.toml setup.py | $(BIN)/python
 	$(BIN)/python -m pip install -q -e .
 	touch $@
 
-$(VENV)/.installed-test: pyproject.toml | $(BIN)/python
+$(VENV)/.installed-test: pyproject.toml setup.py | $(BIN)/python
 	$(BIN)/python -m pip install -q -e ".[test]"
 	touch $(VENV)/.installed $@
 
@@ -38,6 +38,15 @@ demo: debian-render install
 
 test: debian-test install-test
 	$(BIN)/python -m pytest -q
+
+# The [tool.ruff] rules and formatting of pyproject.toml (CI runs this before the tests).
+lint: install-test
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format: install-test
+	$(BIN)/ruff check --fix .
+	$(BIN)/ruff format .
 
 clean:
 	rm -rf $(VENV) out .pytest_cache

@@ -37,7 +37,7 @@ _API = {
     "Scene": "graspstudio.core.sim.scene",
     "build_scene": "graspstudio.core.sim.scene",
     "TrialState": "graspstudio.core.sim.trial",
-    "TrialResult": "graspstudio.core.sim.trial",
+    "TrialResult": "graspstudio.core.sim.result",
     "start_trial": "graspstudio.core.sim.trial",
     "step_trial": "graspstudio.core.sim.trial",
     "run_trial": "graspstudio.core.sim.trial",
@@ -74,7 +74,14 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
     from graspstudio.core.config import Config, load_config
-    from graspstudio.core.errors import ConfigError, GraspFileError, GraspStudioError, GripperError, InputError, ObjectError
+    from graspstudio.core.errors import (
+        ConfigError,
+        GraspFileError,
+        GraspStudioError,
+        GripperError,
+        InputError,
+        ObjectError,
+    )
     from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
     from graspstudio.core.formats.grasp_file import Grasp, GraspSet, read_grasps, write_grasps
     from graspstudio.core.geometry.objects import PreparedObject, prepare_object
@@ -83,5 +90,6 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from graspstudio.core.grippers.base import Gripper
     from graspstudio.core.run.pipeline import open_run_folder, validate_into_folder
     from graspstudio.core.sampling.sampler import sample_candidates
+    from graspstudio.core.sim.result import TrialResult
     from graspstudio.core.sim.scene import Scene, build_scene
-    from graspstudio.core.sim.trial import TrialResult, TrialState, run_trial, start_trial, step_trial
+    from graspstudio.core.sim.trial import TrialState, run_trial, start_trial, step_trial

@@ -31,7 +31,7 @@ class PhysicsConfig:
 
 @dataclass(frozen=True)
 class TrialConfig:
-    """Phase schedule and pass/fail checks of one trial (DESIGN §5)."""
+    """Phase schedule and pass/fail checks of one trial (docs/design.md §5)."""
 
     close_end_s: float = 0.5
     settle_end_s: float = 0.7
@@ -56,7 +56,7 @@ class TrialConfig:
 
 @dataclass(frozen=True)
 class ScoreConfig:
-    """Score of the recorded object motion in the gripper frame, and the outcome thresholds (DESIGN §6)."""
+    """Score of the recorded object motion in the gripper frame, and the outcome thresholds (docs/design.md §6)."""
 
     v_max_m_s: float = 0.01
     omega_max_rad_s: float = 0.2
@@ -68,7 +68,7 @@ class ScoreConfig:
 
 @dataclass(frozen=True)
 class ObjectConfig:
-    """Object preparation: units, physical properties, convex decomposition (DESIGN §4)."""
+    """Object preparation: units, physical properties, convex decomposition (docs/design.md §4)."""
 
     units: str = "auto"
     """auto | m | mm | cm."""
@@ -87,7 +87,7 @@ class ObjectConfig:
 
 @dataclass(frozen=True)
 class SamplerConfig:
-    """GPD-style candidate sampler (DESIGN §7)."""
+    """GPD-style candidate sampler (docs/design.md §7)."""
 
     num_samples: int = 200
     """Surface points sampled."""
@@ -117,7 +117,7 @@ class SamplerConfig:
 
 @dataclass(frozen=True)
 class RobustnessConfig:
-    """Perturbed re-trials of each good/discovery grasp (label robustness; see core/robustness.py)."""
+    """Perturbed re-trials of each good/discovery grasp (label robustness; see core/run/robustness.py)."""
 
     trials: int = 0
     """K re-trials per grasp; 0 = no robustness figures."""
@@ -148,9 +148,18 @@ class Config:
         """Plain nested dict (what TOML and the grasp file carry)."""
         return dataclasses.asdict(self)
 
-    def replace(self, **sections: Any) -> "Config":
+    def replace(self, **sections: Any) -> Config:
         """A copy with some sections replaced."""
         return dataclasses.replace(self, **sections)
+
+
+def without_robustness(config: Config) -> dict[str, Any]:
+    """The configuration that shapes a trial, as a plain dict: everything but the robustness section and
+    trial.disturb (what the robustness stage may change in a finished run)."""
+    data = config.to_dict()
+    data.pop("robustness", None)
+    data["trial"] = {k: v for k, v in data["trial"].items() if k != "disturb"}
+    return data
 
 
 def _coerce(value: Any, annotation: Any, where: str) -> Any:

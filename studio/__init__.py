@@ -1,7 +1,7 @@
-"""graspstudio's browser studio (viser), built on core's public API only (DESIGN §11).
+"""graspstudio's browser studio (viser), built on core's public API only (docs/design.md §11).
 
-`studio.cli` imports without viser (the `graspstudio` command registers `studio` either way); the
-studio itself needs the `studio` extra.
+`graspstudio.studio.cli` does not import viser (every `graspstudio` command loads it to register
+`studio`); `Studio` is loaded on first use.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ __all__ = ["Studio"]
 
 def __getattr__(name: str) -> Any:
     if name == "Studio":
-        from graspstudio.studio.app import Studio
+        from graspstudio.studio.app import Studio  # lazy: viser is slow to import
 
         return Studio
-    raise AttributeError(f"module 'studio' has no attribute {name!r}")
+    raise AttributeError(f"module 'graspstudio.studio' has no attribute {name!r}")

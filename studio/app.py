@@ -1,4 +1,4 @@
-"""The browser studio (DESIGN §11): one `Studio` owns the viser server and the session it shows.
+"""The browser studio (docs/design.md §11): one `Studio` owns the viser server and the session it shows.
 
 The viser world frame is the object's own (CAD) frame: the object mesh sits at the identity, candidate
 markers and the authoring gizmo are `object_T_gripper` poses. A played trial is drawn under `/sim`,
@@ -6,6 +6,11 @@ whose pose maps the simulation world into that frame (see `PlaybackPanel`).
 
 Every GUI element is shared by all connected tabs (server-level handles), so several tabs see the
 same session; nothing is kept per tab, so a closed tab leaves nothing behind.
+
+The app composes the panels: each gets the shared `StudioContext` (server, lock, session,
+notifications, background threads), the observable `Selection` where it needs the selected candidate,
+and callbacks for what it asks of the rest ("play this candidate", "show these candidates", "open this
+session"). No panel imports the app or another panel.
 
 Handles are kept as attributes of the panels, and every button's work is a public method, so tests
 drive the studio in-process (setting `handle.value` runs its callbacks) as well as in a browser.
@@ -15,86 +20,120 @@ from __future__ import annotations
 
 import contextlib
 import io
-import threading
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import viser
 
-from graspstudio.core.formats.candidates import Candidate
+from graspstudio import assets
 from graspstudio.core.config import Config
-from graspstudio.core.errors import GraspStudioError
+from graspstudio.core.errors import InputError
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.grippers import DEFAULT_GRIPPER
 from graspstudio.studio.cli import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
+from graspstudio.studio.context import StudioContext
+from graspstudio.studio.markers import OBJECT_COLOUR
+from graspstudio.studio.panels.authoring import AuthoringPanel
+from graspstudio.studio.panels.candidates import CandidatesPanel
+from graspstudio.studio.panels.playback import PlaybackPanel
+from graspstudio.studio.panels.recording import RecordingPanel
+from graspstudio.studio.panels.sources import SourcesPanel
+from graspstudio.studio.player import TrialPlayer
+from graspstudio.studio.selection import Selection
 from graspstudio.studio.session import Session, is_run_folder
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_MAX_UPLOAD_BYTES", "DEFAULT_PORT", "LOCAL_HOSTS", "Studio", "open_session"]
 
-OBJECT_COLOUR = (120, 170, 215)
 
-
-def default_object() -> Path:
-    """The bundled default object (what `graspstudio run` uses with no OBJECT)."""
-    from graspstudio.core.cli.common import DEFAULT_OBJECT
-
-    return DEFAULT_OBJECT
-
-
-def open_session(source: str | Path | None, *, gripper: str = DEFAULT_GRIPPER, config: Config | None = None,
-                 out_root: str | Path = "out") -> Session:
+def open_session(
+    source: str | Path | None,
+    *,
+    gripper: str = DEFAULT_GRIPPER,
+    config: Config | None = None,
+    out_root: str | Path = "out",
+) -> Session:
     """A session on a mesh file or an existing run folder (None: the bundled default object)."""
     if source is not None and Path(source).is_dir():
         if not is_run_folder(source):
-            from graspstudio.core.errors import InputError
-
             raise InputError("is a folder but not a run folder (no run.json)", path=source)
         return Session.for_run(source)
-    return Session.for_object(source if source is not None else default_object(), gripper=gripper,
-                              config=config, out_root=out_root)
+    return Session.for_object(
+        source if source is not None else assets.object_path(), gripper=gripper, config=config, out_root=out_root
+    )
 
 
 class Studio:
-    """The studio: a viser server, the current session and the four panels (candidates, playback,
-    authoring, recording)."""
+    """The studio: a viser server, the current session, the selection and the panels (sources and
+    candidates, playback, authoring, recording), wired together."""
 
-    def __init__(self, *, source: str | Path | None = None, gripper: str = DEFAULT_GRIPPER,
-                 config: Config | None = None, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-                 out_root: str | Path | None = None, workers: int | None = None,
-                 max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES, session: Session | None = None) -> None:
-        from graspstudio.studio.panels.authoring import AuthoringPanel
-        from graspstudio.studio.panels.candidates import CandidatesPanel
-        from graspstudio.studio.panels.playback import PlaybackPanel
-        from graspstudio.studio.panels.recording import RecordingPanel
-
+    def __init__(
+        self,
+        *,
+        source: str | Path | None = None,
+        gripper: str = DEFAULT_GRIPPER,
+        config: Config | None = None,
+        host: str = DEFAULT_HOST,
+        port: int = DEFAULT_PORT,
+        out_root: str | Path | None = None,
+        workers: int | None = None,
+        max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
+        session: Session | None = None,
+    ) -> None:
         if out_root is None:
             out_root = Path(source).parent if source is not None and Path(source).is_dir() else Path("out")
-        self.out_root = Path(out_root)
-        self.workers = workers
-        self.max_upload_bytes = int(max_upload_bytes)
-        self.lock = threading.RLock()
-        """Guards the session and the candidate set against the GUI, validation and playback threads."""
-        self.session = session or open_session(source, gripper=gripper, config=config, out_root=self.out_root)
+        out_root = Path(out_root)
+        session = session or open_session(source, gripper=gripper, config=config, out_root=out_root)
         self.host = host
         # viser prints a banner of its own; the CLI prints the URL.
         with contextlib.redirect_stdout(io.StringIO()):
-            self.server = viser.ViserServer(host=host, port=port, label="graspstudio", verbose=False)
-        self.server.gui.configure_theme(control_width="large", show_share_button=False)
-        self.server.scene.set_up_direction("+z")
+            server = viser.ViserServer(host=host, port=port, label="graspstudio", verbose=False)
+        self.context = StudioContext(
+            server=server, session=session, out_root=out_root, workers=workers, max_upload_bytes=int(max_upload_bytes)
+        )
+        self.server = server
+        self.lock = self.context.lock
+        """Guards the session and the candidate set against the GUI, validation and playback threads."""
+        self.selection = Selection()
+        """The selected candidate: the candidates panel sets it, playback and recording read it."""
+        server.gui.configure_theme(control_width="large", show_share_button=False)
+        server.scene.set_up_direction("+z")
         self.object_handle: viser.MeshHandle | None = None
         self.grid_handle: viser.GridHandle | None = None
         self.object_frame_handle: viser.FrameHandle | None = None
         self._add_object()
-        self.tabs = self.server.gui.add_tab_group()
+        context, selection = self.context, self.selection
+        self.tabs = server.gui.add_tab_group()
         with self.tabs.add_tab("Candidates", icon=viser.Icon.LIST):
-            self.candidates = CandidatesPanel(self)
+            self.sources = SourcesPanel(context, on_candidates=self._show_candidates, open_session=self.set_session)
+            self.candidates = CandidatesPanel(context, selection)
         with self.tabs.add_tab("Playback", icon=viser.Icon.PLAYER_PLAY):
-            self.playback = PlaybackPanel(self)
+            self.playback = PlaybackPanel(context, selection, show_static=self.set_static_visible)
         with self.tabs.add_tab("Authoring", icon=viser.Icon.HAND_GRAB):
-            self.authoring = AuthoringPanel(self)
+            self.authoring = AuthoringPanel(context, play=self.play)
         with self.tabs.add_tab("Record", icon=viser.Icon.VIDEO):
-            self.recording = RecordingPanel(self)
+            self.recording = RecordingPanel(context, target=self.trial_to_record)
+        self._route_object_clicks()
         self.frame_camera()
+
+    # ------------------------------------------------------------------ wiring
+
+    def _show_candidates(self, candidates: list[Candidate]) -> None:
+        """New candidates from the sources panel (sampled: no results yet) go to the candidates panel."""
+        self.candidates.set_candidates(candidates)
+
+    def play(self, candidate: Candidate) -> TrialPlayer:
+        """Play `candidate`'s trial in the playback panel, from the start."""
+        return self.playback.load(candidate, autoplay=True)
+
+    def trial_to_record(self) -> Candidate | None:
+        """What the recording panel records: the trial loaded in playback, else the selected candidate."""
+        return self.playback.candidate or self.selection.candidate
+
+    def _route_object_clicks(self) -> None:
+        """Clicks on the object mesh go to the authoring panel (snap to surface)."""
+        if self.object_handle is not None:
+            self.object_handle.on_click(self.authoring.on_object_click)
 
     # ------------------------------------------------------------------ server
 
@@ -113,6 +152,16 @@ class Studio:
             host = f"[{host}]"
         return f"http://{host}:{self.port}"
 
+    @property
+    def session(self) -> Session:
+        """The session shown now."""
+        return self.context.session
+
+    @property
+    def out_root(self) -> Path:
+        """Where run folders are created and listed."""
+        return self.context.out_root
+
     def stop(self) -> None:
         """Stop playback and the server."""
         self.playback.close()
@@ -124,55 +173,52 @@ class Studio:
     def __exit__(self, *exc: object) -> None:
         self.stop()
 
-    def notify(self, title: str, body: str = "", *, client: viser.ClientHandle | None = None,
-               color: str | None = None, seconds: float | None = 6.0) -> None:
-        """A notification in one tab (the one that asked) or in every tab."""
-        clients = [client] if client is not None else list(self.server.get_clients().values())
-        for c in clients:
-            try:
-                c.add_notification(title, body, auto_close_seconds=seconds, color=color)
-            except Exception:  # a tab closing right now must not break the caller
-                pass
-
-    def error(self, exc: BaseException, *, client: viser.ClientHandle | None = None, title: str = "Error") -> None:
-        """Report a user-facing error in the browser (one line, no traceback)."""
-        message = str(exc) if isinstance(exc, GraspStudioError) else f"{type(exc).__name__}: {exc}"
-        self.notify(title, message, client=client, color="red", seconds=12.0)
-
     # ------------------------------------------------------------------ scene
 
     @property
-    def prepared(self):
+    def prepared(self) -> PreparedObject:
         """The current prepared object."""
-        return self.session.prepared
+        return self.context.prepared
 
     def object_bounds(self) -> np.ndarray:
         """(2, 3) bounds of the object mesh in its own frame."""
-        return np.asarray(self.session.prepared.mesh.bounds, dtype=float)
+        return self.context.object_bounds()
 
     def _add_object(self) -> None:
         mesh = self.session.prepared.mesh
         bounds = self.object_bounds()
-        size = float(np.max(bounds[1] - bounds[0]))
+        size = self.context.object_size()
         self.object_handle = self.server.scene.add_mesh_simple(
-            "/object", vertices=np.asarray(mesh.vertices, dtype=np.float32), faces=np.asarray(mesh.faces, dtype=np.uint32),
-            color=OBJECT_COLOUR, flat_shading=False, side="double",
+            "/object",
+            vertices=np.asarray(mesh.vertices, dtype=np.float32),
+            faces=np.asarray(mesh.faces, dtype=np.uint32),
+            color=OBJECT_COLOUR,
+            flat_shading=False,
+            side="double",
         )
         self.object_frame_handle = self.server.scene.add_frame(
-            "/object_frame", axes_length=0.5 * size, axes_radius=0.01 * size, origin_radius=0.02 * size,
+            "/object_frame",
+            axes_length=0.5 * size,
+            axes_radius=0.01 * size,
+            origin_radius=0.02 * size,
         )
         cell = _nice_cell(size)
         extent = 20.0 * cell * 5
         self.grid_handle = self.server.scene.add_grid(
-            "/grid", width=extent, height=extent, cell_size=cell, section_size=5 * cell,
-            position=(0.0, 0.0, float(bounds[0][2]) - 0.5 * size), shadow_opacity=0.0,
+            "/grid",
+            width=extent,
+            height=extent,
+            cell_size=cell,
+            section_size=5 * cell,
+            position=(0.0, 0.0, float(bounds[0][2]) - 0.5 * size),
+            shadow_opacity=0.0,
         )
 
     def frame_camera(self, clients: bool = False) -> None:
         """Frame the camera on the object (for new tabs; with `clients`, also move open tabs' cameras)."""
         bounds = self.object_bounds()
         centre = 0.5 * (bounds[0] + bounds[1])
-        size = float(np.max(bounds[1] - bounds[0]))
+        size = self.context.object_size()
         position = centre + 3.2 * size * np.array([0.55, -0.75, 0.45])
         camera = self.server.initial_camera
         camera.position = tuple(position)
@@ -189,12 +235,13 @@ class Studio:
         """Switch to another object or run folder: scene, candidates and authoring follow."""
         with self.lock:
             self.playback.unload()
-            self.session = session
+            self.context.session = session
             self._add_object()
+            self.sources.on_session()
             self.candidates.on_session()
             self.playback.on_session()
             self.authoring.on_session()
-            self.recording.on_session()
+            self._route_object_clicks()
         self.frame_camera(clients=True)
 
     def set_static_visible(self, visible: bool) -> None:
@@ -203,12 +250,6 @@ class Studio:
             self.object_handle.visible = visible
         self.candidates.set_visible(visible)
         self.authoring.set_visible(visible)
-
-    # ------------------------------------------------------------------ selection
-
-    def selected_candidate(self) -> Candidate | None:
-        """The candidate selected in the candidates panel."""
-        return self.candidates.selected_candidate()
 
 
 def _nice_cell(size: float) -> float:
@@ -219,10 +260,3 @@ def _nice_cell(size: float) -> float:
         if factor * power >= target:
             return float(factor * power)
     return float(10.0 * power)
-
-
-def run_in_thread(target: Any, *args: Any, name: str = "studio-task") -> threading.Thread:
-    """Start `target(*args)` on a daemon thread (the GUI must never wait for long work)."""
-    thread = threading.Thread(target=target, args=args, name=name, daemon=True)
-    thread.start()
-    return thread

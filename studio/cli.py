@@ -9,9 +9,10 @@ import time
 from pathlib import Path
 
 from graspstudio.core.cli.common import add_config_arguments, add_gripper_argument, config_from_args
-from graspstudio.core.errors import GraspStudioError
+from graspstudio.core.errors import ConfigError, InputError
 
-# Kept here, not imported from studio.app: this module must import without viser.
+# Kept here, not imported from studio.app: every `graspstudio` command imports this module, and it
+# should not pay for importing viser.
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8080
 DEFAULT_MAX_UPLOAD_BYTES = 50 * 1024 * 1024
@@ -28,35 +29,56 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "manual ground-truth authoring with a gizmo, MP4 recording. OBJECT is a mesh file (default: the "
         "bundled bar); RUN_DIR is a run folder (with run.json) to open with its candidates and results.",
     )
-    parser.add_argument("source", nargs="?", default=None, metavar="OBJECT | RUN_DIR",
-                        help="mesh file or run folder (default: the bundled bar.stl)")
-    parser.add_argument("--units", choices=("auto", "m", "mm", "cm"), default=None,
-                        help="units of the mesh file (default: auto)")
+    parser.add_argument(
+        "source",
+        nargs="?",
+        default=None,
+        metavar="OBJECT | RUN_DIR",
+        help="mesh file or run folder (default: the bundled bar.stl)",
+    )
+    parser.add_argument(
+        "--units", choices=("auto", "m", "mm", "cm"), default=None, help="units of the mesh file (default: auto)"
+    )
     add_gripper_argument(parser)
-    parser.add_argument("--host", default=DEFAULT_HOST,
-                        help=f"address to bind (default: {DEFAULT_HOST}); anything else exposes the studio, "
-                        "which has no authentication")
-    parser.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port (default: {DEFAULT_PORT}; "
-                        "the next free one is used when it is busy)")
-    parser.add_argument("--out", metavar="DIR", default=None,
-                        help="output root for run folders (default: out/, or the RUN_DIR's parent)")
-    parser.add_argument("--workers", type=int, metavar="N", default=None,
-                        help="worker processes for Validate all (default: all cores; 1 = in the studio process)")
-    parser.add_argument("--max-upload-mb", type=float, metavar="MB", default=DEFAULT_MAX_UPLOAD_BYTES / 1e6,
-                        help=f"largest mesh the browser may upload (default: {DEFAULT_MAX_UPLOAD_BYTES / 1e6:.0f} MB)")
+    parser.add_argument(
+        "--host",
+        default=DEFAULT_HOST,
+        help=f"address to bind (default: {DEFAULT_HOST}); anything else exposes the studio, "
+        "which has no authentication",
+    )
+    parser.add_argument(
+        "--port",
+        type=int,
+        default=DEFAULT_PORT,
+        help=f"port (default: {DEFAULT_PORT}; the next free one is used when it is busy)",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output root for run folders (default: out/, or the RUN_DIR's parent)",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        default=None,
+        help="worker processes for Validate all (default: all cores; 1 = in the studio process)",
+    )
+    parser.add_argument(
+        "--max-upload-mb",
+        type=float,
+        metavar="MB",
+        default=DEFAULT_MAX_UPLOAD_BYTES / 1e6,
+        help=f"largest mesh the browser may upload (default: {DEFAULT_MAX_UPLOAD_BYTES / 1e6:.0f} MB)",
+    )
     add_config_arguments(parser)
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Start the studio and serve until interrupted."""
-    from graspstudio.core.errors import ConfigError
-
-    try:
-        import viser  # noqa: F401
-    except ImportError:
-        raise GraspStudioError('the studio needs viser: pip install "graspstudio[studio]"') from None
-    from graspstudio.studio.app import Studio
+    from graspstudio.studio.app import Studio  # lazy: viser is slow to import; other commands never need it
 
     if not 0 < args.port < 65536:
         raise ConfigError(f"--port must be 1..65535, got {args.port}")
@@ -66,14 +88,23 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-upload-mb must be positive, got {args.max_upload_mb}")
     config = config_from_args(args)
     if args.source is not None and not Path(args.source).exists():
-        from graspstudio.core.errors import InputError
-
         raise InputError("no such mesh file or run folder", path=args.source)
     if args.host not in LOCAL_HOSTS:
-        print(f"graspstudio: warning: serving on {args.host}: the studio has no authentication; anyone who can "
-              "reach this address can use it and write into its run folders", file=sys.stderr)
-    studio = Studio(source=args.source, gripper=args.gripper, config=config, host=args.host, port=args.port,
-                    out_root=args.out, workers=args.workers, max_upload_bytes=int(args.max_upload_mb * 1e6))
+        print(
+            f"graspstudio: warning: serving on {args.host}: the studio has no authentication; anyone who can "
+            "reach this address can use it and write into its run folders",
+            file=sys.stderr,
+        )
+    studio = Studio(
+        source=args.source,
+        gripper=args.gripper,
+        config=config,
+        host=args.host,
+        port=args.port,
+        out_root=args.out,
+        workers=args.workers,
+        max_upload_bytes=int(args.max_upload_mb * 1e6),
+    )
     session = studio.session
     print(f"graspstudio studio: {session.prepared.name} with {session.gripper.name}, run folder {session.folder.path}")
     print(f"open {studio.url} in a browser (Ctrl+C to stop)", flush=True)

@@ -9,10 +9,13 @@ from pathlib import Path
 from graspstudio.core.config import Config
 from graspstudio.core.formats.grasp_file import Grasp, read_grasps
 from graspstudio.core.geometry.objects import PreparedObject
-from graspstudio.core.run.pipeline import write_grasp_set
 from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.run.pipeline import write_grasp_set
+from graspstudio.core.vocabulary import Mode
 
 DEFAULT_FILE = "ground_truth.xml"
+MANUAL = "manual"
+"""The grasp file kind of authored grasps, and the `Candidate.source` of an authored grasp under test."""
 MAX_UNDO = 100
 
 
@@ -35,13 +38,27 @@ class GroundTruth:
         """Whether there is a change to undo."""
         return bool(self._history)
 
-    def add(self, gripper_T_object: Pose, *, mode: str = "outer", opening_m: float | None = None,
-            score: float | None = None, note: str = "") -> Grasp:
+    def add(
+        self,
+        gripper_T_object: Pose,
+        *,
+        mode: str = Mode.OUTER,
+        opening_m: float | None = None,
+        score: float | None = None,
+        note: str = "",
+    ) -> Grasp:
         """Append a manual grasp (the object pose in g_ref, as every grasp file stores it)."""
         self._remember()
         extra = {"note": note} if note else {}
-        grasp = Grasp(id=len(self.grasps), kind="manual", mode=mode, gripper_T_object=gripper_T_object,
-                      score=score, opening_m=opening_m, extra=extra)
+        grasp = Grasp(
+            id=len(self.grasps),
+            kind=MANUAL,
+            mode=mode,
+            gripper_T_object=gripper_T_object,
+            score=score,
+            opening_m=opening_m,
+            extra=extra,
+        )
         self.grasps.append(grasp)
         return grasp
 
@@ -67,7 +84,7 @@ class GroundTruth:
 
     def renumbered(self) -> list[Grasp]:
         """The grasps with ids 0..n-1 and kind manual (what a saved file holds)."""
-        return [replace(g, id=i, kind="manual") for i, g in enumerate(self.grasps)]
+        return [replace(g, id=i, kind=MANUAL) for i, g in enumerate(self.grasps)]
 
     def save(self, path: Path, *, prepared: PreparedObject, gripper_name: str, config: Config) -> Path:
         """Write the grasps as grasps.xml (kind manual) at `path`, atomically."""

@@ -12,13 +12,17 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.sim.trial import TrialResult
 from graspstudio.core.render.visual import object_T_gripper_arrays
-from graspstudio.core.vocabulary import Outcome
+from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.vocabulary import MODES, OUTCOMES, Mode, Outcome
 
+OBJECT_COLOUR = (120, 170, 215)
+"""The object mesh, in the static view and in a played trial."""
 NOT_VALIDATED = "not_validated"
-CATEGORIES = (NOT_VALIDATED, Outcome.GOOD, Outcome.DISCOVERY, Outcome.BAD, Outcome.FALL, Outcome.COLLISION, Outcome.NO_CONTACT, Outcome.UNSTABLE)
-"""Marker categories, in the order the filters list them."""
+CATEGORIES: tuple[str, ...] = (NOT_VALIDATED, *OUTCOMES)
+"""Marker categories, in the order the filters list them: not validated, then core's outcomes."""
+LABELS: dict[str, str] = {name: name.replace("_", " ") for name in CATEGORIES}
+"""What the GUI calls each category."""
 COLOURS: dict[str, tuple[int, int, int]] = {
     # Saturated: the viewer's lighting washes colours out.
     NOT_VALIDATED: (120, 120, 120),  # grey
@@ -26,16 +30,23 @@ COLOURS: dict[str, tuple[int, int, int]] = {
     Outcome.DISCOVERY: (20, 80, 225),  # blue
     Outcome.BAD: (240, 110, 0),  # orange
     Outcome.FALL: (210, 20, 20),  # red
-    Outcome.COLLISION: (125, 40, 190),  # purple
     Outcome.NO_CONTACT: (125, 40, 190),  # purple
+    Outcome.COLLISION: (125, 40, 190),  # purple
     Outcome.UNSTABLE: (30, 30, 30),  # near black
 }
+assert set(COLOURS) == set(CATEGORIES), "every outcome needs a marker colour"
 _CODE = {name: code for code, name in enumerate(CATEGORIES)}
 _PALETTE = np.array([COLOURS[name] for name in CATEGORIES], dtype=np.uint8)
-MODE_FILTERS = ("all", "outer", "inner")
+MODE_FILTERS: tuple[str, ...] = ("all", *MODES)
 COLOUR_BY = ("outcome", "robustness")
 """Marker colouring: by outcome, or by robustness (red 0 → green 1; grey where not measured)."""
 _ROBUST_LOW, _ROBUST_HIGH = np.array(COLOURS[Outcome.FALL], dtype=float), np.array(COLOURS[Outcome.GOOD], dtype=float)
+
+
+def swatch(category: str) -> str:
+    """A square in the category's marker colour, as inline HTML for the GUI's markdown."""
+    r, g, b = COLOURS[category]
+    return f'<span style="color:rgb({r},{g},{b})">&#9632;</span>'
 
 
 def category_code(outcome: str | None) -> int:
@@ -95,7 +106,7 @@ class CandidateSet:
             positions=positions,
             wxyzs=wxyzs,
             openings_m=np.array([np.nan if c.opening_m is None else c.opening_m for c in candidates], dtype=float),
-            inner=np.array([c.mode == "inner" for c in candidates], dtype=bool),
+            inner=np.array([c.mode == Mode.INNER for c in candidates], dtype=bool),
             codes=np.zeros(n, dtype=np.int8),
             scores=np.full(n, np.nan),
             robustness=np.full(n, np.nan),
@@ -132,9 +143,9 @@ class CandidateSet:
         allowed = np.zeros(len(CATEGORIES), dtype=bool)
         allowed[[_CODE[name] for name in flt.outcomes]] = True
         keep = allowed[self.codes] if len(self) else np.zeros(0, dtype=bool)
-        if flt.mode == "outer":
+        if flt.mode == Mode.OUTER:
             keep &= ~self.inner
-        elif flt.mode == "inner":
+        elif flt.mode == Mode.INNER:
             keep &= self.inner
         if flt.min_score > 0.0:
             with np.errstate(invalid="ignore"):
@@ -176,3 +187,34 @@ class CandidateSet:
         scales = np.ones((len(rows), 3), dtype=np.float32)
         scales[:, 0] = factor
         return scales
+
+
+def _mm(values: Iterable[float]) -> str:
+    return ", ".join(f"{1e3 * v:.1f}" for v in values)
+
+
+def describe_candidate(candidate: Candidate, result: TrialResult | None, robustness: float = float("nan")) -> str:
+    """The details view of one candidate as markdown (pose, opening, outcome, scores, reason, robustness)."""
+    pose = candidate.object_T_gripper
+    lines = [
+        f"**Candidate {candidate.id}** ({candidate.mode}{', ' + candidate.source if candidate.source else ''})",
+        f"- object_T_gripper: pos [{_mm(pose.pos)}] mm, quat [{', '.join(f'{q:.4f}' for q in pose.quat)}]",
+        f"- opening: {'-' if candidate.opening_m is None else f'{candidate.opening_m * 1e3:.1f} mm'}"
+        + ("" if candidate.antipodal is None else f", antipodal {'yes' if candidate.antipodal else 'no'}"),
+    ]
+    if result is None:
+        lines.append(f"- outcome: {swatch(NOT_VALIDATED)} {LABELS[NOT_VALIDATED]}")
+    else:
+        lines.append(
+            f"- outcome: {swatch(result.outcome)} **{result.outcome}**, score {result.score:.3f} "
+            f"(translation {result.translation_score:.3f}, rotation {result.rotation_score:.3f}; "
+            f"second half {result.score_second_half:.3f})"
+        )
+        lines.append(
+            f"- max drift {result.max_drift_m * 1e3:.1f} mm, lift {result.lift_m * 1e3:.1f} mm, "
+            f"ended at {result.end_time_s:.2f} s"
+        )
+        lines.append(f"- reason: {result.reason}")
+    if np.isfinite(robustness):
+        lines.append(f"- robustness: {robustness:.2f} (fraction of perturbed re-trials that held)")
+    return "\n".join(lines)

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from typing import Callable
 
 from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
-from graspstudio.core.sim.trial import TrialResult, TrialState, start_trial, step_trial, trial_result
+from graspstudio.core.sim.trial import TrialState, start_trial, step_trial, trial_result
 
 MIN_SPEED = 0.1
 MAX_SPEED = 1.0
@@ -52,8 +53,15 @@ class PlaybackStats:
 class TrialPlayer:
     """Plays one candidate's trial; `play`, `pause`, `step`, `restart`, `speed` are thread-safe."""
 
-    def __init__(self, scene: Scene, candidate: Candidate, *, on_frame: FrameCallback | None = None,
-                 on_done: Callable[[TrialResult], None] | None = None, speed: float = 1.0) -> None:
+    def __init__(
+        self,
+        scene: Scene,
+        candidate: Candidate,
+        *,
+        on_frame: FrameCallback | None = None,
+        on_done: Callable[[TrialResult], None] | None = None,
+        speed: float = 1.0,
+    ) -> None:
         self.scene = scene
         self.candidate = candidate
         self.on_frame = on_frame

@@ -6,22 +6,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
-from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
-from graspstudio.core.run.executors import SceneSpec
+from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
 from graspstudio.core.formats.fileio import read_jsonl
-from graspstudio.core.grippers import Gripper, load_gripper
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.grippers import Gripper, load_gripper
+from graspstudio.core.run.executors import SceneSpec
 from graspstudio.core.run.pipeline import RunFolder, default_run_dir
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene, build_scene
-from graspstudio.core.sim.trial import TrialResult
 
 CANDIDATES_JSON = "candidates.json"
 """The studio keeps its sampled candidates in the run folder (the `graspstudio sample` file format)."""
-_CANDIDATE_KEYS = ("id", "mode", "gripper_T_object", "opening_m", "antipodal", "source")
 
 
 @dataclass(eq=False)
@@ -42,8 +40,14 @@ class Session:
         return self.folder.path / CANDIDATES_JSON
 
     @staticmethod
-    def for_object(object_path: str | Path, *, gripper: str, config: Config | None = None,
-                   out_root: str | Path = "out", run_dir: str | Path | None = None) -> "Session":
+    def for_object(
+        object_path: str | Path,
+        *,
+        gripper: str,
+        config: Config | None = None,
+        out_root: str | Path = "out",
+        run_dir: str | Path | None = None,
+    ) -> "Session":
         """A session on a mesh file; the run folder is `run_dir` or `<out_root>/<object>__<gripper>/`.
 
         Candidates and results already in that run folder are loaded.
@@ -52,10 +56,19 @@ class Session:
         object_path = Path(object_path).resolve()
         prepared = prepare_object(object_path, config.object)
         gripper_model = load_gripper(gripper)
-        folder = RunFolder(Path(run_dir) if run_dir is not None else default_run_dir(prepared.name, gripper_model.name, out_root))
+        folder = RunFolder(
+            Path(run_dir) if run_dir is not None else default_run_dir(prepared.name, gripper_model.name, out_root)
+        )
         spec = SceneSpec(object_path=str(object_path), gripper=gripper, config=config)
-        session = Session(spec=spec, prepared=prepared, gripper=gripper_model,
-                          scene=build_scene(prepared, gripper_model, config), folder=folder, candidates=[], results=[])
+        session = Session(
+            spec=spec,
+            prepared=prepared,
+            gripper=gripper_model,
+            scene=build_scene(prepared, gripper_model, config),
+            folder=folder,
+            candidates=[],
+            results=[],
+        )
         session.candidates, session.results = load_run_candidates(folder)
         return session
 
@@ -80,10 +93,6 @@ def is_run_folder(path: str | Path) -> bool:
     return (Path(path) / "run.json").is_file()
 
 
-def _candidate_from_record(record: dict[str, Any], where: str, path: Path) -> Candidate:
-    return Candidate.from_dict({k: record[k] for k in _CANDIDATE_KEYS if k in record}, where=where, path=path)
-
-
 def load_run_candidates(folder: RunFolder) -> tuple[list[Candidate], list[TrialResult]]:
     """The candidates of a run folder and their results: candidates.jsonl (validated ones, with results)
     plus the studio's candidates.json (candidates not validated yet)."""
@@ -97,7 +106,7 @@ def load_run_candidates(folder: RunFolder) -> tuple[list[Candidate], list[TrialR
         for line, record in enumerate(read_jsonl(folder.candidates_jsonl), start=1):
             where = f"line {line}"
             try:
-                candidate = _candidate_from_record(record, where, folder.candidates_jsonl)
+                candidate = Candidate.from_record(record, where=where, path=folder.candidates_jsonl)
                 result = TrialResult.from_dict(record)
             except (KeyError, TypeError, ValueError) as exc:
                 raise InputError(f"{where}: not a candidate record ({exc})", path=folder.candidates_jsonl) from None
@@ -111,7 +120,9 @@ def load_robustness(folder: RunFolder) -> dict[int, float]:
     if not folder.candidates_jsonl.is_file():
         return {}
     return {
-        int(r["id"]): float(r["robustness"]) for r in read_jsonl(folder.candidates_jsonl) if r.get("robustness") is not None
+        int(r["id"]): float(r["robustness"])
+        for r in read_jsonl(folder.candidates_jsonl)
+        if r.get("robustness") is not None
     }
 
 

@@ -11,7 +11,9 @@ GRASPSTUDIO = str(Path(sys.executable).with_name("graspstudio"))
 
 def graspstudio(*args: str, cwd: Path | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
     """Run `graspstudio ARGS...` and capture its output."""
-    return subprocess.run([GRASPSTUDIO, *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=timeout)
+    return subprocess.run(
+        [GRASPSTUDIO, *map(str, args)], check=False, capture_output=True, text=True, cwd=cwd, timeout=timeout
+    )
 
 
 def assert_one_line_error(proc: subprocess.CompletedProcess, *fragments: str) -> None:

@@ -49,7 +49,9 @@ def markdown(results: dict[str, Any]) -> str:
     totals = results["totals"]
     for key, (label, target) in _LABELS.items():
         value = totals["measured"].get(key)
-        lines.append(f"| {label} | {target.format(totals['targets'][key])} | {_fmt(value)} | {'yes' if totals['met'][key] else '**no**'} |")
+        lines.append(
+            f"| {label} | {target.format(totals['targets'][key])} | {_fmt(value)} | {'yes' if totals['met'][key] else '**no**'} |"
+        )
     lines += [
         "",
         f"One worker: time per validated grasp {_fmt(totals['measured']['time_per_validated_grasp_1_worker_s'], 4)} s, "
@@ -86,7 +88,9 @@ def markdown(results: dict[str, Any]) -> str:
     for p in results["pairs"]:
         batch = p["rollout_batch_full_length_s"]
         share = p["validate_wall_s"][workers] * batch["candidates"] / p["candidates"]
-        lines.append(f"| {p['object']} | {p['gripper']} | {batch['candidates']} | {_fmt(batch['wall_s'], 2)} | {_fmt(share, 2)} |")
+        lines.append(
+            f"| {p['object']} | {p['gripper']} | {batch['candidates']} | {_fmt(batch['wall_s'], 2)} | {_fmt(share, 2)} |"
+        )
     lines += [
         "",
         "## Notes",
@@ -101,7 +105,22 @@ def markdown(results: dict[str, Any]) -> str:
         "- These machines are shared virtual machines: repeated full runs of this benchmark differed by up to about 10% "
         "per figure; medians of the repeats are reported.",
     ]
-    extra = [k for k in results if k not in {"machine", "quick", "size", "workers", "pairs", "scaling", "recording_s", "totals", "robotiq_2f85_skipped"}]
+    extra = [
+        k
+        for k in results
+        if k
+        not in {
+            "machine",
+            "quick",
+            "size",
+            "workers",
+            "pairs",
+            "scaling",
+            "recording_s",
+            "totals",
+            "robotiq_2f85_skipped",
+        }
+    ]
     if extra:
         lines += ["", "## Other benchmarks", ""]
         for key in extra:

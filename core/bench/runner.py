@@ -25,14 +25,15 @@ import numpy as np
 from mujoco import rollout
 
 from graspstudio import assets
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.config import Config
-from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, available_cores
-from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
+from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
+from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, available_cores
 from graspstudio.core.sampling.sampler import sample_candidates
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene, build_scene
-from graspstudio.core.sim.trial import Schedule, TrialResult
+from graspstudio.core.sim.schedule import Schedule
 from graspstudio.core.vocabulary import Outcome
 
 BUNDLED = ("bar", "cylinder", "ring", "l_bracket", "hex_nut")
@@ -153,7 +154,9 @@ def rollout_batch_s(scene: Scene, candidates: Sequence[Candidate], *, threads: i
     return time.perf_counter() - begin
 
 
-def _validate(spec: SceneSpec, candidates: Sequence[Candidate], workers: int) -> tuple[float, list[TrialResult], float, float]:
+def _validate(
+    spec: SceneSpec, candidates: Sequence[Candidate], workers: int
+) -> tuple[float, list[TrialResult], float, float]:
     """(wall s, results in candidate order, peak RSS MB of a worker, cold-pool wall s) with `workers`.
 
     With several workers the pool is warm, as in `run`, where the workers start and compile the scene
@@ -164,7 +167,12 @@ def _validate(spec: SceneSpec, candidates: Sequence[Candidate], workers: int) ->
         begin = time.perf_counter()
         results = list(SerialExecutor(scene).run(spec, candidates))
         wall = time.perf_counter() - begin
-        return wall, sorted(results, key=lambda r: r.candidate_id), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, wall
+        return (
+            wall,
+            sorted(results, key=lambda r: r.candidate_id),
+            resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            wall,
+        )
     with ProcessExecutor(workers) as executor:
         begin = time.perf_counter()
         list(executor.run(spec, candidates[: 2 * workers]))
@@ -191,7 +199,9 @@ def bench_pair(
         begin = time.perf_counter()
         prepared = prepare_object(path, cold_config)
         prepare_cached = time.perf_counter() - begin
-    sampler = replace(config.sampler, max_candidates=size.candidates, num_samples=max(config.sampler.num_samples, size.candidates))
+    sampler = replace(
+        config.sampler, max_candidates=size.candidates, num_samples=max(config.sampler.num_samples, size.candidates)
+    )
     hand = load_gripper(gripper)
     sample_times, candidates = [], ()
     for _ in range(size.repeats):
@@ -241,7 +251,11 @@ def bench_pair(
         "overhead": {"1": wall_1 / floor, str(workers): wall_n * workers / floor},
         "speedup": wall_1 / wall_n,
         "peak_rss_mb": {"1": rss[1], str(workers): rss[workers]},
-        "rollout_batch_full_length_s": {"candidates": min(len(candidates), 200), "threads": workers, "wall_s": rollout_2},
+        "rollout_batch_full_length_s": {
+            "candidates": min(len(candidates), 200),
+            "threads": workers,
+            "wall_s": rollout_2,
+        },
     }
     log(
         f"  {object_name:>10} {gripper:<13} {len(candidates):5d} cand  sample {sample_s:5.2f} s  "
@@ -278,7 +292,9 @@ def bench_scaling(*, size: BenchSize, workers: int, log: Log, config: Config | N
             list(executor.run(spec, pool[:count]))
             times[count] = time.perf_counter() - begin
     ratio = times[large] / times[small]
-    log(f"  scaling: {small} candidates {times[small]:.2f} s, {large} candidates {times[large]:.2f} s, ratio {ratio:.2f}")
+    log(
+        f"  scaling: {small} candidates {times[small]:.2f} s, {large} candidates {times[large]:.2f} s, ratio {ratio:.2f}"
+    )
     return {"object": "cylinder", "counts": [small, large], "wall_s": [times[small], times[large]], "ratio": ratio}
 
 
@@ -287,7 +303,9 @@ def run_bench(*, quick: bool = False, log: Log = print) -> dict[str, Any]:
     size = BenchSize.for_mode(quick)
     workers = available_cores()
     results: dict[str, Any] = {"machine": machine_info(), "quick": quick, "size": size.__dict__, "workers": workers}
-    log(f"graspstudio bench ({'quick' if quick else 'full'}): {workers} cores, {size.candidates} candidates per object, {size.repeats} repeats")
+    log(
+        f"graspstudio bench ({'quick' if quick else 'full'}): {workers} cores, {size.candidates} candidates per object, {size.repeats} repeats"
+    )
     pairs = [(name, DEFAULT_GRIPPER) for name in BUNDLED]
     if "robotiq_2f85" in known_grippers():
         try:
@@ -298,7 +316,7 @@ def run_bench(*, quick: bool = False, log: Log = print) -> dict[str, Any]:
             log(f"  robotiq_2f85 skipped: {exc}")
     results["pairs"] = [bench_pair(o, g, size=size, workers=workers, log=log) for o, g in pairs]
     results["scaling"] = bench_scaling(size=size, workers=workers, log=log)
-    from graspstudio.core.render.recorder import bench_recording
+    from graspstudio.core.render.recording import bench_recording
 
     results["recording_s"] = bench_recording(repeats=size.repeats)
     log(f"  recording a full trial (30 fps, 640x480): {results['recording_s']:.2f} s")

@@ -28,10 +28,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("source", metavar="DIR_OR_MANIFEST", help="folder of meshes, or a TOML manifest of objects")
     parser.add_argument(
-        "--gripper", dest="grippers", action="append", metavar="G",
+        "--gripper",
+        dest="grippers",
+        action="append",
+        metavar="G",
         help=f"gripper name or .toml (repeatable; default: {DEFAULT_GRIPPER}; known: {', '.join(known_grippers())})",
     )
-    parser.add_argument("--units", choices=("auto", "m", "mm", "cm"), default=None, help="units of every mesh (default: auto)")
+    parser.add_argument(
+        "--units", choices=("auto", "m", "mm", "cm"), default=None, help="units of every mesh (default: auto)"
+    )
     add_sampler_arguments(parser)
     add_executor_arguments(parser)
     add_config_arguments(parser)
@@ -42,26 +47,44 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Build the job list first (so bad input fails before anything runs), then run it."""
     config = config_from_args(args)
-    jobs = jobs_from_source(Path(args.source), grippers=args.grippers or [DEFAULT_GRIPPER], config=config, mode=args.mode)
+    jobs = jobs_from_source(
+        Path(args.source), grippers=args.grippers or [DEFAULT_GRIPPER], config=config, mode=args.mode
+    )
     executor, workers = executor_from_args(args)
     with executor:
         combined = run_batch(
-            jobs, root=Path(args.out), executor=executor, workers=workers, resume=args.resume,
+            jobs,
+            root=Path(args.out),
+            executor=executor,
+            workers=workers,
+            resume=args.resume,
             progress_for=lambda job: Progress(label=Path(job.object_path).stem),
         )
     rows = [("run", "candidates", "good", "discovered", "s/grasp")]
     for entry in combined["runs"]:
         per_grasp = entry.get("time_per_validated_grasp_s")
-        rows.append((
-            Path(entry["folder"]).name, str(entry["candidates"]), str(entry["validated"]), str(entry["discovered"]),
-            "-" if per_grasp is None else f"{per_grasp:.4f}",
-        ))
+        rows.append(
+            (
+                Path(entry["folder"]).name,
+                str(entry["candidates"]),
+                str(entry["validated"]),
+                str(entry["discovered"]),
+                "-" if per_grasp is None else f"{per_grasp:.4f}",
+            )
+        )
     total = combined["total"]
     per_grasp = total["time_per_validated_grasp_s"]
-    rows.append(("total", str(total["candidates"]), str(total["validated"]), str(total["discovered"]),
-                 "-" if per_grasp is None else f"{per_grasp:.4f}"))
+    rows.append(
+        (
+            "total",
+            str(total["candidates"]),
+            str(total["validated"]),
+            str(total["discovered"]),
+            "-" if per_grasp is None else f"{per_grasp:.4f}",
+        )
+    )
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for row in rows:
-        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)))
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=False)))
     print(f"combined summary: {Path(args.out) / 'summary.json'}")
     return 0

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from graspstudio.core.bench.runner import run_bench
 from graspstudio.core.bench.report import write_results
+from graspstudio.core.bench.runner import run_bench
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -20,7 +20,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "from 1,000 to 10,000 candidates, recording. Medians of repeated runs.",
     )
     parser.add_argument("--quick", action="store_true", help="a small workload (one repeat) for a smoke check")
-    parser.add_argument("--out", metavar="DIR", default=".", help="where bench/results.json and BENCHMARKS.md go (default: .)")
+    parser.add_argument(
+        "--out", metavar="DIR", default=".", help="where bench/results.json and BENCHMARKS.md go (default: .)"
+    )
     parser.set_defaults(handler=run)
 
 

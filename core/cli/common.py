@@ -8,12 +8,17 @@ import time
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from graspstudio import assets
 from graspstudio.core.config import Config, load_config
-from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
+from graspstudio.core.errors import ConfigError
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
-from graspstudio.core.sim.trial import TrialResult
-from graspstudio.core.vocabulary import OUTCOMES
+from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
+from graspstudio.core.run.executors import Executor, available_cores, make_executor
+from graspstudio.core.run.ray_executor import RayExecutor
+from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.vocabulary import OUTCOMES, SAMPLING_MODES, SamplingMode
 
 DEFAULT_OBJECT = assets.object_path()
 
@@ -22,13 +27,20 @@ def add_object_argument(parser: argparse.ArgumentParser, *, optional: bool = Fal
     """OBJECT (a mesh file) and --units."""
     if optional:
         parser.add_argument(
-            "object", nargs="?", default=None, metavar="OBJECT",
+            "object",
+            nargs="?",
+            default=None,
+            metavar="OBJECT",
             help=f"mesh file (STL, OBJ, PLY, GLB/GLTF, OFF; STEP with cascadio); default: the bundled {DEFAULT_OBJECT.name}",
         )
     else:
-        parser.add_argument("object", metavar="OBJECT", help="mesh file (STL, OBJ, PLY, GLB/GLTF, OFF; STEP with cascadio)")
+        parser.add_argument(
+            "object", metavar="OBJECT", help="mesh file (STL, OBJ, PLY, GLB/GLTF, OFF; STEP with cascadio)"
+        )
     parser.add_argument(
-        "--units", choices=("auto", "m", "mm", "cm"), default=None,
+        "--units",
+        choices=("auto", "m", "mm", "cm"),
+        default=None,
         help="units of the mesh file; auto decides from the size and says what it chose (default: auto)",
     )
 
@@ -36,16 +48,24 @@ def add_object_argument(parser: argparse.ArgumentParser, *, optional: bool = Fal
 def add_gripper_argument(parser: argparse.ArgumentParser) -> None:
     """--gripper NAME|FILE.toml."""
     parser.add_argument(
-        "--gripper", default=DEFAULT_GRIPPER, metavar="G",
+        "--gripper",
+        default=DEFAULT_GRIPPER,
+        metavar="G",
         help=f"gripper name ({', '.join(known_grippers())}) or a gripper .toml file (default: {DEFAULT_GRIPPER})",
     )
 
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """--config FILE and repeatable --set section.key=value."""
-    parser.add_argument("--config", metavar="FILE", help="TOML configuration file (sections physics, trial, score, object, sampler)")
     parser.add_argument(
-        "--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+        "--config", metavar="FILE", help="TOML configuration file (sections physics, trial, score, object, sampler)"
+    )
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
         help="override one configuration value, e.g. --set trial.fall_distance_m=0.02 (repeatable)",
     )
 
@@ -77,7 +97,7 @@ class Progress:
     """A progress bar on a terminal, plain progress lines in logs (the total comes with the first call)."""
 
     def __init__(
-        self, total: int = 0, *, label: str = "validate", unit: str = "cand", noun: str = "candidates", stream: Any = None
+        self, *, label: str = "validate", unit: str = "cand", noun: str = "candidates", stream: Any = None
     ) -> None:
         self.stream = stream or sys.stderr
         self.label = label
@@ -87,9 +107,8 @@ class Progress:
         self._last_line = 0.0
 
     def __call__(self, done: int, total: int, result: TrialResult) -> None:
+        """Show `done` of `total` (a ProgressCallback)."""
         if self._bar is None and self.stream.isatty():
-            from tqdm import tqdm
-
             self._bar = tqdm(total=total, desc=self.label, unit=self.unit, file=self.stream)
         if self._bar is not None:
             self._bar.n = done
@@ -101,6 +120,7 @@ class Progress:
             print(f"{self.label}: {done}/{total} {self.noun}", file=self.stream, flush=True)
 
     def close(self) -> None:
+        """Close the bar (a no-op in logs)."""
         if self._bar is not None:
             self._bar.close()
 
@@ -126,14 +146,30 @@ def print_summary(summary: dict[str, Any], folder: Path) -> None:
 
 def add_sampler_arguments(parser: argparse.ArgumentParser) -> None:
     """--mode, --num, --seed and the sampler's main parameters (all also settable as sampler.* in --config)."""
-    parser.add_argument("--mode", choices=("outer", "inner", "both"), default="outer", help="grasp mode (default: outer)")
+    parser.add_argument(
+        "--mode", choices=SAMPLING_MODES, default=SamplingMode.OUTER.value, help="grasp mode (default: outer)"
+    )
     parser.add_argument("--num", type=int, metavar="N", help="at most N candidates (sampler.max_candidates)")
-    parser.add_argument("--seed", type=int, metavar="S", help="random seed (sampler.seed); the same seed gives the same candidates")
+    parser.add_argument(
+        "--seed", type=int, metavar="S", help="random seed (sampler.seed); the same seed gives the same candidates"
+    )
     parser.add_argument("--samples", type=int, metavar="K", help="surface points sampled (sampler.num_samples)")
-    parser.add_argument("--orientations", type=int, metavar="K", help="hand rotations about the curvature axis (sampler.num_orientations)")
-    parser.add_argument("--placements", type=int, metavar="K", help="lateral finger placements (sampler.num_placements)")
+    parser.add_argument(
+        "--orientations",
+        type=int,
+        metavar="K",
+        help="hand rotations about the curvature axis (sampler.num_orientations)",
+    )
+    parser.add_argument(
+        "--placements", type=int, metavar="K", help="lateral finger placements (sampler.num_placements)"
+    )
     parser.add_argument("--deepen-step", type=float, metavar="M", help="deepening step in m (sampler.deepen_step_m)")
-    parser.add_argument("--friction-angle", type=float, metavar="DEG", help="antipodal friction cone in degrees (sampler.friction_angle_deg)")
+    parser.add_argument(
+        "--friction-angle",
+        type=float,
+        metavar="DEG",
+        help="antipodal friction cone in degrees (sampler.friction_angle_deg)",
+    )
 
 
 _SAMPLER_FLAGS = {
@@ -150,39 +186,44 @@ _SAMPLER_FLAGS = {
 def sampler_overrides(args: argparse.Namespace) -> list[str]:
     """The sampler flags that were given, as sampler.* overrides."""
     return [
-        f"sampler.{key}={getattr(args, flag)}" for flag, key in _SAMPLER_FLAGS.items() if getattr(args, flag, None) is not None
+        f"sampler.{key}={getattr(args, flag)}"
+        for flag, key in _SAMPLER_FLAGS.items()
+        if getattr(args, flag, None) is not None
     ]
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
     """--workers, --executor process|ray, --ray-address, --resume."""
-    from graspstudio.core.run.executors import available_cores
-
     parser.add_argument(
-        "--workers", type=int, metavar="N", default=None,
+        "--workers",
+        type=int,
+        metavar="N",
+        default=None,
         help=f"worker processes (default: all cores, {available_cores()} here; 1 = this process only, HST)",
     )
     parser.add_argument(
-        "--executor", choices=("process", "ray"), default="process",
+        "--executor",
+        choices=("process", "ray"),
+        default="process",
         help="where trials run: worker processes on this machine, or a Ray cluster (pip install 'graspstudio[ray]')",
     )
-    parser.add_argument("--ray-address", metavar="ADDR", help="Ray cluster to join, e.g. 'auto' or 'ray://head:10001' (default: start a local one)")
     parser.add_argument(
-        "--resume", action="store_true",
+        "--ray-address",
+        metavar="ADDR",
+        help="Ray cluster to join, e.g. 'auto' or 'ray://head:10001' (default: start a local one)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
         help="continue a killed run in the same --out folder: finished candidates are not run again",
     )
 
 
-def executor_from_args(args: argparse.Namespace):
+def executor_from_args(args: argparse.Namespace) -> tuple[Executor, int]:
     """(executor, worker count) for --workers / --executor / --ray-address."""
-    from graspstudio.core.errors import ConfigError
-    from graspstudio.core.run.executors import available_cores, make_executor
-
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     if args.executor == "ray":
-        from graspstudio.core.run.ray_executor import RayExecutor
-
         executor = RayExecutor(args.ray_address, num_cpus=args.workers)
         return executor, args.workers or available_cores()
     workers = args.workers or available_cores()

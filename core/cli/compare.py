@@ -6,7 +6,8 @@ import argparse
 from pathlib import Path
 
 from graspstudio.core.cli.evaluate import add_evaluation_arguments
-from graspstudio.core.evaluation.evaluate import comparison_rows, compare, write_comparison
+from graspstudio.core.evaluation.evaluate import compare
+from graspstudio.core.evaluation.report import comparison_rows, write_comparison
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -21,10 +22,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("runs", nargs="+", metavar="RUN", help="run folders or grasp files (two or more)")
     add_evaluation_arguments(parser)
-    parser.add_argument("--names", metavar="A,B,...", default=None,
-                        help="comma-separated names for the systems, in order (default: folder or file names)")
-    parser.add_argument("--out", metavar="DIR", default="comparison",
-                        help="where to write comparison.md and the plots (default: ./comparison/)")
+    parser.add_argument(
+        "--names",
+        metavar="A,B,...",
+        default=None,
+        help="comma-separated names for the systems, in order (default: folder or file names)",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        default="comparison",
+        help="where to write comparison.md and the plots (default: ./comparison/)",
+    )
     parser.set_defaults(handler=run)
 
 
@@ -42,9 +51,9 @@ def run(args: argparse.Namespace) -> int:
     )
     header, rows = comparison_rows(evaluations)
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
-    print("  ".join(h.ljust(w) for h, w in zip(header, widths)))
+    print("  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True)))
     for row in rows:
-        print("  ".join(v.ljust(w) for v, w in zip(row, widths)))
+        print("  ".join(v.ljust(w) for v, w in zip(row, widths, strict=True)))
     for e in evaluations:
         for warning in e.warnings:
             print(f"warning ({e.source.name}): {warning}")

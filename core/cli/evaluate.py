@@ -5,25 +5,35 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from graspstudio.core.evaluation.evaluate import DEFAULT_EVALUATION_DIR, evaluate, summary_rows, write_report
-from graspstudio.core.formats.interop import add_import_arguments
+from graspstudio.core.cli.inputs import add_import_arguments
+from graspstudio.core.evaluation.evaluate import evaluate
+from graspstudio.core.evaluation.report import DEFAULT_EVALUATION_DIR, summary_rows, write_report
 
 
 def add_evaluation_arguments(parser: argparse.ArgumentParser) -> None:
     """--ground-truth, --object, --units, --asymmetric, --base-to-tcp (shared with `compare`)."""
     parser.add_argument(
-        "--ground-truth", metavar="GT", default=None,
+        "--ground-truth",
+        metavar="GT",
+        default=None,
         help="ground-truth grasps (a grasps.xml with kind manual, or isaac_grasp YAML / MGG JSON): adds "
         "similarity, coverage and precision",
     )
     parser.add_argument(
-        "--object", metavar="MESH", default=None,
+        "--object",
+        metavar="MESH",
+        default=None,
         help="the object mesh, for its centre of mass (default: object_path in the run folder's run.json)",
     )
-    parser.add_argument("--units", choices=("auto", "m", "mm", "cm"), default=None,
-                        help="units of the mesh file (default: those the run used, from its config)")
     parser.add_argument(
-        "--asymmetric", action="store_true",
+        "--units",
+        choices=("auto", "m", "mm", "cm"),
+        default=None,
+        help="units of the mesh file (default: those the run used, from its config)",
+    )
+    parser.add_argument(
+        "--asymmetric",
+        action="store_true",
         help="do not treat a grasp and its 180° twin about the approach axis as the same (default: symmetric "
         "two-finger gripper)",
     )
@@ -40,10 +50,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "with --ground-truth, the similarity S of each ground-truth grasp to the best of ours (coverage) and of "
         "ours to the best ground-truth grasp (precision). Writes report.md, evaluation.json and PNG plots.",
     )
-    parser.add_argument("run", metavar="RUN_DIR", help="run folder (grasps.xml, candidates.jsonl, summary.json) or a grasp file")
+    parser.add_argument(
+        "run", metavar="RUN_DIR", help="run folder (grasps.xml, candidates.jsonl, summary.json) or a grasp file"
+    )
     add_evaluation_arguments(parser)
-    parser.add_argument("--out", metavar="DIR", default=None,
-                        help=f"where to write the report (default: RUN_DIR/{DEFAULT_EVALUATION_DIR}/)")
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help=f"where to write the report (default: RUN_DIR/{DEFAULT_EVALUATION_DIR}/)",
+    )
     parser.add_argument("--no-render", action="store_true", help="skip the 3D picture of the object with its grasps")
     parser.set_defaults(handler=run)
 
@@ -59,8 +75,9 @@ def run(args: argparse.Namespace) -> int:
         base_to_tcp=args.base_to_tcp,
     )
     run_path = Path(args.run)
-    default_out = run_path / DEFAULT_EVALUATION_DIR if run_path.is_dir() else run_path.with_name(
-        run_path.stem + "_evaluation")
+    default_out = (
+        run_path / DEFAULT_EVALUATION_DIR if run_path.is_dir() else run_path.with_name(run_path.stem + "_evaluation")
+    )
     out = Path(args.out) if args.out else default_out
     report = write_report(evaluation, out, render=not args.no_render)
     for warning in evaluation.warnings:

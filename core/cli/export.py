@@ -7,7 +7,9 @@ from pathlib import Path
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.grasp_file import KINDS, read_grasps
-from graspstudio.core.formats.interop import OPENING_JOINT, export_npz, read_run_records, write_isaac_grasp
+from graspstudio.core.formats.isaac_grasp import OPENING_JOINT, write_isaac_grasp
+from graspstudio.core.formats.npz import export_npz, read_run_records
+from graspstudio.core.grippers import load_gripper
 
 EXPORT_FORMATS = ("isaac_grasp", "npz")
 
@@ -24,20 +26,32 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("source", metavar="RUN_DIR", help="run folder (or, for isaac_grasp, a grasps.xml file)")
     parser.add_argument("--format", required=True, choices=EXPORT_FORMATS, help="what to write")
     parser.add_argument("--out", required=True, metavar="FILE", help="file to write (.yaml or .npz)")
-    parser.add_argument("--kinds", default=",".join(KINDS), metavar="K,...",
-                        help=f"isaac_grasp: which grasp kinds to export (default: {','.join(KINDS)})")
-    parser.add_argument("--object-frame", default=None, metavar="NAME",
-                        help="isaac_grasp: object_frame value (default: the object file name)")
-    parser.add_argument("--pregrasp-opening", type=float, default=None, metavar="M",
-                        help=f"isaac_grasp: pregrasp_cspace_position {OPENING_JOINT} in metres (default: the "
-                        "gripper's maximum opening, when the run's gripper can be loaded)")
+    parser.add_argument(
+        "--kinds",
+        default=",".join(KINDS),
+        metavar="K,...",
+        help=f"isaac_grasp: which grasp kinds to export (default: {','.join(KINDS)})",
+    )
+    parser.add_argument(
+        "--object-frame",
+        default=None,
+        metavar="NAME",
+        help="isaac_grasp: object_frame value (default: the object file name)",
+    )
+    parser.add_argument(
+        "--pregrasp-opening",
+        type=float,
+        default=None,
+        metavar="M",
+        help=f"isaac_grasp: pregrasp_cspace_position {OPENING_JOINT} in metres (default: the "
+        "gripper's maximum opening, when the run's gripper can be loaded)",
+    )
     parser.set_defaults(handler=run)
 
 
 def _max_opening(gripper_name: str) -> float | None:
+    """The gripper's maximum opening (m), or None when the gripper cannot be loaded."""
     try:
-        from graspstudio.core.grippers import load_gripper
-
         return float(load_gripper(gripper_name).finger_geometry.max_opening_m)
     except Exception:  # an unknown or unavailable gripper only costs the pregrasp opening
         return None
@@ -68,7 +82,6 @@ def run(args: argparse.Namespace) -> int:
     grasps = [g for g in grasp_set.grasps if g.kind in kinds]
     pregrasp = args.pregrasp_opening if args.pregrasp_opening is not None else _max_opening(grasp_set.gripper)
     out.parent.mkdir(parents=True, exist_ok=True)
-    write_isaac_grasp(out, grasps, object_frame=args.object_frame or grasp_set.object_file,
-                      pregrasp_opening_m=pregrasp)
+    write_isaac_grasp(out, grasps, object_frame=args.object_frame or grasp_set.object_file, pregrasp_opening_m=pregrasp)
     print(f"wrote {out}: {len(grasps)} grasps (isaac_grasp 1.0, gripper_frame g_ref)")
     return 0

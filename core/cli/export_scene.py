@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from graspstudio.core.cli.common import add_config_arguments, add_gripper_argument, add_object_argument, config_from_args, prepare
+from graspstudio.core.cli.common import (
+    add_config_arguments,
+    add_gripper_argument,
+    add_object_argument,
+    config_from_args,
+    prepare,
+)
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.sim.scene import build_scene
 

@@ -7,7 +7,7 @@ import json
 from typing import Any
 
 from graspstudio.core.errors import GripperError
-from graspstudio.core.grippers import known_grippers, gripper_source, load_gripper
+from graspstudio.core.grippers import gripper_source, known_grippers, load_gripper
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -18,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="List the grippers --gripper NAME accepts: where each comes from (embedded, MuJoCo Menagerie), "
         "its opening range, and whether it can be used offline right now. Nothing is downloaded: a Menagerie "
         "gripper that is not on disk yet (MENAGERIE_ROOT or the mujoco_menagerie cache) shows 'no'. "
-        "A gripper of your own is given as --gripper FILE.toml (type = \"parallel_jaw\" or \"mjcf\").",
+        'A gripper of your own is given as --gripper FILE.toml (type = "parallel_jaw" or "mjcf").',
     )
     parser.add_argument("--json", action="store_true", help="print the list as JSON")
     parser.set_defaults(handler=run)
@@ -58,10 +58,16 @@ def run(args: argparse.Namespace) -> int:
         return 0
     table = [("name", "source", "opening", "offline", "description", "where")]
     for row in rows:
-        opening = "?" if row["max_opening_m"] is None else f"{row['min_opening_m'] * 1e3:.0f}-{row['max_opening_m'] * 1e3:.1f} mm"
-        table.append((row["name"], row["source"], opening, "yes" if row["offline"] else "no", row["description"], row["where"]))
+        opening = (
+            "?"
+            if row["max_opening_m"] is None
+            else f"{row['min_opening_m'] * 1e3:.0f}-{row['max_opening_m'] * 1e3:.1f} mm"
+        )
+        table.append(
+            (row["name"], row["source"], opening, "yes" if row["offline"] else "no", row["description"], row["where"])
+        )
     widths = [max(len(r[i]) for r in table) for i in range(len(table[0]) - 1)]
     for r in table:
-        print("  ".join(f"{cell:<{w}}" for cell, w in zip(r, widths)) + "  " + r[-1])
-    print("also: --gripper FILE.toml (type = \"parallel_jaw\" with its parameters, or type = \"mjcf\" for your own MJCF)")
+        print("  ".join(f"{cell:<{w}}" for cell, w in zip(r, widths, strict=False)) + "  " + r[-1])
+    print('also: --gripper FILE.toml (type = "parallel_jaw" with its parameters, or type = "mjcf" for your own MJCF)')
     return 0

@@ -1,7 +1,7 @@
 """`graspstudio record (RUN_DIR | OBJECT) --candidate ID`: replay one trial and write it as an MP4.
 
 The trial runs through the engine's single stepping function and is rendered offscreen between ticks
-(core.render.recorder), so the video shows exactly the trial that validation computed.
+(core.render.recording), so the video shows exactly the trial that validation computed.
 """
 
 from __future__ import annotations
@@ -10,20 +10,19 @@ import argparse
 import os
 from pathlib import Path
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.cli.common import add_config_arguments, config_from_args
+from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
 from graspstudio.core.errors import ConfigError, InputError
+from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.formats.fileio import read_jsonl
-from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
-from graspstudio.core.formats.interop import add_import_arguments, candidates_from_args
 from graspstudio.core.geometry.objects import prepare_object
-from graspstudio.core.run.pipeline import RunFolder
-from graspstudio.core.render.recorder import DEFAULT_RECORDINGS_DIR, RecordOptions, record_trial, same_result
+from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
 from graspstudio.core.render.backend import require_rendering
+from graspstudio.core.render.options import RecordOptions
+from graspstudio.core.render.recording import DEFAULT_RECORDINGS_DIR, record_trial, same_result
+from graspstudio.core.run.pipeline import RunFolder
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import build_scene
-from graspstudio.core.sim.trial import TrialResult
-
-_CANDIDATE_KEYS = ("id", "mode", "gripper_T_object", "opening_m", "antipodal", "source")
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -38,12 +37,20 @@ def parse_size(text: str) -> tuple[int, int]:
 def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
     """--fps, --size, --contacts, --side-view, --track, --shadows, --no-overlay."""
     parser.add_argument("--fps", type=int, default=30, help="frames per second (default: 30)")
-    parser.add_argument("--size", type=parse_size, default=(640, 480), metavar="WxH", help="video size in pixels (default: 640x480)")
+    parser.add_argument(
+        "--size", type=parse_size, default=(640, 480), metavar="WxH", help="video size in pixels (default: 640x480)"
+    )
     parser.add_argument("--contacts", action="store_true", help="show contact points and contact forces")
-    parser.add_argument("--side-view", action="store_true", help="add a second view along the closing axis (each view half as wide)")
-    parser.add_argument("--track", action="store_true", help="camera follows the gripper (default: fixed, framing the whole lift)")
+    parser.add_argument(
+        "--side-view", action="store_true", help="add a second view along the closing axis (each view half as wide)"
+    )
+    parser.add_argument(
+        "--track", action="store_true", help="camera follows the gripper (default: fixed, framing the whole lift)"
+    )
     parser.add_argument("--shadows", action="store_true", help="render shadows (several times slower on a CPU)")
-    parser.add_argument("--no-overlay", action="store_true", help="leave out the text overlay (phase, time, score, outcome)")
+    parser.add_argument(
+        "--no-overlay", action="store_true", help="leave out the text overlay (phase, time, score, outcome)"
+    )
 
 
 def record_options_from_args(args: argparse.Namespace) -> RecordOptions:
@@ -51,8 +58,14 @@ def record_options_from_args(args: argparse.Namespace) -> RecordOptions:
     width, height = args.size
     try:
         return RecordOptions(
-            fps=args.fps, width=width, height=height, contacts=args.contacts, side_view=args.side_view,
-            track=args.track, shadows=args.shadows, overlay=not args.no_overlay,
+            fps=args.fps,
+            width=width,
+            height=height,
+            contacts=args.contacts,
+            side_view=args.side_view,
+            track=args.track,
+            shadows=args.shadows,
+            overlay=not args.no_overlay,
         )
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
@@ -67,25 +80,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "H.264 MP4 (phase, time, running score and outcome overlaid). From a run folder the object, gripper, "
         "configuration and candidate come from the folder; from a mesh file give --candidates.",
     )
-    parser.add_argument("source", metavar="RUN_DIR|OBJECT", help="a run folder (out/<object>__<gripper>/) or a mesh file")
+    parser.add_argument(
+        "source", metavar="RUN_DIR|OBJECT", help="a run folder (out/<object>__<gripper>/) or a mesh file"
+    )
     parser.add_argument("--candidate", required=True, type=int, metavar="ID", help="id of the candidate to record")
     parser.add_argument(
-        "--candidates", metavar="FILE",
+        "--candidates",
+        metavar="FILE",
         help="candidate file (required with OBJECT; with RUN_DIR the folder's candidates.jsonl is used)",
     )
     add_import_arguments(parser)
     parser.add_argument(
-        "--gripper", default=None, metavar="G",
+        "--gripper",
+        default=None,
+        metavar="G",
         help=f"gripper name ({', '.join(known_grippers())}) or .toml file (default: the run's, else {DEFAULT_GRIPPER})",
     )
     parser.add_argument(
-        "--units", choices=("auto", "m", "mm", "cm"), default=None,
+        "--units",
+        choices=("auto", "m", "mm", "cm"),
+        default=None,
         help="units of the mesh file (default: the run's, else auto)",
     )
     add_config_arguments(parser)
     add_recording_arguments(parser)
     parser.add_argument(
-        "--out", metavar="FILE.mp4",
+        "--out",
+        metavar="FILE.mp4",
         help=f"MP4 to write (default: {DEFAULT_RECORDINGS_DIR}/<object>__<gripper>__c<ID>__<outcome>.mp4)",
     )
     parser.set_defaults(handler=run)
@@ -97,9 +118,7 @@ def _from_run_folder(folder: RunFolder, candidate_id: int) -> tuple[Candidate | 
         for record in read_jsonl(folder.candidates_jsonl):
             if record.get("id") == candidate_id:
                 where = f"candidates.jsonl id {candidate_id}"
-                candidate = Candidate.from_dict(
-                    {k: record[k] for k in _CANDIDATE_KEYS if k in record}, where=where, path=folder.candidates_jsonl
-                )
+                candidate = Candidate.from_record(record, where=where, path=folder.candidates_jsonl)
                 try:
                     stored = TrialResult.from_dict(record)
                 except (KeyError, TypeError, ValueError):

@@ -8,41 +8,59 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from graspstudio.core.cli.common import Progress
+from graspstudio.core.cli.common import Progress, executor_from_args
 from graspstudio.core.config import Config
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.run.robustness import DEFAULT_TRIALS, check_robustness_config, parse_pose_noise
+from graspstudio.core.run.pipeline import RunFolder, add_robustness
+from graspstudio.core.run.retrials import parse_pose_noise
+from graspstudio.core.run.robustness import DEFAULT_TRIALS, check_robustness_config
 
 
 def add_robustness_arguments(parser: argparse.ArgumentParser, *, trials_default: str) -> None:
     """--robustness K, --pose-noise, --param-noise, --robustness-seed, --disturb, --min-robustness."""
     group = parser.add_argument_group("robustness (perturbed re-trials of each good/discovery grasp)")
     group.add_argument(
-        "--robustness", type=int, metavar="K", default=None,
+        "--robustness",
+        type=int,
+        metavar="K",
+        default=None,
         help=f"K re-trials per grasp with the gripper pose, friction and mass perturbed; the grasp's robustness is "
         f"the fraction that stay good or discovery ({trials_default})",
     )
     group.add_argument(
-        "--pose-noise", metavar="LEN,ANGLE", default=None,
+        "--pose-noise",
+        metavar="LEN,ANGLE",
+        default=None,
         help="σ of the gripper pose error per axis of g_ref, units mm|m and deg|rad (default: 2mm,3deg)",
     )
     group.add_argument(
-        "--param-noise", type=float, metavar="F", default=None,
+        "--param-noise",
+        type=float,
+        metavar="F",
+        default=None,
         help="friction and object mass each scaled by a factor uniform in [1-F, 1+F] (default: 0.3)",
     )
-    group.add_argument("--robustness-seed", type=int, metavar="S", default=None, help="seed of the re-trials' noise (default: 0)")
     group.add_argument(
-        "--disturb", action="store_true",
+        "--robustness-seed", type=int, metavar="S", default=None, help="seed of the re-trials' noise (default: 0)"
+    )
+    group.add_argument(
+        "--disturb",
+        action="store_true",
         help="disturbance test after the hold: push the object with m·g along ±x, ±y, ±z of the gripper for 0.3 s each "
         "(trial.disturb_force_mg, trial.disturb_duration_s); record which directions let it move more than fall_distance_m",
     )
     group.add_argument(
-        "--min-robustness", type=float, metavar="R", default=None,
+        "--min-robustness",
+        type=float,
+        metavar="R",
+        default=None,
         help="only grasps with robustness >= R go into grasps.xml (all stay in candidates.jsonl; default: 0)",
     )
 
 
-def apply_robustness_arguments(config: Config, args: argparse.Namespace, *, default_trials: int | None = None) -> Config:
+def apply_robustness_arguments(
+    config: Config, args: argparse.Namespace, *, default_trials: int | None = None
+) -> Config:
     """The config with the robustness flags that were given put in (checked)."""
     changes: dict[str, Any] = {}
     if args.robustness is not None:
@@ -85,7 +103,9 @@ def print_robustness(summary: dict[str, Any]) -> None:
     disturbance = summary.get("disturbance")
     if disturbance:
         failed = ", ".join(f"{d} {n}" for d, n in disturbance["failed_by_direction"].items() if n) or "none"
-        print(f"disturbance: {disturbance['passed']}/{disturbance['tested']} grasps passed; failures by direction: {failed}")
+        print(
+            f"disturbance: {disturbance['passed']}/{disturbance['tested']} grasps passed; failures by direction: {failed}"
+        )
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -103,10 +123,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (made by run or validate)")
     add_robustness_arguments(parser, trials_default=f"default: the run's own, else {DEFAULT_TRIALS}")
     parser.add_argument(
-        "--workers", type=int, metavar="N", default=None, help="worker processes (default: all cores; 1 = this process only)"
+        "--workers",
+        type=int,
+        metavar="N",
+        default=None,
+        help="worker processes (default: all cores; 1 = this process only)",
     )
     parser.add_argument(
-        "--executor", choices=("process", "ray"), default="process",
+        "--executor",
+        choices=("process", "ray"),
+        default="process",
         help="where trials run: worker processes on this machine, or a Ray cluster (pip install 'graspstudio[ray]')",
     )
     parser.add_argument("--ray-address", metavar="ADDR", help="Ray cluster to join (default: start a local one)")
@@ -115,9 +141,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Re-trials into the run folder; then grasps.xml and summary.json are rewritten."""
-    from graspstudio.core.cli.common import executor_from_args
-    from graspstudio.core.run.pipeline import RunFolder, add_robustness
-
     folder = RunFolder(Path(args.run_dir))
     spec = folder.read_run_info()
     if args.robustness is not None and args.robustness < 1:

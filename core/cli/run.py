@@ -18,7 +18,12 @@ from graspstudio.core.cli.common import (
     object_path,
     print_summary,
 )
-from graspstudio.core.cli.robustness import add_robustness_arguments, apply_robustness_arguments, print_robustness, retrial_progress
+from graspstudio.core.cli.robustness import (
+    add_robustness_arguments,
+    apply_robustness_arguments,
+    print_robustness,
+    retrial_progress,
+)
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.jobs import Job, run_job
 from graspstudio.core.run.pipeline import RunFolder, default_run_dir
@@ -52,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     gripper = load_gripper(args.gripper)
     folder = RunFolder(Path(args.out) if args.out else default_run_dir(path.stem, gripper.name))
     executor, workers = executor_from_args(args)
-    progress = Progress(0)
+    progress = Progress()
     retrials = retrial_progress()
     try:
         with executor:

@@ -6,7 +6,6 @@ import argparse
 import time
 from pathlib import Path
 
-from graspstudio.core.formats.candidates import write_candidates
 from graspstudio.core.cli.common import (
     add_config_arguments,
     add_gripper_argument,
@@ -15,6 +14,7 @@ from graspstudio.core.cli.common import (
     config_from_args,
     prepare,
 )
+from graspstudio.core.formats.candidates import write_candidates
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.sampling.sampler import sample_candidates
 

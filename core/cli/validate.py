@@ -14,10 +14,10 @@ from graspstudio.core.cli.common import (
     prepare,
     print_summary,
 )
+from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
 from graspstudio.core.errors import InputError
-from graspstudio.core.run.executors import SceneSpec, SerialExecutor
 from graspstudio.core.grippers import load_gripper
-from graspstudio.core.formats.interop import add_import_arguments, candidates_from_args
+from graspstudio.core.run.executors import SceneSpec, SerialExecutor
 from graspstudio.core.run.pipeline import RunFolder, default_run_dir, validate_into_folder
 from graspstudio.core.sim.scene import build_scene
 
@@ -32,7 +32,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_object_argument(parser)
     parser.add_argument(
-        "--candidates", required=True, metavar="FILE",
+        "--candidates",
+        required=True,
+        metavar="FILE",
         help="candidate file: graspstudio JSON (gripper_T_object in metres, wxyz), grasps.xml, isaac_grasp YAML "
         "or MultiGripperGrasp JSON (format detected)",
     )
@@ -41,7 +43,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_arguments(parser)
     parser.add_argument("--out", metavar="DIR", help="run folder (default: out/<object>__<gripper>/)")
     parser.add_argument(
-        "--record", choices=("all", "failures"), default=None,
+        "--record",
+        choices=("all", "failures"),
+        default=None,
         help="also write an MP4 of every trial (all) or of every trial that is not good (failures)",
     )
     parser.add_argument("--record-dir", metavar="DIR", default=None, help="folder for the MP4s (default: recordings/)")
@@ -60,13 +64,14 @@ def run(args: argparse.Namespace) -> int:
     spec = SceneSpec(object_path=str(Path(args.object).resolve()), gripper=args.gripper, config=config)
     executor = SerialExecutor(scene)
     if args.record or args.record_dir:
-        from graspstudio.core.render.recorder import DEFAULT_RECORDINGS_DIR, RecordingExecutor
+        # lazy: the renderer (OpenCV, imageio) loads only when recording is asked for
+        from graspstudio.core.render.recording import DEFAULT_RECORDINGS_DIR, RecordingExecutor
 
         if not args.record:
             raise InputError("--record-dir needs --record all|failures")
         executor = RecordingExecutor(scene, which=args.record, out_dir=args.record_dir or DEFAULT_RECORDINGS_DIR)
         executor.start_renderer()  # a machine that cannot render says so before the run folder appears
-    progress = Progress(len(candidates))
+    progress = Progress()
     try:
         report = validate_into_folder(
             spec=spec,

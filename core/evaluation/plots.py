@@ -7,11 +7,17 @@ and several overlaid (`compare`).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from types import ModuleType
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
+import trimesh
 
 from graspstudio.core.geometry.similarity import GraspPoses
+
+if TYPE_CHECKING:  # matplotlib itself is imported lazily (see _pyplot)
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
 
 FIGSIZE = (5.0, 3.4)
 DPI = 100
@@ -20,31 +26,38 @@ MAX_GRASPS_DRAWN = 300
 KIND_COLOURS = {"validated": "tab:green", "discovered": "tab:orange", "manual": "tab:blue"}
 
 
-def _pyplot() -> Any:
-    import matplotlib
+def _pyplot() -> ModuleType:
+    """matplotlib.pyplot on the Agg backend."""
+    import matplotlib  # lazy: ~0.4 s that only evaluate/compare need, not every command
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after choosing the Agg backend
 
     return plt
 
 
-def _save(fig: Any, path: str | Path) -> None:
+def _save(fig: Figure, path: str | Path) -> None:
     plt = _pyplot()
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     plt.close(fig)
 
 
-def _hist(ax: Any, series: Sequence[tuple[str, np.ndarray]], bins: np.ndarray) -> None:
+def _hist(ax: Axes, series: Sequence[tuple[str, np.ndarray]], bins: np.ndarray) -> None:
     drawn = False
     for label, values in series:
         values = np.asarray(values, dtype=float)
         values = values[np.isfinite(values)]
         if len(values) == 0:
             continue
-        ax.hist(values, bins=bins, histtype="step" if len(series) > 1 else "bar", linewidth=1.5,
-                alpha=1.0 if len(series) > 1 else 0.8, label=f"{label} (n={len(values)})")
+        ax.hist(
+            values,
+            bins=bins,
+            histtype="step" if len(series) > 1 else "bar",
+            linewidth=1.5,
+            alpha=1.0 if len(series) > 1 else 0.8,
+            label=f"{label} (n={len(values)})",
+        )
         drawn = True
     if drawn:
         ax.legend(fontsize=7)
@@ -127,16 +140,19 @@ def gripper_segments(grasps: GraspPoses, openings_m: np.ndarray, vertices_m: np.
     opening = np.where(np.isfinite(openings), openings, extent).reshape(n, 1)
     finger = 0.25 * size_m
     a, b = tcp - 0.5 * opening * x, tcp + 0.5 * opening * x
-    return np.stack([
-        np.stack([a, b], axis=1),
-        np.stack([a, a - finger * z], axis=1),
-        np.stack([b, b - finger * z], axis=1),
-    ], axis=1)
+    return np.stack(
+        [
+            np.stack([a, b], axis=1),
+            np.stack([a, a - finger * z], axis=1),
+            np.stack([b, b - finger * z], axis=1),
+        ],
+        axis=1,
+    )
 
 
 def plot_grasps(
     path: str | Path,
-    mesh: Any,
+    mesh: trimesh.Trimesh,
     com_m: np.ndarray,
     grasps: GraspPoses,
     openings_m: np.ndarray,
@@ -146,7 +162,7 @@ def plot_grasps(
 ) -> None:
     """The object mesh (matplotlib 3D) with each grasp drawn as its closing line plus two fingers."""
     plt = _pyplot()
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # lazy: matplotlib, as _pyplot
 
     vertices = np.asarray(mesh.vertices, dtype=float) * 1000.0
     faces = np.asarray(mesh.faces)
@@ -154,14 +170,23 @@ def plot_grasps(
         faces = faces[np.random.default_rng(0).choice(len(faces), MAX_FACES_DRAWN, replace=False)]
     fig = plt.figure(figsize=(5.0, 4.4))
     ax = fig.add_subplot(projection="3d")
-    ax.add_collection3d(Poly3DCollection(vertices[faces], facecolor=(0.7, 0.7, 0.75, 0.35),
-                                         edgecolor=(0.4, 0.4, 0.45, 0.15), linewidths=0.2))
+    ax.add_collection3d(
+        Poly3DCollection(
+            vertices[faces], facecolor=(0.7, 0.7, 0.75, 0.35), edgecolor=(0.4, 0.4, 0.45, 0.15), linewidths=0.2
+        )
+    )
     shown = np.arange(len(grasps))[:MAX_GRASPS_DRAWN]
     segments = gripper_segments(grasps, openings_m, vertices / 1000.0)[shown] * 1000.0
     for kind in dict.fromkeys(kinds[i] for i in shown):
         idx = [j for j, i in enumerate(shown) if kinds[i] == kind]
-        ax.add_collection3d(Line3DCollection(segments[idx].reshape(-1, 2, 3), colors=KIND_COLOURS.get(kind, "tab:purple"),
-                                             linewidths=1.0, label=f"{kind} ({len(idx)})"))
+        ax.add_collection3d(
+            Line3DCollection(
+                segments[idx].reshape(-1, 2, 3),
+                colors=KIND_COLOURS.get(kind, "tab:purple"),
+                linewidths=1.0,
+                label=f"{kind} ({len(idx)})",
+            )
+        )
     com = np.asarray(com_m, dtype=float) * 1000.0
     ax.scatter([com[0]], [com[1]], [com[2]], color="red", s=20, depthshade=False)
     points = np.concatenate([vertices, segments.reshape(-1, 3)]) if len(segments) else vertices

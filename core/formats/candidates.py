@@ -1,6 +1,6 @@
 """Grasp candidates: the poses a trial validates, and their JSON file format.
 
-File format (metres, wxyz quaternions, frame g_ref; DESIGN §2, §7):
+File format (metres, wxyz quaternions, frame g_ref; docs/design.md §2, §7):
 
     {"frame": "g_ref", "units": "m", "quaternion_order": "wxyz",
      "candidates": [{"id": 0, "mode": "outer",
@@ -15,17 +15,15 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.fileio import read_input_text, write_json
 from graspstudio.core.geometry.transforms import QUAT_NORM_TOLERANCE, Pose
 from graspstudio.core.vocabulary import MODES
 
-_REQUIRED = ("id", "mode", "gripper_T_object")
-_OPTIONAL = ("opening_m", "antipodal", "source")
 # The metadata a file may state about itself; anything else would be silently misread, so refuse it.
 _FILE_CONVENTIONS = {"frame": "g_ref", "units": "m", "quaternion_order": "wxyz"}
 
@@ -76,9 +74,9 @@ class Candidate:
         for key in _REQUIRED:
             if key not in d:
                 raise fail(f"missing field {key!r}")
-        unknown = sorted(set(d) - set(_REQUIRED) - set(_OPTIONAL))
+        unknown = sorted(set(d) - set(CANDIDATE_FIELDS))
         if unknown:
-            raise fail(f"unknown field(s) {', '.join(map(repr, unknown))} (known: {', '.join(_REQUIRED + _OPTIONAL)})")
+            raise fail(f"unknown field(s) {', '.join(map(repr, unknown))} (known: {', '.join(CANDIDATE_FIELDS)})")
         cid = d["id"]
         if not _is_int(cid):
             raise fail(f"'id' must be an integer, got {_type_name(cid)} {cid!r}")
@@ -99,7 +97,23 @@ class Candidate:
         source = d.get("source", "")
         if not isinstance(source, str):
             raise fail(f"'source' must be a string, got {_type_name(source)}")
-        return Candidate(id=cid, mode=mode, gripper_T_object=pose, opening_m=opening, antipodal=antipodal, source=source)
+        return Candidate(
+            id=cid, mode=mode, gripper_T_object=pose, opening_m=opening, antipodal=antipodal, source=source
+        )
+
+    @staticmethod
+    def from_record(record: dict[str, Any], *, where: str = "candidate", path: str | Path | None = None) -> "Candidate":
+        """The Candidate inside a larger record (a candidates.jsonl line): its own fields, checked as `from_dict`."""
+        return Candidate.from_dict({k: record[k] for k in CANDIDATE_FIELDS if k in record}, where=where, path=path)
+
+
+CANDIDATE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Candidate))
+"""The fields of a candidate, in file order: the keys of its JSON form."""
+_REQUIRED = tuple(f.name for f in fields(Candidate) if f.default is MISSING and f.default_factory is MISSING)
+"""The fields every candidate entry must have (those without a default)."""
+
+Fail = Callable[[str], Exception]
+"""Builds the error for one problem (the caller adds where it is)."""
 
 
 def _type_name(value: Any) -> str:
@@ -119,7 +133,7 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def parse_pose(value: Any, *, fail: Any, name: str) -> Pose:
+def parse_pose(value: Any, *, fail: Fail, name: str) -> Pose:
     """A Pose from {"pos": [3 numbers], "quat": [4 numbers, unit norm]}; `fail(problem)` builds the error."""
     if not isinstance(value, dict):
         raise fail(f"{name!r} must be an object with 'pos' and 'quat', got {_type_name(value)}")
@@ -137,7 +151,7 @@ def parse_pose(value: Any, *, fail: Any, name: str) -> Pose:
     return Pose(tuple(float(v) for v in pos), unit_quat(quat, fail=fail, name=f"{name}.quat"))
 
 
-def unit_quat(quat: Iterable[float], *, fail: Any, name: str) -> tuple[float, float, float, float]:
+def unit_quat(quat: Iterable[float], *, fail: Fail, name: str) -> tuple[float, float, float, float]:
     """Check a quaternion is unit norm within QUAT_NORM_TOLERANCE and normalise it (sign kept)."""
     q = tuple(float(v) for v in quat)
     norm = math.sqrt(sum(v * v for v in q))

@@ -151,7 +151,9 @@ def _scan_jsonl(data: bytes, path: Path, *, strict: bool) -> tuple[list[dict[str
     return records, 0, len(data)
 
 
-def read_input(path: str | Path, *, expected: str, error: type[InputError] = InputError, missing: str = "file not found") -> bytes:
+def read_input(
+    path: str | Path, *, expected: str, error: type[InputError] = InputError, missing: str = "file not found"
+) -> bytes:
     """The bytes of an input file, or a one-line `error` naming it (missing, a directory, unreadable)."""
     path = Path(path)
     try:

@@ -1,4 +1,4 @@
-"""grasps.xml: the deliverable of a run (DESIGN §9): the validated, discovered and manual grasps of one object.
+"""grasps.xml: the deliverable of a run (docs/design.md §9): the validated, discovered and manual grasps of one object.
 
 The layout is specified and documented in `core/schemas/grasps.xsd`, which ships with the package;
 `write_grasps` validates its own output against it before the file appears, and `read_grasps`
@@ -22,8 +22,8 @@ from typing import Any
 import numpy as np
 from lxml import etree
 
-from graspstudio.core.formats.candidates import unit_quat
 from graspstudio.core.errors import GraspFileError, one_line
+from graspstudio.core.formats.candidates import unit_quat
 from graspstudio.core.formats.fileio import atomic_write_bytes, read_input
 from graspstudio.core.geometry.transforms import Pose, invert_transform, pose_to_matrix
 from graspstudio.core.vocabulary import MODES
@@ -235,8 +235,6 @@ class _Fail(Exception):
         self.problem = problem
 
 
-
-
 def _float(el: etree._Element, name: str) -> float | None:
     text = el.get(name)
     if text is None:
@@ -299,8 +297,12 @@ def _read_grasp(el: etree._Element) -> Grasp:
     except _Fail as fail:
         raise _Fail(fail.line, f"grasp {gid}: {fail.problem}") from None
     difference = float(
-        np.max(np.abs(invert_transform(pose_to_matrix(gripper_T_object.pos, gripper_T_object.quat))
-                      - pose_to_matrix(object_T_gripper.pos, object_T_gripper.quat)))
+        np.max(
+            np.abs(
+                invert_transform(pose_to_matrix(gripper_T_object.pos, gripper_T_object.quat))
+                - pose_to_matrix(object_T_gripper.pos, object_T_gripper.quat)
+            )
+        )
     )
     if difference > INVERSE_TOLERANCE:
         raise _Fail(

@@ -1,4 +1,4 @@
-"""Similarity of grasps and of grasp sets (DESIGN §10), and grasp centering.
+"""Similarity of grasps and of grasp sets (docs/design.md §10), and grasp centering.
 
 All poses here are **object_T_gripper**: the g_ref frame (TCP, +z approach, +x closing axis) in
 object coordinates, i.e. what a robot commands and what isaac_grasp / MultiGripperGrasp store.
@@ -19,12 +19,13 @@ precision = mean over h ∈ H of max over g ∈ G of S(g, h) (are the found gras
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from graspstudio.core.geometry.transforms import Pose, matrix_to_pose, quat_multiply, quat_normalize
+from graspstudio.core.geometry.transforms import Pose, quat_multiply, quat_normalize
 
 POSITION_WEIGHT = 0.7
 ORIENTATION_WEIGHT = 0.3
@@ -44,7 +45,9 @@ class GraspPoses:
 
     def __post_init__(self) -> None:
         positions = np.asarray(self.positions, dtype=float).reshape(-1, 3)
-        quats = quat_normalize(np.asarray(self.quats, dtype=float).reshape(-1, 4)) if len(self.quats) else np.zeros((0, 4))
+        quats = (
+            quat_normalize(np.asarray(self.quats, dtype=float).reshape(-1, 4)) if len(self.quats) else np.zeros((0, 4))
+        )
         if len(positions) != len(quats):
             raise ValueError(f"{len(positions)} positions but {len(quats)} quaternions")
         ids = np.asarray(self.ids, dtype=int).reshape(-1)
@@ -69,15 +72,6 @@ class GraspPoses:
             np.asarray([] if ids is None else list(ids), dtype=int),
         )
 
-    @staticmethod
-    def from_matrices(object_T_gripper: np.ndarray, ids: Sequence[int] | None = None) -> "GraspPoses":
-        """From 4x4 transforms (n, 4, 4), each object_T_gripper."""
-        m = np.asarray(object_T_gripper, dtype=float).reshape(-1, 4, 4)
-        if len(m) == 0:
-            return GraspPoses(np.zeros((0, 3)), np.zeros((0, 4)))
-        pos, quat = matrix_to_pose(m)
-        return GraspPoses(pos, quat, np.asarray([] if ids is None else list(ids), dtype=int))
-
     @property
     def closing_axes(self) -> np.ndarray:
         """(n, 3) unit closing axes (g_ref +x) in object coordinates."""
@@ -90,12 +84,10 @@ class GraspPoses:
 
 
 def _rotate(quats: np.ndarray, vector: np.ndarray) -> np.ndarray:
-    """Rotate one vector by each quaternion (n, 4) -> (n, 3)."""
+    """Rotate one vector by each wxyz quaternion (n, 4) -> (n, 3)."""
     if len(quats) == 0:
         return np.zeros((0, 3))
-    w, xyz = quats[:, :1], quats[:, 1:]
-    t = 2.0 * np.cross(xyz, vector)
-    return vector + w * t + np.cross(xyz, t)
+    return Rotation.from_quat(quats, scalar_first=True).apply(vector)
 
 
 def flipped(quats: np.ndarray) -> np.ndarray:
@@ -238,6 +230,7 @@ class Centering:
 
     @property
     def distances_mm(self) -> np.ndarray:
+        """Distances in mm."""
         return self.distances_m * 1000.0
 
     @property
@@ -249,8 +242,15 @@ class Centering:
         """count, mean/median/p90/max in mm and mean/median relative to size (None when there are no grasps)."""
         n = len(self.distances_m)
         if n == 0:
-            return {"count": 0, "mean_mm": None, "median_mm": None, "p90_mm": None, "max_mm": None,
-                    "mean_relative": None, "median_relative": None}
+            return {
+                "count": 0,
+                "mean_mm": None,
+                "median_mm": None,
+                "p90_mm": None,
+                "max_mm": None,
+                "mean_relative": None,
+                "median_relative": None,
+            }
         mm, rel = self.distances_mm, self.relative
         return {
             "count": n,

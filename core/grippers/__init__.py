@@ -1,4 +1,4 @@
-"""Grippers in the standard form (DESIGN §3), looked up by name or by a TOML description file."""
+"""Grippers in the standard form (docs/design.md §3), looked up by name or by a TOML description file."""
 
 from __future__ import annotations
 
@@ -9,7 +9,10 @@ from pathlib import Path
 from typing import Any, Callable
 
 from graspstudio.core.errors import GripperError
+from graspstudio.core.grippers import menagerie
 from graspstudio.core.grippers.base import FingerGeometry, Gripper
+from graspstudio.core.grippers.mjcf import MjcfGripper
+from graspstudio.core.grippers.mjcf_description import description_from_toml
 from graspstudio.core.grippers.parallel_jaw import ParallelJawGripper, ParallelJawParams
 
 DEFAULT_GRIPPER = "parallel_jaw"
@@ -45,8 +48,6 @@ def gripper_source(name: str) -> tuple[str, bool, str]:
 
 
 def _register_menagerie() -> None:
-    from graspstudio.core.grippers import menagerie
-
     for entry in menagerie.ENTRIES.values():
         register_gripper(
             entry.name,
@@ -88,8 +89,6 @@ def gripper_from_toml(path: Path) -> Gripper:
     if kind == "parallel_jaw":
         return ParallelJawGripper(_params_from_dict(ParallelJawParams, data, path), name=name)
     if kind == "mjcf":
-        from graspstudio.core.grippers.mjcf import MjcfGripper, description_from_toml
-
         return MjcfGripper(description_from_toml(data, path, name))
     raise GripperError(f"unknown gripper type {kind!r} (known: parallel_jaw, mjcf)", path=path)
 

@@ -1,4 +1,4 @@
-"""The standard gripper form (DESIGN §3) and the small base class every gripper family implements.
+"""The standard gripper form (docs/design.md §3) and the small base class every gripper family implements.
 
 A prepared gripper is an `MjSpec` whose world holds:
 
@@ -16,7 +16,6 @@ import abc
 from dataclasses import dataclass
 
 import mujoco
-import numpy as np
 
 from graspstudio.core.geometry.transforms import Pose
 
@@ -28,6 +27,8 @@ LIFT_BODY = "lift"
 MOUNT_BODY = "gripper_mount"
 CTRL_OPEN = 0.0
 CTRL_CLOSED = 255.0
+CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
+"""MuJoCo's friction cones by name: `physics.cone` of the config and a gripper's `options.cone`."""
 LIFT_RANGE_M = (0.0, 0.10)
 
 # Collision filter bits: the gripper collides with the object only, never with itself.
@@ -61,16 +62,6 @@ class FingerGeometry:
     palm_depth_m: float = 0.02
     palm_breadth_m: float = 0.0
     """Palm extent along y; 0 means as broad as the fingers."""
-
-    def finger_boxes(self, opening_m: float) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(lower, upper) corners of the two finger boxes in g_ref at the given opening."""
-        half = 0.5 * opening_m
-        z0, z1 = -self.finger_length_m, 0.0
-        w = 0.5 * self.finger_width_m
-        return [
-            (np.array([half, -w, z0]), np.array([half + self.finger_thickness_m, w, z1])),
-            (np.array([-half - self.finger_thickness_m, -w, z0]), np.array([-half, w, z1])),
-        ]
 
 
 class Gripper(abc.ABC):

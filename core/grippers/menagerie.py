@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Callable
 
 from graspstudio.core.errors import GripperError
-from graspstudio.core.grippers.mjcf import MjcfGripper, MjcfGripperDescription, PadContact, SolverOptions
+from graspstudio.core.grippers.mjcf import MjcfGripper
+from graspstudio.core.grippers.mjcf_description import MjcfGripperDescription, PadContact, SolverOptions
 
 ROOT_VARIABLE = "MENAGERIE_ROOT"
 
@@ -53,7 +54,7 @@ class MenagerieEntry:
 def _package():
     """The mujoco_menagerie module, or None when it is not installed."""
     try:
-        import mujoco_menagerie
+        import mujoco_menagerie  # lazy: an optional package; None when it is not installed
     except ImportError:
         return None
     return mujoco_menagerie
@@ -175,15 +176,21 @@ def model_folder(entry: MenagerieEntry) -> Path:
         return folder
     root = os.environ.get(ROOT_VARIABLE)
     if root:
-        raise GripperError(f"gripper {entry.name!r}: {entry.robot}/{entry.xml} not found under {ROOT_VARIABLE}={root}; {how_to_provide(entry)}")
+        raise GripperError(
+            f"gripper {entry.name!r}: {entry.robot}/{entry.xml} not found under {ROOT_VARIABLE}={root}; {how_to_provide(entry)}"
+        )
     package = _package()
     if package is None:
-        raise GripperError(f"gripper {entry.name!r} needs the mujoco-menagerie package (pip install mujoco-menagerie) or {ROOT_VARIABLE}")
+        raise GripperError(
+            f"gripper {entry.name!r} needs the mujoco-menagerie package (pip install mujoco-menagerie) or {ROOT_VARIABLE}"
+        )
     try:
         return Path(package.get(entry.robot).path())
     except (package.MenagerieError, OSError) as exc:
         reason = " ".join(str(exc).split())
-        raise GripperError(f"gripper {entry.name!r} is not available offline and could not be fetched ({reason}); {how_to_provide(entry)}") from None
+        raise GripperError(
+            f"gripper {entry.name!r} is not available offline and could not be fetched ({reason}); {how_to_provide(entry)}"
+        ) from None
 
 
 def load_menagerie_gripper(name: str) -> MjcfGripper:

@@ -19,7 +19,6 @@ from graspstudio.core.grippers.base import (
 )
 
 
-
 @dataclass(frozen=True)
 class ParallelJawParams:
     """Dimensions and drive of the parametric gripper (SI units)."""

@@ -1,4 +1,4 @@
-"""The offscreen rendering backend (DESIGN §12): choose `MUJOCO_GL` before mujoco is imported.
+"""The offscreen rendering backend (docs/design.md §12): choose `MUJOCO_GL` before mujoco is imported.
 
 MuJoCo reads `MUJOCO_GL` once, when `mujoco` is imported, so the choice is made here, in the one
 function `select_gl_backend`, which imports nothing heavy (no mujoco, no OpenGL):
@@ -17,12 +17,13 @@ function `select_gl_backend`, which imports nothing heavy (no mujoco, no OpenGL)
 
 from __future__ import annotations
 
+import ctypes
 import os
 import subprocess
 import sys
 from typing import Sequence
 
-from graspstudio.core.errors import GraspStudioError
+from graspstudio.core.errors import GraspStudioError, one_line
 
 BACKENDS = ("egl", "osmesa")
 DEBIAN_PACKAGES = {"egl": ("libegl1", "libegl-mesa0", "libgl1-mesa-dri"), "osmesa": ("libosmesa6",)}
@@ -33,7 +34,6 @@ _LIBRARIES = {
 }
 RENDERING_COMMANDS = ("record", "studio")
 """Commands that render offscreen (plus any command given `--record`)."""
-
 
 
 class RenderError(GraspStudioError):
@@ -68,8 +68,6 @@ def install_hint() -> str:
 
 def libraries_present(backend: str) -> bool:
     """Whether the shared libraries `backend` needs can be loaded (a cheap dlopen, no GL context)."""
-    import ctypes
-
     for group in _LIBRARIES[backend]:
         for name in group:
             try:
@@ -91,7 +89,7 @@ def probe_backend(backend: str, *, timeout_s: float = 60.0) -> str | None:
         env.pop("PYOPENGL_PLATFORM")
     try:
         proc = subprocess.run(
-            [sys.executable, "-c", _PROBE_CODE], env=env, capture_output=True, text=True, timeout=timeout_s
+            [sys.executable, "-c", _PROBE_CODE], env=env, capture_output=True, check=False, text=True, timeout=timeout_s
         )
     except (OSError, subprocess.TimeoutExpired) as exc:
         reason: str | None = f"{type(exc).__name__}: {exc}"
@@ -126,7 +124,9 @@ def select_gl_backend(*, probe: bool = False) -> str | None:
             os.environ.pop("MUJOCO_GL")
             _user_choice_unusable = True
             packages = " ".join(DEBIAN_PACKAGES[current])
-            _problem = f"MUJOCO_GL={current}, but its libraries are not installed: install the Debian packages {packages}"
+            _problem = (
+                f"MUJOCO_GL={current}, but its libraries are not installed: install the Debian packages {packages}"
+            )
             return None
         return current  # the user's choice (or a parent process's)
     if current is not None and (_probed or not probe):
@@ -169,10 +169,7 @@ def renderer_failure_message(exc: BaseException) -> str:
     if _problem is not None:
         return _problem
     backend = os.environ.get("MUJOCO_GL") or "default (glfw, needs a display)"
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    if len(text) > 200:
-        text = text[:197] + "..."
-    return f"cannot render offscreen with MUJOCO_GL={backend} ({text}): {install_hint()}"
+    return f"cannot render offscreen with MUJOCO_GL={backend} ({one_line(exc)}): {install_hint()}"
 
 
 def require_rendering() -> None:

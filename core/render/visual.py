@@ -15,10 +15,11 @@ import mujoco
 import numpy as np
 import trimesh
 
+from graspstudio.core.geometry.transforms import Pose, invert_transform, matrix_to_quat, pose_to_matrix
 from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.sim.scene import Scene
-from graspstudio.core.geometry.transforms import Pose, invert_transform, matrix_to_quat, pose_to_matrix
 from graspstudio.core.sim.trial import max_penetration_m, touching_fingers
+from graspstudio.core.vocabulary import Mode
 
 VISUAL_GROUPS = (0, 1, 2)
 """Geom groups treated as visual; a body with no geom in them is drawn from all its geoms."""
@@ -126,7 +127,9 @@ def body_poses(data: mujoco.MjData, bodies: np.ndarray | list[int]) -> tuple[np.
     return np.array(data.xpos[index]), np.array(data.xquat[index])
 
 
-def body_poses_in(data: mujoco.MjData, frame_body: int, bodies: np.ndarray | list[int]) -> tuple[np.ndarray, np.ndarray]:
+def body_poses_in(
+    data: mujoco.MjData, frame_body: int, bodies: np.ndarray | list[int]
+) -> tuple[np.ndarray, np.ndarray]:
     """Positions and wxyz orientations of `bodies` in the frame of `frame_body` (e.g. g_ref)."""
     index = np.asarray(bodies, dtype=np.int64)
     rotation = data.xmat[frame_body].reshape(3, 3)
@@ -204,8 +207,9 @@ def ray_cast(mesh: trimesh.Trimesh, origin: np.ndarray, direction: np.ndarray) -
     return RayHit(point=origin + t[face] * direction, normal=normal, face=face, distance=float(t[face]))
 
 
-def approach_pose(point: np.ndarray, outward_normal: np.ndarray, *, closing_hint: np.ndarray | None = None,
-                  depth_m: float = 0.0) -> Pose:
+def approach_pose(
+    point: np.ndarray, outward_normal: np.ndarray, *, closing_hint: np.ndarray | None = None, depth_m: float = 0.0
+) -> Pose:
     """`object_T_gripper` with the TCP at `point` (+ `depth_m` further in) and the approach along the
     inward normal; the closing axis is `closing_hint` made perpendicular to the approach (or any
     perpendicular when the hint is missing or parallel)."""
@@ -238,8 +242,9 @@ def _box(lower: np.ndarray, upper: np.ndarray) -> trimesh.Trimesh:
     return box
 
 
-def gripper_marker_mesh(fingers: FingerGeometry, *, opening_m: float | None = None,
-                        width_fraction: float = 0.3) -> tuple[np.ndarray, np.ndarray]:
+def gripper_marker_mesh(
+    fingers: FingerGeometry, *, opening_m: float | None = None, width_fraction: float = 0.3
+) -> tuple[np.ndarray, np.ndarray]:
     """A light gripper-shaped marker in g_ref: two finger boxes at `opening_m` (default: the maximum),
     a palm bar behind them and a short stem along -approach. Fingers are `width_fraction` of the real
     width along y, so that many markers stay readable. Returns (vertices float32, faces uint32)."""
@@ -325,9 +330,9 @@ class GraspProbe:
             mujoco.mj_forward(scene.model, data)
         return self._finish()
 
-    def trial_start_check(self, gripper_T_object: Pose, *, mode: str = "outer") -> PoseCheck:
+    def trial_start_check(self, gripper_T_object: Pose, *, mode: str = Mode.OUTER) -> PoseCheck:
         """Exactly the trial's placement and pre-check (fingers open for outer grasps, closed for inner)."""
-        self.scene.place_object(self.data, gripper_T_object, closed=mode == "inner")
+        self.scene.place_object(self.data, gripper_T_object, closed=mode == Mode.INNER)
         return self._finish()
 
     def body_poses_in_gref(self, bodies: np.ndarray | list[int]) -> tuple[np.ndarray, np.ndarray]:

@@ -16,18 +16,25 @@ from __future__ import annotations
 import abc
 import multiprocessing
 import os
+import resource
+import time
 from dataclasses import dataclass, field
-from typing import Hashable, Iterator, Sequence, Union
+from typing import Callable, Hashable, Iterator, Sequence, Union
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.config import Config
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.grippers import load_gripper
 from graspstudio.core.sim.perturbation import TrialRequest, run_request
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene, build_scene
-from graspstudio.core.sim.trial import TrialResult, run_trial
+from graspstudio.core.sim.trial import run_trial
 
 RequestResult = tuple[Hashable, TrialResult]
 """What `run_requests` yields: the request's key and its result."""
 TrialItem = Union[Candidate, TrialRequest]
+ProgressCallback = Callable[[int, int, TrialResult], None]
+"""Called as trials finish: (trials finished, trials in all, the result that just finished)."""
 
 
 @dataclass(frozen=True)
@@ -40,10 +47,9 @@ class SceneSpec:
 
     def build(self) -> Scene:
         """Prepare the object (the decomposition comes from the cache) and compile the scene."""
-        from graspstudio.core.grippers import load_gripper
-        from graspstudio.core.geometry.objects import prepare_object
-
-        return build_scene(prepare_object(self.object_path, self.config.object), load_gripper(self.gripper), self.config)
+        return build_scene(
+            prepare_object(self.object_path, self.config.object), load_gripper(self.gripper), self.config
+        )
 
 
 class Executor(abc.ABC):
@@ -119,7 +125,9 @@ def run_items(scene: Scene, items: Sequence[TrialItem]) -> list[TrialResult | Re
     """A chunk's trials on one scene: a result per candidate, a (key, result) pair per TrialRequest."""
     data = scene.new_data()
     return [
-        run_trial(scene, item, data=data) if isinstance(item, Candidate) else (item.key, run_request(scene, item, data=data))
+        run_trial(scene, item, data=data)
+        if isinstance(item, Candidate)
+        else (item.key, run_request(scene, item, data=data))
         for item in items
     ]
 
@@ -184,9 +192,6 @@ class ProcessExecutor(Executor):
 
 
 def _peak_rss_mb(_: int) -> tuple[int, float]:
-    import resource
-    import time
-
     time.sleep(0.05)  # long enough that every worker takes one of these tasks
     try:
         # VmHWM starts afresh at exec; ru_maxrss would keep the forked parent's size.

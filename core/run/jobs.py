@@ -4,18 +4,25 @@ and many of them in a batch. The CLI commands `run` and `batch` are thin faces o
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import time
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
-from graspstudio.core.formats.candidates import read_candidates, write_candidates
 from graspstudio.core.config import Config
-from graspstudio.core.run.executors import Executor, SceneSpec
-from graspstudio.core.grippers import load_gripper
+from graspstudio.core.errors import InputError
+from graspstudio.core.formats.candidates import read_candidates, write_candidates
+from graspstudio.core.formats.fileio import write_json
+from graspstudio.core.geometry.mesh import CAD_EXTENSIONS, MESH_EXTENSIONS
 from graspstudio.core.geometry.objects import prepare_object
-from graspstudio.core.run.pipeline import ProgressCallback, RunFolder, RunReport, validate_into_folder
+from graspstudio.core.grippers import load_gripper
+from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
+from graspstudio.core.run.pipeline import RunFolder, RunReport, default_run_dir, validate_into_folder
 from graspstudio.core.sampling.sampler import sample_candidates
+from graspstudio.core.vocabulary import SamplingMode
 
 Log = Callable[[str], None]
 
@@ -27,7 +34,7 @@ class Job:
     object_path: Path
     gripper: str
     config: Config
-    mode: str = "outer"
+    mode: str = SamplingMode.OUTER
 
 
 def run_job(
@@ -83,18 +90,12 @@ def run_job(
     )
 
 
-def jobs_from_source(source: Path, *, grippers: list[str], config: Config, mode: str = "outer") -> list[Job]:
+def jobs_from_source(source: Path, *, grippers: list[str], config: Config, mode: str = SamplingMode.OUTER) -> list[Job]:
     """Jobs from a folder of meshes (every mesh × every gripper) or a TOML manifest.
 
     Manifest: `[[objects]]` tables with `path` (relative to the manifest), and optionally `units`,
     `mode`, `grippers` (else the --gripper list) and `mass_kg` / `density_kg_m3` / `friction`.
     """
-    import dataclasses
-    import tomllib
-
-    from graspstudio.core.errors import InputError
-    from graspstudio.core.geometry.objects import CAD_EXTENSIONS, MESH_EXTENSIONS
-
     if source.is_dir():
         meshes = sorted(p for p in source.iterdir() if p.suffix.lower().lstrip(".") in MESH_EXTENSIONS + CAD_EXTENSIONS)
         if not meshes:
@@ -132,8 +133,6 @@ def jobs_from_source(source: Path, *, grippers: list[str], config: Config, mode:
 
 def is_complete(folder: RunFolder) -> bool:
     """A run folder whose every sampled candidate has a result and whose summary was written."""
-    import json
-
     if not (folder.summary_json.exists() and folder.candidates_json.exists()):
         return False
     try:
@@ -152,14 +151,9 @@ def run_batch(
     resume: bool = False,
     log: Log = print,
     progress_for: Callable[[Job], ProgressCallback | None] = lambda job: None,
-) -> dict:
+) -> dict[str, Any]:
     """Run every job into `root/<object>__<gripper>/`; with `resume`, finished folders are skipped and
     interrupted ones continued. Writes and returns the combined `root/summary.json`."""
-    import json
-
-    from graspstudio.core.formats.fileio import write_json
-    from graspstudio.core.run.pipeline import default_run_dir
-
     runs = []
     for index, job in enumerate(jobs):
         folder = RunFolder(default_run_dir(Path(job.object_path).stem, job.gripper, root))
@@ -169,7 +163,13 @@ def run_batch(
             summary = json.loads(folder.summary_json.read_text())
         else:
             summary = run_job(
-                job, folder=folder, executor=executor, workers=workers, resume=resume, progress=progress_for(job), log=log
+                job,
+                folder=folder,
+                executor=executor,
+                workers=workers,
+                resume=resume,
+                progress=progress_for(job),
+                log=log,
             ).summary
         runs.append({"folder": str(folder.path), **summary})
     total = {

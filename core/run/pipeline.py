@@ -2,10 +2,11 @@
 summary.json). The CLI commands `validate` and `run` and the studio's "Validate all" all call this.
 
 With `robustness.trials` K > 0 in the config (or the disturbance test asked for grasps that lack it), a
-robustness stage follows validation (core/robustness.py): re-trials are journalled to robustness.jsonl
+robustness stage follows validation (core/run/robustness.py): re-trials are journalled to robustness.jsonl
 as they finish, the figures are added to the grasps' lines of candidates.jsonl (rewritten atomically,
 same line order), to grasps.xml (attributes) and to summary.json. `add_robustness` does the same for
-an existing run folder (`graspstudio robustness RUN_DIR`).
+an existing run folder (`graspstudio robustness RUN_DIR`). Both end the same way,
+`finalise_run_folder`: grasps.xml, then summary.json.
 """
 
 from __future__ import annotations
@@ -17,10 +18,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.config import Config, config_from_dict
+from graspstudio.core.config import Config, config_from_dict, without_robustness
 from graspstudio.core.errors import InputError
-from graspstudio.core.run.executors import Executor, SceneSpec, SerialExecutor
+from graspstudio.core.formats.candidates import Candidate, read_candidates
 from graspstudio.core.formats.fileio import (
     append_jsonl,
     read_jsonl,
@@ -29,8 +29,21 @@ from graspstudio.core.formats.fileio import (
     write_jsonl,
 )
 from graspstudio.core.formats.grasp_file import Grasp, GraspSet, now_iso, software_versions, write_grasps
-from graspstudio.core.geometry.objects import PreparedObject
-from graspstudio.core.sim.trial import TrialResult
+from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec, SerialExecutor
+from graspstudio.core.run.robustness import (
+    ROBUSTNESS_JSONL,
+    RobustnessFigure,
+    RobustnessStage,
+    check_robustness_config,
+    disturbance_summary,
+    grasp_attributes,
+    needs_robustness_stage,
+    robustness_stage,
+    robustness_summary,
+    update_candidate_records,
+)
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.vocabulary import OUTCOMES, Outcome
 
 CANDIDATES_JSONL = "candidates.jsonl"
@@ -38,8 +51,6 @@ GRASPS_XML = "grasps.xml"
 SUMMARY_JSON = "summary.json"
 RUN_JSON = "run.json"
 CANDIDATES_JSON = "candidates.json"
-
-ProgressCallback = Callable[[int, int, TrialResult], None]
 
 
 def default_run_dir(object_name: str, gripper_name: str, root: str | Path = "out") -> Path:
@@ -49,7 +60,7 @@ def default_run_dir(object_name: str, gripper_name: str, root: str | Path = "out
 
 @dataclass(frozen=True)
 class RunFolder:
-    """The files of one run (DESIGN §9)."""
+    """The files of one run (docs/design.md §9)."""
 
     path: Path
 
@@ -71,8 +82,6 @@ class RunFolder:
     @property
     def robustness_jsonl(self) -> Path:
         """Robustness re-trials (and nominal disturbance re-runs), appended as each finishes."""
-        from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
-
         return self.path / ROBUSTNESS_JSONL
 
     @property
@@ -108,7 +117,9 @@ class RunFolder:
         try:
             return {int(r["id"]): TrialResult.from_dict(r) for r in read_jsonl(self.candidates_jsonl)}
         except (KeyError, TypeError, ValueError) as exc:
-            raise InputError(f"a line of candidates.jsonl is not a trial result ({exc})", path=self.candidates_jsonl) from None
+            raise InputError(
+                f"a line of candidates.jsonl is not a trial result ({exc})", path=self.candidates_jsonl
+            ) from None
 
 
 def _run_info(spec: SceneSpec, prepared: PreparedObject) -> dict[str, Any]:
@@ -141,7 +152,9 @@ def open_run_folder(
         done = folder.finished_results()
         unknown = set(done) - candidate_ids
         if unknown:
-            raise InputError(f"cannot resume: candidates.jsonl holds ids not in this run ({sorted(unknown)[:5]})", path=folder.path)
+            raise InputError(
+                f"cannot resume: candidates.jsonl holds ids not in this run ({sorted(unknown)[:5]})", path=folder.path
+            )
         return done
     folder.path.mkdir(parents=True, exist_ok=True)
     for stale in (folder.grasps_xml, folder.summary_json, folder.robustness_jsonl):
@@ -160,18 +173,16 @@ def grasps_from_results(
     candidates: Sequence[Candidate],
     results: Sequence[TrialResult],
     *,
-    robustness: dict[int, Any] | None = None,
+    robustness: dict[int, RobustnessFigure] | None = None,
     min_robustness: float = 0.0,
 ) -> list[Grasp]:
     """`good` candidates as validated grasps (candidate pose), `discovery` ones as discovered (settled pose).
 
     `robustness` (candidate id -> RobustnessFigure) adds the robustness attributes, and grasps whose
     figure is below `min_robustness` are left out; disturbance results become attributes too."""
-    from graspstudio.core.run.robustness import grasp_attributes
-
     robustness = robustness or {}
     grasps: list[Grasp] = []
-    for candidate, result in zip(candidates, results):
+    for candidate, result in zip(candidates, results, strict=True):
         if result.outcome == Outcome.GOOD:
             pose, kind = candidate.gripper_T_object, "validated"
         elif result.outcome == Outcome.DISCOVERY and result.settled_gripper_T_object is not None:
@@ -281,7 +292,9 @@ def validate_into_folder(
     from a killed process, is cut off first), nor are re-trials already in robustness.jsonl.
     """
     stage_wall_s = dict(stage_wall_s or {})
-    done = open_run_folder(folder, spec=spec, prepared=prepared, candidate_ids={c.id for c in candidates}, resume=resume)
+    done = open_run_folder(
+        folder, spec=spec, prepared=prepared, candidate_ids={c.id for c in candidates}, resume=resume
+    )
     resumed = len(done)
     todo = [c for c in candidates if c.id not in done]
     by_id = {c.id: c for c in candidates}
@@ -296,24 +309,59 @@ def validate_into_folder(
             progress(finished, len(candidates), result)
     stage_wall_s["validate"] = stage_wall_s.get("validate", 0.0) + time.perf_counter() - begin
     stage = _robustness_stage(spec, folder, candidates, done, executor, robustness_progress)
+
+    def summary_of(results: Sequence[TrialResult]) -> dict[str, Any]:
+        summary = summarize(
+            results,
+            stage_wall_s=stage_wall_s,
+            object_name=prepared.name,
+            gripper_name=spec.gripper,
+            workers=workers,
+            note=note,
+        )
+        summary["resumed_candidates"] = resumed
+        return summary
+
+    return finalise_run_folder(
+        folder,
+        spec=spec,
+        prepared=prepared,
+        candidates=candidates,
+        results_by_id=done,
+        stage=stage,
+        stage_wall_s=stage_wall_s,
+        summary_of=summary_of,
+    )
+
+
+def finalise_run_folder(
+    folder: RunFolder,
+    *,
+    spec: SceneSpec,
+    prepared: PreparedObject,
+    candidates: Sequence[Candidate],
+    results_by_id: dict[int, TrialResult],
+    stage: RobustnessStage | None,
+    stage_wall_s: dict[str, float],
+    summary_of: Callable[[Sequence[TrialResult]], dict[str, Any]],
+) -> RunReport:
+    """The one ending of a run folder (validation and `add_robustness`): grasps.xml from the results and
+    the stage's robustness figures, then summary.json: `summary_of(results)` with the stage wall times
+    (robustness and write added) and the robustness and disturbance blocks. Both files atomic."""
     if stage is not None:
         stage_wall_s["robustness"] = stage.wall_s
-    results = [done[c.id] for c in candidates]  # candidate order, whatever order they finished in
+    results = [results_by_id[c.id] for c in candidates]  # candidate order, whatever order they finished in
     begin = time.perf_counter()
     grasps = grasps_from_results(
-        candidates, results, robustness=stage.figures if stage else None, min_robustness=spec.config.robustness.min_robustness
+        candidates,
+        results,
+        robustness=stage.figures if stage else None,
+        min_robustness=spec.config.robustness.min_robustness,
     )
     write_grasp_set(folder.grasps_xml, prepared=prepared, gripper_name=spec.gripper, config=spec.config, grasps=grasps)
     stage_wall_s["write"] = time.perf_counter() - begin
-    summary = summarize(
-        results,
-        stage_wall_s=stage_wall_s,
-        object_name=prepared.name,
-        gripper_name=spec.gripper,
-        workers=workers,
-        note=note,
-    )
-    summary["resumed_candidates"] = resumed
+    summary = summary_of(results)
+    summary["stage_wall_s"] = stage_wall_s
     _add_robustness_summary(summary, spec.config, results, stage, grasps)
     write_json(folder.summary_json, summary)
     return RunReport(folder=folder, results=results, grasps=grasps, summary=summary, stage_wall_s=stage_wall_s)
@@ -326,18 +374,17 @@ def _robustness_stage(
     done: dict[int, TrialResult],
     executor: Executor,
     progress: ProgressCallback | None,
-):
+) -> RobustnessStage | None:
     """Run the robustness stage when the config asks for it; update `done` and candidates.jsonl."""
-    from graspstudio.core.run.robustness import (
-        needs_robustness_stage,
-        robustness_stage,
-        update_candidate_records,
-    )
-
     if not needs_robustness_stage(spec.config, done):
         return None
     stage = robustness_stage(
-        executor=executor, spec=spec, journal=folder.robustness_jsonl, candidates=candidates, results=done, progress=progress
+        executor=executor,
+        spec=spec,
+        journal=folder.robustness_jsonl,
+        candidates=candidates,
+        results=done,
+        progress=progress,
     )
     done.update(stage.results)
     if stage.updated_ids:
@@ -346,10 +393,14 @@ def _robustness_stage(
     return stage
 
 
-def _add_robustness_summary(summary: dict[str, Any], config: Config, results: Sequence[TrialResult], stage, grasps) -> None:
+def _add_robustness_summary(
+    summary: dict[str, Any],
+    config: Config,
+    results: Sequence[TrialResult],
+    stage: RobustnessStage | None,
+    grasps: Sequence[Grasp],
+) -> None:
     """summary.json's `robustness` block (when re-trials ran) and `disturbance` block (when tested)."""
-    from graspstudio.core.run.robustness import disturbance_summary, robustness_summary
-
     if stage is not None and config.robustness.trials > 0:
         summary["robustness"] = robustness_summary(
             stage.figures,
@@ -378,31 +429,33 @@ def add_robustness(
     the rest must be the run's own. Re-trials already in robustness.jsonl are not run again. Rewrites
     candidates.jsonl, run.json, grasps.xml and summary.json, each atomically.
     """
-    from graspstudio.core.geometry.objects import prepare_object
-    from graspstudio.core.run.robustness import check_robustness_config
-
     check_robustness_config(config.robustness)
     run_spec = folder.read_run_info()
-    if _physics_only(run_spec.config) != _physics_only(config):
+    if without_robustness(run_spec.config) != without_robustness(config):
         raise InputError("add_robustness may change only the robustness section and trial.disturb of the run's config")
     spec = SceneSpec(object_path=run_spec.object_path, gripper=run_spec.gripper, config=config)
     prepared = prepare_object(spec.object_path, config.object)
     info = json.loads(folder.run_json.read_text())
     if info.get("object_sha256") not in (None, prepared.sha256):
-        raise InputError("the object file changed since this run (its sha256 differs from run.json)", path=spec.object_path)
+        raise InputError(
+            "the object file changed since this run (its sha256 differs from run.json)", path=spec.object_path
+        )
     if not folder.candidates_jsonl.exists():
         raise InputError("no candidates.jsonl (not a run folder?)", path=folder.path)
     records = read_jsonl(folder.candidates_jsonl)
     if records.dropped:
-        raise InputError("the run did not finish (candidates.jsonl ends mid-line): finish it with `graspstudio run ... --resume`", path=folder.path)
+        raise InputError(
+            "the run did not finish (candidates.jsonl ends mid-line): finish it with `graspstudio run ... --resume`",
+            path=folder.path,
+        )
     try:
-        candidates = [Candidate.from_dict({k: r[k] for k in _CANDIDATE_KEYS if k in r}) for r in records]
+        candidates = [Candidate.from_record(r) for r in records]
         done = {int(r["id"]): TrialResult.from_dict(r) for r in records}
     except (KeyError, TypeError, ValueError, InputError) as exc:
-        raise InputError(f"a line of candidates.jsonl is not a trial result ({exc})", path=folder.candidates_jsonl) from None
+        raise InputError(
+            f"a line of candidates.jsonl is not a trial result ({exc})", path=folder.candidates_jsonl
+        ) from None
     if folder.candidates_json.exists():
-        from graspstudio.core.formats.candidates import read_candidates
-
         missing = {c.id for c in read_candidates(folder.candidates_json)} - set(done)
         if missing:
             raise InputError(
@@ -413,32 +466,22 @@ def add_robustness(
     executor = executor or SerialExecutor()
     stage = _robustness_stage(spec, folder, candidates, done, executor, progress)
     folder.write_run_info(spec, prepared)
-    results = [done[c.id] for c in candidates]
-    begin = time.perf_counter()
-    grasps = grasps_from_results(
-        candidates, results, robustness=stage.figures if stage else None, min_robustness=config.robustness.min_robustness
+    if previous is not None:
+        previous.pop("robustness", None)
+        previous.pop("disturbance", None)
+
+    def summary_of(results: Sequence[TrialResult]) -> dict[str, Any]:
+        if previous is not None:
+            return previous
+        return summarize(results, stage_wall_s={}, object_name=prepared.name, gripper_name=spec.gripper, workers=1)
+
+    return finalise_run_folder(
+        folder,
+        spec=spec,
+        prepared=prepared,
+        candidates=candidates,
+        results_by_id=done,
+        stage=stage,
+        stage_wall_s=dict(previous.get("stage_wall_s", {})) if previous is not None else {},
+        summary_of=summary_of,
     )
-    write_grasp_set(folder.grasps_xml, prepared=prepared, gripper_name=spec.gripper, config=config, grasps=grasps)
-    if previous is None:
-        summary = summarize(results, stage_wall_s={}, object_name=prepared.name, gripper_name=spec.gripper, workers=1)
-    else:
-        summary = previous
-        summary.pop("robustness", None)
-        summary.pop("disturbance", None)
-    summary["stage_wall_s"] = dict(summary.get("stage_wall_s", {}))
-    if stage is not None:
-        summary["stage_wall_s"]["robustness"] = stage.wall_s
-    summary["stage_wall_s"]["write"] = time.perf_counter() - begin
-    _add_robustness_summary(summary, config, results, stage, grasps)
-    write_json(folder.summary_json, summary)
-    return RunReport(folder=folder, results=results, grasps=grasps, summary=summary, stage_wall_s=summary["stage_wall_s"])
-
-
-_CANDIDATE_KEYS = ("id", "mode", "gripper_T_object", "opening_m", "antipodal", "source")
-
-
-def _physics_only(config: Config) -> dict[str, Any]:
-    data = config.to_dict()
-    data.pop("robustness", None)
-    data["trial"].pop("disturb", None)
-    return data

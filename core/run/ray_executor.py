@@ -12,8 +12,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, Iterator, Sequence
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.errors import GraspStudioError
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.formats.fileio import atomic_write_bytes
 from graspstudio.core.run.executors import (
     Executor,
     RequestResult,
@@ -22,10 +23,9 @@ from graspstudio.core.run.executors import (
     chunk_size_for,
     run_items,
 )
-from graspstudio.core.formats.fileio import atomic_write_bytes
 from graspstudio.core.sim.perturbation import TrialRequest
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
-from graspstudio.core.sim.trial import TrialResult
 
 # Per worker process: scenes by (mesh sha256, gripper, config).
 _SCENES: dict[tuple[str, str, Any], Scene] = {}
@@ -43,16 +43,20 @@ def _worker_scene(spec: SceneSpec, mesh_bytes: bytes) -> Scene:
     return _SCENES[key]
 
 
-def _run_chunk(spec: SceneSpec, mesh_bytes: bytes, candidates: Sequence[TrialItem]) -> list[TrialResult | RequestResult]:
+def _run_chunk(
+    spec: SceneSpec, mesh_bytes: bytes, candidates: Sequence[TrialItem]
+) -> list[TrialResult | RequestResult]:
     return run_items(_worker_scene(spec, mesh_bytes), candidates)
 
 
 class RayExecutor(Executor):
     """Runs chunks of candidates as Ray tasks; connects to `address` (or starts a local Ray)."""
 
-    def __init__(self, address: str | None = None, *, num_cpus: int | None = None, chunk_size: int | None = None) -> None:
+    def __init__(
+        self, address: str | None = None, *, num_cpus: int | None = None, chunk_size: int | None = None
+    ) -> None:
         try:
-            import ray
+            import ray  # lazy: Ray is an optional extra
         except ImportError:
             raise GraspStudioError("the Ray executor needs Ray: pip install 'graspstudio[ray]'") from None
         self._ray = ray

@@ -1,25 +1,13 @@
-"""Label robustness: perturbed re-trials of each validated grasp, so a `good` label is one that survives
-the gap between the simulation and a real cell.
+"""Label robustness: the stage that runs perturbed re-trials of each validated grasp (retrials.py), so a
+`good` label is one that survives the gap between the simulation and a real cell, and its figures.
 
-A real robot never puts the gripper exactly at the commanded pose, and real friction and mass are never
-the simulated ones. For every `good` or `discovery` grasp, K re-trials (`robustness.trials`) each:
-
-- move the gripper by a random rigid error δ in its own frame g_ref: a translation with Gaussian
-  components of σ = `pose_noise_m` and a rotation about the TCP whose rotation vector has Gaussian
-  components of σ = `pose_noise_deg` (the robot ends up at object_T_gripper · δ, so the trial places
-  the object at δ⁻¹ · gripper_T_object);
-- scale the contact friction and the object's mass (and inertia) by factors drawn uniformly from
-  [1 - f, 1 + f], f = `param_noise_fraction`, independently;
-
-and run through the same `run_trial` and the same executors as validation (the disturbance test is
-not repeated in re-trials). The pose perturbed is the one grasps.xml stores, what a robot commands: the
-candidate pose of a validated grasp, the settled pose of a discovered one. A grasp's **robustness** is
-the fraction of its re-trials whose outcome is `good` or `discovery`.
-
-Every re-trial's random numbers come from `numpy.random.SeedSequence([seed, candidate id, trial index])`,
-so the figures do not depend on the number of workers, on the order trials finish, or on K (trial k is
-the same whatever K is: raising K adds trials, it does not redo the first ones). With zero noise a
-re-trial is exactly the original trial (same pose object, the scene untouched).
+For every `good` or `discovery` grasp, K re-trials (`robustness.trials`) each perturb the gripper pose,
+the contact friction and the object's mass (retrials.py), and run through the same `run_trial` and the
+same executors as validation (the disturbance test is not repeated in re-trials). The pose perturbed is
+the one grasps.xml stores, what a robot commands: the candidate pose of a validated grasp, the settled
+pose of a discovered one. A grasp's **robustness** is the fraction of its re-trials whose outcome is
+`good` or `discovery`. Trial k is the same whatever K is: raising K adds trials, it does not redo the
+first ones.
 
 Run folders: each re-trial is appended to `robustness.jsonl` as it finishes (its perturbation, the
 perturbed pose and its full result), so a killed stage loses only the trials in flight and the next
@@ -35,28 +23,21 @@ import dataclasses
 import hashlib
 import json
 import math
-import re
 import statistics
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
-import numpy as np
-from scipy.spatial.transform import Rotation
-
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.config import Config, RobustnessConfig
+from graspstudio.core.config import Config, RobustnessConfig, without_robustness
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.formats.fileio import (
-    append_jsonl,
-    read_jsonl,
-    truncate_partial_jsonl,
-    write_jsonl,
-)
-from graspstudio.core.sim.perturbation import IDENTITY, Perturbation, TrialRequest
-from graspstudio.core.geometry.transforms import Pose
-from graspstudio.core.sim.trial import DISTURB_DIRECTIONS, TrialResult
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.formats.fileio import append_jsonl, read_jsonl, truncate_partial_jsonl, write_jsonl
+from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
+from graspstudio.core.run.retrials import Retrial, draw_retrial, retrial_base
+from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
+from graspstudio.core.sim.perturbation import TrialRequest
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.vocabulary import Outcome
 
 DEFAULT_TRIALS = 8
@@ -70,33 +51,7 @@ DISTURB_TRIAL = "disturb"
 """`trial` of a journal line that holds a nominal re-run with the disturbance test (not a re-trial)."""
 HISTOGRAM_BINS = 10
 
-ProgressCallback = Callable[[int, int, TrialResult], None]
-
-
 # ------------------------------------------------------------------------------------ settings
-
-
-_LENGTH_UNITS = {"mm": 1e-3, "m": 1.0}
-_ANGLE_UNITS = {"deg": 1.0, "rad": 180.0 / math.pi}
-_QUANTITY = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([a-z]+)\s*$")
-
-
-def parse_pose_noise(text: str) -> tuple[float, float]:
-    """`2mm,3deg` -> (0.002 m, 3.0 deg). Units are required: mm|m for the first, deg|rad for the second."""
-    usage = f"--pose-noise must be LENGTH,ANGLE with units mm|m and deg|rad, e.g. 2mm,3deg; got {text!r}"
-    parts = str(text).split(",")
-    if len(parts) != 2:
-        raise ConfigError(usage)
-    values = []
-    for part, units in zip(parts, (_LENGTH_UNITS, _ANGLE_UNITS)):
-        match = _QUANTITY.match(part)
-        if match is None or match.group(2) not in units:
-            raise ConfigError(usage)
-        value = float(match.group(1)) * units[match.group(2)]
-        if not math.isfinite(value):
-            raise ConfigError(usage)
-        values.append(value)
-    return values[0], values[1]
 
 
 def check_robustness_config(config: RobustnessConfig) -> None:
@@ -114,96 +69,14 @@ def check_robustness_config(config: RobustnessConfig) -> None:
     if config.seed < 0:
         raise ConfigError(f"robustness.seed must be >= 0, got {config.seed}")
     if not (0.0 <= config.min_robustness <= 1.0):
-        raise ConfigError(f"robustness.min_robustness (--min-robustness) must be in [0, 1], got {config.min_robustness!r}")
+        raise ConfigError(
+            f"robustness.min_robustness (--min-robustness) must be in [0, 1], got {config.min_robustness!r}"
+        )
     if config.min_robustness > 0.0 and config.trials == 0:
         raise ConfigError("--min-robustness needs robustness figures: add --robustness K")
 
 
 # ------------------------------------------------------------------------------------ re-trials
-
-
-@dataclass(frozen=True)
-class Retrial:
-    """One perturbed re-trial of a grasp: what was changed, and the request an executor runs."""
-
-    candidate_id: int
-    index: int
-    candidate: Candidate
-    """The candidate as this re-trial places it (the perturbed pose, the source candidate's id and mode)."""
-    perturbation: Perturbation
-    translation_m: tuple[float, float, float]
-    """δ's translation, in g_ref."""
-    rotation_rad: tuple[float, float, float]
-    """δ's rotation vector, in g_ref (about the TCP)."""
-
-    @property
-    def key(self) -> tuple[int, int]:
-        """(candidate id, trial index): the request key."""
-        return self.candidate_id, self.index
-
-    @property
-    def offset_m(self) -> float:
-        """Length of the gripper's position error."""
-        return float(np.linalg.norm(self.translation_m))
-
-    @property
-    def offset_deg(self) -> float:
-        """Angle of the gripper's orientation error."""
-        return float(np.degrees(np.linalg.norm(self.rotation_rad)))
-
-    def request(self) -> TrialRequest:
-        """The trial to run (without the disturbance test)."""
-        return TrialRequest(key=self.key, candidate=self.candidate, perturbation=self.perturbation, disturb=False)
-
-
-def retrial_rng(seed: int, candidate_id: int, index: int) -> np.random.Generator:
-    """The random numbers of re-trial `index` of candidate `candidate_id`: from these three numbers only."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), int(candidate_id), int(index)]))
-
-
-def perturb_pose(gripper_T_object: Pose, translation_m: np.ndarray, rotation_rad: np.ndarray) -> Pose:
-    """The object in the frame of a gripper that landed at g_ref · δ (δ = rotation about the TCP, then
-    translation, both in g_ref): δ⁻¹ · gripper_T_object."""
-    delta = np.eye(4)
-    delta[:3, :3] = Rotation.from_rotvec(np.asarray(rotation_rad, dtype=float)).as_matrix()
-    delta[:3, 3] = translation_m
-    inverse = np.eye(4)
-    inverse[:3, :3] = delta[:3, :3].T
-    inverse[:3, 3] = -delta[:3, :3].T @ delta[:3, 3]
-    return Pose.from_matrix(inverse @ gripper_T_object.matrix)
-
-
-def draw_retrial(base: Candidate, index: int, config: RobustnessConfig) -> Retrial:
-    """Re-trial `index` of the grasp `base` (its pose is the one perturbed). Deterministic."""
-    rng = retrial_rng(config.seed, base.id, index)
-    # Always the same draws in the same order, so one noise set to zero leaves the others as they were.
-    translation = rng.standard_normal(3) * config.pose_noise_m
-    rotation = rng.standard_normal(3) * math.radians(config.pose_noise_deg)
-    friction_u, mass_u = rng.uniform(-1.0, 1.0, 2)
-    fraction = config.param_noise_fraction
-    perturbation = Perturbation(friction_scale=1.0 + fraction * float(friction_u), mass_scale=1.0 + fraction * float(mass_u))
-    if translation.any() or rotation.any():
-        candidate = dataclasses.replace(base, gripper_T_object=perturb_pose(base.gripper_T_object, translation, rotation))
-    else:
-        candidate = base  # exactly the original trial
-    return Retrial(
-        candidate_id=base.id,
-        index=index,
-        candidate=candidate,
-        perturbation=IDENTITY if perturbation.is_identity else perturbation,
-        translation_m=tuple(float(v) for v in translation),
-        rotation_rad=tuple(float(v) for v in rotation),
-    )
-
-
-def retrial_base(candidate: Candidate, result: TrialResult) -> Candidate | None:
-    """The grasp whose pose the re-trials perturb: the candidate (good), the settled pose (discovery),
-    or None (not a grasp: no robustness figure)."""
-    if result.outcome == Outcome.GOOD:
-        return candidate
-    if result.outcome == Outcome.DISCOVERY and result.settled_gripper_T_object is not None:
-        return dataclasses.replace(candidate, gripper_T_object=result.settled_gripper_T_object)
-    return None
 
 
 @dataclass(frozen=True)
@@ -224,22 +97,11 @@ class RobustnessFigure:
 
     def to_dict(self) -> dict[str, Any]:
         """The keys added to the grasp's candidates.jsonl line."""
-        return {"robustness": self.robustness, "robustness_trials": self.trials, "robustness_outcomes": list(self.outcomes)}
-
-
-def measure_robustness(
-    executor: Any, spec: Any, bases: Sequence[Candidate], config: RobustnessConfig
-) -> tuple[dict[int, RobustnessFigure], dict[int, list[tuple[Retrial, TrialResult]]]]:
-    """K re-trials of each grasp in `bases` on `executor` (no files): (figures, re-trials with results)."""
-    retrials = {r.key: r for base in bases for r in (draw_retrial(base, k, config) for k in range(config.trials))}
-    done: dict[tuple[int, int], TrialResult] = {}
-    for key, result in executor.run_requests(spec, [r.request() for r in retrials.values()]):
-        done[key] = result
-    per_grasp: dict[int, list[tuple[Retrial, TrialResult]]] = {}
-    for base in bases:
-        per_grasp[base.id] = [(retrials[(base.id, k)], done[(base.id, k)]) for k in range(config.trials)]
-    figures = {cid: RobustnessFigure.from_outcomes(r.outcome for _, r in trials) for cid, trials in per_grasp.items()}
-    return figures, per_grasp
+        return {
+            "robustness": self.robustness,
+            "robustness_trials": self.trials,
+            "robustness_outcomes": list(self.outcomes),
+        }
 
 
 # ------------------------------------------------------------------------------------ run folders
@@ -249,25 +111,22 @@ def _fingerprint(payload: Any) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _physics_config(config: Config) -> dict[str, Any]:
-    """The configuration that shapes a trial, without the robustness section and the disturbance switch."""
-    data = config.to_dict()
-    data.pop("robustness", None)
-    data["trial"] = {k: v for k, v in data["trial"].items() if k != "disturb"}
-    return data
-
-
 def retrial_fingerprint(config: Config) -> str:
     """What re-trial results depend on besides the grasp pose: noise, seed, the trial's configuration.
     (Not K: trial k is the same for every K.)"""
     r = config.robustness
-    noise = {"seed": r.seed, "pose_noise_m": r.pose_noise_m, "pose_noise_deg": r.pose_noise_deg, "param_noise_fraction": r.param_noise_fraction}
-    return _fingerprint({"noise": noise, "config": _physics_config(config)})
+    noise = {
+        "seed": r.seed,
+        "pose_noise_m": r.pose_noise_m,
+        "pose_noise_deg": r.pose_noise_deg,
+        "param_noise_fraction": r.param_noise_fraction,
+    }
+    return _fingerprint({"noise": noise, "config": without_robustness(config)})
 
 
 def disturbance_fingerprint(config: Config) -> str:
     """What a nominal re-run with the disturbance test depends on besides the candidate."""
-    return _fingerprint({"disturb": True, "config": _physics_config(config)})
+    return _fingerprint({"disturb": True, "config": without_robustness(config)})
 
 
 @dataclass
@@ -283,7 +142,6 @@ class RobustnessStage:
     wall_s: float = 0.0
     retrial_wall_s: float = 0.0
     """Sum of the re-trials' own wall times (all of them, reused ones included)."""
-    retrial_steps: int = 0
     updated_ids: set[int] = field(default_factory=set)
     """Candidates whose candidates.jsonl line changes."""
     disturbance_mismatches: list[int] = field(default_factory=list)
@@ -312,8 +170,8 @@ def _journal_records(path: Path, keep: Callable[[dict[str, Any]], bool]) -> list
 
 def robustness_stage(
     *,
-    executor: Any,
-    spec: Any,
+    executor: Executor,
+    spec: SceneSpec,
     journal: Path,
     candidates: Sequence[Candidate],
     results: Mapping[int, TrialResult],
@@ -396,7 +254,6 @@ def robustness_stage(
             outcomes = [done[(cid, k)] for k in range(trials)]
             figures[cid] = RobustnessFigure.from_outcomes(r.outcome for r in outcomes)
             stage.retrial_wall_s += sum(r.wall_time_s for r in outcomes)
-            stage.retrial_steps += sum(r.steps for r in outcomes)
             stage.updated_ids.add(cid)
         nominal = done.get((cid, DISTURB_TRIAL))
         if nominal is not None and updated[cid].disturbance_passed is None:
@@ -510,25 +367,3 @@ def journal_retrials(journal: Path, candidate_id: int) -> list[dict[str, Any]]:
         return []
     lines = [r for r in read_jsonl(journal) if r.get("id") == candidate_id and isinstance(r.get("trial"), int)]
     return sorted(lines, key=lambda r: r["trial"])
-
-
-def retrial_request(record: Mapping[str, Any]) -> TrialRequest:
-    """The trial a robustness.jsonl re-trial line describes, ready to replay (e.g. frame by frame in the
-    studio: `with perturbed(scene, request.perturbation):` around start_trial/step_trial)."""
-    from graspstudio.core.formats.candidates import parse_pose
-
-    def fail(problem: str) -> ValueError:
-        return ValueError(f"robustness.jsonl line of candidate {record.get('id')}: {problem}")
-
-    candidate = Candidate(
-        id=int(record["id"]),
-        mode=record["mode"],
-        gripper_T_object=parse_pose(record["gripper_T_object"], fail=fail, name="gripper_T_object"),
-    )
-    perturbation = Perturbation(float(record["friction_scale"]), float(record["mass_scale"]))
-    return TrialRequest(
-        key=(candidate.id, record["trial"]),
-        candidate=candidate,
-        perturbation=IDENTITY if perturbation.is_identity else perturbation,
-        disturb=False,
-    )

@@ -16,8 +16,9 @@ import mujoco
 import numpy as np
 
 from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
-from graspstudio.core.sim.trial import TrialResult, run_trial
+from graspstudio.core.sim.trial import run_trial
 
 
 @dataclass(frozen=True)

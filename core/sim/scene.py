@@ -8,13 +8,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from graspstudio.core.config import Config, PhysicsConfig
+from graspstudio.core.errors import ConfigError
+from graspstudio.core.geometry.objects import PreparedObject
+from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.grippers.base import (
+    CONES,
     CONTACT_SOLIMP,
     CONTACT_SOLREF,
     CTRL_CLOSED,
@@ -22,16 +25,12 @@ from graspstudio.core.grippers.base import (
     FINGER_ACTUATOR,
     G_REF,
     LIFT_ACTUATOR,
-    LIFT_JOINT,
     OBJECT_CONAFFINITY,
     OBJECT_CONTYPE,
     WORLD_T_GRIPPER_REST,
     Gripper,
 )
-from graspstudio.core.geometry.transforms import Pose
-
-if TYPE_CHECKING:
-    from graspstudio.core.geometry.objects import PreparedObject
+from graspstudio.core.sim.export import export_scene_xml
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_joint"
@@ -44,7 +43,6 @@ _INTEGRATORS = {
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
     "rk4": mujoco.mjtIntegrator.mjINT_RK4,
 }
-_CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
 
 
 @dataclass(eq=False)
@@ -54,15 +52,13 @@ class Scene:
     model: mujoco.MjModel
     spec: mujoco.MjSpec
     gripper: Gripper
-    object: "PreparedObject"
+    object: PreparedObject
     config: Config
     object_body: int
     object_qpos: slice
-    object_dof: slice
     g_ref_body: int
     finger_actuator: int
     lift_actuator: int
-    lift_qpos: int
     geom_is_object: np.ndarray
     finger_contact_adr: tuple[int, int]
     """sensordata addresses of the two fingers' contact sensors (number of contacts with the object)."""
@@ -119,8 +115,6 @@ class Scene:
 
     def export_xml(self, path: str | Path) -> Path:
         """Write the scene as MJCF with its meshes as STL files beside it (for MuJoCo's own tools)."""
-        from graspstudio.core.sim.export import export_scene_xml
-
         return export_scene_xml(self, Path(path))
 
 
@@ -128,10 +122,8 @@ def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
     """Solver options of the trial (timestep, integrator, cone, impratio, noslip)."""
     try:
         spec.option.integrator = _INTEGRATORS[physics.integrator]
-        spec.option.cone = _CONES[physics.cone]
+        spec.option.cone = CONES[physics.cone]
     except KeyError as exc:
-        from graspstudio.core.errors import ConfigError
-
         raise ConfigError(f"physics: unknown value {exc.args[0]!r}") from None
     spec.option.timestep = physics.timestep_s
     spec.option.impratio = physics.impratio
@@ -139,7 +131,7 @@ def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
     spec.option.iterations = physics.solver_iterations
 
 
-def add_object(spec: mujoco.MjSpec, obj: "PreparedObject") -> mujoco.MjsBody:
+def add_object(spec: mujoco.MjSpec, obj: PreparedObject) -> mujoco.MjsBody:
     """Add the object as one free body: convex collision parts, one visual mesh, inertia from the mesh."""
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=list(PARKED_POS))
     body.add_freejoint(name=OBJECT_JOINT)
@@ -209,7 +201,7 @@ def _rotation_to_matrix4(rotation: np.ndarray) -> np.ndarray:
     return out
 
 
-def build_scene(obj: "PreparedObject", gripper: Gripper, config: Config | None = None) -> Scene:
+def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = None) -> Scene:
     """Compile gripper + object once and measure the empty gripper's open and closed joint values."""
     config = config or Config()
     spec = gripper.build_spec()
@@ -220,7 +212,7 @@ def build_scene(obj: "PreparedObject", gripper: Gripper, config: Config | None =
     model = spec.compile()
     object_body = model.body(OBJECT_BODY).id
     joint = model.joint(OBJECT_JOINT)
-    qadr, dadr = int(joint.qposadr[0]), int(joint.dofadr[0])
+    qadr = int(joint.qposadr[0])
     gripper_qpos = np.array([i for i in range(model.nq) if not qadr <= i < qadr + 7], dtype=np.int64)
     scene = Scene(
         model=model,
@@ -230,11 +222,9 @@ def build_scene(obj: "PreparedObject", gripper: Gripper, config: Config | None =
         config=config,
         object_body=object_body,
         object_qpos=slice(qadr, qadr + 7),
-        object_dof=slice(dadr, dadr + 6),
         g_ref_body=model.body(G_REF).id,
         finger_actuator=model.actuator(FINGER_ACTUATOR).id,
         lift_actuator=model.actuator(LIFT_ACTUATOR).id,
-        lift_qpos=int(model.joint(LIFT_JOINT).qposadr[0]),
         geom_is_object=model.geom_bodyid == object_body,
         finger_contact_adr=tuple(int(model.sensor(f"{FINGER_CONTACT}{side}").adr[0]) for side in (0, 1)),
         gripper_qpos=gripper_qpos,

@@ -1,4 +1,4 @@
-"""Score of a trial from the recorded object poses in the gripper frame, and the outcome (DESIGN §6)."""
+"""Score of a trial from the recorded object poses in the gripper frame, and the outcome (docs/design.md §6)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,6 @@ import numpy as np
 from graspstudio.core.config import ScoreConfig
 from graspstudio.core.geometry.transforms import quat_angle
 from graspstudio.core.vocabulary import Outcome
-
 
 
 @dataclass(frozen=True)

@@ -7,19 +7,21 @@ load from a grasps.xml (kind manual) in the run folder."""
 from __future__ import annotations
 
 import threading
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import viser
+from numpy.typing import ArrayLike
 
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.render.visual import GraspProbe, PoseCheck, approach_pose, body_meshes, ray_cast
-from graspstudio.studio.groundtruth import DEFAULT_FILE, GroundTruth
+from graspstudio.core.vocabulary import MODES, Mode
+from graspstudio.studio.context import StudioContext
+from graspstudio.studio.groundtruth import DEFAULT_FILE, MANUAL, GroundTruth
 from graspstudio.studio.paths import inside
-
-if TYPE_CHECKING:
-    from graspstudio.studio.app import Studio
+from graspstudio.studio.player import TrialPlayer
 
 GIZMO = "/author/gizmo"
 MANUAL_CANDIDATE_ID = -1
@@ -29,11 +31,12 @@ GHOST_COLOURS = {"free": (110, 170, 255), "touching": (60, 190, 90), "colliding"
 INDICATOR_COLOURS = {"free": (40, 175, 70), "touching": (225, 170, 20), "colliding": (220, 40, 40)}
 
 
+NONE_OPTION = "(none)"
+
+
 def _dot(state: str) -> str:
     r, g, b = INDICATOR_COLOURS[state]
     return f'<span style="color:rgb({r},{g},{b})">&#9679;</span>'
-
-NONE_OPTION = "(none)"
 
 
 def _state(check: PoseCheck) -> str:
@@ -43,17 +46,22 @@ def _state(check: PoseCheck) -> str:
 
 
 class AuthoringPanel:
-    """Authoring state: the gizmo pose (object_T_gripper), the opening, the ground-truth list."""
+    """Authoring state: the gizmo pose (object_T_gripper), the opening, the ground-truth list.
 
-    def __init__(self, studio: "Studio") -> None:
-        self.studio = studio
-        gui = studio.server.gui
+    `play(candidate)` is the app's: it plays a candidate in the playback panel (for "Test in simulation").
+    The app routes clicks on the object mesh to `on_object_click`.
+    """
+
+    def __init__(self, context: StudioContext, *, play: Callable[[Candidate], TrialPlayer]) -> None:
+        self.context = context
+        self.play = play
+        gui = context.server.gui
         self.ground_truth = GroundTruth()
         self.check: PoseCheck | None = None
         """Collision state at the gizmo pose and the slider's opening."""
         self.start_check: PoseCheck | None = None
         """Collision state at the gizmo pose as the trial starts (fingers open): the trial's pre-check."""
-        self.last_test: tuple[Pose, object] | None = None
+        self.last_test: tuple[Pose, TrialPlayer] | None = None
         self.updates = 0
         self._lock = threading.RLock()
         self._visible = True
@@ -65,15 +73,20 @@ class AuthoringPanel:
 
         self.show = gui.add_checkbox("Show ghost gripper", False, hint="the ghost gripper and its gizmo")
         self.show.on_update(lambda _: self.set_visible(self._visible))
-        self.snap = gui.add_checkbox("Click on the object snaps the gripper", True,
-                                     hint="while the ghost is shown")
-        fingers = studio.session.gripper.finger_geometry
-        self.depth = gui.add_slider("Snap depth (mm)", 0.0, round(fingers.finger_length_m * 1e3, 1), 0.5, 0.0,
-                                    hint="how far the TCP goes below the clicked point along the approach")
+        self.snap = gui.add_checkbox("Click on the object snaps the gripper", True, hint="while the ghost is shown")
+        fingers = context.session.gripper.finger_geometry
+        self.depth = gui.add_slider(
+            "Snap depth (mm)",
+            0.0,
+            round(fingers.finger_length_m * 1e3, 1),
+            0.5,
+            0.0,
+            hint="how far the TCP goes below the clicked point along the approach",
+        )
         max_mm = round(fingers.max_opening_m * 1e3, 1)
         self.opening = gui.add_slider("Opening (mm)", 0.0, max_mm, 0.5, max_mm)
         self.opening.on_update(lambda _: self.refresh())
-        self.mode = gui.add_dropdown("Mode", ("outer", "inner"), initial_value="outer")
+        self.mode = gui.add_dropdown("Mode", MODES, initial_value=Mode.OUTER)
         self.mode.on_update(lambda _: self.refresh())
         self.indicator = gui.add_markdown("")
         self.pose_text = gui.add_markdown("")
@@ -101,49 +114,58 @@ class AuthoringPanel:
 
     def on_session(self) -> None:
         """New scene: a new probe, the ghost rebuilt, the gizmo over the object, the ground truth reloaded."""
-        studio = self.studio
-        session = studio.session
+        context = self.context
+        session = context.session
         with self._lock:
             self.probe = GraspProbe(session.scene)
-            bounds = studio.object_bounds()
-            self.size = float(np.max(bounds[1] - bounds[0]))
-            scene = studio.server.scene
-            self.gizmo = scene.add_transform_controls(GIZMO, scale=max(0.02, 1.2 * self.size), line_width=3.0,
-                                                      depth_test=False, visible=self._shown())
+            self.size = context.object_size()
+            scene = context.server.scene
+            self.gizmo = scene.add_transform_controls(
+                GIZMO, scale=max(0.02, 1.2 * self.size), line_width=3.0, depth_test=False, visible=self._shown()
+            )
             self.gizmo.on_update(self._on_gizmo)
             meshes = body_meshes(session.scene)
             self.ghost_bodies = np.array(sorted({m.body for m in meshes}), dtype=np.int64)
-            self.ghost_frames = [scene.add_frame(f"{GIZMO}/ghost_{body}", show_axes=False) for body in self.ghost_bodies]
+            self.ghost_frames = [
+                scene.add_frame(f"{GIZMO}/ghost_{body}", show_axes=False) for body in self.ghost_bodies
+            ]
             self.ghost_meshes = [
-                scene.add_mesh_simple(f"{GIZMO}/ghost_{m.body}/mesh_{i}", vertices=m.vertices, faces=m.faces,
-                                      color=GHOST_COLOURS["free"], opacity=GHOST_OPACITY, flat_shading=True,
-                                      cast_shadow=False, receive_shadow=False)
+                scene.add_mesh_simple(
+                    f"{GIZMO}/ghost_{m.body}/mesh_{i}",
+                    vertices=m.vertices,
+                    faces=m.faces,
+                    color=GHOST_COLOURS["free"],
+                    opacity=GHOST_OPACITY,
+                    flat_shading=True,
+                    cast_shadow=False,
+                    receive_shadow=False,
+                )
                 for i, m in enumerate(meshes)
             ]
             self._ghost_state = "free"
-            if studio.object_handle is not None:
-                studio.object_handle.on_click(self._on_object_click)
             self.ground_truth = GroundTruth()
             saved = session.folder.path / DEFAULT_FILE
             if saved.is_file():
                 try:
                     self.ground_truth.load(saved, undoable=False)
                 except Exception as exc:
-                    studio.error(exc, title="Cannot read the saved ground truth")
+                    context.error(exc, title="Cannot read the saved ground truth")
             self.set_pose(self.default_pose())
             self._update_list()
 
     def default_pose(self) -> Pose:
         """From above onto the object's top, closing across its narrower side, the TCP half the object's
         height (at most half a finger) below the top surface."""
-        bounds = self.studio.object_bounds()
+        bounds = self.context.object_bounds()
         centre = 0.5 * (bounds[0] + bounds[1])
         extent = bounds[1] - bounds[0]
         hint = np.array([1.0, 0.0, 0.0]) if extent[0] <= extent[1] else np.array([0.0, 1.0, 0.0])
-        depth = min(0.5 * extent[2], 0.5 * self.studio.session.gripper.finger_geometry.finger_length_m)
-        hit = ray_cast(self.studio.prepared.mesh, [centre[0], centre[1], bounds[1][2] + self.size], [0.0, 0.0, -1.0])
+        depth = min(0.5 * extent[2], 0.5 * self.context.session.gripper.finger_geometry.finger_length_m)
+        hit = ray_cast(self.context.prepared.mesh, [centre[0], centre[1], bounds[1][2] + self.size], [0.0, 0.0, -1.0])
         if hit is None:
-            return approach_pose([centre[0], centre[1], bounds[1][2]], [0.0, 0.0, 1.0], closing_hint=hint, depth_m=depth)
+            return approach_pose(
+                [centre[0], centre[1], bounds[1][2]], [0.0, 0.0, 1.0], closing_hint=hint, depth_m=depth
+            )
         return approach_pose(hit.point, hit.normal, closing_hint=hint, depth_m=depth)
 
     def _shown(self) -> bool:
@@ -178,10 +200,10 @@ class AuthoringPanel:
     def _on_gizmo(self, _event: viser.TransformControlsEvent) -> None:
         self.refresh()
 
-    def snap_to(self, ray_origin, ray_direction) -> Pose | None:
+    def snap_to(self, ray_origin: ArrayLike, ray_direction: ArrayLike) -> Pose | None:
         """Ray-cast the object (server side) and put the TCP on the hit, approach along the inward normal,
         keeping the current closing axis as well as it can. None when the ray misses."""
-        hit = ray_cast(self.studio.prepared.mesh, np.asarray(ray_origin), np.asarray(ray_direction))
+        hit = ray_cast(self.context.prepared.mesh, np.asarray(ray_origin), np.asarray(ray_direction))
         if hit is None:
             return None
         closing = self.pose.matrix[:3, 0]
@@ -189,11 +211,12 @@ class AuthoringPanel:
         self.set_pose(pose)
         return pose
 
-    def _on_object_click(self, event: viser.SceneNodePointerEvent) -> None:
+    def on_object_click(self, event: viser.SceneNodePointerEvent) -> None:
+        """A click on the object mesh: snap the gripper there (while the ghost is shown and snapping is on)."""
         if not self.snap.value or not self._shown():
             return
         if self.snap_to(event.ray_origin, event.ray_direction) is None:
-            self.studio.notify("Missed", "the click ray does not meet the object mesh", client=event.client)
+            self.context.notify("Missed", "the click ray does not meet the object mesh", client=event.client)
 
     def refresh(self) -> None:
         """Collision checks for the current pose and opening; ghost fingers, colour and indicator."""
@@ -206,8 +229,8 @@ class AuthoringPanel:
             self.start_check = self.probe.trial_start_check(gripper_T_object, mode=self.mode.value)
             self.check = self.probe.check(gripper_T_object, self.opening_m)  # last: the ghost uses its joints
             positions, quats = self.probe.body_poses_in_gref(self.ghost_bodies)
-            with self.studio.server.atomic():
-                for frame, position, quat in zip(self.ghost_frames, positions, quats):
+            with self.context.server.atomic():
+                for frame, position, quat in zip(self.ghost_frames, positions, quats, strict=True):
                     frame.position = position
                     frame.wxyz = quat
                 state = _state(self.check)
@@ -230,11 +253,13 @@ class AuthoringPanel:
             "colliding": f"{_dot('colliding')} **colliding**, {check.penetration_m * 1e3:.1f} mm deep",
         }
         first = f"at {self.opening.value:.1f} mm: {words[_state(check)]}"
-        fingers = "closed" if self.mode.value == "inner" else "open"
+        fingers = "closed" if self.mode.value == Mode.INNER else "open"
         if start.colliding:
-            second = (f"as the trial starts (fingers {fingers}): {_dot('colliding')} **collision**, "
-                      f"{start.penetration_m * 1e3:.1f} mm "
-                      f"> {start.limit_m * 1e3:.1f} mm: the trial would stop at once")
+            second = (
+                f"as the trial starts (fingers {fingers}): {_dot('colliding')} **collision**, "
+                f"{start.penetration_m * 1e3:.1f} mm "
+                f"> {start.limit_m * 1e3:.1f} mm: the trial would stop at once"
+            )
         else:
             second = f"as the trial starts (fingers {fingers}): {_dot('free')} no collision"
         return first + "  \n" + second
@@ -243,14 +268,19 @@ class AuthoringPanel:
 
     def authored_candidate(self) -> Candidate:
         """The authored grasp as a candidate (id -1, source manual)."""
-        return Candidate(id=MANUAL_CANDIDATE_ID, mode=self.mode.value, gripper_T_object=self.pose.inverse(),
-                         opening_m=self.opening_m, source="manual")
+        return Candidate(
+            id=MANUAL_CANDIDATE_ID,
+            mode=self.mode.value,
+            gripper_T_object=self.pose.inverse(),
+            opening_m=self.opening_m,
+            source=MANUAL,
+        )
 
-    def test_in_simulation(self, *, autoplay: bool = True):
-        """Play the authored grasp in real-time mode (the Playback tab shows it)."""
+    def test_in_simulation(self) -> TrialPlayer:
+        """Play the authored grasp in real time (the Playback tab shows it)."""
         pose = self.pose
         self.show.value = True
-        player = self.studio.playback.load(self.authored_candidate(), autoplay=autoplay)
+        player = self.play(self.authored_candidate())
         self.last_test = (pose, player)
         return player
 
@@ -259,15 +289,16 @@ class AuthoringPanel:
         if self.last_test is None:
             return None
         pose, player = self.last_test
-        result = getattr(player, "result", None)
+        result = player.result
         if result is None or not np.allclose(pose.matrix, self.pose.matrix, atol=1e-9):
             return None
         return float(result.score)
 
     def add_current(self) -> int:
         """Add the current pose to the ground truth; returns its index."""
-        self.ground_truth.add(self.pose.inverse(), mode=self.mode.value, opening_m=self.opening_m,
-                              score=self._tested_score())
+        self.ground_truth.add(
+            self.pose.inverse(), mode=self.mode.value, opening_m=self.opening_m, score=self._tested_score()
+        )
         self._update_list(select=len(self.ground_truth) - 1)
         return len(self.ground_truth) - 1
 
@@ -303,33 +334,34 @@ class AuthoringPanel:
         self._update_list()
         return done
 
-    def ground_truth_path(self):
+    def ground_truth_path(self) -> Path:
         """The file the Save and Load buttons use: the GUI's name, inside the run folder (checked)."""
-        folder = self.studio.session.folder.path
+        folder = self.context.session.folder.path
         return inside(folder, self.file_name.value, suffixes=(".xml",))
 
-    def save(self):
+    def save(self) -> Path:
         """Write the ground truth as grasps.xml (kind manual) in the run folder; returns the path."""
         path = self.ground_truth_path()
-        session = self.studio.session
+        session = self.context.session
         path.parent.mkdir(parents=True, exist_ok=True)
-        self.ground_truth.save(path, prepared=session.prepared, gripper_name=session.spec.gripper,
-                               config=session.spec.config)
+        self.ground_truth.save(
+            path, prepared=session.prepared, gripper_name=session.spec.gripper, config=session.spec.config
+        )
         return path
 
-    def load(self):
+    def load(self) -> Path:
         """Replace the list with the grasps of the file (undoable); returns the path."""
         path = self.ground_truth_path()
         self.ground_truth.load(path)
         self._update_list(select=0 if len(self.ground_truth) else None)
         return path
 
-    def _report(self, action, client, title: str) -> None:
+    def _report(self, action: Callable[[], Path], client: viser.ClientHandle | None, title: str) -> None:
         try:
             path = action()
-            self.studio.notify(title, f"{len(self.ground_truth)} grasps: {path}", client=client)
+            self.context.notify(title, f"{len(self.ground_truth)} grasps: {path}", client=client)
         except Exception as exc:
-            self.studio.error(exc, client=client)
+            self.context.error(exc, client=client)
 
     def _label(self, index: int) -> str:
         grasp = self.ground_truth.grasps[index]

@@ -14,34 +14,42 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import TYPE_CHECKING
+from typing import Callable
 
 import numpy as np
 import viser
-import viser.uplot as uplot
+from viser import uplot
 
 from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
 from graspstudio.core.geometry.transforms import invert_transform, matrix_to_quat, quat_angle
-from graspstudio.core.sim.trial import TrialResult, TrialState
+from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
 from graspstudio.core.render.visual import body_meshes, body_poses, object_contacts, world_T_body
+from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.sim.trial import TrialState
+from graspstudio.studio.context import StudioContext
+from graspstudio.studio.groundtruth import MANUAL
+from graspstudio.studio.markers import OBJECT_COLOUR
 from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
-
-if TYPE_CHECKING:
-    from graspstudio.studio.app import Studio
+from graspstudio.studio.selection import Selection
 
 SIM = "/sim"
 TEXT_INTERVAL_S = 0.1
 VIEWS = ("gripper", "world")
 CONTACT_COLOUR = (230, 30, 30)
+IDLE_TEXT = "No trial loaded: select a candidate, then **Play**."
 
 
 class PlaybackPanel:
-    """Plays one trial at a time; `player` is the current TrialPlayer (None when nothing is loaded)."""
+    """Plays one trial at a time; `player` is the current TrialPlayer (None when nothing is loaded).
 
-    def __init__(self, studio: "Studio") -> None:
-        self.studio = studio
-        gui = studio.server.gui
+    `show_static(visible)` is the app's: it hides what inspection and authoring draw while a trial plays.
+    """
+
+    def __init__(self, context: StudioContext, selection: Selection, *, show_static: Callable[[bool], None]) -> None:
+        self.context = context
+        self.selection = selection
+        self.show_static = show_static
+        gui = context.server.gui
         self.player: TrialPlayer | None = None
         self.candidate: Candidate | None = None
         self.batch_result: TrialResult | None = None
@@ -54,12 +62,14 @@ class PlaybackPanel:
         self.root: viser.FrameHandle | None = None
         self.contacts: viser.PointCloudHandle | None = None
 
-        self.title = gui.add_markdown("No trial loaded: select a candidate, then **Play**.")
+        self.title = gui.add_markdown(IDLE_TEXT)
         self.play_button = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY, color="green")
         self.play_button.on_click(lambda _: self.play())
         self.pause_button = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
         self.pause_button.on_click(lambda _: self.pause())
-        self.step_button = gui.add_button("Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="one tick (20 ms of sim time)")
+        self.step_button = gui.add_button(
+            "Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="one tick (20 ms of sim time)"
+        )
         self.step_button.on_click(lambda _: self.step())
         self.restart_button = gui.add_button("Restart", icon=viser.Icon.ROTATE)
         self.restart_button.on_click(lambda _: self.restart())
@@ -67,8 +77,12 @@ class PlaybackPanel:
         self.stop_button.on_click(lambda _: self.unload())
         self.speed = gui.add_slider("Speed", MIN_SPEED, MAX_SPEED, 0.1, 1.0, hint="times real time")
         self.speed.on_update(lambda _: self._on_speed())
-        self.view = gui.add_dropdown("View", VIEWS, initial_value="gripper",
-                                     hint="gripper: the gripper stays at the candidate's pose; world: as simulated")
+        self.view = gui.add_dropdown(
+            "View",
+            VIEWS,
+            initial_value="gripper",
+            hint="gripper: the gripper stays at the candidate's pose; world: as simulated",
+        )
         self.view.on_update(lambda _: self._place_root())
         self.show_contacts = gui.add_checkbox("Show contacts", True)
         self.status = gui.add_markdown("")
@@ -85,54 +99,77 @@ class PlaybackPanel:
             aspect=1.6,
         )
         self.result = gui.add_markdown("")
+        selection.subscribe(lambda _: self._update_idle_title())
         self.on_session()
 
     # ------------------------------------------------------------------ scene
 
     def on_session(self) -> None:
         """(Re)build the `/sim` tree for the session's scene: one node per body, meshes sent once."""
-        scene = self.studio.server.scene
-        session = self.studio.session
+        scene = self.context.server.scene
+        session = self.context.session
         model_scene = session.scene
         self.root = scene.add_frame(SIM, show_axes=False, visible=False)
         meshes = body_meshes(model_scene)
         ids = sorted({m.body for m in meshes} | {model_scene.object_body, model_scene.g_ref_body})
         self.body_ids = np.array(ids, dtype=np.int64)
-        size = float(np.max(self.studio.object_bounds()[1] - self.studio.object_bounds()[0]))
+        size = self.context.object_size()
         self.body_handles = []
         for body in ids:
             name = f"{SIM}/body_{body}"
             show_axes = body == model_scene.g_ref_body
-            self.body_handles.append(scene.add_frame(name, show_axes=show_axes, axes_length=0.4 * size,
-                                                     axes_radius=0.01 * size))
+            self.body_handles.append(
+                scene.add_frame(name, show_axes=show_axes, axes_length=0.4 * size, axes_radius=0.01 * size)
+            )
         for index, mesh in enumerate(meshes):
-            scene.add_mesh_simple(f"{SIM}/body_{mesh.body}/mesh_{index}", vertices=mesh.vertices, faces=mesh.faces,
-                                  color=mesh.rgb255, flat_shading=True)
+            scene.add_mesh_simple(
+                f"{SIM}/body_{mesh.body}/mesh_{index}",
+                vertices=mesh.vertices,
+                faces=mesh.faces,
+                color=mesh.rgb255,
+                flat_shading=True,
+            )
         obj = session.prepared.mesh
-        scene.add_mesh_simple(f"{SIM}/body_{model_scene.object_body}/object", vertices=np.asarray(obj.vertices, np.float32),
-                              faces=np.asarray(obj.faces, np.uint32), color=(120, 170, 215), side="double")
-        self.contacts = scene.add_point_cloud(f"{SIM}/contacts", points=np.zeros((1, 3), np.float32),
-                                              colors=CONTACT_COLOUR, point_size=max(0.002, 0.05 * size),
-                                              point_shape="circle", precision="float32", visible=False)
+        scene.add_mesh_simple(
+            f"{SIM}/body_{model_scene.object_body}/object",
+            vertices=np.asarray(obj.vertices, np.float32),
+            faces=np.asarray(obj.faces, np.uint32),
+            color=OBJECT_COLOUR,
+            side="double",
+        )
+        self.contacts = scene.add_point_cloud(
+            f"{SIM}/contacts",
+            points=np.zeros((1, 3), np.float32),
+            colors=CONTACT_COLOUR,
+            point_size=max(0.002, 0.05 * size),
+            point_shape="circle",
+            precision="float32",
+            visible=False,
+        )
 
     # ------------------------------------------------------------------ loading
 
-    def load(self, candidate: Candidate, *, batch_result: TrialResult | None = None, autoplay: bool = False) -> TrialPlayer:
+    def load(
+        self, candidate: Candidate, *, batch_result: TrialResult | None = None, autoplay: bool = False
+    ) -> TrialPlayer:
         """Start a trial for `candidate` (paused unless `autoplay`) and switch the view to it."""
         self.close()
-        with self.studio.lock:
-            scene = self.studio.session.scene
+        with self.context.lock:
+            scene = self.context.session.scene
             self.candidate = candidate
             self.batch_result = batch_result
             self.last_result = None
             self.frames_sent = 0
-            self.player = TrialPlayer(scene, candidate, on_frame=self._on_frame, on_done=self._on_done,
-                                      speed=float(self.speed.value))
-            self.title.content = (f"**Trial of candidate {candidate.id}** ({candidate.mode}"
-                                  f"{', ' + candidate.source if candidate.source else ''})")
+            self.player = TrialPlayer(
+                scene, candidate, on_frame=self._on_frame, on_done=self._on_done, speed=float(self.speed.value)
+            )
+            self.title.content = (
+                f"**Trial of candidate {candidate.id}** ({candidate.mode}"
+                f"{', ' + candidate.source if candidate.source else ''})"
+            )
             self.result.content = ""
             self._place_root()
-            self.studio.set_static_visible(False)
+            self.show_static(False)
             assert self.root is not None
             self.root.visible = True
             self._on_frame(self.player.state)
@@ -143,12 +180,12 @@ class PlaybackPanel:
         return self.player
 
     def load_selected(self, *, autoplay: bool = False) -> TrialPlayer | None:
-        """Load the candidate selected in the candidates panel."""
-        candidate = self.studio.candidates.selected_candidate()
+        """Load the selected candidate (with its batch result, to compare)."""
+        candidate, batch_result = self.selection.candidate, self.selection.result
         if candidate is None:
-            self.studio.notify("No candidate selected", "click a marker or use the index slider")
+            self.context.notify("No candidate selected", "click a marker or use the index slider")
             return None
-        return self.load(candidate, batch_result=self.studio.candidates.selected_result(), autoplay=autoplay)
+        return self.load(candidate, batch_result=batch_result, autoplay=autoplay)
 
     def close(self) -> None:
         """Stop the current player's thread (the view stays)."""
@@ -162,9 +199,18 @@ class PlaybackPanel:
         self.candidate = None
         if self.root is not None:
             self.root.visible = False
-        self.studio.set_static_visible(True)
-        self.title.content = "No trial loaded: select a candidate, then **Play**."
+        self.show_static(True)
         self.status.content = ""
+        self._update_idle_title()
+
+    def _update_idle_title(self) -> None:
+        """With no trial loaded, the title says what Play would play."""
+        if self.candidate is not None:
+            return
+        selected = self.selection.candidate_id
+        self.title.content = (
+            IDLE_TEXT if selected is None else f"Candidate {selected} selected: **Play** to watch its trial."
+        )
 
     # ------------------------------------------------------------------ controls
 
@@ -172,8 +218,8 @@ class PlaybackPanel:
         """Nothing loaded, or the selection moved to another candidate (an authored test stays loaded)."""
         if self.player is None or self.candidate is None:
             return True
-        selected = self.studio.candidates.selected_candidate()
-        return selected is not None and self.candidate.source != "manual" and selected.id != self.candidate.id
+        selected = self.selection.candidate
+        return selected is not None and self.candidate.source != MANUAL and selected.id != self.candidate.id
 
     def play(self) -> TrialPlayer | None:
         """Play the loaded trial (from the start when it has ended); loads the selected candidate first
@@ -216,10 +262,12 @@ class PlaybackPanel:
         candidate = state.candidate
         if self.view.value == "gripper":
             # object_T_gripper of the candidate times gripper_T_world now: g_ref stays put.
-            return candidate.object_T_gripper.matrix @ invert_transform(world_T_body(state.data, state.scene.g_ref_body))
+            return candidate.object_T_gripper.matrix @ invert_transform(
+                world_T_body(state.data, state.scene.g_ref_body)
+            )
         # The placement pose (Scene.place_object): world_T_gripper at rest times the candidate.
         world_T_object = (WORLD_T_GRIPPER_REST @ candidate.gripper_T_object).matrix
-        bounds = self.studio.object_bounds()
+        bounds = self.context.object_bounds()
         centre = 0.5 * (bounds[0] + bounds[1])
         viser_T_world = np.eye(4)
         viser_T_world[:3, 3] = centre - (world_T_object[:3, :3] @ centre + world_T_object[:3, 3])
@@ -237,12 +285,12 @@ class PlaybackPanel:
 
     def _on_frame(self, state: TrialState) -> None:
         """Stream one frame: every body's pose (atomically), contacts, and at most 10 Hz the text and plot."""
-        server = self.studio.server
+        server = self.context.server
         positions, quats = body_poses(state.data, self.body_ids)
         with self._frame_lock:
             with server.atomic():
                 self._set_root(state)
-                for handle, position, quat in zip(self.body_handles, positions, quats):
+                for handle, position, quat in zip(self.body_handles, positions, quats, strict=True):
                     handle.position = position
                     handle.wxyz = quat
                 if self.contacts is not None:
@@ -284,19 +332,7 @@ class PlaybackPanel:
         batch = self.batch_result
         if batch is not None:
             same = batch.outcome == result.outcome and abs(batch.score - result.score) < 1e-9
-            text += (f"  \nbatch result: {batch.outcome}, score {batch.score:.3f} "
-                     f"({'the same' if same else 'DIFFERENT'})")
+            text += (
+                f"  \nbatch result: {batch.outcome}, score {batch.score:.3f} ({'the same' if same else 'DIFFERENT'})"
+            )
         self.result.content = text
-
-    # ------------------------------------------------------------------ measurements
-
-    @property
-    def real_time_factor(self) -> float:
-        """Of the current stretch of playing (1.0 = on pace)."""
-        return 0.0 if self.player is None else self.player.stats.real_time_factor
-
-    @property
-    def updates_per_s(self) -> float:
-        """Pose updates per second of the current stretch of playing."""
-        return 0.0 if self.player is None else self.player.stats.updates_per_s
-

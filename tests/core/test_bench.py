@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from helpers import bar_candidate
 from mujoco import rollout
 
-from conftest import bar_candidate
 from graspstudio.core.bench.runner import engine_floor_s, trial_controls
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
 
@@ -23,8 +23,12 @@ def test_rollout_with_the_trial_controls_reproduces_the_trial(bar_scene):
         step_trial(state)
     controls = trial_controls(bar_scene, candidate, state.steps)
     states, _ = rollout.rollout(
-        model, data, initial[None], controls[None],
-        control_spec=mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED, nstep=state.steps,
+        model,
+        data,
+        initial[None],
+        controls[None],
+        control_spec=mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED,
+        nstep=state.steps,
     )
     final = np.zeros_like(initial)
     mujoco.mj_getState(model, state.data, final, spec)

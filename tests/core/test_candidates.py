@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
 from graspstudio.core.errors import InputError
+from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
 from graspstudio.core.geometry.transforms import Pose
 
 
@@ -59,7 +59,7 @@ def test_round_trip(tmp_path):
     write_candidates(path, cands)
     back = read_candidates(path)
     assert back == cands
-    for a, b in zip(cands, back):
+    for a, b in zip(cands, back, strict=True):
         assert np.allclose(a.gripper_T_object.pos, b.gripper_T_object.pos, atol=1e-12, rtol=0)
         assert np.allclose(a.gripper_T_object.quat, b.gripper_T_object.quat, atol=1e-12, rtol=0)
     assert [p.name for p in tmp_path.iterdir()] == ["c.json"]
@@ -67,7 +67,11 @@ def test_round_trip(tmp_path):
 
 def test_to_dict_leaves_out_unset_fields():
     c = Candidate(id=1, mode="inner", gripper_T_object=Pose())
-    assert c.to_dict() == {"id": 1, "mode": "inner", "gripper_T_object": {"pos": [0.0, 0.0, 0.0], "quat": [1.0, 0.0, 0.0, 0.0]}}
+    assert c.to_dict() == {
+        "id": 1,
+        "mode": "inner",
+        "gripper_T_object": {"pos": [0.0, 0.0, 0.0], "quat": [1.0, 0.0, 0.0, 0.0]},
+    }
     assert Candidate.from_dict(c.to_dict(), where="x") == c
 
 
@@ -108,9 +112,15 @@ def test_empty_candidate_list(tmp_path):
         ({"candidates": [_entry(gripper_T_object={"pos": [0, 0, 0]})]}, "missing 'quat'"),
         ({"candidates": [_entry(gripper_T_object={"pos": [0, 0], "quat": [1, 0, 0, 0]})]}, "pos must be 3 finite"),
         ({"candidates": [_entry(gripper_T_object={"pos": [0, 0, "a"], "quat": [1, 0, 0, 0]})]}, "pos must be 3 finite"),
-        ({"candidates": [_entry(gripper_T_object={"pos": [0, 0, float("nan")], "quat": [1, 0, 0, 0]})]}, "pos must be 3 finite"),
+        (
+            {"candidates": [_entry(gripper_T_object={"pos": [0, 0, float("nan")], "quat": [1, 0, 0, 0]})]},
+            "pos must be 3 finite",
+        ),
         ({"candidates": [_entry(gripper_T_object={"pos": [0, 0, 0], "quat": [1, 0, 0]})]}, "quat must be 4 finite"),
-        ({"candidates": [_entry(gripper_T_object={"pos": [0, 0, 0], "quat": [1, 0, 0, None]})]}, "quat must be 4 finite"),
+        (
+            {"candidates": [_entry(gripper_T_object={"pos": [0, 0, 0], "quat": [1, 0, 0, None]})]},
+            "quat must be 4 finite",
+        ),
         ({"candidates": [_entry(gripper_T_object={"pos": [0, 0, 0], "quat": [1, 1, 0, 0]})]}, "norm 1.41421"),
         ({"candidates": [_entry(opening_m=-0.01)]}, "'opening_m' must be a finite number >= 0"),
         ({"candidates": [_entry(antipodal="yes")]}, "'antipodal' must be true, false or null"),

@@ -11,9 +11,19 @@ from graspstudio.core.errors import ConfigError
 def test_defaults_match_the_design():
     config = Config()
     assert config.physics.timestep_s == 0.002 and config.physics.impratio == 10.0
-    assert (config.trial.close_end_s, config.trial.settle_end_s, config.trial.lift_end_s, config.trial.hold_end_s) == (0.5, 0.7, 1.7, 2.7)
+    assert (config.trial.close_end_s, config.trial.settle_end_s, config.trial.lift_end_s, config.trial.hold_end_s) == (
+        0.5,
+        0.7,
+        1.7,
+        2.7,
+    )
     assert config.trial.fall_distance_m == 0.03
-    assert (config.score.v_max_m_s, config.score.omega_max_rad_s, config.score.tau_good, config.score.tau_discovery) == (0.01, 0.2, 0.8, 0.9)
+    assert (
+        config.score.v_max_m_s,
+        config.score.omega_max_rad_s,
+        config.score.tau_good,
+        config.score.tau_discovery,
+    ) == (0.01, 0.2, 0.8, 0.9)
     assert config.object.density_kg_m3 == 1000.0 and config.object.friction == 1.0
 
 

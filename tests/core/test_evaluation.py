@@ -1,4 +1,4 @@
-"""Evaluation of a run folder (core.evaluation.evaluate) on a hand-made run: counts, times, centering, similarity, report."""
+"""Evaluation of a run folder (core.evaluation: sources, evaluate, report) on a hand-made run: counts, times, centering, similarity, report."""
 
 from __future__ import annotations
 
@@ -6,13 +6,14 @@ import json
 import math
 
 import pytest
+from helpers import bar_candidate, bundled
 
-from conftest import bar_candidate, bundled
 from graspstudio.core.errors import InputError
-from graspstudio.core.evaluation.evaluate import PLOTS, compare, comparison_rows, evaluate, write_comparison, write_report
+from graspstudio.core.evaluation.evaluate import compare, evaluate
+from graspstudio.core.evaluation.report import PLOTS, comparison_rows, write_comparison, write_report
 from graspstudio.core.formats.fileio import append_jsonl, write_json
 from graspstudio.core.formats.grasp_file import Grasp, GraspSet, write_grasps
-from graspstudio.core.geometry.objects import content_sha256
+from graspstudio.core.geometry.mesh import content_sha256
 from graspstudio.core.geometry.transforms import Pose
 
 SHIFT_Y = 0.004  # the first grasp's closing line passes this far (plus its depth) from the bar's centre
@@ -26,7 +27,7 @@ def make_run(folder, *, run_json=True, object_path=None):
     settled = bar_candidate([0.0, 0.0, -0.015], yaw_deg=2.0, id=1).gripper_T_object
     other = [bar_candidate([0.0425, 0.0, -0.015], id=2), bar_candidate([0.0, 0.0, -0.05], id=3)]
     outcomes = [("good", 0.95), ("discovery", 0.6), ("collision", None), ("no_contact", None)]
-    for candidate, (outcome, score) in zip([good, turned, *other], outcomes):
+    for candidate, (outcome, score) in zip([good, turned, *other], outcomes, strict=True):
         record = {**candidate.to_dict(), "outcome": outcome, "score": score, "score_second_half": score}
         if candidate.id == 1:
             record["settled_gripper_T_object"] = settled.to_dict()
@@ -35,22 +36,39 @@ def make_run(folder, *, run_json=True, object_path=None):
         Grasp(0, "validated", "outer", good.gripper_T_object, score=0.95, candidate_id=0, opening_m=0.02),
         Grasp(1, "discovered", "outer", settled, score=0.6, candidate_id=1, settled_gripper_T_object=settled),
     )
-    write_grasps(folder / "grasps.xml", GraspSet("bar.stl", content_sha256(bundled("bar")), "parallel_jaw", grasps,
-                                                 config={"object": {"units": "m"}}))
-    write_json(folder / "summary.json", {
-        "candidates": 4, "validated": 1, "discovered": 1,
-        "stage_wall_s": {"sample": 0.5, "validate": 1.5, "write": 0.1},
-        "time_per_candidate_s": 0.5, "time_per_validated_grasp_s": 2.0,
-    })
+    write_grasps(
+        folder / "grasps.xml",
+        GraspSet("bar.stl", content_sha256(bundled("bar")), "parallel_jaw", grasps, config={"object": {"units": "m"}}),
+    )
+    write_json(
+        folder / "summary.json",
+        {
+            "candidates": 4,
+            "validated": 1,
+            "discovered": 1,
+            "stage_wall_s": {"sample": 0.5, "validate": 1.5, "write": 0.1},
+            "time_per_candidate_s": 0.5,
+            "time_per_validated_grasp_s": 2.0,
+        },
+    )
     if run_json:
-        write_json(folder / "run.json", {"object_path": str(object_path or bundled("bar")), "gripper": "parallel_jaw",
-                                         "config": {}})
+        write_json(
+            folder / "run.json",
+            {"object_path": str(object_path or bundled("bar")), "gripper": "parallel_jaw", "config": {}},
+        )
     return folder
 
 
 def ground_truth(path, gripper_T_object):
-    write_grasps(path, GraspSet("bar.stl", "0" * 64, "parallel_jaw",
-                                tuple(Grasp(i, "manual", "outer", p) for i, p in enumerate(gripper_T_object))))
+    write_grasps(
+        path,
+        GraspSet(
+            "bar.stl",
+            "0" * 64,
+            "parallel_jaw",
+            tuple(Grasp(i, "manual", "outer", p) for i, p in enumerate(gripper_T_object)),
+        ),
+    )
     return path
 
 

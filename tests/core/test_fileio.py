@@ -7,8 +7,8 @@ import os
 
 import pytest
 
-from graspstudio.core.formats import fileio
 from graspstudio.core.errors import InputError
+from graspstudio.core.formats import fileio
 from graspstudio.core.formats.fileio import (
     append_jsonl,
     atomic_write_bytes,

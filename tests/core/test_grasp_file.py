@@ -11,9 +11,9 @@ import pytest
 from lxml import etree
 
 import graspstudio.core.formats
-from graspstudio.core.formats import fileio, grasp_file
 from graspstudio.core.config import Config
 from graspstudio.core.errors import GraspFileError
+from graspstudio.core.formats import fileio, grasp_file
 from graspstudio.core.formats.grasp_file import Grasp, GraspSet, now_iso, read_grasps, software_versions, write_grasps
 from graspstudio.core.geometry.transforms import Pose
 
@@ -41,7 +41,9 @@ def _grasp_set(n: int = 4, **overrides) -> GraspSet:
                 score_second_half=None if kind == "manual" else float(rng.uniform(0.9, 1.0)),
                 candidate_id=None if kind == "manual" else 10 + i,
                 opening_m=None if kind == "manual" else float(rng.uniform(0.01, 0.08)),
-                settled_gripper_T_object=_pose(rng) if kind == "validated" else (pose if kind == "discovered" else None),
+                settled_gripper_T_object=_pose(rng)
+                if kind == "validated"
+                else (pose if kind == "discovered" else None),
                 extra={"robustness": "0.75"} if i == 0 else {},
             )
         )
@@ -94,12 +96,15 @@ def test_round_trip_is_exact(tmp_path):
     write_grasps(path, gs)
     back = read_grasps(path)
     assert back == gs
-    for a, b in zip(gs.grasps, back.grasps):
+    for a, b in zip(gs.grasps, back.grasps, strict=True):
         for pa, pb in ((a.gripper_T_object, b.gripper_T_object), (a.object_T_gripper, b.object_T_gripper)):
             assert np.allclose(pa.pos, pb.pos, atol=1e-12, rtol=0)
             assert np.allclose(pa.quat, pb.quat, atol=1e-12, rtol=0)
     assert back.grasps[0].extra == {"robustness": "0.75"}
-    assert back.grasps[1].kind == "discovered" and back.grasps[1].settled_gripper_T_object == back.grasps[1].gripper_T_object
+    assert (
+        back.grasps[1].kind == "discovered"
+        and back.grasps[1].settled_gripper_T_object == back.grasps[1].gripper_T_object
+    )
     assert back.grasps[2].score is None and back.grasps[2].settled_gripper_T_object is None
     assert [p.name for p in tmp_path.iterdir()] == ["grasps.xml"]  # no temp file left
 
@@ -116,7 +121,7 @@ def test_config_restored_exactly_with_types(tmp_path):
         "tiny": 1e-300,
         "inf": math.inf,
         "empty": "",
-        "odd": 'tab\tnew\nline <&> "quoted" \'single\' ünïcode',
+        "odd": "tab\tnew\nline <&> \"quoted\" 'single' ünïcode",
         "numeric_text": "1.5",
     }
     gs = _grasp_set(1, config=config)
@@ -159,10 +164,14 @@ def test_object_T_gripper_is_inverse_in_file(tmp_path):
     write_grasps(path, gs)
     root = etree.parse(str(path)).getroot()
     el = root.find("grasp")
-    g = Pose.from_arrays([float(v) for v in el.find("gripper_T_object").get("pos").split()],
-                         [float(v) for v in el.find("gripper_T_object").get("quat").split()])
-    o = Pose.from_arrays([float(v) for v in el.find("object_T_gripper").get("pos").split()],
-                         [float(v) for v in el.find("object_T_gripper").get("quat").split()])
+    g = Pose.from_arrays(
+        [float(v) for v in el.find("gripper_T_object").get("pos").split()],
+        [float(v) for v in el.find("gripper_T_object").get("quat").split()],
+    )
+    o = Pose.from_arrays(
+        [float(v) for v in el.find("object_T_gripper").get("pos").split()],
+        [float(v) for v in el.find("object_T_gripper").get("quat").split()],
+    )
     assert np.allclose((g @ o).matrix, np.eye(4), atol=1e-12)
     assert root.get("frame") == "g_ref" and root.get("units") == "m" and root.get("quaternion_order") == "wxyz"
     assert root.get("version") == "1"
@@ -221,7 +230,9 @@ def test_writer_refuses_invalid_set(tmp_path):
     with pytest.raises((GraspFileError, ValueError)):
         write_grasps(path, _grasp_set(0, grasps=(nan_pose,)))
     with pytest.raises(GraspFileError):
-        write_grasps(path, _grasp_set(0, grasps=(Grasp(0, "manual", "outer", Pose()), Grasp(0, "manual", "inner", Pose()))))
+        write_grasps(
+            path, _grasp_set(0, grasps=(Grasp(0, "manual", "outer", Pose()), Grasp(0, "manual", "inner", Pose())))
+        )
     with pytest.raises(ValueError):
         write_grasps(path, _grasp_set(0, config={"s": {"k": [1, 2]}}))
     assert list(tmp_path.iterdir()) == []
@@ -280,10 +291,10 @@ def test_wrong_root(tmp_path):
         ('id="1"', 'id="0"', "unique"),
         ('id="1"', 'id="one"', "id"),
         ('score="', 'score="1.5" x_score="', "score"),
-        ('<object_T_gripper', '<wrong_T_gripper', "wrong_T_gripper"),
+        ("<object_T_gripper", "<wrong_T_gripper", "wrong_T_gripper"),
         ('pos="', 'pos="0.1 ', "pos"),
         ('quat="', 'quat="1 ', "quat"),
-        ('<software>', '<software><package name="a"/>', "version"),
+        ("<software>", '<software><package name="a"/>', "version"),
         ('type="float"', 'type="double"', "type"),
     ],
 )

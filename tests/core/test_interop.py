@@ -1,4 +1,4 @@
-"""Grasp exchange formats: isaac_grasp YAML, MultiGripperGrasp JSON, grasps.xml, npz (core.formats.interop)."""
+"""Grasp exchange formats: isaac_grasp YAML, MultiGripperGrasp JSON, grasps.xml, npz (core.formats: interop, isaac_grasp, mgg, npz)."""
 
 from __future__ import annotations
 
@@ -8,22 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from graspstudio.core.formats.candidates import Candidate, write_candidates
 from graspstudio.core.errors import GraspFileError, InputError
+from graspstudio.core.formats.candidates import Candidate, write_candidates
 from graspstudio.core.formats.grasp_file import Grasp, GraspSet, write_grasps
-from graspstudio.core.formats.interop import (
-    BASE_TO_TCP,
-    OPENING_JOINT,
-    candidate_arrays,
-    detect_format,
-    export_npz,
-    parse_base_to_tcp,
-    read_candidate_file,
-    read_grasp_source,
-    read_isaac_grasp,
-    read_mgg_json,
-    write_isaac_grasp,
-)
+from graspstudio.core.formats.imported import BASE_TO_TCP, parse_base_to_tcp
+from graspstudio.core.formats.interop import detect_format, read_candidate_file, read_grasp_source
+from graspstudio.core.formats.isaac_grasp import OPENING_JOINT, read_isaac_grasp, write_isaac_grasp
+from graspstudio.core.formats.mgg import read_mgg_json
+from graspstudio.core.formats.npz import candidate_arrays, export_npz
 from graspstudio.core.geometry.transforms import Pose, invert_transform, quat_from_axis_angle
 
 
@@ -36,9 +28,14 @@ def some_grasps(n=6, seed=0):
     rng = np.random.default_rng(seed)
     kinds = ["validated", "discovered", "manual"]
     return [
-        Grasp(id=3 * i + 1, kind=kinds[i % 3], mode="outer", gripper_T_object=random_pose(rng),
-              score=None if i % 3 == 2 else float(rng.uniform(0.8, 1.0)),
-              opening_m=None if i == 1 else float(rng.uniform(0.01, 0.08)))
+        Grasp(
+            id=3 * i + 1,
+            kind=kinds[i % 3],
+            mode="outer",
+            gripper_T_object=random_pose(rng),
+            score=None if i % 3 == 2 else float(rng.uniform(0.8, 1.0)),
+            opening_m=None if i == 1 else float(rng.uniform(0.01, 0.08)),
+        )
         for i in range(n)
     ]
 
@@ -61,7 +58,7 @@ def test_isaac_grasp_export_then_import_round_trips_poses(tmp_path):
     assert "format: isaac_grasp" in text and "format_version: 1.0" in text and "gripper_frame: g_ref" in text
     imported = read_isaac_grasp(path)
     assert [c.id for c in imported.candidates] == [g.id for g in grasps]
-    for grasp, candidate in zip(grasps, imported.candidates):
+    for grasp, candidate in zip(grasps, imported.candidates, strict=True):
         assert np.max(np.abs(candidate.object_T_gripper.matrix - grasp.object_T_gripper.matrix)) < 1e-9
         assert np.max(np.abs(candidate.gripper_T_object.matrix - grasp.gripper_T_object.matrix)) < 1e-9
         assert candidate.opening_m == grasp.opening_m
@@ -107,8 +104,11 @@ def test_isaac_grasp_in_another_gripper_frame_needs_an_offset(tmp_path):
 def test_mgg_poses_land_in_g_ref_through_the_base_to_tcp_offset(tmp_path):
     # The Franka hand at the object origin: the TCP is 0.1034 m along the hand's +z, the fingers close along its y.
     path = tmp_path / "mgg.json"
-    path.write_text(json.dumps({"gripper": "franka_panda", "object_id": "x", "pose": [[0, 0, 0, 1, 0, 0, 0]],
-                                "dofs": [[0.04, 0.04]]}))
+    path.write_text(
+        json.dumps(
+            {"gripper": "franka_panda", "object_id": "x", "pose": [[0, 0, 0, 1, 0, 0, 0]], "dofs": [[0.04, 0.04]]}
+        )
+    )
     c = read_mgg_json(path).candidates[0]
     tcp = c.object_T_gripper.matrix
     assert np.allclose(tcp[:3, 3], [0, 0, 0.1034])
@@ -122,7 +122,7 @@ def test_mgg_poses_land_in_g_ref_through_the_base_to_tcp_offset(tmp_path):
     assert imported.format == "mgg" and imported.gripper == "franka_panda" and imported.wall_time_s == 12.5
     assert imported.succeeded == (True, False, True, True)
     assert [c.id for c in imported.accepted()] == [0, 2, 3]
-    for pose, c in zip(wanted, imported.candidates):
+    for pose, c in zip(wanted, imported.candidates, strict=True):
         assert np.max(np.abs(c.object_T_gripper.matrix - pose.matrix)) < 1e-9
         assert c.mode == "outer" and c.source == "mgg:franka_panda"
 
@@ -152,13 +152,19 @@ def test_one_reader_detects_every_format(tmp_path):
     pose = random_pose(rng)
     cand = Candidate(id=7, mode="outer", gripper_T_object=pose)
     write_candidates(tmp_path / "c.json", [cand])
-    write_grasps(tmp_path / "g.xml", GraspSet("bar.stl", "0" * 64, "parallel_jaw",
-                                              (Grasp(7, "manual", "inner", pose),)))
+    write_grasps(
+        tmp_path / "g.xml", GraspSet("bar.stl", "0" * 64, "parallel_jaw", (Grasp(7, "manual", "inner", pose),))
+    )
     write_isaac_grasp(tmp_path / "i.yml", [Grasp(7, "manual", "outer", pose)], object_frame="bar")
     (tmp_path / "m.json").write_text(json.dumps(mgg_document([pose.inverse()])))
     (tmp_path / "noext").write_text((tmp_path / "i.yml").read_text())
-    expected = {"c.json": "candidates", "g.xml": "grasps_xml", "i.yml": "isaac_grasp", "m.json": "mgg",
-                "noext": "isaac_grasp"}
+    expected = {
+        "c.json": "candidates",
+        "g.xml": "grasps_xml",
+        "i.yml": "isaac_grasp",
+        "m.json": "mgg",
+        "noext": "isaac_grasp",
+    }
     for name, kind in expected.items():
         assert detect_format(tmp_path / name) == kind, name
         [c] = read_candidate_file(tmp_path / name)
@@ -185,16 +191,32 @@ ISAAC_HEAD = "format: isaac_grasp\nformat_version: 1.0\ngripper_frame: g_ref\n"
         ("bad.yaml", ISAAC_HEAD.replace("1.0", "2.0") + "grasps: {}\n", "format_version"),
         ("bad.yaml", ISAAC_HEAD + "grasps: {}\n", "non-empty mapping"),
         ("bad.yaml", ISAAC_HEAD + "grasps:\n  g:\n    orientation: {w: 1, xyz: [0, 0, 0]}\n", "missing 'position'"),
-        ("bad.yaml", ISAAC_HEAD + "grasps:\n  g:\n    position: [0, 0]\n    orientation: {w: 1, xyz: [0, 0, 0]}\n",
-         "position must be 3"),
-        ("bad.yaml", ISAAC_HEAD + "grasps:\n  g:\n    position: [0, 0, 0]\n    orientation: {w: 2, xyz: [0, 0, 0]}\n",
-         "unit quaternion"),
-        ("bad.yaml", ISAAC_HEAD + "grasps:\n  g:\n    position: [0, 0, 0]\n    orientation: [1, 0, 0, 0]\n",
-         "orientation must be"),
-        ("bad.yaml", ISAAC_HEAD + "grasps:\n  g:\n    confidence: 3\n    position: [0, 0, 0]\n"
-         "    orientation: {w: 1, xyz: [0, 0, 0]}\n", "confidence"),
-        ("bad.yaml", "format: isaac_grasp\ngrasps:\n  g: {position: [0, 0, 0], orientation: {w: 1, xyz: [0, 0, 0]}}\n",
-         "no gripper_frame"),
+        (
+            "bad.yaml",
+            ISAAC_HEAD + "grasps:\n  g:\n    position: [0, 0]\n    orientation: {w: 1, xyz: [0, 0, 0]}\n",
+            "position must be 3",
+        ),
+        (
+            "bad.yaml",
+            ISAAC_HEAD + "grasps:\n  g:\n    position: [0, 0, 0]\n    orientation: {w: 2, xyz: [0, 0, 0]}\n",
+            "unit quaternion",
+        ),
+        (
+            "bad.yaml",
+            ISAAC_HEAD + "grasps:\n  g:\n    position: [0, 0, 0]\n    orientation: [1, 0, 0, 0]\n",
+            "orientation must be",
+        ),
+        (
+            "bad.yaml",
+            ISAAC_HEAD + "grasps:\n  g:\n    confidence: 3\n    position: [0, 0, 0]\n"
+            "    orientation: {w: 1, xyz: [0, 0, 0]}\n",
+            "confidence",
+        ),
+        (
+            "bad.yaml",
+            "format: isaac_grasp\ngrasps:\n  g: {position: [0, 0, 0], orientation: {w: 1, xyz: [0, 0, 0]}}\n",
+            "no gripper_frame",
+        ),
         ("bad.json", '{"gripper": "franka_panda", "pose": [[0, 0, 0, 1, 0, 0]]}', "pose[0] must be 7"),
         ("bad.json", '{"gripper": "franka_panda", "pose": [[0, 0, 0, 1, 0, 0, 1]]}', "unit quaternion"),
         ("bad.json", '{"gripper": "franka_panda", "pose": []}', "non-empty list"),
@@ -202,7 +224,7 @@ ISAAC_HEAD = "format: isaac_grasp\nformat_version: 1.0\ngripper_frame: g_ref\n"
         ("bad.json", '{"gripper": "franka_panda", "pose": [[0, 0, 0, 1, 0, 0, 0]], "result": [7]}', "result[0]"),
         ("bad.json", '{"gripper": "franka_panda", "pose": [[0, 0, 0, 1, 0, 0, 0],', "not valid JSON"),
         ("bad.json", '{"grasps": []}', "unrecognised JSON"),
-        ("bad.json", '[1, 2]', "unrecognised JSON"),
+        ("bad.json", "[1, 2]", "unrecognised JSON"),
         ("bad.npz", "x", "does not read it back"),
     ],
 )
@@ -223,12 +245,32 @@ def test_npz_export_of_every_candidate(tmp_path):
     rng = np.random.default_rng(2)
     poses = [random_pose(rng) for _ in range(3)]
     records = [
-        {"id": 0, "mode": "outer", "gripper_T_object": poses[0].to_dict(), "opening_m": 0.02, "outcome": "good",
-         "score": 0.95, "score_second_half": 0.97},
-        {"id": 1, "mode": "outer", "gripper_T_object": poses[1].to_dict(), "outcome": "discovery", "score": 0.5,
-         "score_second_half": 0.93, "settled_gripper_T_object": poses[2].to_dict()},
-        {"id": 5, "mode": "inner", "gripper_T_object": poses[2].to_dict(), "outcome": "collision", "score": None,
-         "score_second_half": None},
+        {
+            "id": 0,
+            "mode": "outer",
+            "gripper_T_object": poses[0].to_dict(),
+            "opening_m": 0.02,
+            "outcome": "good",
+            "score": 0.95,
+            "score_second_half": 0.97,
+        },
+        {
+            "id": 1,
+            "mode": "outer",
+            "gripper_T_object": poses[1].to_dict(),
+            "outcome": "discovery",
+            "score": 0.5,
+            "score_second_half": 0.93,
+            "settled_gripper_T_object": poses[2].to_dict(),
+        },
+        {
+            "id": 5,
+            "mode": "inner",
+            "gripper_T_object": poses[2].to_dict(),
+            "outcome": "collision",
+            "score": None,
+            "score_second_half": None,
+        },
     ]
     arrays = candidate_arrays(records)
     assert arrays["object_T_gripper"].shape == (3, 4, 4)

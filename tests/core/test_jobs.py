@@ -11,9 +11,9 @@ import subprocess
 import time
 
 import pytest
-
 from cli_helpers import GRASPSTUDIO, graspstudio
-from conftest import bundled
+from helpers import bundled
+
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.formats.grasp_file import read_grasps
 
@@ -64,7 +64,9 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
 def test_resume_refuses_a_folder_of_another_run(tmp_path):
     out = tmp_path / "run"
     assert graspstudio("run", "--num", "6", "--workers", "1", "--out", out).returncode == 0
-    proc = graspstudio("run", "--num", "6", "--workers", "1", "--out", out, "--resume", "--set", "trial.fall_distance_m=0.02")
+    proc = graspstudio(
+        "run", "--num", "6", "--workers", "1", "--out", out, "--resume", "--set", "trial.fall_distance_m=0.02"
+    )
     assert proc.returncode == 2 and "cannot resume" in proc.stderr
 
 
@@ -78,7 +80,7 @@ def test_batch_over_three_objects_interrupted_and_resumed_completes_all(tmp_path
     # Kill it inside the second object's run.
     _kill_when(root / "cylinder__parallel_jaw", 3, command)
     assert not (root / "l_bracket__parallel_jaw" / "summary.json").exists()
-    proc = subprocess.run([*command, "--resume"], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([*command, "--resume"], check=False, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "already complete" in proc.stdout  # the bar was not run again
     combined = json.loads((root / "summary.json").read_text())
@@ -90,7 +92,9 @@ def test_batch_over_three_objects_interrupted_and_resumed_completes_all(tmp_path
 
 def test_batch_manifest_with_per_object_settings(tmp_path):
     manifest = tmp_path / "parts.toml"
-    manifest.write_text(f'[[objects]]\npath = "{bundled("bar")}"\nmass_kg = 0.05\n\n[[objects]]\npath = "{bundled("ring")}"\nmode = "inner"\n')
+    manifest.write_text(
+        f'[[objects]]\npath = "{bundled("bar")}"\nmass_kg = 0.05\n\n[[objects]]\npath = "{bundled("ring")}"\nmode = "inner"\n'
+    )
     root = tmp_path / "out"
     proc = graspstudio("batch", manifest, "--num", "8", "--workers", "1", "--out", root)
     assert proc.returncode == 0, proc.stderr
@@ -100,7 +104,9 @@ def test_batch_manifest_with_per_object_settings(tmp_path):
     assert bar_run["config"]["object"]["mass_kg"] == 0.05
 
 
-@pytest.mark.parametrize("text, fragment", [("[[objects]]\nunits = 'mm'\n", "needs a path"), ("nope = [", "not valid TOML")])
+@pytest.mark.parametrize(
+    "text, fragment", [("[[objects]]\nunits = 'mm'\n", "needs a path"), ("nope = [", "not valid TOML")]
+)
 def test_bad_manifest_is_one_line(tmp_path, text, fragment):
     manifest = tmp_path / "bad.toml"
     manifest.write_text(text)

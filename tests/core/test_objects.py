@@ -10,10 +10,13 @@ import pytest
 import trimesh
 from scipy.spatial import Delaunay
 
-import graspstudio.core.geometry.objects as objects
+import graspstudio.core.geometry.mesh as mesh_loading
 from graspstudio.core.config import ObjectConfig
 from graspstudio.core.errors import ObjectError
-from graspstudio.core.geometry.objects import PreparedObject, decompose, load_mesh, prepare_object
+from graspstudio.core.geometry import decomposition
+from graspstudio.core.geometry.decomposition import decompose
+from graspstudio.core.geometry.mesh import content_sha256, load_mesh
+from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets" / "objects"
 BUNDLED = ["bar", "cylinder", "ring", "l_bracket", "hex_nut"]
@@ -36,15 +39,15 @@ def _l_shape(scale: float = 0.001) -> trimesh.Trimesh:
 
 @pytest.fixture
 def spy(monkeypatch):
-    """Count calls of coacd.run_coacd (the attribute core.geometry.objects calls)."""
+    """Count calls of coacd.run_coacd (the attribute core.geometry.decomposition calls)."""
     calls = []
-    original = objects.coacd.run_coacd
+    original = decomposition.coacd.run_coacd
 
     def wrapped(*args, **kwargs):
         calls.append(kwargs)
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(objects.coacd, "run_coacd", wrapped)
+    monkeypatch.setattr(decomposition.coacd, "run_coacd", wrapped)
     return calls
 
 
@@ -72,7 +75,7 @@ def test_box_mass_from_density_in_mm(tmp_path, spy):
     v, f = obj.parts[0]
     assert v.dtype == np.float64 and f.dtype == np.int32 and v.shape[1] == 3 and f.shape[1] == 3
     assert any("convex" in line and "CoACD not needed" in line for line in obj.report)
-    assert obj.sha256 == objects.content_sha256(path) and len(obj.sha256) == 64
+    assert obj.sha256 == content_sha256(path) and len(obj.sha256) == 64
     assert obj.name == "box"
 
 
@@ -102,8 +105,10 @@ def test_explicit_units(tmp_path):
 def test_glb_scene_is_concatenated(tmp_path):
     scene = trimesh.Scene()
     scene.add_geometry(trimesh.creation.box(extents=[0.02, 0.02, 0.02]))
-    scene.add_geometry(trimesh.creation.box(extents=[0.02, 0.02, 0.02]),
-                       transform=trimesh.transformations.translation_matrix([0.05, 0, 0]))
+    scene.add_geometry(
+        trimesh.creation.box(extents=[0.02, 0.02, 0.02]),
+        transform=trimesh.transformations.translation_matrix([0.05, 0, 0]),
+    )
     path = tmp_path / "two.glb"
     path.write_bytes(scene.export(file_type="glb"))
     mesh, *_ = load_mesh(path)
@@ -164,7 +169,7 @@ def test_coacd_runs_once_then_cache_hit(tmp_path, spy):
     assert len(spy) == 1, "second run must come from the cache"
     assert any("cache hit" in line for line in second.report)
     assert len(second.parts) == len(first.parts)
-    for (v1, f1), (v2, f2) in zip(first.parts, second.parts):
+    for (v1, f1), (v2, f2) in zip(first.parts, second.parts, strict=True):
         np.testing.assert_array_equal(v1, v2)
         np.testing.assert_array_equal(f1, f2)
     # Parts stay in the object's frame: together they span the mesh's bounds.
@@ -192,7 +197,7 @@ def test_corrupt_cache_is_recomputed(tmp_path, spy):
 
 def test_default_cache_dir_follows_xdg(monkeypatch, tmp_path):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    assert objects.default_cache_dir() == tmp_path / "graspstudio" / "coacd"
+    assert decomposition.default_cache_dir() == tmp_path / "graspstudio" / "coacd"
 
 
 # --- refusals: one line, with the path -----------------------------------------------------------------
@@ -234,8 +239,10 @@ def test_unsupported_extension(tmp_path):
 def test_step_without_cascadio(tmp_path, monkeypatch):
     path = tmp_path / "part.step"
     path.write_text("ISO-10303-21;\n")
-    real = objects.importlib.util.find_spec
-    monkeypatch.setattr(objects.importlib.util, "find_spec", lambda name, *a: None if name == "cascadio" else real(name, *a))
+    real = mesh_loading.importlib.util.find_spec
+    monkeypatch.setattr(
+        mesh_loading.importlib.util, "find_spec", lambda name, *a: None if name == "cascadio" else real(name, *a)
+    )
     _assert_refused(path, "pip install cascadio")
 
 

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
+from helpers import bar_candidate, bundled
 
-from conftest import bar_candidate, bundled
 from graspstudio.core.config import Config
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec
 
@@ -21,9 +21,10 @@ def local_ray():
 def test_ray_matches_the_process_executor(local_ray):
     from graspstudio.core.run.ray_executor import RayExecutor
 
-    candidates = [bar_candidate([x, 0.0, -0.015], yaw_deg=yaw, id=i) for i, (x, yaw) in enumerate(
-        [(0.0, 0.0), (0.002, 10.0), (0.0, 25.0), (0.0425, 0.0), (0.0, -30.0)]
-    )]
+    candidates = [
+        bar_candidate([x, 0.0, -0.015], yaw_deg=yaw, id=i)
+        for i, (x, yaw) in enumerate([(0.0, 0.0), (0.002, 10.0), (0.0, 25.0), (0.0425, 0.0), (0.0, -30.0)])
+    ]
     spec = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", config=Config())
     strip = lambda r: {k: v for k, v in r.to_dict().items() if k != "wall_time_s"}  # noqa: E731
     with RayExecutor(chunk_size=2) as executor:

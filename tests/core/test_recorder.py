@@ -1,4 +1,4 @@
-"""MP4 recordings of trials (DESIGN §8, §12): read every video back and check what it shows."""
+"""MP4 recordings of trials (docs/design.md §8, §12): read every video back and check what it shows."""
 
 from __future__ import annotations
 
@@ -10,23 +10,23 @@ import sys
 import imageio.v2 as imageio
 import numpy as np
 import pytest
+from helpers import bar_candidate
 
-from conftest import bar_candidate
 from graspstudio.core.config import Config
-from graspstudio.core.run.executors import SceneSpec, SerialExecutor
 from graspstudio.core.grippers import ParallelJawGripper
-from graspstudio.core.run.pipeline import RunFolder, validate_into_folder
-from graspstudio.core.render.recorder import (
-    RecordOptions,
+from graspstudio.core.render.backend import command_renders
+from graspstudio.core.render.options import RecordOptions
+from graspstudio.core.render.overlay import overlay_layout
+from graspstudio.core.render.recording import (
     RecordingExecutor,
     bench_recording,
     default_recording_name,
-    overlay_layout,
     record_trial,
     same_result,
-    write_mp4,
 )
-from graspstudio.core.render.backend import command_renders
+from graspstudio.core.render.video import write_mp4
+from graspstudio.core.run.executors import SceneSpec, SerialExecutor
+from graspstudio.core.run.pipeline import RunFolder, validate_into_folder
 from graspstudio.core.sim.scene import build_scene
 from graspstudio.core.sim.trial import run_trial
 
@@ -57,7 +57,9 @@ def object_pixels(frame: np.ndarray, band: int) -> np.ndarray:
 @pytest.fixture(scope="module")
 def heavy_bar_scene(bar_object):
     # 5 kg against 2 x 20 N of grip at friction 1: it slides out once gravity comes on (test_trial).
-    heavy = dataclasses.replace(bar_object, mass_kg=5.0, inertia_kg_m2=bar_object.inertia_kg_m2 * (5.0 / bar_object.mass_kg))
+    heavy = dataclasses.replace(
+        bar_object, mass_kg=5.0, inertia_kg_m2=bar_object.inertia_kg_m2 * (5.0 / bar_object.mass_kg)
+    )
     return build_scene(heavy, ParallelJawGripper(), Config())
 
 
@@ -157,11 +159,14 @@ def test_recording_executor_records_the_failures_only_and_matches_plain_validati
         spec=spec, prepared=bar_object, candidates=candidates, folder=RunFolder(tmp_path / "a"), executor=executor
     )
     plain = validate_into_folder(
-        spec=spec, prepared=bar_object, candidates=candidates, folder=RunFolder(tmp_path / "b"),
+        spec=spec,
+        prepared=bar_object,
+        candidates=candidates,
+        folder=RunFolder(tmp_path / "b"),
         executor=SerialExecutor(bar_scene),
     )
     assert [r.outcome for r in plain.results] == ["good", "discovery", "no_contact"]
-    assert all(same_result(a, b) for a, b in zip(recorded.results, plain.results))
+    assert all(same_result(a, b) for a, b in zip(recorded.results, plain.results, strict=True))
     assert executor.mismatches == []
     names = sorted(p.name for p in (tmp_path / "recs").iterdir())
     assert names == ["bar__parallel_jaw__c1__discovery.mp4", "bar__parallel_jaw__c2__no_contact.mp4"]
@@ -189,11 +194,13 @@ def test_which_commands_render():
 def _python(code: str, **env: str) -> subprocess.CompletedProcess:
     environment = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     environment.update(env)
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=environment, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, check=False, text=True, env=environment, timeout=120
+    )
 
 
 def test_gl_backend_defaults_to_egl_and_respects_the_users_choice():
-    code = "import os, sys, core; print(os.environ.get('MUJOCO_GL'), 'mujoco' in sys.modules)"
+    code = "import os, sys, graspstudio.core; print(os.environ.get('MUJOCO_GL'), 'mujoco' in sys.modules)"
     assert _python(code).stdout.split() == ["egl", "False"]  # chosen, and mujoco not imported for it
     assert _python(code, MUJOCO_GL="glfw").stdout.split() == ["glfw", "False"]
 

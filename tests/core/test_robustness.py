@@ -6,26 +6,30 @@ import dataclasses
 
 import numpy as np
 import pytest
+from helpers import bar_candidate, bundled
 
-from conftest import bar_candidate, bundled
 from graspstudio.core.config import Config, ObjectConfig, RobustnessConfig
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
-from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.geometry.objects import prepare_object
-from graspstudio.core.sim.perturbation import IDENTITY, Perturbation, TrialRequest, contact_geoms, perturbed, run_request
-from graspstudio.core.run.robustness import (
-    ROBUSTNESS_JSONL,
-    draw_retrial,
-    measure_robustness,
-    parse_pose_noise,
-    robustness_stage,
+from graspstudio.core.grippers import ParallelJawGripper
+from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
+from graspstudio.core.run.retrials import draw_retrial, parse_pose_noise, retrial_request
+from graspstudio.core.run.robustness import ROBUSTNESS_JSONL, journal_retrials, robustness_stage
+from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
+from graspstudio.core.sim.perturbation import (
+    IDENTITY,
+    Perturbation,
+    TrialRequest,
+    contact_geoms,
+    perturbed,
+    run_request,
 )
 from graspstudio.core.sim.scene import build_scene
-from graspstudio.core.sim.trial import DISTURB_DIRECTIONS, run_trial
+from graspstudio.core.sim.trial import run_trial
 
 CENTRED = bar_candidate([0.0, 0.0, -0.015], id=0)
-EDGE_2MM = bar_candidate([0.0, 0.038, 0.008], id=1)  # the ~2 mm corner sliver of test_trial.py
+EDGE_2MM = bar_candidate([0.0, 0.038, 0.008], id=1)  # the ~2 mm corner sliver of test_trial.py (bad)
+NEAR_EDGE = bar_candidate([0.0, 0.035, 0.008], id=3)  # good, just: a little closer to the corner
 TILTED_25 = bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0, id=2)  # discovery
 BAR_SPEC = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", config=Config())
 
@@ -36,23 +40,46 @@ def _strip(result):
     return record
 
 
-def test_centred_grasp_is_robust_and_the_edge_sliver_is_not(bar_scene):
+def _stage(executor, scene, candidates, config: RobustnessConfig, journal):
+    """The production robustness stage over the nominal results of `candidates`."""
+    results = {c.id: run_trial(scene, c) for c in candidates}
+    spec = dataclasses.replace(BAR_SPEC, config=Config().replace(robustness=config))
+    return robustness_stage(executor=executor, spec=spec, journal=journal, candidates=candidates, results=results)
+
+
+def _journal_results(journal):
+    """Re-trial results in the journal, by (candidate id, trial), without wall times."""
+    lines = {
+        (r["id"], r["trial"]): r
+        for r in journal_retrials(journal, CENTRED.id) + journal_retrials(journal, TILTED_25.id)
+    }
+    return {key: {k: v for k, v in r.items() if k != "wall_time_s"} for key, r in lines.items()}
+
+
+def test_centred_grasp_is_robust_and_a_grasp_near_the_edge_is_not(tmp_path, bar_scene):
     config = RobustnessConfig(trials=20)  # default noise: 2 mm, 3 deg, ±30 % friction and mass
-    figures, _ = measure_robustness(SerialExecutor(bar_scene), BAR_SPEC, [CENTRED, EDGE_2MM], config)
+    candidates = [CENTRED, NEAR_EDGE, EDGE_2MM]
+    stage = _stage(SerialExecutor(bar_scene), bar_scene, candidates, config, tmp_path / ROBUSTNESS_JSONL)
+    figures = stage.figures
     assert figures[CENTRED.id].robustness >= 0.9, figures[CENTRED.id]
-    assert figures[EDGE_2MM.id].robustness <= 0.2, figures[EDGE_2MM.id]
+    assert figures[NEAR_EDGE.id].robustness <= 0.5, figures[NEAR_EDGE.id]
+    assert EDGE_2MM.id not in figures  # not a grasp: no re-trials, no figure
     assert figures[CENTRED.id].trials == 20 and len(figures[CENTRED.id].outcomes) == 20
+    assert stage.retrials_run == 40 and len(journal_retrials(tmp_path / ROBUSTNESS_JSONL, CENTRED.id)) == 20
 
 
-def test_zero_noise_gives_robustness_one_and_reproduces_the_trial_exactly(bar_scene):
+def test_zero_noise_gives_robustness_one_and_reproduces_the_trial_exactly(tmp_path, bar_scene):
     config = RobustnessConfig(trials=3, pose_noise_m=0.0, pose_noise_deg=0.0, param_noise_fraction=0.0)
     retrial = draw_retrial(CENTRED, 0, config)
     assert retrial.candidate is CENTRED and retrial.perturbation is IDENTITY
-    figures, trials = measure_robustness(SerialExecutor(bar_scene), BAR_SPEC, [CENTRED], config)
-    assert figures[CENTRED.id].robustness == 1.0
+    journal = tmp_path / ROBUSTNESS_JSONL
+    stage = _stage(SerialExecutor(bar_scene), bar_scene, [CENTRED], config, journal)
+    assert stage.figures[CENTRED.id].robustness == 1.0
     nominal = _strip(run_trial(bar_scene, CENTRED))
     assert nominal["outcome"] == "good"
-    assert all(_strip(result) == nominal for _, result in trials[CENTRED.id])  # score included, bit for bit
+    lines = journal_retrials(journal, CENTRED.id)
+    assert len(lines) == 3
+    assert all({k: line[k] for k in nominal} == nominal for line in lines)  # score included, bit for bit
 
 
 def test_a_perturbation_changes_the_trial_and_is_undone_exactly(bar_scene):
@@ -64,7 +91,10 @@ def test_a_perturbation_changes_the_trial_and_is_undone_exactly(bar_scene):
         assert np.allclose(model.geom_friction[geoms, 0], 0.5 * before[0][geoms, 0])
         assert model.body_mass[bar_scene.object_body] == 2.0 * before[1][bar_scene.object_body]
         assert bar_scene.object_weight_n == pytest.approx(2.0 * before[1][bar_scene.object_body] * 9.81)
-    assert all(np.array_equal(a, b) for a, b in zip(before, [model.geom_friction, model.body_mass, model.body_inertia]))
+    assert all(
+        np.array_equal(a, b)
+        for a, b in zip(before, [model.geom_friction, model.body_mass, model.body_inertia], strict=True)
+    )
     # A slippery, heavy bar is a different trial; afterwards the plain trial is exactly as before.
     plain = _strip(run_trial(bar_scene, TILTED_25))
     shaken = run_request(bar_scene, TrialRequest(key=0, candidate=TILTED_25, perturbation=Perturbation(0.3, 1.3)))
@@ -88,15 +118,14 @@ def test_retrials_are_seeded_and_do_not_depend_on_k():
     assert 0.7 <= min(scales) < 0.75 and 1.25 < max(scales) <= 1.3
 
 
-def test_same_seed_gives_identical_figures_with_one_and_two_workers(bar_scene):
+def test_same_seed_gives_identical_figures_with_one_and_two_workers(tmp_path, bar_scene):
     config = RobustnessConfig(trials=4, seed=3)
-    bases = [CENTRED, EDGE_2MM, TILTED_25]
-    serial, serial_trials = measure_robustness(SerialExecutor(), BAR_SPEC, bases, config)
+    candidates = [CENTRED, EDGE_2MM, TILTED_25]
+    serial = _stage(SerialExecutor(), bar_scene, candidates, config, tmp_path / "serial.jsonl")
     with ProcessExecutor(2, chunk_size=3) as executor:
-        parallel, parallel_trials = measure_robustness(executor, BAR_SPEC, bases, config)
-    assert serial == parallel
-    for cid in serial_trials:
-        assert [_strip(r) for _, r in serial_trials[cid]] == [_strip(r) for _, r in parallel_trials[cid]]
+        parallel = _stage(executor, bar_scene, candidates, config, tmp_path / "parallel.jsonl")
+    assert serial.figures == parallel.figures and set(serial.figures) == {CENTRED.id, TILTED_25.id}
+    assert _journal_results(tmp_path / "serial.jsonl") == _journal_results(tmp_path / "parallel.jsonl")
 
 
 @pytest.fixture(scope="module")
@@ -116,12 +145,16 @@ def test_disturbance_fails_a_sliver_grasp_and_passes_a_centred_one(dense_bar_sce
     assert sliver.outcome == "good", sliver.reason
     assert sliver.disturbance_passed is False
     assert {"+x", "-x"} <= set(sliver.disturbance_failed) and set(sliver.disturbance_failed) <= set(DISTURB_DIRECTIONS)
-    failed = [d for d, drift in zip(DISTURB_DIRECTIONS, sliver.disturbance_drift_m) if drift > 0.03]
+    failed = [d for d, drift in zip(DISTURB_DIRECTIONS, sliver.disturbance_drift_m, strict=True) if drift > 0.03]
     assert failed == list(sliver.disturbance_failed)
 
 
 def test_disturbance_changes_no_outcome_or_score(dense_bar_scene, bar_scene):
-    for scene, candidate in ((dense_bar_scene, bar_candidate([0.0, 0.0, 0.008])), (bar_scene, TILTED_25), (bar_scene, EDGE_2MM)):
+    for scene, candidate in (
+        (dense_bar_scene, bar_candidate([0.0, 0.0, 0.008])),
+        (bar_scene, TILTED_25),
+        (bar_scene, EDGE_2MM),
+    ):
         plain = _strip(run_trial(scene, candidate))
         pushed = _strip(run_trial(scene, candidate, disturb=True))
         for key in ("steps", "disturbance_passed", "disturbance_failed", "disturbance_drift_m"):
@@ -146,7 +179,9 @@ def test_robustness_stage_resumes_without_redoing_retrials(tmp_path, bar_scene):
     journal = tmp_path / ROBUSTNESS_JSONL
 
     def stage(spec):
-        return robustness_stage(executor=Counting(bar_scene), spec=spec, journal=journal, candidates=candidates, results=results)
+        return robustness_stage(
+            executor=Counting(bar_scene), spec=spec, journal=journal, candidates=candidates, results=results
+        )
 
     reference = stage(spec)
     assert Counting.requests == 6 and set(reference.figures) == {CENTRED.id, TILTED_25.id}  # grasps only
@@ -167,43 +202,48 @@ def test_robustness_stage_resumes_without_redoing_retrials(tmp_path, bar_scene):
 
 @pytest.mark.parametrize(
     "text, expected",
-    [("2mm,3deg", (0.002, 3.0)), ("0.002m,0.05rad", (0.002, np.degrees(0.05))), ("0mm,0deg", (0.0, 0.0)), (" 1.5mm , 2deg ", (0.0015, 2.0))],
+    [
+        ("2mm,3deg", (0.002, 3.0)),
+        ("0.002m,0.05rad", (0.002, np.degrees(0.05))),
+        ("0mm,0deg", (0.0, 0.0)),
+        (" 1.5mm , 2deg ", (0.0015, 2.0)),
+    ],
 )
 def test_pose_noise_parses_with_units(text, expected):
     assert parse_pose_noise(text) == pytest.approx(expected)
 
 
-@pytest.mark.parametrize("text", ["2,3", "2mm", "2mm,3deg,1", "3deg,2mm", "2cm,3deg", "-2mm,3deg", "2mm,3", "nanmm,3deg", ""])
+@pytest.mark.parametrize(
+    "text", ["2,3", "2mm", "2mm,3deg,1", "3deg,2mm", "2cm,3deg", "-2mm,3deg", "2mm,3", "nanmm,3deg", ""]
+)
 def test_bad_pose_noise_is_a_one_line_config_error(text):
     with pytest.raises(ConfigError, match="--pose-noise must be LENGTH,ANGLE") as info:
         parse_pose_noise(text)
     assert "\n" not in str(info.value)
 
 
-def test_ray_gives_the_same_figures():
+def test_ray_gives_the_same_figures(tmp_path, bar_scene):
     ray = pytest.importorskip("ray", reason="Ray is not installed: pip install 'graspstudio[ray]'")
     from graspstudio.core.run.ray_executor import RayExecutor
 
     config = RobustnessConfig(trials=3, seed=3)
-    bases = [CENTRED, EDGE_2MM]
-    serial, serial_trials = measure_robustness(SerialExecutor(), BAR_SPEC, bases, config)
+    candidates = [CENTRED, TILTED_25]
+    serial = _stage(SerialExecutor(), bar_scene, candidates, config, tmp_path / "serial.jsonl")
     joined = ray.is_initialized()
     with RayExecutor(num_cpus=2, chunk_size=2) as executor:
-        on_ray, ray_trials = measure_robustness(executor, BAR_SPEC, bases, config)
+        on_ray = _stage(executor, bar_scene, candidates, config, tmp_path / "ray.jsonl")
     assert ray.is_initialized() == joined  # a local Ray it started is shut down again
-    assert on_ray == serial
-    assert {cid: [_strip(r) for _, r in t] for cid, t in ray_trials.items()} == {
-        cid: [_strip(r) for _, r in t] for cid, t in serial_trials.items()
-    }
+    assert on_ray.figures == serial.figures
+    assert _journal_results(tmp_path / "ray.jsonl") == _journal_results(tmp_path / "serial.jsonl")
 
 
 def test_a_journalled_retrial_replays_to_the_same_result(tmp_path, bar_scene):
-    from graspstudio.core.run.robustness import journal_retrials, retrial_request
-
     spec = dataclasses.replace(BAR_SPEC, config=Config().replace(robustness=RobustnessConfig(trials=2)))
     journal = tmp_path / ROBUSTNESS_JSONL
     results = {TILTED_25.id: run_trial(bar_scene, TILTED_25)}
-    robustness_stage(executor=SerialExecutor(bar_scene), spec=spec, journal=journal, candidates=[TILTED_25], results=results)
+    robustness_stage(
+        executor=SerialExecutor(bar_scene), spec=spec, journal=journal, candidates=[TILTED_25], results=results
+    )
     lines = journal_retrials(journal, TILTED_25.id)
     assert [line["trial"] for line in lines] == [0, 1]
     for line in lines:

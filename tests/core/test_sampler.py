@@ -8,15 +8,16 @@ from collections import Counter
 import numpy as np
 import pytest
 import trimesh
+from helpers import bundled
 
-from conftest import bundled
 from graspstudio.core.config import Config, ObjectConfig, SamplerConfig
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.grippers import ParallelJawGripper, ParallelJawParams
 from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.geometry.transforms import transform_points
+from graspstudio.core.grippers import ParallelJawGripper, ParallelJawParams
+from graspstudio.core.sampling.dedupe import dedupe, symmetric_angle
 from graspstudio.core.sampling.sampler import SampleResult, sample_candidates
 from graspstudio.core.sim.scene import build_scene
-from graspstudio.core.geometry.transforms import transform_points
 from graspstudio.core.sim.trial import run_trial, start_trial
 
 BUNDLED = ("bar", "cylinder", "ring", "l_bracket", "hex_nut")
@@ -114,6 +115,16 @@ def test_same_seed_same_candidates_other_seed_others(objects):
 # --- geometry ------------------------------------------------------------------------------------
 
 
+def test_a_half_turn_about_the_approach_is_a_duplicate():
+    turned = np.diag([-1.0, -1.0, 1.0])  # 180 deg about the approach (+z): the same two-finger grasp
+    c, s = math.cos(math.radians(30.0)), math.sin(math.radians(30.0))
+    other = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    assert symmetric_angle(np.eye(3), turned) == pytest.approx(0.0, abs=1e-7)
+    assert symmetric_angle(np.eye(3), other) == pytest.approx(math.radians(30.0))
+    kept = dedupe(np.stack([np.eye(3), turned, other]), np.zeros((3, 3)), 0.003, math.radians(10.0))
+    assert list(kept) == [0, 2]
+
+
 def test_object_wider_than_the_gripper_gives_no_candidates(tmp_path):
     path = tmp_path / "cube150.stl"
     path.write_bytes(trimesh.creation.box(extents=[0.15, 0.15, 0.15]).export(file_type="stl"))
@@ -163,8 +174,9 @@ def test_inner_candidates_on_the_ring_sit_in_the_hole_and_hold(objects, scenes):
     t, w, length = FINGERS.finger_thickness_m, 0.5 * FINGERS.finger_width_m, FINGERS.finger_length_m
     # The closed finger pair's four long edges, from the palm to the tips, in g_ref.
     z = np.linspace(-length, 0.0, 91)
-    edges = np.concatenate([np.stack([np.full_like(z, sx * t), np.full_like(z, sy * w), z], axis=1)
-                            for sx in (-1, 1) for sy in (-1, 1)])
+    edges = np.concatenate(
+        [np.stack([np.full_like(z, sx * t), np.full_like(z, sy * w), z], axis=1) for sx in (-1, 1) for sy in (-1, 1)]
+    )
     tips = edges[edges[:, 2] == 0.0]
     for c in result.candidates:
         assert c.mode == "inner"

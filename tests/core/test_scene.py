@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+from helpers import bar_candidate
 
-from conftest import bar_candidate
+from graspstudio.core.geometry.transforms import Pose, transform_points
 from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
 from graspstudio.core.sim.scene import OBJECT_BODY
-from graspstudio.core.geometry.transforms import Pose, transform_points
 
 
 def test_object_is_placed_at_world_T_gripper_times_gripper_T_object(bar_scene):

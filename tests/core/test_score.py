@@ -1,4 +1,4 @@
-"""The score arithmetic of DESIGN §6."""
+"""The score arithmetic of docs/design.md §6."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from graspstudio.core.config import ScoreConfig
-from graspstudio.core.sim.score import classify, score_motion
 from graspstudio.core.geometry.transforms import quat_from_axis_angle
+from graspstudio.core.sim.score import classify, score_motion
 from graspstudio.core.vocabulary import Outcome
 
 DT = 0.02

@@ -1,4 +1,4 @@
-"""Grasp similarity S, coverage/precision and centering (DESIGN §10), against hand-computed values."""
+"""Grasp similarity S, coverage/precision and centering (docs/design.md §10), against hand-computed values."""
 
 from __future__ import annotations
 
@@ -42,8 +42,10 @@ def test_similarity_is_symmetric_in_its_arguments():
     a, b = random_grasps(7, 1), random_grasps(4, 2)
     for symmetric in (True, False):
         assert np.allclose(similarity_matrix(a, b, symmetric=symmetric), similarity_matrix(b, a, symmetric=symmetric).T)
-        assert np.allclose(similarity(a.positions[:4], a.quats[:4], b.positions, b.quats, symmetric=symmetric),
-                           similarity(b.positions, b.quats, a.positions[:4], a.quats[:4], symmetric=symmetric))
+        assert np.allclose(
+            similarity(a.positions[:4], a.quats[:4], b.positions, b.quats, symmetric=symmetric),
+            similarity(b.positions, b.quats, a.positions[:4], a.quats[:4], symmetric=symmetric),
+        )
 
 
 def test_a_grasp_and_its_180_degree_twin_about_the_approach_axis_are_the_same():

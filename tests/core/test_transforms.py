@@ -7,7 +7,9 @@ import numpy as np
 from graspstudio.core.geometry.transforms import (
     Pose,
     invert_transform,
+    matrix_to_pose,
     matrix_to_quat,
+    pose_to_matrix,
     quat_angle,
     quat_from_axis_angle,
     quat_multiply,
@@ -40,3 +42,24 @@ def test_quat_angle_ignores_sign():
     q = quat_from_axis_angle(np.array([0, 1.0, 0]), 0.5)
     assert abs(quat_angle(q, -q)) < 1e-7
     assert abs(quat_angle(q, np.array([1.0, 0, 0, 0])) - 0.5) < 1e-9
+
+
+def test_quat_multiply_is_the_hamilton_product():
+    q1 = quat_from_axis_angle(np.array([0, 0, 1.0]), np.pi / 2)
+    q2 = quat_from_axis_angle(np.array([1.0, 0, 0]), np.pi / 2)
+    w1, v1, w2, v2 = q1[0], q1[1:], q2[0], q2[1:]
+    expected = np.concatenate([[w1 * w2 - v1 @ v2], w1 * v2 + w2 * v1 + np.cross(v1, v2)])
+    assert np.allclose(quat_multiply(q1, q2), expected, atol=1e-15)
+
+
+def test_stacks_of_transforms_broadcast():
+    rng = np.random.default_rng(1)
+    quats = rng.normal(size=(2, 3, 4))
+    quats /= np.linalg.norm(quats, axis=-1, keepdims=True)
+    positions = rng.normal(size=(2, 3, 3))
+    a_T_b = pose_to_matrix(positions, quats)
+    assert a_T_b.shape == (2, 3, 4, 4)
+    assert np.allclose(invert_transform(a_T_b) @ a_T_b, np.eye(4), atol=1e-12)
+    pos, quat = matrix_to_pose(a_T_b)
+    assert np.allclose(pos, positions) and np.all(quat[..., 0] >= 0)
+    assert np.allclose(np.abs(np.sum(quat * quats, axis=-1)), 1.0)

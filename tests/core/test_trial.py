@@ -1,13 +1,19 @@
-"""The trial in real MuJoCo physics: the meaning of each outcome (DESIGN §5, §6)."""
+"""The trial in real MuJoCo physics: the meaning of each outcome (docs/design.md §5, §6)."""
 
 from __future__ import annotations
 
-import numpy as np
+import itertools
 
-from conftest import bar_candidate
+import numpy as np
+import pytest
+from helpers import bar_candidate
+
 from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.sim.trial import run_trial, start_trial, step_trial, trial_result
 from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.grippers.base import CTRL_CLOSED
+from graspstudio.core.sim.schedule import Schedule
+from graspstudio.core.sim.trial import run_trial, start_trial, step_trial, trial_result
+from graspstudio.core.vocabulary import Phase
 
 # Finger pads span z in [-45, 0] mm and y in [-10, 10] mm of g_ref; the bar is 60 x 20 x 20 mm.
 CENTRED = bar_candidate([0.0, 0.0, -0.015])
@@ -91,10 +97,31 @@ def test_too_heavy_object_falls_and_the_trial_stops_early(bar_object):
     from graspstudio.core.grippers import ParallelJawGripper
     from graspstudio.core.sim.scene import build_scene
 
-    heavy = dataclasses.replace(bar_object, mass_kg=5.0, inertia_kg_m2=bar_object.inertia_kg_m2 * (5.0 / bar_object.mass_kg))
+    heavy = dataclasses.replace(
+        bar_object, mass_kg=5.0, inertia_kg_m2=bar_object.inertia_kg_m2 * (5.0 / bar_object.mass_kg)
+    )
     scene = build_scene(heavy, ParallelJawGripper(), Config())
     result = run_trial(scene, CENTRED)
     assert result.outcome == "fall", result.reason
     assert result.score == 0.0
     assert scene.config.trial.settle_end_s < result.end_time_s < scene.config.trial.hold_end_s
     assert result.max_drift_m > scene.config.trial.fall_distance_m
+
+
+def test_schedule_closes_then_lifts_with_the_phases_in_order(bar_scene):
+    schedule = Schedule.from_scene(bar_scene)
+    order = list(Phase)
+    for inner in (False, True):
+        table = schedule.ticks(inner=inner)
+        phases, fingers, lifts, floating = zip(*table, strict=True)
+        assert [order.index(p) for p in phases] == sorted(order.index(p) for p in phases)
+        closing = fingers if not inner else tuple(CTRL_CLOSED - f for f in fingers)
+        assert all(a <= b for a, b in itertools.pairwise(closing))  # a ramp: outer closes, inner opens
+        assert closing[schedule.close_end - 1] == CTRL_CLOSED
+        assert all(lift == 0.0 for lift in lifts[: schedule.settle_end])
+        assert lifts[-1] == pytest.approx(bar_scene.config.trial.lift_height_m)
+        assert all(floating[: schedule.settle_end]) and not any(floating[schedule.settle_end :])
+    # The disturbance test appends six pushes after the hold, and nothing before it changes.
+    pushed = Schedule.from_scene(bar_scene, disturb=True)
+    assert pushed.disturb_end == pushed.hold_end + 6 * pushed.disturb_ticks > pushed.hold_end
+    assert pushed.ticks(inner=False) == schedule.ticks(inner=False)

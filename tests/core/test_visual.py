@@ -6,10 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 import trimesh
+from helpers import bar_candidate
 
-from conftest import bar_candidate
 from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle, transform_points
-from graspstudio.core.sim.trial import start_trial
 from graspstudio.core.render.visual import (
     GraspProbe,
     approach_pose,
@@ -22,6 +21,7 @@ from graspstudio.core.render.visual import (
     ray_cast,
     world_T_body,
 )
+from graspstudio.core.sim.trial import start_trial
 
 
 def test_body_meshes_cover_the_gripper_geoms_in_world(bar_scene):
@@ -84,7 +84,7 @@ def test_marker_mesh_and_vectorised_inverse(bar_scene):
     assert vertices[:, 0].max() > 0.5 * fingers.max_opening_m  # fingers outside the opening
     poses = [Pose.from_arrays([0.01, 0.02, -0.03], quat_from_axis_angle(np.array([0.3, 1.0, 0.2]), 0.7)), Pose()]
     positions, quats = object_T_gripper_arrays(poses)
-    for pose, p, q in zip(poses, positions, quats):
+    for pose, p, q in zip(poses, positions, quats, strict=True):
         assert np.allclose(Pose.from_arrays(p, q).matrix, pose.inverse().matrix, atol=1e-12)
     empty = object_T_gripper_arrays([])
     assert empty[0].shape == (0, 3) and empty[1].shape == (0, 4)

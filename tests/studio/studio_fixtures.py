@@ -13,7 +13,7 @@ import pytest
 
 pytest.importorskip("viser")
 
-from conftest import bar_candidate, bundled  # noqa: E402
+from helpers import bar_candidate, bundled  # noqa: E402
 
 # (position of the bar's centre in g_ref, extra yaw): good, discovery, collision, no_contact, good, good.
 SMALL_SET = [

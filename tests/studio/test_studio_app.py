@@ -11,11 +11,12 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from conftest import bundled
+from helpers import bundled
+from studio_fixtures import free_port, make_studio, small_candidates
+
 from graspstudio.core.run.executors import SerialExecutor
 from graspstudio.core.run.pipeline import validate_into_folder
 from graspstudio.studio.app import Studio, open_session
-from studio_fixtures import free_port, make_studio, small_candidates
 
 
 def test_serves_the_client_on_localhost(tmp_path):
@@ -31,7 +32,7 @@ def test_serves_the_client_on_localhost(tmp_path):
         assert 1.0 < distance / np.max(bounds[1] - bounds[0]) < 5.0  # framed on the object
         assert studio.grid_handle.position[2] < bounds[0][2]  # the ground grid is below the object
         assert studio.object_handle.visible and len(studio.object_handle.vertices) == len(studio.prepared.mesh.vertices)
-        studio.notify("hello", "nobody is connected")  # harmless without tabs
+        studio.context.notify("hello", "nobody is connected")  # harmless without tabs
     finally:
         studio.stop()
     with socket.socket() as s, pytest.raises(ConnectionRefusedError):  # nobody listens any more
@@ -42,23 +43,28 @@ def test_a_run_folder_opens_with_its_results(tmp_path):
     session = open_session(bundled("bar"), out_root=tmp_path)
     candidates = small_candidates()
     session.save_candidates(candidates)
-    validate_into_folder(spec=session.spec, prepared=session.prepared, candidates=candidates, folder=session.folder,
-                         executor=SerialExecutor(session.scene))
+    validate_into_folder(
+        spec=session.spec,
+        prepared=session.prepared,
+        candidates=candidates,
+        folder=session.folder,
+        executor=SerialExecutor(session.scene),
+    )
     studio = Studio(source=session.folder.path, port=free_port(), workers=1)
     try:
         assert studio.out_root == tmp_path
         assert studio.candidates.set.counts()["good"] == 3 and len(studio.candidates.rows) == 6
         # Loading from the GUI: the run folder list and the Load button.
-        studio.candidates.refresh_run_folders()
-        assert studio.candidates.run_folders.options == ("bar__parallel_jaw",)
+        studio.sources.refresh_run_folders()
+        assert studio.sources.run_folders.options == ("bar__parallel_jaw",)
         other = make_studio(tmp_path)
         try:
             assert len(other.candidates.set) == 6  # the same run folder, found by object and gripper
             other.candidates.set_candidates([])
-            other.candidates.load_run("bar__parallel_jaw")
+            other.sources.load_run("bar__parallel_jaw")
             assert other.candidates.set.counts()["good"] == 3
             with pytest.raises(Exception, match="not a run folder"):
-                other.candidates.load_run("../../etc")
+                other.sources.load_run("../../etc")
         finally:
             other.stop()
     finally:
@@ -76,6 +82,7 @@ def test_switching_sessions_rebuilds_every_panel(tmp_path):
         assert studio.playback.player is None and studio.object_handle.visible
         assert studio.prepared.name == "cylinder" and len(studio.candidates.set) == 0
         assert studio.authoring.probe.scene is cylinder.scene
-        assert "cylinder" in studio.candidates.info.content
+        assert "cylinder" in studio.sources.info.content
+        assert studio.selection.candidate is None  # the old session's selection is gone
     finally:
         studio.stop()

@@ -8,12 +8,13 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from conftest import bar_candidate
+from helpers import bar_candidate
+from studio_fixtures import FakeClickEvent, make_studio, wait_for
+
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.core.geometry.transforms import Pose
 from graspstudio.studio.panels.authoring import GHOST_COLOURS
-from studio_fixtures import FakeClickEvent, make_studio, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +40,7 @@ def test_click_on_the_object_snaps_the_tcp_with_inward_approach(studio):
     panel = studio.authoring
     panel.show.value = True
     panel.depth.value = 0.0
-    panel._on_object_click(FakeClickEvent(ray_origin=(0.5, 0.004, 0.003), ray_direction=(-1.0, 0.0, 0.0)))
+    panel.on_object_click(FakeClickEvent(ray_origin=(0.5, 0.004, 0.003), ray_direction=(-1.0, 0.0, 0.0)))
     pose = panel.pose
     assert np.allclose(pose.pos, [0.03, 0.004, 0.003], atol=1e-6)  # the bar's +x end face
     assert np.allclose(pose.matrix[:3, 2], [-1.0, 0.0, 0.0])  # approach along the inward normal
@@ -50,7 +51,7 @@ def test_click_on_the_object_snaps_the_tcp_with_inward_approach(studio):
     assert panel.snap_to((0.0, 0.5, 0.5), (0.0, 0.0, -1.0)) is None  # missed: nothing moves
     assert np.allclose(panel.pose.matrix, before.matrix)
     panel.snap.value = False
-    panel._on_object_click(FakeClickEvent(ray_origin=(0.5, 0.0, 0.0), ray_direction=(-1.0, 0.0, 0.0)))
+    panel.on_object_click(FakeClickEvent(ray_origin=(0.5, 0.0, 0.0), ray_direction=(-1.0, 0.0, 0.0)))
     assert np.allclose(panel.pose.matrix, before.matrix)  # snapping switched off
     panel.snap.value = True
 

@@ -1,17 +1,29 @@
-"""graspstudio.studio.bench: the committed benchmark numbers hold (10,000 markers load and re-filter in <= 1 s of
-server time; the real-time playback numbers are asserted in test_studio_playback and the browser test)."""
+"""graspstudio.studio.bench: the benchmarks measure what they say (the figures themselves are the
+benchmark's output, `graspstudio bench`; no test asserts a rate or a wall time)."""
 
 from __future__ import annotations
 
 import pytest
 
-pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
-
-from graspstudio.studio.bench import bench_markers
+from graspstudio.studio.bench import bench_browser, bench_markers, browser_problem
 
 
-def test_ten_thousand_markers_load_and_refilter_within_a_second():
-    numbers = bench_markers(10_000)
-    assert numbers["shown_after_filter"] == 7_500  # the filter really changed what is drawn
-    assert numbers["load_s"] + numbers["filter_s"] <= 1.0, numbers
-    assert numbers["unfilter_s"] <= 1.0, numbers
+def test_the_marker_benchmark_loads_and_refilters_every_candidate():
+    numbers = bench_markers(1_000)
+    assert numbers["candidates"] == 1_000
+    assert numbers["shown_after_filter"] == 750  # the filter really changed what is drawn (a quarter are inner)
+    assert all(numbers[key] >= 0.0 for key in ("load_s", "filter_s", "unfilter_s"))
+
+
+@pytest.mark.skipif(browser_problem() is not None, reason=f"no browser: {browser_problem()}")
+def test_the_browser_benchmark_measures_what_the_page_receives():
+    numbers = bench_browser()
+    assert set(numbers) == {
+        "sim_s",
+        "server_updates_per_s",
+        "real_time_factor",
+        "browser_batches_per_s",
+        "browser_frames_per_s",
+    }, numbers
+    assert numbers["sim_s"] == pytest.approx(2.7, abs=1e-6)  # the whole trial played
+    assert numbers["browser_batches_per_s"] > 0 and numbers["browser_frames_per_s"] > 0

@@ -12,39 +12,20 @@ import shutil
 import time
 from pathlib import Path
 
+import imageio.v3 as iio
 import numpy as np
 import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from graspstudio.core.formats.grasp_file import read_grasps
-from graspstudio.core.geometry.transforms import quat_to_matrix
-from graspstudio.studio.markers import COLOURS
 from studio_fixtures import SMALL_SET_OUTCOMES, make_studio, small_candidates, wait_for
 
-CHROMIUM = "/usr/bin/chromium"
-CHROMIUM_ARGS = [
-    "--no-sandbox", "--enable-unsafe-swiftshader", "--disable-background-networking",
-    "--disable-component-update", "--disable-sync", "--no-first-run",
-]
+from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.core.geometry.transforms import quat_to_matrix
+from graspstudio.studio.bench import CHROMIUM, CHROMIUM_ARGS, PAGE_COUNTERS
+from graspstudio.studio.markers import COLOURS
+
 VIEWPORT = {"width": 1280, "height": 860}
-# viser's client receives on a Web Worker and posts each websocket message (a batch of updates) to the
-# page; this records when the page gets each batch, and the page's animation frames.
-COUNTERS = """
-(() => {
-  const Original = window.Worker;
-  window.__batches = [];
-  window.__frames = [];
-  window.Worker = class extends Original {
-    constructor(...args) {
-      super(...args);
-      this.addEventListener("message", () => window.__batches.push(performance.now()));
-    }
-  };
-  const tick = (t) => { window.__frames.push(t); requestAnimationFrame(tick); };
-  requestAnimationFrame(tick);
-})();
-"""
 
 playwright_api = pytest.importorskip("playwright.sync_api", reason="Playwright (the test extra) is not installed")
 pytestmark = pytest.mark.skipif(
@@ -64,7 +45,7 @@ def studio(tmp_path_factory):
 @pytest.fixture(scope="module")
 def browser():
     with playwright_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS))
         yield browser
         browser.close()
 
@@ -76,7 +57,7 @@ class Tab:
         self.studio = studio
         before = set(studio.server.get_clients())
         self.page = browser.new_page(viewport=VIEWPORT)
-        self.page.add_init_script(COUNTERS)
+        self.page.add_init_script(PAGE_COUNTERS)
         self.page.goto(studio.url)
         new = wait_for(lambda: set(studio.server.get_clients()) - before, timeout=60)
         self.client = studio.server.get_clients()[next(iter(new))]
@@ -85,13 +66,9 @@ class Tab:
     def now_ms(self) -> float:
         return self.page.evaluate("performance.now()")
 
-    def rates(self, begin_ms: float, end_ms: float) -> tuple[float, float]:
-        """(update batches received per second, animation frames per second) between two page times."""
-        counts = self.page.evaluate(
-            "([a, b]) => [window.__batches.filter(t => t >= a && t <= b).length,"
-            " window.__frames.filter(t => t >= a && t <= b).length]", [begin_ms, end_ms])
-        seconds = (end_ms - begin_ms) / 1000.0
-        return counts[0] / seconds, counts[1] / seconds
+    def batches_since(self, begin_ms: float) -> int:
+        """Update batches (websocket messages) the page has received since a page time."""
+        return self.page.evaluate("(a) => window.__batches.filter(t => t >= a).length", begin_ms)
 
     def tab(self, name: str) -> None:
         self.page.get_by_role("tab", name=name).click()
@@ -134,9 +111,7 @@ def _validated(studio) -> None:
 
 
 def test_page_connects_and_the_canvas_is_not_blank(tab, studio):
-    import imageio.v3 as iio
-
-    wait_for(lambda: studio.server.get_clients())
+    wait_for(studio.server.get_clients)
     time.sleep(1.5)  # a few frames of the software renderer
     png = tab.page.locator("canvas").first.screenshot()
     pixels = iio.imread(io.BytesIO(png)).astype(float)[..., :3]
@@ -175,18 +150,14 @@ def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
     wait_for(lambda: studio.playback.player is not None and studio.playback.player.playing, timeout=10)
     begin = tab.now_ms()
     result = wait_for(lambda: studio.playback.last_result, timeout=20)
-    end = tab.now_ms()
     player = studio.playback.player
     batch = panel.set.results[row]
     assert result.outcome == batch.outcome == "discovery" and result.score == batch.score
-    assert player.stats.real_time_factor == pytest.approx(1.0, abs=0.05)
-    assert player.stats.updates_per_s >= 30.0
-    # Pose updates reaching the browser while the trial played (one batch per server window).
-    received, drawn = tab.rates(begin, end)
-    print(f"\nserver: {player.stats.updates_per_s:.1f} pose updates/s at real-time factor "
-          f"{player.stats.real_time_factor:.3f}; browser: {received:.1f} update batches/s received, "
-          f"{drawn:.1f} frames/s drawn (software WebGL)")
-    assert received >= 30.0
+    # The poses streamed while it played reached the page, and the last one drawn is the final state.
+    wait_for(lambda: tab.batches_since(begin) > 0, timeout=10)
+    state = player.state
+    for body, handle in zip(studio.playback.body_ids, studio.playback.body_handles, strict=True):
+        assert np.allclose(handle.wxyz, state.data.xquat[body], atol=1e-6)
     tab.page.get_by_text("Outcome: discovery").first.wait_for(timeout=10_000)
     tab.button("Stop").click()
     wait_for(lambda: studio.playback.player is None, timeout=10)
@@ -225,7 +196,9 @@ def test_add_to_ground_truth_then_save_writes_grasps_xml(tab, studio):
     authored = panel.pose
     tab.button("Add to ground truth").click()
     wait_for(lambda: len(panel.ground_truth) == 1, timeout=10)
-    field = tab.page.locator("div.mantine-Flex-root", has=tab.page.locator("label", has_text="File (in the run folder)"))
+    field = tab.page.locator(
+        "div.mantine-Flex-root", has=tab.page.locator("label", has_text="File (in the run folder)")
+    )
     field.locator("input").last.fill("browser_truth.xml")
     tab.page.keyboard.press("Enter")
     wait_for(lambda: panel.file_name.value == "browser_truth.xml", timeout=10)

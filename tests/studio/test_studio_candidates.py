@@ -10,11 +10,12 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from conftest import bundled
+from helpers import bundled
+from studio_fixtures import SMALL_SET_OUTCOMES, FakeClickEvent, make_studio, small_candidates, wait_for
+
 from graspstudio.core.errors import InputError, ObjectError
 from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.studio.markers import COLOURS
-from studio_fixtures import SMALL_SET_OUTCOMES, FakeClickEvent, make_studio, small_candidates, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -71,10 +72,10 @@ def test_select_by_slider_and_by_marker_click(studio):
     panel.outcome_boxes["good"].value = False  # shown: rows 1, 2, 3
     try:
         panel.index_slider.value = 1
-        assert panel.selected_row == 2 and panel.selected_candidate().id == 2
+        assert panel.selected_row == 2 and studio.selection.candidate.id == 2
         assert "Candidate 2" in panel.details.content
         panel._on_marker_click(FakeClickEvent(instance_index=2))  # instance 2 of the shown markers
-        assert panel.selected_row == 3 and panel.index_slider.value == 2
+        assert panel.selected_row == 3 and panel.index_slider.value == 2 and studio.selection.candidate_id == 3
         assert np.allclose(panel.selected_frame.position, panel.set.positions[3])
         panel._on_marker_click(FakeClickEvent(instance_index=None))  # not a marker instance: ignored
         assert panel.selected_row == 3
@@ -85,25 +86,25 @@ def test_select_by_slider_and_by_marker_click(studio):
 
 
 def test_generate_with_gui_parameters(studio):
-    panel = studio.candidates
-    panel.num_samples.value = 30
-    panel.max_candidates.value = 7
-    panel.seed.value = 3
-    n = panel.generate()
-    assert 0 < n <= 7 and len(panel.set) == n and panel.selected_row is None
+    sources, panel = studio.sources, studio.candidates
+    sources.num_samples.value = 30
+    sources.max_candidates.value = 7
+    sources.seed.value = 3
+    n = sources.generate()
+    assert 0 < n <= 7 and len(panel.set) == n and panel.selected_row is None and studio.selection.candidate is None
     assert (studio.session.folder.path / "candidates.json").is_file()
     assert panel.counts()["not_validated"] == n
 
 
 def test_upload_limits_and_bad_meshes(studio, tmp_path):
-    panel = studio.candidates
-    limit = studio.max_upload_bytes
+    panel = studio.sources
+    limit = studio.context.max_upload_bytes
     try:
-        studio.max_upload_bytes = 1000
+        studio.context.max_upload_bytes = 1000
         with pytest.raises(InputError, match="upload limit"):
             panel.accept_upload("big.stl", b"x" * 1001)
     finally:
-        studio.max_upload_bytes = limit
+        studio.context.max_upload_bytes = limit
     with pytest.raises(InputError, match="not a mesh file"):
         panel.accept_upload("notes.txt", b"hello")
     with pytest.raises(ObjectError):
@@ -115,12 +116,12 @@ def test_upload_limits_and_bad_meshes(studio, tmp_path):
 def test_upload_of_a_good_mesh_switches_the_session(tmp_path):
     studio = make_studio(tmp_path)
     try:
-        session = studio.candidates.accept_upload("my cylinder.stl", bundled("cylinder").read_bytes())
+        session = studio.sources.accept_upload("my cylinder.stl", bundled("cylinder").read_bytes())
         assert studio.session is session and session.prepared.name == "my_cylinder"
         assert session.folder.path == tmp_path / "my_cylinder__parallel_jaw"
         assert (session.folder.path / "my_cylinder.stl").is_file()
         assert len(studio.candidates.set) == 0
-        studio.candidates.refresh_run_folders()
-        assert "my_cylinder__parallel_jaw" not in studio.candidates.run_folders.options  # no run.json yet
+        studio.sources.refresh_run_folders()
+        assert "my_cylinder__parallel_jaw" not in studio.sources.run_folders.options  # no run.json yet
     finally:
         studio.stop()

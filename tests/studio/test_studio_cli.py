@@ -12,13 +12,14 @@ import time
 import urllib.request
 
 from cli_helpers import GRASPSTUDIO, assert_one_line_error, graspstudio
-from conftest import bundled
+from helpers import bundled
 from studio_fixtures import free_port
 
 
 def _start(*args: str, cwd) -> subprocess.Popen:
-    return subprocess.Popen([GRASPSTUDIO, "studio", *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    return subprocess.Popen(
+        [GRASPSTUDIO, "studio", *args], cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def _read_url(proc: subprocess.Popen, timeout: float = 60.0) -> str:
@@ -42,8 +43,9 @@ def test_help_lists_the_studio():
 
 def test_serves_on_localhost_and_stops_on_ctrl_c(tmp_path):
     port = free_port()
-    proc = _start(str(bundled("bar")), "--port", str(port), "--out", str(tmp_path / "out"), "--workers", "1",
-                  cwd=tmp_path)
+    proc = _start(
+        str(bundled("bar")), "--port", str(port), "--out", str(tmp_path / "out"), "--workers", "1", cwd=tmp_path
+    )
     try:
         url = _read_url(proc)
         assert url == f"http://127.0.0.1:{port}"
@@ -56,8 +58,9 @@ def test_serves_on_localhost_and_stops_on_ctrl_c(tmp_path):
 
 
 def test_another_host_warns_about_no_authentication(tmp_path):
-    proc = _start(str(bundled("bar")), "--host", "0.0.0.0", "--port", str(free_port()), "--out", str(tmp_path),
-                  cwd=tmp_path)
+    proc = _start(
+        str(bundled("bar")), "--host", "0.0.0.0", "--port", str(free_port()), "--out", str(tmp_path), cwd=tmp_path
+    )
     try:
         url = _read_url(proc)
         assert url.startswith("http://localhost:")

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import bar_candidate
 
-from conftest import bar_candidate
 from graspstudio.core.config import Config
 from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.studio.groundtruth import GroundTruth

@@ -8,8 +8,23 @@ from graspstudio.core.errors import InputError
 from graspstudio.studio.paths import check_file_name, inside, sanitize_file_name
 
 
-@pytest.mark.parametrize("name", ["../x.xml", "a/b.xml", "/etc/passwd", "..", ".", ".hidden.xml", "",
-                                  "x\\y.xml", "a\x00.xml", "-rf.xml", "sp ace.xml", "x" * 200 + ".xml"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "../x.xml",
+        "a/b.xml",
+        "/etc/passwd",
+        "..",
+        ".",
+        ".hidden.xml",
+        "",
+        "x\\y.xml",
+        "a\x00.xml",
+        "-rf.xml",
+        "sp ace.xml",
+        "x" * 200 + ".xml",
+    ],
+)
 def test_unsafe_names_are_refused(name, tmp_path):
     with pytest.raises(InputError):
         inside(tmp_path, name, suffixes=(".xml",))

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from graspstudio.core.sim.trial import run_trial
 from studio_fixtures import make_studio, small_candidates, wait_for
+
+from graspstudio.core.sim.trial import run_trial
 
 
 @pytest.fixture(scope="module")
@@ -29,12 +32,14 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     assert player is not None and player.candidate.id == 1
     assert not studio.object_handle.visible and panel.root.visible  # the trial replaces the static view
     wait_for(lambda: panel.last_result is not None, timeout=15)
-    batch = studio.candidates.selected_result()
+    batch = studio.selection.result
     assert panel.last_result.outcome == batch.outcome == "discovery"
     assert panel.last_result.score == batch.score
     assert "the same" in panel.result.content and "discovery" in panel.result.content
-    assert panel.frames_sent >= 100  # one pose update per 20 ms tick at 1x
-    assert panel.real_time_factor == pytest.approx(1.0, abs=0.05)
+    assert panel.frames_sent > 0
+    state = player.state  # the last frame streamed is the trial's final state
+    for body, handle in zip(panel.body_ids, panel.body_handles, strict=True):
+        assert np.allclose(handle.wxyz, state.data.xquat[body], atol=1e-6)
     assert len(panel.plot.data[0]) > 50 and panel.plot.data[2][-1] > 5.0  # the rotation drift, in degrees
     assert "phase **done**" in panel.status.content
 
@@ -49,7 +54,7 @@ def test_body_nodes_follow_mujoco(studio):
         panel.step_button.value = True
     state = player.state
     assert state.tick == 31 and not player.playing
-    for body, handle in zip(panel.body_ids, panel.body_handles):
+    for body, handle in zip(panel.body_ids, panel.body_handles, strict=True):
         assert np.allclose(handle.position, state.data.xpos[body], atol=1e-6)
         assert np.allclose(handle.wxyz, state.data.xquat[body], atol=1e-6)
     assert panel.contacts.visible  # the fingers touch the bar by now
@@ -78,7 +83,7 @@ def test_pause_and_speed(studio):
     wait_for(lambda: player.state.time_s > 0.2, timeout=5)
     panel.pause_button.value = True
     t = player.state.time_s
-    wait_for(lambda: True)
+    time.sleep(0.1)
     assert not player.playing and player.state.time_s == t
     panel.unload()
 

@@ -1,4 +1,4 @@
-"""The recording panel: the selected trial to MP4 through core.render.recorder, kept in the run folder's
+"""The recording panel: the selected trial to MP4 through core.render.recording, kept in the run folder's
 recordings/ and sent to the browser as a download."""
 
 from __future__ import annotations
@@ -7,11 +7,9 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from graspstudio.core.render.backend import rendering_problem
-from graspstudio.studio.panels.recording import find_recorder
 from studio_fixtures import make_studio, small_candidates
 
-pytestmark = pytest.mark.skipif(find_recorder() is None, reason="core.render.recorder is not available")
+from graspstudio.core.render.backend import rendering_problem
 
 
 class FakeClient:

@@ -8,13 +8,14 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from conftest import bundled
+from helpers import bundled
+from studio_fixtures import small_candidates
+
 from graspstudio.core.errors import InputError
 from graspstudio.core.run.executors import SerialExecutor
 from graspstudio.core.run.pipeline import validate_into_folder
 from graspstudio.studio.app import open_session
 from graspstudio.studio.session import CANDIDATES_JSON, Session, find_run_folders, load_run_candidates
-from studio_fixtures import small_candidates
 
 
 def test_a_mesh_session_and_its_run_folder(tmp_path):
@@ -32,8 +33,13 @@ def test_a_run_folder_reopens_with_its_results(tmp_path):
     session = Session.for_object(bundled("bar"), gripper="parallel_jaw", out_root=tmp_path)
     candidates = small_candidates()
     session.save_candidates(candidates + [])
-    validate_into_folder(spec=session.spec, prepared=session.prepared, candidates=candidates[:4],
-                         folder=session.folder, executor=SerialExecutor(session.scene))
+    validate_into_folder(
+        spec=session.spec,
+        prepared=session.prepared,
+        candidates=candidates[:4],
+        folder=session.folder,
+        executor=SerialExecutor(session.scene),
+    )
     reopened = open_session(session.folder.path)
     assert [c.id for c in reopened.candidates] == [c.id for c in candidates]  # 4 validated + 2 not yet
     assert sorted(r.candidate_id for r in reopened.results) == [0, 1, 2, 3]
@@ -46,7 +52,8 @@ def test_bad_sources_are_one_line_errors(tmp_path):
         open_session(tmp_path)
     run = tmp_path / "broken"
     run.mkdir()
-    (run / "run.json").write_text(json.dumps({"object_path": str(tmp_path / "gone.stl"), "gripper": "parallel_jaw",
-                                              "config": {}}))
+    (run / "run.json").write_text(
+        json.dumps({"object_path": str(tmp_path / "gone.stl"), "gripper": "parallel_jaw", "config": {}})
+    )
     with pytest.raises(InputError, match="no longer exists"):
         open_session(run)

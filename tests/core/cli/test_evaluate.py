@@ -9,12 +9,12 @@ import json
 
 import numpy as np
 import pytest
-
 from cli_helpers import assert_one_line_error, graspstudio
-from conftest import bar_candidate, bundled
+from helpers import bar_candidate, bundled
+
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.formats.grasp_file import Grasp, GraspSet, write_grasps
-from graspstudio.core.formats.interop import BASE_TO_TCP
+from graspstudio.core.formats.imported import BASE_TO_TCP
 
 OUTCOMES = ["good", "discovery", "collision"]
 
@@ -34,10 +34,18 @@ def write_mgg(path, candidates, gripper="franka_panda"):
     for c in candidates:
         object_T_hand = c.object_T_gripper @ hand_T_tcp.inverse()
         rows.append([*object_T_hand.pos, *object_T_hand.quat])
-    path.write_text(json.dumps({
-        "gripper": gripper, "object_id": "bar", "pose": rows, "dofs": [[0.04, 0.04]] * len(rows),
-        "result": [1, 1, 0], "runtime": 7.5,
-    }))
+    path.write_text(
+        json.dumps(
+            {
+                "gripper": gripper,
+                "object_id": "bar",
+                "pose": rows,
+                "dofs": [[0.04, 0.04]] * len(rows),
+                "result": [1, 1, 0],
+                "runtime": 7.5,
+            }
+        )
+    )
     return path
 
 
@@ -50,8 +58,12 @@ def mgg_run(tmp_path_factory):
     proc = graspstudio("validate", bundled("bar"), "--candidates", mgg, "--out", run)
     assert proc.returncode == 0, proc.stderr
     gt = root / "gt.xml"
-    write_grasps(gt, GraspSet("bar.stl", "0" * 64, "parallel_jaw",
-                              (Grasp(0, "manual", "outer", bar_candidates()[0].gripper_T_object),)))
+    write_grasps(
+        gt,
+        GraspSet(
+            "bar.stl", "0" * 64, "parallel_jaw", (Grasp(0, "manual", "outer", bar_candidates()[0].gripper_T_object),)
+        ),
+    )
     return root, mgg, run, gt
 
 
@@ -100,8 +112,25 @@ def test_export_isaac_grasp_revalidates_and_npz_holds_every_candidate(mgg_run):
         expected = np.array([c.object_T_gripper.matrix for c in bar_candidates()])
         assert np.max(np.abs(data["object_T_gripper"] - expected)) < 1e-9
 
-    assert main(["compare", str(run), str(rerun), str(mgg), "--ground-truth", str(gt), "--object",
-                 str(bundled("bar")), "--names", "ours,isaac,mgg", "--out", str(root / "cmp")]) == 0
+    assert (
+        main(
+            [
+                "compare",
+                str(run),
+                str(rerun),
+                str(mgg),
+                "--ground-truth",
+                str(gt),
+                "--object",
+                str(bundled("bar")),
+                "--names",
+                "ours,isaac,mgg",
+                "--out",
+                str(root / "cmp"),
+            ]
+        )
+        == 0
+    )
     table = (root / "cmp" / "comparison.md").read_text()
     for name in ("| ours |", "| isaac |", "| mgg |", "coverage", "s / grasp"):
         assert name in table
@@ -114,7 +143,7 @@ def test_export_isaac_grasp_revalidates_and_npz_holds_every_candidate(mgg_run):
 BAD_FILES = {
     "bad.yaml": "format: isaac_grasp\ngrasps: [unclosed\n",
     "wrong.yaml": "format: isaac_grasp\nformat_version: 1.0\ngripper_frame: g_ref\ngrasps:\n  g0:\n"
-                  "    position: [0, 0]\n    orientation: {w: 1, xyz: [0, 0, 0]}\n",
+    "    position: [0, 0]\n    orientation: {w: 1, xyz: [0, 0, 0]}\n",
     "bad_mgg.json": '{"gripper": "franka_panda", "pose": [[0, 0, 0, 2, 0, 0, 0]]}',
     "unknown_mgg.json": '{"gripper": "shadow_hand", "pose": [[0, 0, 0, 1, 0, 0, 0]]}',
     "bad.json": '{"pose": [[0, 0, 0',
@@ -162,7 +191,10 @@ def test_evaluate_and_export_errors_are_one_line(mgg_run, tmp_path, capsys, case
     if case == "ground_truth":
         bad = tmp_path / "gt.yaml"
         bad.write_text(BAD_FILES["bad.yaml"])
-        args, fragments = ["evaluate", run, "--ground-truth", bad, "--out", tmp_path / "e"], ["gt.yaml", "not valid YAML"]
+        args, fragments = (
+            ["evaluate", run, "--ground-truth", bad, "--out", tmp_path / "e"],
+            ["gt.yaml", "not valid YAML"],
+        )
     elif case == "broken_run":
         (tmp_path / "grasps.xml").write_text(BAD_FILES["bad.xml"])
         args, fragments = ["evaluate", tmp_path], ["grasps.xml", "not well-formed XML"]

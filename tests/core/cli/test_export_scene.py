@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import mujoco
-
 from cli_helpers import assert_one_line_error, graspstudio
-from conftest import bundled
+from helpers import bundled
 
 
 def test_export_scene_writes_loadable_mjcf(tmp_path):

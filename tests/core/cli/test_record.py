@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import imageio.v2 as imageio
 import pytest
-
 from cli_helpers import assert_one_line_error, graspstudio
-from conftest import bar_candidate, bundled
+from helpers import bar_candidate, bundled
+
 from graspstudio.core.formats.candidates import write_candidates
 from graspstudio.core.formats.fileio import read_jsonl
 
@@ -29,7 +29,16 @@ def frame_count(path) -> int:
 def test_validate_records_failures_then_record_replays_a_run_folder_candidate(tmp_path, candidates_file):
     run, recs = tmp_path / "run", tmp_path / "recs"
     proc = graspstudio(
-        "validate", bundled("bar"), "--candidates", candidates_file, "--out", run, "--record", "failures", "--record-dir", recs
+        "validate",
+        bundled("bar"),
+        "--candidates",
+        candidates_file,
+        "--out",
+        run,
+        "--record",
+        "failures",
+        "--record-dir",
+        recs,
     )
     assert proc.returncode == 0, proc.stderr
     assert [r["outcome"] for r in read_jsonl(run / "candidates.jsonl")] == ["good", "no_contact"]
@@ -74,7 +83,9 @@ def test_without_a_gl_backend_record_says_which_debian_packages_to_install(tmp_p
     # Pretend no GL library loads (sitecustomize runs in the CLI process before its main).
     site = tmp_path / "site"
     site.mkdir()
-    (site / "sitecustomize.py").write_text("import graspstudio.core.render.backend\ngraspstudio.core.render.backend.libraries_present = lambda backend: False\n")
+    (site / "sitecustomize.py").write_text(
+        "import graspstudio.core.render.backend\ngraspstudio.core.render.backend.libraries_present = lambda backend: False\n"
+    )
     import os
     import subprocess
 
@@ -84,7 +95,12 @@ def test_without_a_gl_backend_record_says_which_debian_packages_to_install(tmp_p
     env["PYTHONPATH"] = str(site)
     proc = subprocess.run(
         [GRASPSTUDIO, "record", str(bundled("bar")), "--candidates", str(candidates_file), "--candidate", "0"],
-        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=120,
+        capture_output=True,
+        check=False,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=120,
     )
     assert_one_line_error(proc, "libegl1 libegl-mesa0 libgl1-mesa-dri", "libosmesa6")
     assert not (tmp_path / "recordings").exists()
@@ -92,7 +108,12 @@ def test_without_a_gl_backend_record_says_which_debian_packages_to_install(tmp_p
     out = tmp_path / "run"
     proc = subprocess.run(
         [GRASPSTUDIO, "validate", str(bundled("bar")), "--candidates", str(candidates_file), "--out", str(out)],
-        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=120,
+        capture_output=True,
+        check=False,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
 
@@ -111,9 +132,25 @@ def test_record_falls_back_to_osmesa_when_egl_cannot_render(tmp_path, candidates
     env["MUJOCO_EGL_DEVICE_ID"] = "99"  # no such EGL device: EGL fails to create a context
     out = tmp_path / "osmesa.mp4"
     proc = subprocess.run(
-        [GRASPSTUDIO, "record", str(bundled("bar")), "--candidates", str(candidates_file), "--candidate", "1",
-         "--size", "160x120", "--out", str(out)],
-        capture_output=True, text=True, cwd=tmp_path, env=env, timeout=120,
+        [
+            GRASPSTUDIO,
+            "record",
+            str(bundled("bar")),
+            "--candidates",
+            str(candidates_file),
+            "--candidate",
+            "1",
+            "--size",
+            "160x120",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        check=False,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        timeout=120,
     )
     assert proc.returncode == 0, proc.stderr
     assert "MUJOCO_GL=osmesa" in proc.stdout and out.exists()

@@ -5,7 +5,8 @@ from __future__ import annotations
 import json
 
 from cli_helpers import assert_one_line_error, graspstudio
-from conftest import bundled
+from helpers import bundled
+
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.formats.grasp_file import read_grasps
 
@@ -13,8 +14,21 @@ from graspstudio.core.formats.grasp_file import read_grasps
 def test_run_with_robustness_and_disturbance_then_more_retrials(tmp_path):
     out = tmp_path / "run"
     proc = graspstudio(
-        "run", bundled("cylinder"), "--num", "10", "--workers", "1", "--robustness", "3", "--pose-noise", "3mm,4deg",
-        "--disturb", "--min-robustness", "0.6", "--out", out,
+        "run",
+        bundled("cylinder"),
+        "--num",
+        "10",
+        "--workers",
+        "1",
+        "--robustness",
+        "3",
+        "--pose-noise",
+        "3mm,4deg",
+        "--disturb",
+        "--min-robustness",
+        "0.6",
+        "--out",
+        out,
     )
     assert proc.returncode == 0, proc.stderr
     assert "robustness:" in proc.stdout and "disturbance:" in proc.stdout
@@ -80,8 +94,16 @@ def test_robustness_adds_the_disturbance_test_to_a_plain_run(tmp_path):
 
 
 def test_bad_robustness_arguments_are_one_line_errors(tmp_path):
-    assert_one_line_error(graspstudio("run", "--num", "4", "--robustness", "2", "--pose-noise", "2cm,3deg", "--out", tmp_path / "a"), "--pose-noise")
+    assert_one_line_error(
+        graspstudio("run", "--num", "4", "--robustness", "2", "--pose-noise", "2cm,3deg", "--out", tmp_path / "a"),
+        "--pose-noise",
+    )
     assert not (tmp_path / "a").exists()
-    assert_one_line_error(graspstudio("run", "--num", "4", "--min-robustness", "0.5", "--out", tmp_path / "b"), "--robustness K")
-    assert_one_line_error(graspstudio("run", "--num", "4", "--robustness", "2", "--param-noise", "1.5", "--out", tmp_path / "c"), "param-noise")
+    assert_one_line_error(
+        graspstudio("run", "--num", "4", "--min-robustness", "0.5", "--out", tmp_path / "b"), "--robustness K"
+    )
+    assert_one_line_error(
+        graspstudio("run", "--num", "4", "--robustness", "2", "--param-noise", "1.5", "--out", tmp_path / "c"),
+        "param-noise",
+    )
     assert_one_line_error(graspstudio("robustness", tmp_path), "not a run folder")

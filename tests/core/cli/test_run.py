@@ -6,9 +6,9 @@ import json
 
 import numpy as np
 import trimesh
-
 from cli_helpers import graspstudio
-from conftest import bundled
+from helpers import bundled
+
 from graspstudio.core.formats.candidates import read_candidates
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.formats.grasp_file import read_grasps
@@ -40,7 +40,9 @@ def test_workers_2_gives_the_results_of_workers_1(tmp_path):
         runs[workers] = sorted(
             ({k: v for k, v in r.items() if k != "wall_time_s"} for r in records), key=lambda r: r["id"]
         )
-        runs[workers + "xml"] = [(g.kind, g.candidate_id, g.gripper_T_object) for g in read_grasps(out / "grasps.xml").grasps]
+        runs[workers + "xml"] = [
+            (g.kind, g.candidate_id, g.gripper_T_object) for g in read_grasps(out / "grasps.xml").grasps
+        ]
     assert runs["1"] == runs["2"]
     assert runs["1xml"] == runs["2xml"]
 
@@ -51,7 +53,10 @@ def test_object_wider_than_the_gripper_is_an_empty_result_not_a_crash(tmp_path):
     out = tmp_path / "run"
     proc = graspstudio("run", mesh, "--num", "20", "--out", out)
     assert proc.returncode == 0, proc.stderr
-    assert "0 candidates: the object is wider than the gripper's maximum opening (85 mm) at every sampled point" in proc.stdout
+    assert (
+        "0 candidates: the object is wider than the gripper's maximum opening (85 mm) at every sampled point"
+        in proc.stdout
+    )
     assert read_grasps(out / "grasps.xml").grasps == ()
     assert json.loads((out / "summary.json").read_text())["candidates"] == 0
 

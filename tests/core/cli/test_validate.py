@@ -7,12 +7,12 @@ import json
 import numpy as np
 import pytest
 import trimesh
-
 from cli_helpers import assert_one_line_error, graspstudio
-from conftest import bar_candidate, bundled
+from helpers import bar_candidate, bundled
+
 from graspstudio.core.formats.candidates import write_candidates
-from graspstudio.core.formats.grasp_file import read_grasps, schema_path
 from graspstudio.core.formats.fileio import read_jsonl
+from graspstudio.core.formats.grasp_file import read_grasps, schema_path
 
 
 @pytest.fixture()

@@ -1,4 +1,4 @@
-"""The parametric gripper meets the standard form (DESIGN §3), checked in simulation."""
+"""The parametric gripper meets the standard form (docs/design.md §3), checked in simulation."""
 
 from __future__ import annotations
 

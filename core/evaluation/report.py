@@ -1,0 +1,258 @@
+"""The reports of an evaluation: report.md + evaluation.json for one source, comparison.md + .json for several.
+
+Both are markdown with tables and the PNG plots of plots.py beside them; the JSON is `Evaluation.to_dict`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+from graspstudio.core.evaluation import plots as eval_plots
+from graspstudio.core.evaluation.evaluate import Evaluation
+from graspstudio.core.formats.fileio import atomic_write_text, write_json
+
+REPORT_MD = "report.md"
+EVALUATION_JSON = "evaluation.json"
+COMPARISON_MD = "comparison.md"
+COMPARISON_JSON = "comparison.json"
+DEFAULT_EVALUATION_DIR = "evaluation"
+PLOTS = {
+    "scores": "scores.png",
+    "outcomes": "outcomes.png",
+    "centering": "centering.png",
+    "similarity": "similarity.png",
+    "grasps": "grasps.png",
+}
+
+
+def _fmt(value: float | None, spec: str = ".4f", unit: str = "") -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{value:{spec}}{unit}"
+
+
+def summary_rows(e: Evaluation) -> list[tuple[str, str]]:
+    """The headline numbers of an evaluation, as (label, value) rows."""
+    c = e.centering.stats()
+    rows = [
+        ("candidates", str(e.candidates)),
+        ("validated (good)", str(e.validated)),
+        ("discovered", str(e.discovered)),
+        ("stored grasps", str(e.grasp_count)),
+        ("wall time (sample + validate)", _fmt(e.wall_s, ".2f", " s")),
+        ("time per candidate", _fmt(e.time_per_candidate_s, ".4f", " s")),
+        ("time per validated grasp", _fmt(e.time_per_validated_grasp_s, ".4f", " s")),
+        ("time per stored grasp", _fmt(e.time_per_grasp_s, ".4f", " s")),
+        ("centering mean", _fmt(c["mean_mm"], ".2f", " mm")),
+        ("centering median", _fmt(c["median_mm"], ".2f", " mm")),
+        ("centering mean / size", _fmt(c["mean_relative"], ".3f")),
+    ]
+    if e.similarity is not None:
+        rows += [
+            ("ground-truth grasps", str(e.truth_count)),
+            ("coverage", _fmt(e.similarity.coverage, ".3f")),
+            ("precision", _fmt(e.similarity.precision, ".3f")),
+        ]
+    return rows
+
+
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
+    return lines
+
+
+def write_report(e: Evaluation, out_dir: str | Path, *, render: bool = True) -> Path:
+    """Write report.md, evaluation.json and the PNG plots into out_dir; returns the report's path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    plots: list[tuple[str, str]] = []
+    eval_plots.plot_scores(out / PLOTS["scores"], [(e.source.name, e.scores)])
+    plots.append(("Score distribution (every candidate with a score)", PLOTS["scores"]))
+    eval_plots.plot_outcomes(out / PLOTS["outcomes"], [(e.source.name, e.counts)])
+    plots.append(("Outcomes", PLOTS["outcomes"]))
+    eval_plots.plot_centering(out / PLOTS["centering"], [(e.source.name, e.centering.distances_mm)])
+    plots.append(("Centering: distance from the centre of mass to each grasp's closing line", PLOTS["centering"]))
+    if e.similarity is not None:
+        eval_plots.plot_similarity(
+            out / PLOTS["similarity"], [(e.source.name, e.similarity.best_for_truth, e.similarity.best_for_system)]
+        )
+        plots.append(("Similarity to the ground truth", PLOTS["similarity"]))
+    if render:
+        eval_plots.plot_grasps(
+            out / PLOTS["grasps"],
+            e.object.mesh,
+            e.object.com_m,
+            e.source.grasps,
+            e.source.openings_m,
+            e.source.grasp_kinds,
+            title=e.source.name,
+        )
+        plots.append(
+            (
+                "The object with its grasps (closing line and fingers; the red dot is the centre of mass)",
+                PLOTS["grasps"],
+            )
+        )
+
+    lines = [f"# Evaluation: {e.source.name}", ""]
+    lines.append(f"- source: `{e.source.path}` ({e.source.kind})")
+    lines.append(
+        f"- object: `{e.object.path}` (found by {e.object.found_by}; units {e.object.units}; size "
+        f"{e.object.size_m * 1000:.1f} mm; centre of mass [{', '.join(f'{v * 1000:.2f}' for v in e.object.com_m)}] mm)"
+    )
+    if e.ground_truth is not None:
+        lines.append(f"- ground truth: `{e.ground_truth}` ({e.truth_count} grasps)")
+    for w in e.warnings:
+        lines.append(f"- warning: {w}")
+    lines += ["", "## Summary", ""]
+    lines += _md_table(("quantity", "value"), summary_rows(e))
+    lines += ["", "## Outcomes", ""]
+    total = sum(e.counts.values())
+    lines += _md_table(
+        ("outcome", "count", "share"),
+        [(k, str(v), _fmt(v / total if total else None, ".1%")) for k, v in e.counts.items()],
+    )
+    c = e.centering.stats()
+    lines += [
+        "",
+        "## Centering",
+        "",
+        "Distance from the object's centre of mass to each stored grasp's closing line (through the TCP "
+        "along the closing axis), in mm and relative to the object's size (largest bounding-box extent).",
+        "",
+    ]
+    lines += _md_table(
+        ("grasps", "mean mm", "median mm", "p90 mm", "max mm", "mean / size", "median / size"),
+        [
+            (
+                str(c["count"]),
+                _fmt(c["mean_mm"], ".2f"),
+                _fmt(c["median_mm"], ".2f"),
+                _fmt(c["p90_mm"], ".2f"),
+                _fmt(c["max_mm"], ".2f"),
+                _fmt(c["mean_relative"], ".3f"),
+                _fmt(c["median_relative"], ".3f"),
+            )
+        ],
+    )
+    if e.similarity is not None:
+        s = e.similarity
+        lines += [
+            "",
+            "## Similarity to the ground truth",
+            "",
+            "S = 0.7·(1 − min(d, 8 cm)/8 cm) + 0.3·⟨q_a, q_b⟩² on the gripper poses in the object frame"
+            + (", the better of a grasp and its 180° twin about the approach axis" if s.symmetric else "")
+            + ". Coverage: mean over ground-truth grasps of the best S among ours; precision: mean over our "
+            "grasps of the best S among the ground truth.",
+            "",
+        ]
+        lines += _md_table(
+            ("coverage", "precision", "ground-truth grasps", "our grasps"),
+            [(_fmt(s.coverage, ".3f"), _fmt(s.precision, ".3f"), str(e.truth_count), str(e.grasp_count))],
+        )
+        lines += ["", "Best-matching pairs (per ground-truth grasp):", ""]
+        lines += _md_table(
+            ("ground-truth id", "our grasp id", "S", "distance mm", "angle deg"),
+            [
+                (
+                    str(m.truth_id),
+                    "-" if m.system_id is None else str(m.system_id),
+                    f"{m.similarity:.3f}",
+                    _fmt(None if m.distance_m is None else m.distance_m * 1000, ".1f"),
+                    _fmt(None if m.angle_rad is None else math.degrees(m.angle_rad), ".1f"),
+                )
+                for m in s.matches
+            ],
+        )
+    lines += ["", "## Plots", ""]
+    for caption, file in plots:
+        lines += [f"### {caption}", "", f"![{caption}]({file})", ""]
+    report = out / REPORT_MD
+    atomic_write_text(report, "\n".join(lines).rstrip() + "\n")
+    write_json(out / EVALUATION_JSON, e.to_dict())
+    return report
+
+
+def comparison_rows(evaluations: Sequence[Evaluation]) -> tuple[list[str], list[list[str]]]:
+    """The side-by-side table (header, rows), one row per system, like the paper's."""
+    header = [
+        "system",
+        "grasps",
+        "candidates",
+        "wall s",
+        "s / grasp",
+        "s / candidate",
+        "coverage",
+        "precision",
+        "centering mean mm",
+        "centering median mm",
+        "centering / size",
+    ]
+    rows = []
+    for e in evaluations:
+        c = e.centering.stats()
+        rows.append(
+            [
+                e.source.name,
+                str(e.grasp_count),
+                str(e.candidates),
+                _fmt(e.wall_s, ".2f"),
+                _fmt(e.time_per_validated_grasp_s, ".4f"),
+                _fmt(e.time_per_candidate_s, ".4f"),
+                _fmt(None if e.similarity is None else e.similarity.coverage, ".3f"),
+                _fmt(None if e.similarity is None else e.similarity.precision, ".3f"),
+                _fmt(c["mean_mm"], ".2f"),
+                _fmt(c["median_mm"], ".2f"),
+                _fmt(c["mean_relative"], ".3f"),
+            ]
+        )
+    return header, rows
+
+
+def write_comparison(evaluations: Sequence[Evaluation], out_dir: str | Path) -> Path:
+    """Write comparison.md, comparison.json and the overlaid plots; returns the markdown's path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    header, rows = comparison_rows(evaluations)
+    lines = ["# Comparison", ""]
+    for e in evaluations:
+        lines.append(f"- {e.source.name}: `{e.source.path}` ({e.source.kind})")
+    truths = {str(e.ground_truth) for e in evaluations if e.ground_truth is not None}
+    if truths:
+        lines.append(f"- ground truth: `{truths.pop()}` ({evaluations[0].truth_count} grasps)")
+    lines.append(f"- object: `{evaluations[0].object.path}` (size {evaluations[0].object.size_m * 1000:.1f} mm)")
+    for e in evaluations:
+        for w in e.warnings:
+            lines.append(f"- warning ({e.source.name}): {w}")
+    lines += [
+        "",
+        "s / grasp = (sampling + validation) wall time / validated grasps (for another system's file, the "
+        "wall time it reported, e.g. MGG's runtime, / the grasps it passed).",
+        "",
+    ]
+    lines += _md_table(header, rows)
+    names = [e.source.name for e in evaluations]
+    eval_plots.plot_scores(out / PLOTS["scores"], [(n, e.scores) for n, e in zip(names, evaluations, strict=True)])
+    eval_plots.plot_outcomes(out / PLOTS["outcomes"], [(n, e.counts) for n, e in zip(names, evaluations, strict=True)])
+    eval_plots.plot_centering(
+        out / PLOTS["centering"], [(n, e.centering.distances_mm) for n, e in zip(names, evaluations, strict=True)]
+    )
+    plots = [("Scores", PLOTS["scores"]), ("Outcomes", PLOTS["outcomes"]), ("Centering", PLOTS["centering"])]
+    with_truth = [(n, e) for n, e in zip(names, evaluations, strict=True) if e.similarity is not None]
+    if with_truth:
+        eval_plots.plot_similarity(
+            out / PLOTS["similarity"],
+            [(n, e.similarity.best_for_truth, e.similarity.best_for_system) for n, e in with_truth],
+        )
+        plots.append(("Similarity to the ground truth", PLOTS["similarity"]))
+    lines += ["", "## Plots", ""]
+    for caption, file in plots:
+        lines += [f"### {caption}", "", f"![{caption}]({file})", ""]
+    report = out / COMPARISON_MD
+    atomic_write_text(report, "\n".join(lines).rstrip() + "\n")
+    write_json(out / COMPARISON_JSON, {"systems": [e.to_dict() for e in evaluations]})
+    return report

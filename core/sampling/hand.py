@@ -1,0 +1,131 @@
+"""The sampler's hand: finger/palm dimensions with its margins, cloud points in hand coordinates, and
+the accepted hand poses and rejection counts the outer and inner searches collect.
+
+Hand coordinates are the g_ref frame (+z approach, +x closing axis, +y finger width, TCP at the
+closed fingertips; docs/design.md §2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from graspstudio.core.config import SamplerConfig
+from graspstudio.core.grippers.base import FingerGeometry
+from graspstudio.core.sampling.cloud import ReferenceCloud
+
+MIN_JAW_POINTS = 3
+"""Antipodal flag: contact points needed inside the friction cone on each jaw (GPD's antipodal test)."""
+CHUNK_ELEMENTS = 300_000
+"""Hand poses x cloud points evaluated at once (bounds memory)."""
+
+
+@dataclass(frozen=True)
+class Hand:
+    """Finger/palm dimensions and the sampler's margins, in metres."""
+
+    opening: float
+    length: float
+    half_width: float
+    thickness: float
+    palm_half_x: float
+    palm_half_y: float
+    palm_depth: float
+    margin: float
+    step: float
+    max_depth: float
+    min_bite: float
+    band: float
+    cos_friction: float
+    cos_contact: float
+
+
+@dataclass
+class HandPoses:
+    """Accepted hand poses before duplicate removal (object_T_gripper rotation and TCP position)."""
+
+    rotations: list[np.ndarray] = field(default_factory=list)
+    positions: list[np.ndarray] = field(default_factory=list)
+    openings: list[np.ndarray] = field(default_factory=list)
+    antipodal: list[np.ndarray] = field(default_factory=list)
+
+
+def hand_geometry(f: FingerGeometry, c: SamplerConfig) -> Hand:
+    """The sampler's hand from the gripper's finger geometry and the sampler's margins."""
+    step = float(c.deepen_step_m)
+    return Hand(
+        opening=float(f.max_opening_m),
+        length=float(f.finger_length_m),
+        half_width=0.5 * float(f.finger_width_m),
+        thickness=float(f.finger_thickness_m),
+        palm_half_x=0.5 * max(float(f.palm_width_m), float(f.max_opening_m) + 2.0 * float(f.finger_thickness_m)),
+        palm_half_y=0.5 * max(float(f.palm_breadth_m), float(f.finger_width_m)),
+        palm_depth=float(f.palm_depth_m),
+        margin=float(c.clearance_m),
+        step=step,
+        max_depth=math.floor(f.finger_length_m / step + 1e-9) * step,
+        min_bite=float(c.min_bite_m),
+        band=float(c.antipodal_band_m),
+        cos_friction=math.cos(math.radians(c.friction_angle_deg)),
+        cos_contact=math.cos(math.radians(c.max_contact_angle_deg)),
+    )
+
+
+def slab_coords(
+    cloud: ReferenceCloud, origins: np.ndarray, rot: np.ndarray, half_y: float, core_y: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """Hand coordinates (x, y, z), normal·x of the cloud points within |y| <= half_y as (S*O, k) float32, and k_core.
+
+    rot (S, O, 3, 3): all orientations of one sample share the y axis (they turn about it), so the
+    slab of points a hand there can touch is picked once per sample, sorted by |y|; columns from
+    k_core on are beyond core_y (only the palm can meet them). Padding has y = inf.
+    """
+    num_s, num_o = rot.shape[:2]
+    y_dir = rot[:, 0, :, 1]
+    abs_y = np.abs(cloud.points @ y_dir.T - np.einsum("sk,sk->s", origins, y_dir)[None, :]).T
+    keep = abs_y <= half_y
+    k = max(1, int(keep.sum(axis=1).max()))
+    # Points within the fingers' width first: columns [:k_core] hold every point a finger can touch.
+    core = abs_y <= core_y
+    bucket = np.where(core, 0, np.where(keep, 1, 2)).astype(np.int8)
+    idx = np.argsort(bucket, axis=1, kind="stable")[:, :k]  # radix sort on int8: cheap
+    valid = np.take_along_axis(keep, idx, axis=1)
+    k_core = max(1, int(core.sum(axis=1).max()))
+    # (S, k, 3) offsets of a few cm: float32 keeps them to ~1e-9 m.
+    rel = (cloud.points[idx] - origins[:, None, :]).astype(np.float32)
+    rot32 = rot.astype(np.float32)
+    # (S, O, 3, k): one small matrix product per sample, components contiguous.
+    local = np.matmul(rot32.transpose(0, 1, 3, 2), rel.transpose(0, 2, 1)[:, None])
+    nx = np.matmul(rot32[..., 0][:, :, None, :], cloud.normals[idx].astype(np.float32).transpose(0, 2, 1)[:, None])
+    x = local[:, :, 0].reshape(num_s * num_o, k)
+    y = local[:, :, 1]
+    y[~np.broadcast_to(valid[:, None, :], y.shape)] = np.inf
+    z = local[:, :, 2].reshape(num_s * num_o, k)
+    return x, y.reshape(num_s * num_o, k), z, nx.reshape(num_s * num_o, k), k_core
+
+
+def hand_coords(cloud: ReferenceCloud, rot: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Cloud coordinates (x, y, z) and normal·x in each hand frame (rot (n, 3, 3) columns = axes, origin (n, 3))."""
+    n = len(rot)
+    # One GEMM for all frames: (axes^T @ points^T) - (axes^T @ origin), rows (frame, axis).
+    axes_t = np.ascontiguousarray(rot.transpose(0, 2, 1)).reshape(3 * n, 3)
+    g = (axes_t @ np.ascontiguousarray(cloud.points.T)).reshape(n, 3, -1)
+    g -= np.einsum("nk,nkj->nj", origin, rot)[:, :, None]
+    y, z = g[:, 1], g[:, 2]
+    nx = rot[:, :, 0] @ np.ascontiguousarray(cloud.normals.T)
+    xk, yk, zk, nxk = (v.astype(np.float32) for v in (g[:, 0], y, z, nx))
+    return xk, yk, zk, nxk
+
+
+def masked_min(mask: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Minimum of values where mask holds, +inf where it never does (reduces the last axis)."""
+    return np.where(mask, values, np.inf).min(axis=-1)
+
+
+def add_count(stats: dict[str, int], key: str, mask: np.ndarray) -> None:
+    """Add the number of true entries of `mask` to `stats[key]` (rejection counts; zero counts stay absent)."""
+    value = int(np.sum(mask))
+    if value:
+        stats[key] = stats.get(key, 0) + value

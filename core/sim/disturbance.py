@@ -1,0 +1,107 @@
+"""The disturbance test: six pushes on the held object after the hold, each from the state at its end.
+
+Once a trial ends the hold as `good` or `discovery`, `step_trial` goes on with six pushes of
+`disturb_force_mg` × m·g on the object's centre of mass along +x, -x, +y, -y, +z, -z of g_ref,
+`disturb_duration_s` each, each push starting again from the state at the end of the hold. A push fails
+when the object's centre of mass moves more than `fall_distance_m` in the gripper (the push stops there).
+The trial's outcome, scores, settled pose, end time and lift stay those of the end of the hold, so
+turning the test on changes no outcome.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.sim.scene import Scene
+
+if TYPE_CHECKING:  # schedule.py imports DISTURB_DIRECTIONS from here
+    from graspstudio.core.sim.schedule import Schedule
+
+DISTURB_DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
+"""The six push directions of the disturbance test, in g_ref axes, in the order they are applied."""
+_DISTURB_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+# What a push restores before it starts: everything that integrates, but not the clock (time runs on).
+_DISTURB_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION) & ~int(mujoco.mjtState.mjSTATE_TIME)
+
+
+@dataclass(eq=False)
+class DisturbanceTest:
+    """The trial as it stood at the end of the hold (what its result reports), the state every push
+    starts from, and what the pushes found so far."""
+
+    outcome: str
+    reason: str
+    settled_gripper_T_object: Pose
+    end_time_s: float
+    object_z_m: float
+    saved: np.ndarray
+    """MjData integration state (without the time) at the end of the hold; each push starts from it."""
+    com_m: np.ndarray
+    """Object centre of mass in g_ref at the end of the hold."""
+    world_R_gripper: np.ndarray
+    push_warnings: int = 0
+    """Bad-qacc warnings counted when the current push began."""
+    failed: list[str] = field(default_factory=list)
+    """The directions whose push moved the object too far, in the order they ran."""
+    drift_m: list[float] = field(default_factory=lambda: [0.0] * len(DISTURB_DIRECTIONS))
+    """Largest centre-of-mass displacement in the gripper during each push (inf: it blew up)."""
+
+
+def begin_disturbance(scene: Scene, data: mujoco.MjData, outcome: str, reason: str) -> DisturbanceTest:
+    """Keep the result of the hold and the state to push from; the pushes follow tick by tick."""
+    saved = np.empty(mujoco.mj_stateSize(scene.model, _DISTURB_STATE))
+    mujoco.mj_getState(scene.model, data, saved, _DISTURB_STATE)
+    com, quat = np.empty(3), np.empty(4)
+    scene.object_in_gripper(data, com, quat)
+    return DisturbanceTest(
+        outcome=outcome,
+        reason=reason,
+        settled_gripper_T_object=scene.gripper_T_object(data),
+        end_time_s=float(data.time),
+        object_z_m=float(data.qpos[scene.object_qpos.start + 2]),
+        saved=saved,
+        com_m=com,
+        world_R_gripper=data.xmat[scene.g_ref_body].reshape(3, 3).copy(),
+    )
+
+
+def push_tick(
+    scene: Scene, data: mujoco.MjData, schedule: Schedule, test: DisturbanceTest, tick: int, *, inner: bool
+) -> int:
+    """Run tick `tick` of the pushes (one tick of physics) and judge it; return the next tick to run
+    (the first of the next push when this push failed)."""
+    model = scene.model
+    direction = schedule.disturb_direction(tick)
+    badqacc = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+    if schedule.push_starts(tick):
+        mujoco.mj_setState(model, data, test.saved, _DISTURB_STATE)  # every push starts from the end of the hold
+        test.push_warnings = badqacc.number
+    data.ctrl[scene.finger_actuator] = schedule.finger_ctrl(tick, inner=inner)
+    data.ctrl[scene.lift_actuator] = schedule.lift_target_m(tick)
+    force_n = schedule.disturb_force_mg * scene.object_weight_n
+    data.xfrc_applied[scene.object_body, :3] = force_n * (test.world_R_gripper @ _DISTURB_AXES[direction])
+    data.xfrc_applied[scene.object_body, 3:] = 0.0
+    mujoco.mj_step(model, data, nstep=schedule.steps_per_tick)
+    tick += 1
+
+    if badqacc.number > test.push_warnings or not np.isfinite(data.qpos).all():
+        failed = True
+        test.drift_m[direction] = math.inf
+    else:
+        com, quat = np.empty(3), np.empty(4)
+        scene.object_in_gripper(data, com, quat)
+        drift = mujoco.mju_dist3(com, test.com_m)
+        test.drift_m[direction] = max(test.drift_m[direction], drift)
+        failed = drift > scene.config.trial.fall_distance_m
+    if failed:
+        test.failed.append(DISTURB_DIRECTIONS[direction])
+        tick = schedule.push_end(direction)  # on to the next push
+    if tick >= schedule.disturb_end:
+        data.xfrc_applied[scene.object_body] = 0.0
+    return tick

@@ -1,0 +1,222 @@
+"""Sources panel: where the candidates come from. Generate them (sampler parameters in the GUI), open a
+run folder under the output root, or upload a mesh (which opens in a run folder of its own).
+
+New candidates go to `on_candidates`, a new session to `open_session`: the app wires both (to the
+candidates panel and to the studio's session switch)."""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+from pathlib import Path
+from typing import Callable
+
+import viser
+
+from graspstudio.core.config import SamplerConfig
+from graspstudio.core.errors import InputError, ObjectError
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.formats.fileio import atomic_write_bytes
+from graspstudio.core.geometry.mesh import CAD_EXTENSIONS, MESH_EXTENSIONS
+from graspstudio.core.run.pipeline import default_run_dir
+from graspstudio.core.sampling.sampler import sample_candidates
+from graspstudio.core.vocabulary import SAMPLING_MODES, SamplingMode
+from graspstudio.studio.context import StudioContext
+from graspstudio.studio.paths import inside, sanitize_file_name
+from graspstudio.studio.session import Session, find_run_folders
+
+NO_RUN_FOLDERS = "(none)"
+
+
+class SourcesPanel:
+    """Generate, Open and Upload; the object and run folder the studio shows now."""
+
+    def __init__(
+        self,
+        context: StudioContext,
+        *,
+        on_candidates: Callable[[list[Candidate]], None],
+        open_session: Callable[[Session], None],
+    ) -> None:
+        self.context = context
+        self.on_candidates = on_candidates
+        self.open_session = open_session
+        self.generating = False
+        self.generate_message = ""
+        gui = context.server.gui
+        self.info = gui.add_markdown("")
+        with gui.add_folder("Generate", expand_by_default=False):
+            sampler = context.session.spec.config.sampler
+            self.mode = gui.add_dropdown("Mode", SAMPLING_MODES, initial_value=SamplingMode.OUTER)
+            self.num_samples = gui.add_number("Surface samples", sampler.num_samples, min=1, max=100000, step=1)
+            self.num_orientations = gui.add_number("Orientations", sampler.num_orientations, min=1, max=64, step=1)
+            self.num_placements = gui.add_number("Placements", sampler.num_placements, min=1, max=64, step=1)
+            self.max_candidates = gui.add_number("Max candidates", sampler.max_candidates, min=1, max=100000, step=1)
+            self.seed = gui.add_number("Seed", sampler.seed, min=0, max=2**31 - 1, step=1)
+            self.generate_button = gui.add_button("Generate candidates", icon=viser.Icon.WAND)
+            self.generate_button.on_click(lambda event: self.generate_async(client=event.client))
+        with gui.add_folder("Open", expand_by_default=False):
+            self.run_folders = gui.add_dropdown("Run folder", self._run_folder_options())
+            self.refresh_button = gui.add_button("Refresh list", icon=viser.Icon.REFRESH)
+            self.refresh_button.on_click(lambda _: self.refresh_run_folders())
+            self.load_button = gui.add_button("Load run folder", icon=viser.Icon.FOLDER_OPEN)
+            self.load_button.on_click(lambda event: self.load_run_async(self.run_folders.value, client=event.client))
+            limit_mb = context.max_upload_bytes / 1e6
+            self.upload = gui.add_upload_button(
+                "Upload mesh",
+                icon=viser.Icon.UPLOAD,
+                hint=f"STL, OBJ, PLY, GLB/GLTF, OFF or STEP, at most {limit_mb:.0f} MB",
+            )
+            self.upload.on_upload(
+                lambda event: self.upload_async(
+                    event.target.value.name, event.target.value.content, client=event.client
+                )
+            )
+        self.on_session()
+
+    # ------------------------------------------------------------------ session
+
+    def on_session(self) -> None:
+        """Show the current object, gripper and run folder."""
+        session = self.context.session
+        self.info.content = (
+            f"**{session.prepared.name}** ({session.prepared.source_path.name}, {session.prepared.units}) · "
+            f"gripper **{session.gripper.name}**  \nrun folder `{session.folder.path}`"
+        )
+
+    def _run_folder_options(self) -> tuple[str, ...]:
+        names = tuple(p.name for p in find_run_folders(self.context.out_root))
+        return names or (NO_RUN_FOLDERS,)
+
+    def refresh_run_folders(self) -> None:
+        """Re-list the run folders under the output root."""
+        self.run_folders.options = self._run_folder_options()
+
+    # ------------------------------------------------------------------ generate
+
+    def sampler_config(self) -> SamplerConfig:
+        """The session's sampler config with the GUI's values."""
+        base = self.context.session.spec.config.sampler
+        return dataclasses.replace(
+            base,
+            num_samples=int(self.num_samples.value),
+            num_orientations=int(self.num_orientations.value),
+            num_placements=int(self.num_placements.value),
+            max_candidates=int(self.max_candidates.value),
+            seed=int(self.seed.value),
+        )
+
+    def generate(self) -> int:
+        """Sample candidates with the GUI's parameters (blocking), save them in the run folder and show
+        them; returns how many were found."""
+        context = self.context
+        session = context.session
+        result = sample_candidates(
+            session.prepared, session.gripper.finger_geometry, self.sampler_config(), mode=self.mode.value
+        )
+        candidates = list(result.candidates)
+        with context.lock:
+            session.save_candidates(candidates)
+            self.on_candidates(candidates)
+        self.generate_message = result.message
+        return len(candidates)
+
+    def generate_async(self, *, client: viser.ClientHandle | None = None) -> threading.Thread | None:
+        """Sample on a background thread, with a notification when done."""
+        if self.generating:
+            self.context.notify("Busy", "candidates are being generated", client=client)
+            return None
+        self.generating = True
+        self.generate_button.disabled = True
+
+        def work() -> None:
+            try:
+                n = self.generate()
+                body = f"{n} candidates" + (f": {self.generate_message}" if self.generate_message else "")
+                self.context.notify("Candidates generated", body, client=client)
+            except Exception as exc:
+                self.context.error(exc, client=client, title="Sampling failed")
+            finally:
+                self.generating = False
+                self.generate_button.disabled = False
+
+        return self.context.run_in_thread(work, name="studio-generate")
+
+    # ------------------------------------------------------------------ open a run folder
+
+    def load_run(self, name: str) -> Session:
+        """Open a run folder (by name, under the output root) as the session (blocking)."""
+        out_root = self.context.out_root
+        path = out_root / name
+        if name not in {p.name for p in find_run_folders(out_root)}:
+            raise InputError("not a run folder under the studio's output root", path=path)
+        session = Session.for_run(path)
+        self.open_session(session)
+        return session
+
+    def load_run_async(self, name: str, *, client: viser.ClientHandle | None = None) -> threading.Thread:
+        """Open a run folder on a background thread."""
+
+        def work() -> None:
+            try:
+                session = self.load_run(name)
+                self.context.notify(
+                    "Run folder loaded",
+                    f"{len(session.candidates)} candidates, {len(session.results)} with results",
+                    client=client,
+                )
+            except Exception as exc:
+                self.context.error(exc, client=client, title="Cannot load the run folder")
+
+        return self.context.run_in_thread(work, name="studio-load")
+
+    # ------------------------------------------------------------------ upload a mesh
+
+    def accept_upload(self, name: str, content: bytes) -> Session:
+        """Take an uploaded mesh (size and type checked), save it in its own run folder and open it."""
+        context = self.context
+        limit = context.max_upload_bytes
+        if len(content) > limit:
+            raise InputError(
+                f"{name}: {len(content) / 1e6:.1f} MB is more than the upload limit of {limit / 1e6:.0f} MB"
+            )
+        if not content:
+            raise InputError(f"{name}: the file is empty")
+        safe = sanitize_file_name(name)
+        extension = Path(safe).suffix.lower().lstrip(".")
+        if extension not in MESH_EXTENSIONS + CAD_EXTENSIONS:
+            raise InputError(f"{name}: not a mesh file (use one of {', '.join(MESH_EXTENSIONS + CAD_EXTENSIONS)})")
+        current = context.session
+        folder = default_run_dir(Path(safe).stem, current.gripper.name, context.out_root)
+        folder.mkdir(parents=True, exist_ok=True)
+        path = inside(folder, safe)
+        existed = path.exists()
+        atomic_write_bytes(path, content)
+        try:
+            session = Session.for_object(path, gripper=current.spec.gripper, config=current.spec.config, run_dir=folder)
+        except Exception as exc:
+            if not existed:
+                path.unlink(missing_ok=True)
+                try:
+                    folder.rmdir()  # only if empty
+                except OSError:
+                    pass
+            if isinstance(exc, InputError):
+                raise
+            raise ObjectError(f"{name}: cannot be used ({exc})") from None
+        self.open_session(session)
+        return session
+
+    def upload_async(self, name: str, content: bytes, *, client: viser.ClientHandle | None = None) -> threading.Thread:
+        """Handle an upload on a background thread (preparing a mesh can take seconds)."""
+
+        def work() -> None:
+            try:
+                session = self.accept_upload(name, content)
+                self.context.notify(
+                    "Mesh loaded", f"{session.prepared.name}: " + "; ".join(session.prepared.report), client=client
+                )
+            except Exception as exc:
+                self.context.error(exc, client=client, title="Upload rejected")
+
+        return self.context.run_in_thread(work, name="studio-upload")
