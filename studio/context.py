@@ -13,6 +13,7 @@ from typing import Callable
 import numpy as np
 import viser
 
+from graspstudio.core.cli import debug_enabled
 from graspstudio.core.errors import GraspStudioError, one_line
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.studio.session import Session
@@ -21,8 +22,19 @@ logger = logging.getLogger("graspstudio.studio")
 
 
 def run_in_thread(target: Callable[..., object], *args: object, name: str = "studio-task") -> threading.Thread:
-    """Start `target(*args)` on a daemon thread (the GUI must never wait for long work)."""
-    thread = threading.Thread(target=target, args=args, name=name, daemon=True)
+    """Start `target(*args)` on a daemon thread (the GUI must never wait for long work).
+
+    An exception that escapes `target` is logged: one line, or the full traceback with --debug
+    (GRASPSTUDIO_DEBUG=1); the panels report user-facing errors themselves through `StudioContext.error`.
+    """
+
+    def guarded() -> None:
+        try:
+            target(*args)
+        except Exception as exc:
+            logger.error("%s failed: %s", name, one_line(exc), exc_info=exc if debug_enabled() else None)
+
+    thread = threading.Thread(target=guarded, name=name, daemon=True)
     thread.start()
     return thread
 

@@ -26,8 +26,8 @@ logger = logging.getLogger("graspstudio")
 
 
 def debug_enabled(argv: list[str] | None = None) -> bool:
-    """True when `--debug` is on the command line or GRASPSTUDIO_DEBUG=1 is set."""
-    return os.environ.get(DEBUG_ENV, "") not in ("", "0") or "--debug" in (sys.argv[1:] if argv is None else argv)
+    """True when GRASPSTUDIO_DEBUG=1 is set (the CLI sets it for `--debug`) or `--debug` is in `argv`."""
+    return os.environ.get(DEBUG_ENV, "") not in ("", "0") or "--debug" in (argv or ())
 
 
 def configure_logging(*, debug: bool) -> None:
