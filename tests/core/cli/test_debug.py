@@ -41,4 +41,7 @@ def test_an_internal_error_is_one_line_and_names_the_debug_flag(capsys, monkeypa
     code = cli.main(["grippers"])
     err = capsys.readouterr().err
     assert code == 1 and "Traceback" not in err
-    assert err.strip() == "graspstudio: internal error: RuntimeError: boom second line (rerun with --debug for the traceback)"
+    assert (
+        err.strip()
+        == "graspstudio: internal error: RuntimeError: boom second line (rerun with --debug for the traceback)"
+    )
