@@ -77,10 +77,15 @@ class ObjectConfig:
     """Explicit mass; overrides the density when set."""
     friction: float = 1.0
     """Sliding friction coefficient of the object's surface."""
-    coacd_threshold: float = 0.05
+    coacd_threshold: float = 0.03
+    """CoACD concavity threshold; 0.03 (with PCA) keeps the bundled objects' hulls within 0.7 mm of the mesh."""
     coacd_max_parts: int = 16
     coacd_preprocess: str = "auto"
     """auto | on | off (CoACD's manifold preprocessing)."""
+    coacd_pca: bool = True
+    """Align the mesh to its principal axes before cutting (CoACD's pca): cuts follow an L-bracket's plates."""
+    max_hull_distance_m: float = 0.001
+    """Preparation warns when a collision part reaches farther than this outside the mesh surface."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 

@@ -15,6 +15,7 @@ from pathlib import Path
 import coacd
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
 from graspstudio.core.errors import ConfigError, ObjectError, one_line
 from graspstudio.core.formats.fileio import atomic_write_bytes
@@ -28,6 +29,9 @@ MAX_HULL_VERTICES = 64
 """CoACD decimates each part's hull to at most this many vertices: small hulls collide faster."""
 _COACD_SEED = 0  # fixed so a decomposition is reproducible (and cacheable)
 _CACHE_FORMAT = "graspstudio-coacd-v1"
+HULL_SAMPLES = 4000
+"""Surface samples on the collision parts (plus their vertices) for the hull-to-mesh distance."""
+_REFINE = 256  # candidates whose distance is computed exactly (closest point on the mesh)
 
 
 def default_cache_dir() -> Path:
@@ -108,7 +112,13 @@ def _hull_part(mesh: trimesh.Trimesh) -> Part:
 
 
 def decompose_with_report(
-    mesh: trimesh.Trimesh, *, threshold: float, max_parts: int, preprocess: str, cache_dir: str | Path | None
+    mesh: trimesh.Trimesh,
+    *,
+    threshold: float,
+    max_parts: int,
+    preprocess: str,
+    cache_dir: str | Path | None,
+    pca: bool,
 ) -> tuple[tuple[Part, ...], bool, list[str]]:
     """decompose() plus its report lines: (parts, cache_hit, report lines)."""
     if preprocess not in ("auto", "on", "off"):
@@ -126,13 +136,16 @@ def decompose_with_report(
         "seed": _COACD_SEED,
         "decimate": True,
         "max_ch_vertex": MAX_HULL_VERTICES,
+        # PCA alignment before cutting: an L-bracket is cut along its plates instead of across its corner
+        # (default settings left a 3 mm wedge of hull in the bracket's inside corner).
+        "pca": bool(pca),
     }
     vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     faces = np.ascontiguousarray(mesh.faces, dtype=np.int32)
     key = _cache_key(vertices, faces, params)
     folder = Path(cache_dir) if cache_dir else default_cache_dir()
     cache_file = folder / f"{key}.npz"
-    described = f"threshold {threshold:g}, max parts {max_parts}, preprocess {preprocess}"
+    described = f"threshold {threshold:g}, max parts {max_parts}, preprocess {preprocess}, pca {'on' if pca else 'off'}"
 
     cached = _read_cache(cache_file, key)
     if cached is not None:
@@ -173,13 +186,45 @@ def decompose_with_report(
 def decompose(
     mesh: trimesh.Trimesh,
     *,
-    threshold: float = 0.05,
+    threshold: float = 0.03,
     max_parts: int = 16,
     preprocess: str = "auto",
     cache_dir: str | Path | None = "",
+    pca: bool = True,
 ) -> tuple[tuple[Part, ...], bool]:
     """Convex collision parts of a mesh (its hull if convex, else CoACD, cached on disk): (parts, cache_hit)."""
     parts, hit, _ = decompose_with_report(
-        mesh, threshold=threshold, max_parts=max_parts, preprocess=preprocess, cache_dir=cache_dir
+        mesh, threshold=threshold, max_parts=max_parts, preprocess=preprocess, cache_dir=cache_dir, pca=pca
     )
     return parts, hit
+
+
+def hull_distance_m(mesh: trimesh.Trimesh, parts: tuple[Part, ...], *, seed: int = 0) -> float:
+    """Largest distance by which the collision parts reach outside the mesh surface, in metres.
+
+    Points: every part vertex plus HULL_SAMPLES area-weighted samples of the parts' surfaces. Each is
+    first matched to the nearest of a dense set of mesh surface samples (KD-tree; outside when it lies
+    on the outer side of that sample's face); the _REFINE farthest outside candidates then get their
+    exact closest point on the mesh (trimesh.proximity), whose distance is the answer. Points inside the
+    mesh (cut faces between parts) count as 0: only material that MuJoCo adds outside the part matters.
+    """
+    rng = np.random.default_rng(seed)
+    hulls = [trimesh.Trimesh(v, f, process=False) for v, f in parts]
+    total = sum(float(h.area) for h in hulls) or 1.0
+    points = [np.asarray(h.vertices, dtype=np.float64) for h in hulls]
+    for h in hulls:
+        count = max(8, int(HULL_SAMPLES * float(h.area) / total))
+        points.append(np.asarray(trimesh.sample.sample_surface(h, count, seed=rng)[0], dtype=np.float64))
+    p = np.vstack(points)
+    dense = int(np.clip(float(mesh.area) / (0.5e-3) ** 2, 5000, 60000))  # ~0.5 mm spacing
+    samples, faces = trimesh.sample.sample_surface(mesh, dense, seed=rng)
+    normals = np.asarray(mesh.face_normals)[faces]
+    near, index = cKDTree(samples).query(p)
+    outside = np.einsum("ij,ij->i", p - samples[index], normals[index]) > 0
+    candidates = np.flatnonzero(outside)
+    if not len(candidates):
+        return 0.0
+    candidates = candidates[np.argsort(-near[candidates])[:_REFINE]]
+    closest, distance, triangle = trimesh.proximity.closest_point(mesh, p[candidates])
+    side = np.einsum("ij,ij->i", p[candidates] - closest, np.asarray(mesh.face_normals)[triangle])
+    return float(np.max(np.where(side > 0, distance, 0.0), initial=0.0))

@@ -198,6 +198,109 @@ def _check_volume(volume: float, size_m: float, path: str | Path | None) -> None
         )
 
 
+MASS_VOXELS_ACROSS = 120
+"""Voxel grid resolution (voxels across the largest extent) when an open mesh is voxelised for its mass."""
+
+
+def _boundary_loops(mesh: trimesh.Trimesh) -> list[list[int]] | None:
+    """The mesh's open boundaries as vertex loops, in the direction its faces run along them; None when
+    they are not simple loops (non-manifold edges or vertices: fan-filling would not close the mesh)."""
+    directed = np.asarray(mesh.faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    undirected, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+    if np.any(counts > 2):
+        return None
+    open_edges = {tuple(e) for e in undirected[counts == 1].tolist()}
+    following: dict[int, int] = {}
+    for a, b in directed.tolist():
+        if (min(a, b), max(a, b)) in open_edges:
+            if a in following:
+                return None  # two open edges leave one vertex
+            following[a] = b
+    loops = []
+    while following:
+        start, vertex = following.popitem()
+        loop = [start]
+        while vertex != start:
+            loop.append(vertex)
+            if vertex not in following:
+                return None
+            vertex = following.pop(vertex)
+        loops.append(loop)
+    return loops
+
+
+def close_boundaries(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int] | None:
+    """A closed copy of an open mesh for its mass: every open boundary loop fanned to its centroid.
+
+    Faces run against the loop so the winding stays consistent; a double-walled shell whose rim is
+    missing (an open-top mug) closes into an outer solid and an inside-out cavity, whose signed volumes
+    add up to the shell's. None when the result is not watertight, consistent and within the hull."""
+    loops = _boundary_loops(mesh)
+    if not loops:
+        return None
+    vertices = [np.asarray(mesh.vertices, dtype=np.float64)]
+    faces = [np.asarray(mesh.faces, dtype=np.int64)]
+    count = len(vertices[0])
+    for loop in loops:
+        ring = np.asarray(loop, dtype=np.int64)
+        vertices.append(vertices[0][ring].mean(axis=0, keepdims=True))
+        faces.append(np.column_stack([np.roll(ring, -1), ring, np.full(len(ring), count)]))
+        count += 1
+    closed = trimesh.Trimesh(np.vstack(vertices), np.vstack(faces), process=False)
+    try:
+        hull_volume = float(mesh.convex_hull.volume)
+    except Exception:  # flat point set
+        return None
+    volume = float(closed.volume)
+    if not (closed.is_watertight and closed.is_winding_consistent):
+        return None
+    if volume < 0:  # the loops ran the other way: the whole closed body is inside out
+        closed.invert()
+        volume = -volume
+    if not 0 < volume <= hull_volume * (1 + 1e-6):
+        return None
+    return closed, len(loops)
+
+
+def voxel_mass_properties(mesh: trimesh.Trimesh, pitch_m: float) -> tuple[float, np.ndarray, np.ndarray]:
+    """Volume, centre of mass and unit-density inertia about it of a mesh's filled voxelisation (volume 0
+    when filling adds nothing: the surface encloses no space, e.g. a sheet or a shell open to the outside)."""
+    surface = mesh.voxelized(pitch_m)
+    grid = surface.copy().fill()
+    if grid.filled_count <= surface.filled_count:
+        return 0.0, np.zeros(3), np.zeros((3, 3))
+    points = np.asarray(grid.points, dtype=np.float64)  # voxel centres
+    cell = float(pitch_m) ** 3
+    volume = len(points) * cell
+    com = points.mean(axis=0)
+    rel = points - com
+    # Point masses at the centres, plus each cube's own inertia (pitch²/6 per axis).
+    inertia = cell * (np.eye(3) * np.einsum("ij,ij->", rel, rel) - rel.T @ rel)
+    inertia += np.eye(3) * volume * pitch_m**2 / 6.0
+    return volume, com, inertia
+
+
+def mass_body(mesh: trimesh.Trimesh, *, path: str | Path | None = None) -> tuple[trimesh.Trimesh | None, str, str]:
+    """What the mass properties integrate: (closed mesh or None for voxels, source, report line).
+
+    source is `mesh` (watertight as repaired), `repaired` (open boundaries closed, see close_boundaries)
+    or `voxelised` (neither: the filled voxelisation of the surface is weighed)."""
+    if mesh.is_watertight and mesh.is_winding_consistent:
+        return mesh, "mesh", "mass: from the watertight mesh"
+    closed = close_boundaries(mesh)
+    if closed is not None:
+        body, loops = closed
+        return (
+            body,
+            "repaired",
+            (
+                f"mass: mesh is not watertight; repaired for the mass by closing {loops} open boundaries "
+                f"(fan-filled; collision and sampling use the mesh as it is)"
+            ),
+        )
+    return None, "voxelised", "mass: mesh is not watertight and cannot be closed; mass from its filled voxelisation"
+
+
 def mass_properties(
     mesh: trimesh.Trimesh,
     *,
@@ -206,25 +309,43 @@ def mass_properties(
     path: str | Path | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray, list[str]]:
     """Mass, centre of mass (3,) and inertia about it (3, 3) of a repaired mesh: (mass, com, inertia, report)."""
+    mass, com, inertia, lines, _ = weigh(mesh, density_kg_m3=density_kg_m3, mass_kg=mass_kg, path=path)
+    return mass, com, inertia, lines
+
+
+def weigh(
+    mesh: trimesh.Trimesh,
+    *,
+    density_kg_m3: float = 1000.0,
+    mass_kg: float | None = None,
+    path: str | Path | None = None,
+) -> tuple[float, np.ndarray, np.ndarray, list[str], str]:
+    """mass_properties plus how the mass was found (see mass_body): mesh, repaired, voxelised or hull."""
     if not density_kg_m3 > 0:
         raise ConfigError(f"object density must be > 0 kg/m³, got {density_kg_m3!r}")
     if mass_kg is not None and not mass_kg > 0:
         raise ConfigError(f"object mass must be > 0 kg, got {mass_kg!r}")
     size_m = float(np.max(mesh.extents))
-    lines = []
-    body = mesh
-    if not (mesh.is_watertight and mesh.is_winding_consistent):
-        # An open mesh has no inside: its volume integral is meaningless, its hull's is not.
-        body = _convex_hull(mesh, path)
-        lines.append("mass: mesh is not watertight after repair, mass properties come from its convex hull")
-    _check_volume(body.volume, size_m, path)
-    if body.volume < 0:  # inside-out after repair: integrate the flipped copy
-        body = body.copy()
-        body.invert()
-    props = body.mass_properties  # unit density: mass == volume
-    volume = float(props["mass"])
-    com = np.asarray(props["center_mass"], dtype=np.float64).copy()
-    inertia = np.asarray(props["inertia"], dtype=np.float64) * density_kg_m3  # about the COM, object axes
+    body, source, how = mass_body(mesh, path=path)
+    lines = [how]
+    if body is None:
+        pitch = size_m / MASS_VOXELS_ACROSS
+        volume, com, unit_inertia = voxel_mass_properties(mesh, pitch)
+        lines[0] += f" (pitch {pitch * 1e3:.2g} mm)"
+        if volume <= max(1e-12, 1e-6 * size_m**3):
+            # Nothing enclosed even by voxels (a flat open sheet): its hull is the last resort.
+            body, source = _convex_hull(mesh, path), "hull"
+            lines[0] = "mass: mesh is not watertight and encloses nothing; mass properties come from its convex hull"
+    if body is not None:
+        _check_volume(body.volume, size_m, path)
+        if body.volume < 0:  # inside-out after repair: integrate the flipped copy
+            body = body.copy()
+            body.invert()
+        props = body.mass_properties  # unit density: mass == volume
+        volume = float(props["mass"])
+        com = np.asarray(props["center_mass"], dtype=np.float64).copy()
+        unit_inertia = np.asarray(props["inertia"], dtype=np.float64)
+    inertia = unit_inertia * density_kg_m3  # about the COM, object axes
     mass = volume * density_kg_m3
     if mass_kg is not None:
         inertia = inertia * (mass_kg / mass)  # same shape, uniform density: inertia scales with mass
@@ -236,4 +357,4 @@ def mass_properties(
     else:
         lines.append(f"mass: {mass:.4g} kg (volume {volume * 1e6:.3f} cm³ at {density_kg_m3:g} kg/m³)")
     inertia = 0.5 * (inertia + inertia.T)
-    return float(mass), com, inertia, lines
+    return float(mass), np.asarray(com, dtype=np.float64), inertia, lines, source

@@ -7,6 +7,7 @@ on disk). Everything stays in the file's own CAD frame (scaled to metres, never 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,8 +16,8 @@ import trimesh
 
 from graspstudio.core.config import ObjectConfig
 from graspstudio.core.errors import ConfigError, ObjectError
-from graspstudio.core.geometry.decomposition import Part, decompose_with_report
-from graspstudio.core.geometry.mesh import content_sha256, load_mesh, mass_properties, repair_mesh
+from graspstudio.core.geometry.decomposition import Part, decompose_with_report, hull_distance_m
+from graspstudio.core.geometry.mesh import content_sha256, load_mesh, repair_mesh, weigh
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +36,10 @@ class PreparedObject:
     scale: float
     report: tuple[str, ...]
     friction: float
+    mass_source: str = "mesh"
+    """How the mass properties were found: mesh (watertight), repaired (open boundaries closed), voxelised or hull."""
+    hull_distance_m: float = 0.0
+    """Largest distance by which the convex collision parts reach outside the mesh surface."""
 
     @property
     def size_m(self) -> float:
@@ -51,7 +56,7 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
     mesh, scale, units, report = load_mesh(path, config.units)
     mesh, lines = repair_mesh(mesh, path=path)
     report += lines
-    mass, com, inertia, lines = mass_properties(
+    mass, com, inertia, lines, mass_source = weigh(
         mesh, density_kg_m3=config.density_kg_m3, mass_kg=config.mass_kg, path=path
     )
     report += lines
@@ -62,10 +67,21 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
             max_parts=config.coacd_max_parts,
             preprocess=config.coacd_preprocess,
             cache_dir=config.cache_dir,
+            pca=config.coacd_pca,
         )
     except ObjectError as exc:
         raise ObjectError(exc.problem, path=path) from None
     report += lines
+    begin = time.perf_counter()
+    distance = hull_distance_m(mesh, parts)
+    elapsed = time.perf_counter() - begin
+    line = f"collision: hulls reach at most {distance * 1e3:.2f} mm outside the mesh (measured in {elapsed:.2f} s)"
+    if distance > config.max_hull_distance_m:
+        line += (
+            f"; WARNING: above object.max_hull_distance_m = {config.max_hull_distance_m * 1e3:g} mm "
+            "(lower object.coacd_threshold or raise coacd_max_parts)"
+        )
+    report.append(line)
     return PreparedObject(
         name=path.stem,
         source_path=path.resolve(),
@@ -79,4 +95,6 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
         scale=scale,
         report=tuple(report),
         friction=float(config.friction),
+        mass_source=mass_source,
+        hull_distance_m=distance,
     )

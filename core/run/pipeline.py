@@ -128,6 +128,18 @@ def _run_info(spec: SceneSpec, prepared: PreparedObject) -> dict[str, Any]:
         "object_sha256": prepared.sha256,
         "gripper": spec.gripper,
         "config": spec.config.to_dict(),
+        "object": object_info(prepared),
+    }
+
+
+def object_info(prepared: PreparedObject) -> dict[str, Any]:
+    """What preparation made of the object (run.json and summary.json): mass, how it was found, parts and
+    how far the collision hulls reach outside the mesh."""
+    return {
+        "mass_kg": prepared.mass_kg,
+        "mass_source": prepared.mass_source,
+        "collision_parts": len(prepared.parts),
+        "hull_distance_m": prepared.hull_distance_m,
     }
 
 
@@ -320,6 +332,7 @@ def validate_into_folder(
             note=note,
         )
         summary["resumed_candidates"] = resumed
+        summary["object_preparation"] = object_info(prepared)
         return summary
 
     return finalise_run_folder(

@@ -142,19 +142,74 @@ def test_small_hole_filled_and_inside_out_fixed(tmp_path):
     assert obj.mass_kg == pytest.approx(0.027, rel=1e-6)
 
 
-def test_open_mesh_uses_convex_hull_for_mass(tmp_path):
+def test_open_shell_is_closed_for_its_mass(tmp_path):
     sphere = trimesh.creation.icosphere(subdivisions=2, radius=0.02)
-    # A sphere with a big cap removed: not fillable as a "small" hole.
+    # A sphere with a big cap removed: not fillable as a "small" hole; closed for the mass by a fan.
     keep = sphere.triangles_center[:, 2] < 0.012
     open_sphere = trimesh.Trimesh(sphere.vertices, sphere.faces[keep])
     assert not open_sphere.is_watertight
     path = _write(open_sphere, tmp_path / "open.stl")
     obj = prepare_object(path, _config(tmp_path))
-    assert not obj.mesh.is_watertight
-    assert any("convex hull" in line and "not watertight" in line for line in obj.report)
-    assert obj.mass_kg == pytest.approx(open_sphere.convex_hull.volume * 1000, rel=1e-6)
+    assert not obj.mesh.is_watertight  # collision and sampling keep the open mesh
+    assert obj.mass_source == "repaired"
+    assert any("repaired for the mass" in line for line in obj.report)
+    # The cut sphere closed by its cap: below the whole sphere's volume, above the half's.
+    full = sphere.volume * 1000
+    assert 0.5 * full < obj.mass_kg < full
     # An open convex shell collides as its hull: one part, no (slow, unreliable) CoACD on an open mesh.
     assert len(obj.parts) == 1
+
+
+def _open_top_cup(r_out=0.04, height=0.09, wall=0.003, floor=0.004, segments=48) -> trimesh.Trimesh:
+    """A thin-walled mug without its rim faces: outer and inner walls and floors, open between them at the top."""
+    angles = 2 * np.pi * np.arange(segments) / segments
+    ring = np.column_stack([np.cos(angles), np.sin(angles)])
+    r_in = r_out - wall
+    rows = [
+        np.column_stack([ring * r_out, np.zeros(segments)]),  # 0: outer bottom edge
+        np.column_stack([ring * r_out, np.full(segments, height)]),  # 1: outer top
+        np.column_stack([ring * r_in, np.full(segments, height)]),  # 2: inner top
+        np.column_stack([ring * r_in, np.full(segments, floor)]),  # 3: inner floor edge
+    ]
+    vertices = np.vstack([*rows, [[0, 0, 0], [0, 0, floor]]])
+    bottom_c, floor_c = 4 * segments, 4 * segments + 1
+    faces = []
+    for i in range(segments):
+        j = (i + 1) % segments
+        o0, o1, t0, t1 = i, j, segments + i, segments + j
+        faces += [[o0, o1, t1], [o0, t1, t0]]  # outer wall, normals out
+        a0, a1, f0, f1 = 2 * segments + i, 2 * segments + j, 3 * segments + i, 3 * segments + j
+        faces += [[a0, a1, f1], [a0, f1, f0]]  # inner wall, normals toward the axis
+        faces.append([bottom_c, o1, o0])  # bottom, normal down
+        faces.append([floor_c, f0, f1])  # floor, normal up
+    return trimesh.Trimesh(vertices, np.asarray(faces), process=False)
+
+
+def test_open_top_cup_mass_is_its_shell_not_its_hull(tmp_path):
+    cup = _open_top_cup()
+    assert not cup.is_watertight
+    shell = math.pi * (0.04**2 * 0.09 - 0.037**2 * 0.086)  # outer solid minus the cavity, m³
+    hull = cup.convex_hull.volume
+    path = _write(cup, tmp_path / "cup.stl")
+    mesh, _ = mesh_loading.repair_mesh(mesh_loading.load_mesh(path)[0])
+    mass, com, inertia, lines, source = mesh_loading.weigh(mesh, density_kg_m3=1000.0)
+    assert source == "repaired" and "repaired" in lines[0]
+    # A 48-gon is 0.29 % smaller than the circle; the hull would be 5.5 times the shell.
+    assert mass == pytest.approx(shell * 1000, rel=0.01)
+    assert mass < 0.25 * hull * 1000
+    assert com[2] < 0.045  # the floor pulls the centre of mass below mid-height
+    assert np.all(np.linalg.eigvalsh(inertia) > 0)
+
+
+def test_voxelised_mass_of_a_thick_cup_is_near_its_volume():
+    # The voxel fallback, checked on a closed thick cup (outer cylinder minus a bore) against its volume.
+    outer = trimesh.creation.cylinder(radius=0.03, height=0.06, sections=48)
+    bore = trimesh.creation.cylinder(radius=0.024, height=0.06, sections=48)
+    bore.apply_translation([0, 0, 0.01])
+    cup = outer.difference(bore, engine="manifold")
+    volume, com, inertia = mesh_loading.voxel_mass_properties(cup, 0.06 / mesh_loading.MASS_VOXELS_ACROSS)
+    assert volume == pytest.approx(cup.volume, rel=0.1)
+    assert com == pytest.approx(cup.center_mass, abs=1e-3)
 
 
 # --- CoACD and the cache -------------------------------------------------------------------------------
@@ -298,3 +353,24 @@ def test_bundled_hole_is_open(bundled, name):
     for v, _ in obj.parts:
         assert Delaunay(v).find_simplex(np.zeros((1, 3)))[0] < 0
     assert len(obj.parts) > 1
+
+
+def test_bundled_l_bracket_hulls_within_1mm_and_reported(tmp_path):
+    obj = prepare_object(ASSETS / "l_bracket.stl", _config(tmp_path))
+    assert len(obj.parts) >= 2  # CoACD ran
+    assert 0 < obj.hull_distance_m <= 0.001
+    assert any("hulls reach at most" in line and "WARNING" not in line for line in obj.report)
+    # The same parts against a bound they exceed: the preparation warns (cache hit, no second CoACD run).
+    strict = prepare_object(ASSETS / "l_bracket.stl", _config(tmp_path, max_hull_distance_m=1e-5))
+    assert strict.hull_distance_m == obj.hull_distance_m
+    assert any("WARNING: above object.max_hull_distance_m" in line for line in strict.report)
+
+
+def test_hull_distance_measures_a_hull_outside_the_mesh():
+    # An L's own convex hull fills its inside corner with a face from (40, 10) to (10, 40) (x, z in mm).
+    ell = _l_shape()
+    hull = ell.convex_hull
+    distance = decomposition.hull_distance_m(ell, ((np.asarray(hull.vertices), np.asarray(hull.faces)),))
+    # Its point (25, 25) is 15 mm from both the top of the lower arm (z = 10) and the side of the upright
+    # (x = 10); every other point of that face is nearer one of them.
+    assert distance == pytest.approx(0.015, rel=0.01)
