@@ -113,11 +113,19 @@ class SamplerConfig:
     clearance_m: float = 0.001
     """Free margin kept around the fingers and the palm (the trial flags > 1 mm initial penetration)."""
     min_bite_m: float = 0.01
-    """Each jaw's contact (outer: the part, inner: the wall) must lie at least this far behind the fingertips."""
+    """Min-bite rule: each jaw's pad contact (the points within contact_band_m of its extreme material; outer:
+    the part, inner: the wall) must reach at least this far behind the fingertips. 10 mm is 22 % of the
+    default 45 mm finger (pad) length: the contact stays on the pad after the outcome rules' few mm of
+    slip, a 2 mm pose error and the 1.5 mm pad-edge margin, with the 5 mm deepening step rounding down."""
+    contact_band_m: float = 0.001
+    """Points within this distance of a jaw's extreme material are the ones its pad touches (the trial's
+    1 mm penetration bound); the min-bite and corner-pinch rules look only at them."""
     antipodal_band_m: float = 0.003
     """Points within this distance of a jaw's extreme contact count as that jaw's contacts."""
     max_contact_angle_deg: float = 40.0
     """Each jaw needs a contact whose surface normal is within this angle of the closing axis (no edge pinches)."""
+    # Corner-pinch rule (no field): each jaw needs 3 pad-contact points whose surface normals lie inside the
+    # pair's friction cone, atan(√(μ_pad·μ_object)) about the closing axis (core/sim/contact.py).
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from graspstudio.core.cli.common import (
 )
 from graspstudio.core.formats.candidates import write_candidates
 from graspstudio.core.grippers import load_gripper
-from graspstudio.core.sampling.sampler import sample_candidates
+from graspstudio.core.sampling.sampler import rules_line, sample_candidates
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -52,4 +52,5 @@ def run(args: argparse.Namespace) -> int:
         f"{len(result.candidates)} candidates ({modes['outer']} outer, {modes['inner']} inner) from "
         f"{result.num_points} surface points in {elapsed:.2f} s -> {args.out}"
     )
+    print(rules_line(result.stats))
     return 0

@@ -62,6 +62,8 @@ class FingerGeometry:
     palm_depth_m: float = 0.02
     palm_breadth_m: float = 0.0
     """Palm extent along y; 0 means as broad as the fingers."""
+    pad_friction: float = 1.0
+    """Sliding friction coefficient of the pads (the sampler's friction cone uses the pad/object pair's)."""
 
 
 class Gripper(abc.ABC):

@@ -65,6 +65,7 @@ class ParallelJawGripper(Gripper):
             palm_width_m=self._palm_width(),
             palm_depth_m=p.palm_thickness_m,
             palm_breadth_m=self._palm_breadth(),
+            pad_friction=p.pad_friction,
         )
 
     def _palm_width(self) -> float:

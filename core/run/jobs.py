@@ -21,7 +21,7 @@ from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
 from graspstudio.core.run.pipeline import RunFolder, RunReport, default_run_dir, validate_into_folder
-from graspstudio.core.sampling.sampler import sample_candidates
+from graspstudio.core.sampling.sampler import rules_line, sample_candidates
 from graspstudio.core.vocabulary import SamplingMode
 
 Log = Callable[[str], None]
@@ -61,6 +61,7 @@ def run_job(
     spec = SceneSpec(object_path=str(Path(job.object_path).resolve()), gripper=job.gripper, config=job.config)
     executor.start(spec)  # workers start and compile the scene while this process samples
     message = ""
+    sampler_stats = None
     if resume and folder.candidates_json.exists():
         candidates = read_candidates(folder.candidates_json)
         log(f"resuming {folder.path}: {len(candidates)} candidates from {folder.candidates_json.name}")
@@ -70,7 +71,9 @@ def run_job(
         stage_wall_s["sample"] = time.perf_counter() - begin
         candidates = list(sampled.candidates)
         message = sampled.message
+        sampler_stats = dict(sampled.stats)
         log(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
+        log(f"  {rules_line(sampler_stats)}")
         if message:
             log(message)
         folder.path.mkdir(parents=True, exist_ok=True)
@@ -87,6 +90,7 @@ def run_job(
         workers=workers,
         note=message,
         robustness_progress=robustness_progress,
+        sampler_stats=sampler_stats,
     )
 
 

@@ -296,12 +296,14 @@ def validate_into_folder(
     workers: int = 1,
     note: str = "",
     robustness_progress: ProgressCallback | None = None,
+    sampler_stats: dict[str, int] | None = None,
 ) -> RunReport:
     """Validate `candidates`, appending each result to candidates.jsonl; then (robustness.trials > 0) the
     robustness stage; then write grasps.xml and summary.json.
 
     With `resume`, candidates already in candidates.jsonl are not run again (a half-written last line,
     from a killed process, is cut off first), nor are re-trials already in robustness.jsonl.
+    `sampler_stats` (the sampler's rejection counts, when this run sampled) go into summary.json.
     """
     stage_wall_s = dict(stage_wall_s or {})
     done = open_run_folder(
@@ -333,6 +335,8 @@ def validate_into_folder(
         )
         summary["resumed_candidates"] = resumed
         summary["object_preparation"] = object_info(prepared)
+        if sampler_stats is not None:
+            summary["sampler_rejections"] = dict(sampler_stats)
         return summary
 
     return finalise_run_folder(

@@ -15,6 +15,7 @@ import numpy as np
 from graspstudio.core.config import SamplerConfig
 from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.sampling.cloud import ReferenceCloud
+from graspstudio.core.sim.contact import pair_friction
 
 MIN_JAW_POINTS = 3
 """Antipodal flag: contact points needed inside the friction cone on each jaw (GPD's antipodal test)."""
@@ -40,6 +41,10 @@ class Hand:
     band: float
     cos_friction: float
     cos_contact: float
+    contact_band: float
+    """Points within this distance of a jaw's extreme material are the ones its pad touches."""
+    cos_pair: float
+    """cos of the pad/object pair's friction-cone half-angle atan(μ_pair)."""
 
 
 @dataclass
@@ -52,9 +57,11 @@ class HandPoses:
     antipodal: list[np.ndarray] = field(default_factory=list)
 
 
-def hand_geometry(f: FingerGeometry, c: SamplerConfig) -> Hand:
-    """The sampler's hand from the gripper's finger geometry and the sampler's margins."""
+def hand_geometry(f: FingerGeometry, c: SamplerConfig, *, object_friction: float = 1.0) -> Hand:
+    """The sampler's hand from the gripper's finger geometry, the sampler's margins and the contact's
+    friction (the pair rule of core/sim/contact.py on the pads' and the object's coefficients)."""
     step = float(c.deepen_step_m)
+    mu = pair_friction(float(f.pad_friction), float(object_friction))
     return Hand(
         opening=float(f.max_opening_m),
         length=float(f.finger_length_m),
@@ -70,6 +77,8 @@ def hand_geometry(f: FingerGeometry, c: SamplerConfig) -> Hand:
         band=float(c.antipodal_band_m),
         cos_friction=math.cos(math.radians(c.friction_angle_deg)),
         cos_contact=math.cos(math.radians(c.max_contact_angle_deg)),
+        contact_band=float(c.contact_band_m),
+        cos_pair=math.cos(math.atan(mu)),
     )
 
 

@@ -78,8 +78,10 @@ def sample_inner(
         add_count(stats, "too_wide", ~ok & second["walls"] & ~second["fits"])
         add_count(stats, "hole_too_narrow", ~ok & second["walls"] & second["fits"] & ~second["roomy"])
         rest = ~ok & second["walls"] & second["fits"] & second["roomy"]
-        add_count(stats, "shallow", rest & ~second["bite"])
-        add_count(stats, "steep_contact", rest & second["bite"] & ~second["facing"])
+        add_count(stats, "min_bite", rest & ~second["bite"])
+        rest &= second["bite"]
+        add_count(stats, "steep_contact", rest & ~second["facing"])
+        add_count(stats, "corner_pinch", rest & second["facing"] & ~second["pinch_free"])
         rows = rows[ok]
         rr = r[rows]
         tcp = o[rows] + rr[:, :, 0] * shift[rows, None] + rr[:, :, 2] * second["depth"][ok][:, None]
@@ -124,11 +126,19 @@ def inner_eval(xs: np.ndarray, y: np.ndarray, z: np.ndarray, nx: np.ndarray, h: 
     support = (jaw_r.sum(axis=-1) >= MIN_JAW_POINTS) & (jaw_l.sum(axis=-1) >= MIN_JAW_POINTS)
     facing = (jaw_r & (-nx >= h.cos_contact)).any(axis=-1) & (jaw_l & (nx >= h.cos_contact)).any(axis=-1)
     antipodal = ((jaw_r & cone_r).sum(axis=-1) >= MIN_JAW_POINTS) & ((jaw_l & cone_l).sum(axis=-1) >= MIN_JAW_POINTS)
+    # What each finger's outer face touches: the wall points within contact_band of the nearest wall.
+    touch_r = right & (xs <= x_right[..., None] + h.contact_band)
+    touch_l = left & (xs >= x_left[..., None] - h.contact_band)
     # The fingers must reach past the wall contacts, not just graze the rim with their tips.
     deep = zr <= -h.min_bite
-    bite = (jaw_r & deep).any(axis=-1) & (jaw_l & deep).any(axis=-1)
+    bite = (touch_r & deep).any(axis=-1) & (touch_l & deep).any(axis=-1)
+    with np.errstate(invalid="ignore"):
+        # Corner pinch: each finger must touch wall facing it within the pair's friction cone.
+        pinch_free = ((touch_r & (-nx >= h.cos_pair)).sum(axis=-1) >= MIN_JAW_POINTS) & (
+            (touch_l & (nx >= h.cos_pair)).sum(axis=-1) >= MIN_JAW_POINTS
+        )
     walls &= support
-    accept = walls & fits & roomy & bite & facing
+    accept = walls & fits & roomy & bite & facing & pinch_free
     return {
         "start_free": start_free,
         "walls": walls,
@@ -136,6 +146,7 @@ def inner_eval(xs: np.ndarray, y: np.ndarray, z: np.ndarray, nx: np.ndarray, h: 
         "roomy": roomy,
         "bite": bite,
         "facing": facing,
+        "pinch_free": pinch_free,
         "accept": accept,
         "depth": depth,
         "x_right": x_right,

@@ -181,14 +181,29 @@ def outer_eval(
     # Each jaw's contacts: the points within `band` of the extreme material on its side.
     jaw_r = region & (xs >= x_hi[..., None] - h.band)
     jaw_l = region & (xs <= x_lo[..., None] + h.band)
+    # What each pad touches: the points within contact_band of the extreme material on its side.
+    touch_r = region & (xs >= x_hi[..., None] - h.contact_band)
+    touch_l = region & (xs <= x_lo[..., None] + h.contact_band)
+    # Min bite: the pad contact must reach min_bite behind the fingertip, not just graze the part with it.
     deep = z <= (depth - h.min_bite)[..., None]
-    bite = (jaw_r & deep).any(axis=-1) & (jaw_l & deep).any(axis=-1)
+    bite = (touch_r & deep).any(axis=-1) & (touch_l & deep).any(axis=-1)
     cone_r = nx >= h.cos_friction  # NaN normals (edge and part points) never count
     cone_l = -nx >= h.cos_friction
     antipodal = ((jaw_r & cone_r).sum(axis=-1) >= MIN_JAW_POINTS) & ((jaw_l & cone_l).sum(axis=-1) >= MIN_JAW_POINTS)
     # A jaw that only meets surfaces steeper than max_contact_angle squeezes the part out (edge pinch).
     facing = (jaw_r & (nx >= h.cos_contact)).any(axis=-1) & (jaw_l & (-nx >= h.cos_contact)).any(axis=-1)
-    out.update(bite=bite, facing=facing, antipodal=antipodal, accept=material & fits & bite & facing)
+    # Corner pinch: a pad that touches no patch of surface facing it within the pair's friction cone
+    # meets an edge or a corner only.
+    pinch_free = ((touch_r & (nx >= h.cos_pair)).sum(axis=-1) >= MIN_JAW_POINTS) & (
+        (touch_l & (-nx >= h.cos_pair)).sum(axis=-1) >= MIN_JAW_POINTS
+    )
+    out.update(
+        bite=bite,
+        facing=facing,
+        pinch_free=pinch_free,
+        antipodal=antipodal,
+        accept=material & fits & bite & facing & pinch_free,
+    )
     return out
 
 
@@ -211,5 +226,7 @@ def _count_second(stats: dict[str, int], second: dict[str, np.ndarray], ok: np.n
     rest &= second["start_free"]
     add_count(stats, "no_material", rest & ~second["material"])
     rest &= second["material"]
-    add_count(stats, "shallow", rest & ~second["bite"])
-    add_count(stats, "steep_contact", rest & second["bite"] & ~second["facing"])
+    add_count(stats, "min_bite", rest & ~second["bite"])
+    rest &= second["bite"]
+    add_count(stats, "steep_contact", rest & ~second["facing"])
+    add_count(stats, "corner_pinch", rest & second["facing"] & ~second["pinch_free"])

@@ -49,7 +49,8 @@ class SampleResult:
     num_points: int
     """Surface points sampled (the grasp sites, `num_samples`)."""
     stats: dict[str, int] = field(default_factory=dict)
-    """Rejections per reason: collision, no_material, too_wide, shallow, steep_contact (per hand pose tried);
+    """Rejections per reason: collision, no_material, too_wide, min_bite, steep_contact, corner_pinch (per
+    hand pose tried, in that order of the rules);
     no_hole, hole_too_narrow (per surface sample or inner hand), not_along_hole, no_walls (inner hands);
     duplicate, over_cap (per grasp)."""
     message: str = ""
@@ -68,7 +69,7 @@ def sample_candidates(
         raise ConfigError(f"sampler mode must be one of {', '.join(SAMPLING_MODES)}, got {mode!r}")
     mode = SamplingMode(mode)
     check_config(config)
-    hand = hand_geometry(fingers, config)
+    hand = hand_geometry(fingers, config, object_friction=obj.friction)
     seeds = np.random.SeedSequence(config.seed).spawn(3)
     mesh = obj.mesh
     sample_points, sample_faces = trimesh.sample.sample_surface(
@@ -97,6 +98,17 @@ def sample_candidates(
     )
 
 
+GRASP_RULES = ("min_bite", "steep_contact", "corner_pinch")
+"""The grasp-quality rules of the sampler, in the order they are judged (core/sampling/outer.py, inner.py)."""
+
+
+def rules_line(stats: dict[str, int]) -> str:
+    """One line: how many hand poses each grasp-quality rule removed (and every other rejection)."""
+    rules = ", ".join(f"{rule} {stats.get(rule, 0)}" for rule in GRASP_RULES)
+    others = ", ".join(f"{k} {v}" for k, v in sorted(stats.items()) if k not in GRASP_RULES)
+    return f"rejected hand poses by rule: {rules} (other: {others or 'none'})"
+
+
 def check_config(c: SamplerConfig) -> None:
     """Raise ConfigError listing every out-of-range sampler setting."""
     problems = []
@@ -118,8 +130,8 @@ def check_config(c: SamplerConfig) -> None:
         problems.append(f"max_candidates must be >= 0, got {c.max_candidates}")
     if not c.cloud_spacing_m > 0:
         problems.append(f"cloud_spacing_m must be > 0, got {c.cloud_spacing_m}")
-    if c.clearance_m < 0 or c.min_bite_m < 0 or c.antipodal_band_m <= 0:
-        problems.append("clearance_m, min_bite_m must be >= 0 and antipodal_band_m > 0")
+    if c.clearance_m < 0 or c.min_bite_m < 0 or c.antipodal_band_m <= 0 or c.contact_band_m <= 0:
+        problems.append("clearance_m, min_bite_m must be >= 0 and antipodal_band_m, contact_band_m > 0")
     if problems:
         raise ConfigError("sampler: " + "; ".join(problems))
 

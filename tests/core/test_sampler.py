@@ -190,3 +190,73 @@ def test_inner_candidates_on_the_ring_sit_in_the_hole_and_hold(objects, scenes):
         assert 0.015 < c.opening_m <= 0.030
     _, good, outcomes = _fractions(scenes["ring"], result.candidates)
     assert good >= 0.3, (good, outcomes)
+
+
+# --- grasp-quality rules: min bite, corner pinch ----------------------------------------------------
+
+
+def _prepared(tmp_path, mesh: trimesh.Trimesh, name: str, **object_kw):
+    path = tmp_path / f"{name}.stl"
+    mesh.export(path)
+    return prepare_object(path, ObjectConfig(cache_dir=str(tmp_path), **object_kw))
+
+
+def _frustum() -> trimesh.Trimesh:
+    """A 60 mm tall frustum, Ø40 mm at z = 0 narrowing to Ø24 mm at the top (sides 7.6° off vertical)."""
+    angles = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    ring = np.column_stack([np.cos(angles), np.sin(angles)])
+    bottom = np.column_stack([ring * 0.020, np.zeros(64)])
+    top = np.column_stack([ring * 0.012, np.full(64, 0.060)])
+    return trimesh.convex.convex_hull(np.vstack([bottom, top]))
+
+
+def test_min_bite_rejects_grasps_that_touch_only_at_the_fingertips(tmp_path):
+    # Taken from its narrow end, the frustum is widest at the fingertips: the pads touch it only there
+    # (the palm stops on the top face with the tips 45 mm down, 15 mm above the base).
+    obj = _prepared(tmp_path, _frustum(), "frustum")
+
+    def from_the_top(config: SamplerConfig) -> tuple[int, SampleResult]:
+        result = sample_candidates(obj, FINGERS, config)
+        approach_z = [c.object_T_gripper.matrix[2, 2] for c in result.candidates]
+        return sum(z < -math.cos(math.radians(15)) for z in approach_z), result
+
+    kept, result = from_the_top(SamplerConfig())
+    assert kept == 0
+    assert result.stats["min_bite"] > 0
+    # Controls: without the rule, or with the contact widened to 3 mm (points the rigid pad never
+    # touches), such grasps are sampled.
+    assert from_the_top(SamplerConfig(min_bite_m=0.0))[0] > 0
+    assert from_the_top(SamplerConfig(contact_band_m=0.003))[0] > 0
+
+
+def _rhombic_prism() -> trimesh.Trimesh:
+    """A 20 mm thick rhombus prism with its 104° corners on ±x (40 mm apart): the faces there are 38° off x."""
+    a, b = 0.020, 0.020 * math.tan(math.radians(52))
+    corners = [(a, 0.0), (0.0, b), (-a, 0.0), (0.0, -b)]
+    return trimesh.convex.convex_hull(np.array([[x, y, z] for x, y in corners for z in (-0.01, 0.01)]))
+
+
+def _closing_along_x(result: SampleResult) -> int:
+    return sum(abs(c.object_T_gripper.matrix[0, 0]) > math.cos(math.radians(2)) for c in result.candidates)
+
+
+def test_corner_pinch_outside_the_friction_cone_is_rejected(tmp_path):
+    # Closing corner to corner along x, each pad meets an edge whose faces are 38° off the closing axis:
+    # inside the 40° steep-contact limit, outside the cone of μ_pair = √(1.0·0.5) = 0.71 (35.3°).
+    low = sample_candidates(_prepared(tmp_path, _rhombic_prism(), "rhomb", friction=0.5), FINGERS, SamplerConfig())
+    assert _closing_along_x(low) == 0
+    assert low.stats["corner_pinch"] > 0
+    # At μ_pair = 1.0 (a 45° cone) the same corners hold by friction and are sampled.
+    high = sample_candidates(_prepared(tmp_path, _rhombic_prism(), "rhomb", friction=1.0), FINGERS, SamplerConfig())
+    assert _closing_along_x(high) > 0
+    assert high.stats.get("corner_pinch", 0) < low.stats["corner_pinch"]
+
+
+def test_rule_counts_are_reported(tmp_path):
+    from graspstudio.core.sampling.sampler import rules_line
+
+    result = sample_candidates(_prepared(tmp_path, _rhombic_prism(), "rhomb", friction=0.5), FINGERS, SamplerConfig())
+    line = rules_line(result.stats)
+    assert f"corner_pinch {result.stats['corner_pinch']}" in line
+    assert f"min_bite {result.stats['min_bite']}" in line
+    assert "collision" in line  # the other rejections follow
