@@ -147,6 +147,21 @@ class RobustnessConfig:
 
 
 @dataclass(frozen=True)
+class AuditConfig:
+    """The label audit of a run (core/evaluation/audit.py): `graspstudio audit`, `run` and `run --audit`."""
+
+    sample: int = 50
+    """Candidates re-run at half the timestep and perturbed by `graspstudio audit` and `run --audit`."""
+    run_sample: int = 10
+    """The same for a plain `run`, at most 10 % of its candidates (its summary.json always carries an audit;
+    kept small so runs stay fast)."""
+    seed: int = 0
+    """Seed of the sample and of the perturbations."""
+    grip_force_n: float = 20.0
+    """Squeeze force per pad for the analytic check when the gripper declares none (the parallel jaw does)."""
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration of a run."""
 
@@ -156,6 +171,7 @@ class Config:
     object: ObjectConfig = field(default_factory=ObjectConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
+    audit: AuditConfig = field(default_factory=AuditConfig)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (what TOML and the grasp file carry)."""
@@ -167,10 +183,11 @@ class Config:
 
 
 def without_robustness(config: Config) -> dict[str, Any]:
-    """The configuration that shapes a trial, as a plain dict: everything but the robustness section and
-    trial.disturb (what the robustness stage may change in a finished run)."""
+    """The configuration that shapes a trial, as a plain dict: everything but the robustness and audit
+    sections and trial.disturb (what the robustness stage may change in a finished run)."""
     data = config.to_dict()
     data.pop("robustness", None)
+    data.pop("audit", None)
     data["trial"] = {k: v for k, v in data["trial"].items() if k != "disturb"}
     return data
 

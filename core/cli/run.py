@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from graspstudio.core.cli.audit import print_audit
 from graspstudio.core.cli.common import (
     DEFAULT_OBJECT,
     Progress,
@@ -38,7 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "cores (HMT; --workers 1 is HST), and write the run folder: candidates.jsonl (as each finishes), "
         f"grasps.xml, summary.json. With no OBJECT it runs the bundled {DEFAULT_OBJECT.name} with the default gripper. "
         "--robustness K adds K perturbed re-trials per good/discovery grasp (robustness.jsonl, and the figures in "
-        "the three files); --disturb adds the disturbance test.",
+        "the three files); --disturb adds the disturbance test. Every run ends with a label audit (summary.json audit, "
+        "audit/report.md) on audit.run_sample candidates; --audit makes it audit.sample (see graspstudio audit).",
     )
     add_object_argument(parser, optional=True)
     add_gripper_argument(parser)
@@ -47,6 +49,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_arguments(parser)
     add_robustness_arguments(parser, trials_default="default: 0, none")
     parser.add_argument("--out", metavar="DIR", help="run folder (default: out/<object>__<gripper>/)")
+    parser.add_argument(
+        "--audit",
+        action="store_true",
+        help="full label audit: re-run audit.sample candidates (default 50) at half the timestep and perturbed, "
+        "instead of the audit.run_sample (10) of every run; see `graspstudio audit`",
+    )
     parser.set_defaults(handler=run)
 
 
@@ -69,10 +77,13 @@ def run(args: argparse.Namespace) -> int:
                 resume=args.resume,
                 progress=progress,
                 robustness_progress=retrials,
+                audit_sample=config.audit.sample if args.audit else None,
             )
     finally:
         progress.close()
         retrials.close()
     print_robustness(report.summary)
+    if "audit" in report.summary:
+        print_audit(report.summary["audit"])
     print_summary(report.summary, folder.path)
     return 0

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import time
 import tomllib
 from dataclasses import dataclass
@@ -14,6 +15,7 @@ from typing import Any, Callable
 
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
+from graspstudio.core.evaluation.audit import audit_run
 from graspstudio.core.formats.candidates import read_candidates, write_candidates
 from graspstudio.core.formats.fileio import write_json
 from graspstudio.core.geometry.mesh import CAD_EXTENSIONS, MESH_EXTENSIONS
@@ -47,8 +49,10 @@ def run_job(
     progress: ProgressCallback | None = None,
     log: Log = print,
     robustness_progress: ProgressCallback | None = None,
+    audit_sample: int | None = None,
 ) -> RunReport:
-    """Prepare, sample (or, resuming, reload the sampled candidates), validate, write the run folder.
+    """Prepare, sample (or, resuming, reload the sampled candidates), validate, write the run folder, audit
+    its labels (core/evaluation/audit.py; `audit_sample` re-trials, default `audit.run_sample`).
 
     With `config.robustness.trials` > 0 the robustness stage follows validation (see core/robustness.py)."""
     stage_wall_s: dict[str, float] = {}
@@ -78,7 +82,7 @@ def run_job(
             log(message)
         folder.path.mkdir(parents=True, exist_ok=True)
         write_candidates(folder.candidates_json, candidates)
-    return validate_into_folder(
+    report = validate_into_folder(
         spec=spec,
         prepared=prepared,
         candidates=candidates,
@@ -92,6 +96,13 @@ def run_job(
         robustness_progress=robustness_progress,
         sampler_stats=sampler_stats,
     )
+    if report.results:
+        # A plain run re-runs at most 10 % of its candidates (20 % more trials at most): runs stay fast.
+        sample = audit_sample
+        if sample is None:
+            sample = min(job.config.audit.run_sample, math.ceil(0.1 * len(report.results)))
+        report.summary["audit"] = audit_run(folder, executor=executor, sample=sample, prepared=prepared)
+    return report
 
 
 def jobs_from_source(source: Path, *, grippers: list[str], config: Config, mode: str = SamplingMode.OUTER) -> list[Job]:
