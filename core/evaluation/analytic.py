@@ -9,7 +9,10 @@ pad, the grasp is predicted **held** when all of:
 
 1. both pads touch the part;
 2. friction cone: each pad's patch has a surface normal within atan(μ) of the closing axis (a pad that
-   meets only an edge or a corner outside the cone squeezes the part out);
+   meets only an edge or a corner outside the cone squeezes the part out), and the grasp line through
+   the two patch centroids lies within atan(μ) of the closing axis (the antipodal condition for flat
+   pads, whose contact normals are the closing axis: offset contacts make a squeeze couple that turns
+   the part);
 3. weight: m·g ≤ 2·μ·F (gravity along the approach, +z of g_ref, as in the trial's lift);
 4. torsion: the gravity torque about the grasp line (through the two patch centroids) is within the
    patches' torsional capacity μ·F·(ρ_right + ρ_left), ρ = the mean distance of a patch's points from
@@ -32,10 +35,10 @@ from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.vocabulary import Mode
 
 GRAVITY_M_S2 = 9.81
-RAYS_ACROSS = 5
-"""Ray lines across the pad width (y of g_ref)."""
-RAYS_ALONG = 9
-"""Ray lines along the pad length (z of g_ref)."""
+RAYS_ACROSS = 9
+"""Ray lines across the pad width (y of g_ref): 2.2 mm apart on the default 20 mm pad."""
+RAYS_ALONG = 15
+"""Ray lines along the pad length (z of g_ref): 3 mm apart on the default 45 mm pad."""
 
 
 @dataclass(frozen=True)
@@ -118,9 +121,14 @@ def analytic_verdicts(
             travel_dir = rot @ directions_a[rows][0]
             facing = -(normal[rows][touch] @ rot.T) @ travel_dir
             patches.append((points, facing))
+        cone_deg = np.degrees(np.arctan(mu))
+        if not reason and not all(np.any(facing >= cos_cone) for _, facing in patches):
+            reason = f"contact normals outside the friction cone (atan μ = {cone_deg:.1f}°)"
         if not reason:
-            if not all(np.any(facing >= cos_cone) for _, facing in patches):
-                reason = f"contact normals outside the friction cone (atan μ = {np.degrees(np.arctan(mu)):.1f}°)"
+            line = patches[0][0].mean(axis=0) - patches[1][0].mean(axis=0)
+            # Both modes: the right pad's patch (outer: the part's +x side; inner: the +x wall) minus the left's.
+            if line[0] < cos_cone * float(np.linalg.norm(line)):
+                reason = f"grasp line outside the friction cone (atan μ = {cone_deg:.1f}°)"
         if not reason and weight > 2.0 * mu * grip_force_n:
             reason = f"weight {weight:.2f} N above the friction limit 2·μ·F = {2 * mu * grip_force_n:.2f} N"
         if not reason:

@@ -58,6 +58,8 @@ class CheckResult:
     notes: dict[int, str]
     """Per disagreeing candidate: what the check said (its outcome, or the analytic reason)."""
     wall_s: float
+    excluded: int = 0
+    """Candidates the check could not judge (re-trials that start in collision)."""
 
     @property
     def confusion(self) -> dict[str, int]:
@@ -87,6 +89,7 @@ class CheckResult:
             "agreement": self.agreement,
             "confusion": self.confusion,
             "disagreeing_ids": self.disagreeing,
+            "excluded_collision": self.excluded,
             "wall_s": round(self.wall_s, 4),
         }
 
@@ -163,21 +166,19 @@ def audit_run(
         contact_band_m=config.sampler.contact_band_m,
     )
     reasons = {v.candidate_id: v.reason or "held" for v in verdicts}
-    checks["analytic"] = _check("analytic", run_label, {v.candidate_id: v.held for v in verdicts}, reasons, begin)
+    checks["analytic"] = _check("analytic", run_label, reasons, begin, held={v.candidate_id: v.held for v in verdicts})
 
     chosen = audit_sample(simulated, size, audit_config.seed)
     begin = time.perf_counter()
     half_spec = SceneSpec(object_path=spec.object_path, gripper=spec.gripper, config=half_timestep_config(config))
     half = {r.candidate_id: str(r.outcome) for r in executor.run(half_spec, [by_id[i] for i in chosen])}
-    checks["half_timestep"] = _check("half_timestep", run_label, {i: is_held(o) for i, o in half.items()}, half, begin)
+    checks["half_timestep"] = _check("half_timestep", run_label, half, begin)
 
     begin = time.perf_counter()
     noise = dataclasses.replace(config.robustness, seed=audit_config.seed)
     requests = [draw_retrial(by_id[i], 0, noise).request() for i in chosen]
     perturbed = {key[0]: str(result.outcome) for key, result in executor.run_requests(spec, requests)}
-    checks["perturbed"] = _check(
-        "perturbed", run_label, {i: is_held(o) for i, o in perturbed.items()}, perturbed, begin
-    )
+    checks["perturbed"] = _check("perturbed", run_label, perturbed, begin)
 
     model = {
         "mu_pair": mu,
@@ -210,16 +211,28 @@ def audit_run(
 
 
 def _check(
-    name: str, run_label: dict[int, bool], held: dict[int, bool], said: dict[int, Any], begin: float
+    name: str,
+    run_label: dict[int, bool],
+    said: dict[int, str],
+    begin: float,
+    *,
+    held: dict[int, bool] | None = None,
 ) -> CheckResult:
+    """A check's result from what it said per candidate (an outcome, or with `held` the analytic reason).
+
+    A re-trial that ends in `collision` (the perturbed pose starts in the part) was never simulated: it
+    is left out of the comparison and counted in `excluded`."""
+    if held is None:
+        held = {i: is_held(o) for i, o in said.items() if o != Outcome.COLLISION}
     ids = tuple(sorted(held))
     return CheckResult(
         name=name,
         run_held=tuple(run_label[i] for i in ids),
         check_held=tuple(held[i] for i in ids),
         ids=ids,
-        notes={i: f"run {'held' if run_label[i] else 'not held'}, check {said[i] or 'held'}" for i in ids},
+        notes={i: f"run {'held' if run_label[i] else 'not held'}, check {said[i]}" for i in ids},
         wall_s=time.perf_counter() - begin,
+        excluded=len(said) - len(ids),
     )
 
 
@@ -247,7 +260,9 @@ def report_markdown(object_name: str, gripper: str, audit: dict[str, Any], check
         lines += [
             f"## {_TITLES[name]}",
             "",
-            f"Agreement: {agreement} of {len(check.ids)} candidates ({check.wall_s:.2f} s).",
+            f"Agreement: {agreement} of {len(check.ids)} candidates ({check.wall_s:.2f} s"
+            + (f"; {check.excluded} re-trials left out: they start in collision" if check.excluded else "")
+            + ").",
             "",
             "| run \\ check | held | not held |",
             "|---|---|---|",
