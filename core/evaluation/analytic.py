@@ -1,18 +1,19 @@
 """An analytic flat-pad friction model of a grasp (the label audit's first check, docs/design.md §7).
 
-For each candidate the two pads are swept along the closing axis over a grid of lines across their
-area (rays cast on the mesh from the open pad towards the part for outer grasps, from the closed
-fingers towards the walls for inner ones). Each pad stops at the first surface it meets; the points
-within `contact_band_m` of that first contact are its contact patch (what a rigid pad touches under a
-1 mm penetration). With μ the pad/object pair friction (core/sim/contact.py) and F the grip force per
+For each candidate the two pads are swept along the closing axis over dense surface samples of the
+mesh (about 1 mm apart) that lie within the pad's area: from the open pad towards the part for outer
+grasps, from the closed fingers towards the walls for inner ones. Each pad stops at the first surface
+it meets; the samples within `contact_band_m` of that first contact are its contact patch (what a rigid
+pad touches under a 1 mm penetration). Ray casting gave the same patches but took up to 18 s for 100
+candidates on the ring's long thin triangles; the samples take well under a second. With μ the pad/object pair friction (core/sim/contact.py) and F the grip force per
 pad, the grasp is predicted **held** when all of:
 
 1. both pads touch the part;
 2. friction cone: each pad's patch has a surface normal within atan(μ) of the closing axis (a pad that
-   meets only an edge or a corner outside the cone squeezes the part out), and the grasp line through
-   the two patch centroids lies within atan(μ) of the closing axis (the antipodal condition for flat
-   pads, whose contact normals are the closing axis: offset contacts make a squeeze couple that turns
-   the part);
+   meets only an edge or a corner outside the cone squeezes the part out), and some line from a point
+   of one patch to a point of the other lies within atan(μ) of the closing axis (the antipodal
+   condition for flat pads, whose contact normals are the closing axis: contacts offset beyond it make
+   a squeeze couple that turns the part);
 3. weight: m·g ≤ 2·μ·F (gravity along the approach, +z of g_ref, as in the trial's lift);
 4. torsion: the gravity torque about the grasp line (through the two patch centroids) is within the
    patches' torsional capacity μ·F·(ρ_right + ρ_left), ρ = the mean distance of a patch's points from
@@ -28,6 +29,7 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+import trimesh
 
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import PreparedObject
@@ -35,10 +37,9 @@ from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.vocabulary import Mode
 
 GRAVITY_M_S2 = 9.81
-RAYS_ACROSS = 9
-"""Ray lines across the pad width (y of g_ref): 2.2 mm apart on the default 20 mm pad."""
-RAYS_ALONG = 15
-"""Ray lines along the pad length (z of g_ref): 3 mm apart on the default 45 mm pad."""
+SURFACE_SPACING_M = 0.001
+"""Mean spacing of the surface samples the pads are swept against (1,000 to 40,000 points)."""
+_SEED = 0  # the surface samples are fixed: the same run audits the same way
 
 
 @dataclass(frozen=True)
@@ -49,15 +50,6 @@ class AnalyticVerdict:
     held: bool
     reason: str
     """Empty when held; otherwise the first condition that fails."""
-
-
-def _pad_grid(fingers: FingerGeometry) -> np.ndarray:
-    """(n, 2) (y, z) points over a pad's area in g_ref, inset by half a cell."""
-    half_w = 0.5 * fingers.finger_width_m
-    ys = (np.arange(RAYS_ACROSS) + 0.5) / RAYS_ACROSS * 2 * half_w - half_w
-    zs = -(np.arange(RAYS_ALONG) + 0.5) / RAYS_ALONG * fingers.finger_length_m
-    y, z = np.meshgrid(ys, zs, indexing="ij")
-    return np.column_stack([y.ravel(), z.ravel()])
 
 
 def analytic_verdicts(
@@ -72,63 +64,53 @@ def analytic_verdicts(
     """The flat-pad model's held/not-held prediction for every candidate (see the module docstring)."""
     if not candidates:
         return []
-    grid = _pad_grid(fingers)
-    n_lines = len(grid)
-    origins, directions = [], []
-    for candidate in candidates:
-        object_T_gripper = candidate.object_T_gripper.matrix
-        rot, pos = object_T_gripper[:3, :3], object_T_gripper[:3, 3]
-        if candidate.mode == Mode.INNER:
-            start = fingers.finger_thickness_m  # closed fingers' outer faces, opening outwards
-            signs = (1.0, -1.0)
-            inward = 1.0
-        else:
-            start = 0.5 * fingers.max_opening_m  # open pads, closing inwards
-            signs = (1.0, -1.0)
-            inward = -1.0
-        for sign in signs:  # right pad (+x) then left pad (-x)
-            local = np.column_stack([np.full(n_lines, sign * start), grid[:, 0], grid[:, 1]])
-            origins.append(local @ rot.T + pos)
-            directions.append(np.tile(rot[:, 0] * sign * inward, (n_lines, 1)))
-    origins_a = np.vstack(origins)
-    directions_a = np.vstack(directions)
-    locations, ray_index, tri_index = obj.mesh.ray.intersects_location(origins_a, directions_a, multiple_hits=False)
-    travel = np.full(len(origins_a), np.inf)
-    normal = np.zeros((len(origins_a), 3))
-    hit_point = np.zeros((len(origins_a), 3))
-    if len(ray_index):
-        travel[ray_index] = np.einsum("ij,ij->i", locations - origins_a[ray_index], directions_a[ray_index])
-        normal[ray_index] = np.asarray(obj.mesh.face_normals)[tri_index]
-        hit_point[ray_index] = locations
+    count = int(np.clip(float(obj.mesh.area) / SURFACE_SPACING_M**2, 1000, 40000))
+    samples, faces = trimesh.sample.sample_surface(obj.mesh, count, seed=np.random.default_rng(_SEED))
+    samples = np.asarray(samples, dtype=np.float64)
+    face_normals = np.asarray(obj.mesh.face_normals, dtype=np.float64)[faces]
     weight = obj.mass_kg * GRAVITY_M_S2
     cos_cone = float(np.cos(np.arctan(mu)))
     verdicts = []
-    for k, candidate in enumerate(candidates):
+    for candidate in candidates:
         gripper_T_object = candidate.gripper_T_object.matrix
         rot, pos = gripper_T_object[:3, :3], gripper_T_object[:3, 3]
         com = rot @ obj.com_m + pos  # in g_ref
+        points = samples @ rot.T + pos  # surface samples in g_ref
+        normals = face_normals @ rot.T
+        footprint = (np.abs(points[:, 1]) <= 0.5 * fingers.finger_width_m) & (points[:, 2] <= 0.0)
+        footprint &= points[:, 2] >= -fingers.finger_length_m
+        x = points[:, 0]
+        inner = candidate.mode == Mode.INNER
+        if inner:
+            # Closed fingers opening outwards: each meets the nearest wall beyond its outer face.
+            right = footprint & (x >= fingers.finger_thickness_m)
+            left = footprint & (x <= -fingers.finger_thickness_m)
+        else:
+            # Open pads closing inwards: each meets the material farthest out on its side.
+            right = left = footprint & (np.abs(x) <= 0.5 * fingers.max_opening_m)
         patches = []
         reason = ""
-        for side in range(2):
-            rows = slice((2 * k + side) * n_lines, (2 * k + side + 1) * n_lines)
-            t = travel[rows]
-            if not np.isfinite(t).any():
+        for side, mask in enumerate((right, left)):
+            if not mask.any():
                 reason = "a pad meets no surface"
                 break
-            touch = t <= t.min() + contact_band_m
-            points = hit_point[rows][touch] @ rot.T + pos  # object -> g_ref
-            # The surface must face the pad: its normal against the pad's travel direction.
-            travel_dir = rot @ directions_a[rows][0]
-            facing = -(normal[rows][touch] @ rot.T) @ travel_dir
-            patches.append((points, facing))
+            nearest_wall = (side == 0) == inner  # inner right / outer left: the smallest x
+            extreme = x[mask].min() if nearest_wall else x[mask].max()
+            touch = mask & (np.abs(x - extreme) <= contact_band_m)
+            # The surface must face the pad: outer +x on the right, inner walls face back at the finger.
+            sign = (1.0 if side == 0 else -1.0) * (-1.0 if inner else 1.0)
+            patches.append((points[touch], sign * normals[touch, 0]))
         cone_deg = np.degrees(np.arctan(mu))
         if not reason and not all(np.any(facing >= cos_cone) for _, facing in patches):
             reason = f"contact normals outside the friction cone (atan μ = {cone_deg:.1f}°)"
         if not reason:
-            line = patches[0][0].mean(axis=0) - patches[1][0].mean(axis=0)
+            # Some line from the right patch to the left one within the cone: the pressure can shift within
+            # each patch, so overlapping patches of a thin plate hold even when their centroids do not face.
             # Both modes: the right pad's patch (outer: the part's +x side; inner: the +x wall) minus the left's.
-            if line[0] < cos_cone * float(np.linalg.norm(line)):
-                reason = f"grasp line outside the friction cone (atan μ = {cone_deg:.1f}°)"
+            span = patches[0][0][:, None, :] - patches[1][0][None, :, :]
+            lateral = np.linalg.norm(span[..., 1:], axis=-1)
+            if not np.any((span[..., 0] > 0) & (lateral <= mu * span[..., 0] + 1e-9)):
+                reason = f"no grasp line between the contacts inside the friction cone (atan μ = {cone_deg:.1f}°)"
         if not reason and weight > 2.0 * mu * grip_force_n:
             reason = f"weight {weight:.2f} N above the friction limit 2·μ·F = {2 * mu * grip_force_n:.2f} N"
         if not reason:

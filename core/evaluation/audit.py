@@ -1,10 +1,12 @@
 """The label audit of a run folder (docs/design.md §7): how far its labels agree with three other judges.
 
-(a) `analytic`: the flat-pad friction model of core/evaluation/analytic.py, on every simulated candidate;
+(a) `analytic`: the flat-pad friction model of core/evaluation/analytic.py, on every simulated candidate
+    (a discovery at the pose it settled into: that is what its label is about);
 (b) `half_timestep`: the same trials at half the timestep (twice the steps per tick, so the control
     schedule is the same), on a seeded sample;
 (c) `perturbed`: one re-trial per sampled candidate with the gripper pose, friction and mass perturbed
-    (core/run/retrials.py draw_retrial with the run's robustness noise and the audit's seed).
+    (core/run/retrials.py draw_retrial with the run's robustness noise and the audit's seed; a discovery
+    perturbed about its settled pose, as its robustness re-trials are).
 
 The label compared is *held* (good or discovery) against *not held* (bad, fall, no_contact, unstable);
 `collision` candidates were never simulated and are left out. Re-trials go through the run's executor
@@ -32,7 +34,7 @@ from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.executors import Executor, SceneSpec, SerialExecutor
 from graspstudio.core.run.pipeline import RunFolder
-from graspstudio.core.run.retrials import draw_retrial
+from graspstudio.core.run.retrials import draw_retrial, retrial_base
 from graspstudio.core.sim.contact import pair_friction
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.vocabulary import Outcome
@@ -157,10 +159,12 @@ def audit_run(
     checks: dict[str, CheckResult] = {}
 
     begin = time.perf_counter()
+    # A discovery's label is about the pose it settled into: judge that one (the base of its re-trials).
+    judged = {i: retrial_base(by_id[i], results[i]) or by_id[i] for i in simulated}
     verdicts = analytic_verdicts(
         prepared,
         gripper.finger_geometry,
-        [by_id[i] for i in simulated],
+        [judged[i] for i in simulated],
         mu=mu,
         grip_force_n=force,
         contact_band_m=config.sampler.contact_band_m,
@@ -176,7 +180,7 @@ def audit_run(
 
     begin = time.perf_counter()
     noise = dataclasses.replace(config.robustness, seed=audit_config.seed)
-    requests = [draw_retrial(by_id[i], 0, noise).request() for i in chosen]
+    requests = [draw_retrial(judged[i], 0, noise).request() for i in chosen]
     perturbed = {key[0]: str(result.outcome) for key, result in executor.run_requests(spec, requests)}
     checks["perturbed"] = _check("perturbed", run_label, perturbed, begin)
 

@@ -227,4 +227,5 @@ def hull_distance_m(mesh: trimesh.Trimesh, parts: tuple[Part, ...], *, seed: int
     candidates = candidates[np.argsort(-near[candidates])[:_REFINE]]
     closest, distance, triangle = trimesh.proximity.closest_point(mesh, p[candidates])
     side = np.einsum("ij,ij->i", p[candidates] - closest, np.asarray(mesh.face_normals)[triangle])
-    return float(np.max(np.where(side > 0, distance, 0.0), initial=0.0))
+    largest = float(np.max(np.where(side > 0, distance, 0.0), initial=0.0))
+    return largest if largest > 1e-9 else 0.0  # rounding noise of points on the surface
