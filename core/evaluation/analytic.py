@@ -1,7 +1,7 @@
 """An analytic flat-pad friction model of a grasp (the label audit's first check, docs/design.md §7).
 
 For each candidate the two pads are swept along the closing axis over dense surface samples of the
-mesh (about 1 mm apart) that lie within the pad's area: from the open pad towards the part for outer
+mesh (about 1.5 mm apart) that lie within the pad's area: from the open pad towards the part for outer
 grasps, from the closed fingers towards the walls for inner ones. Each pad stops at the first surface
 it meets; the samples within `contact_band_m` of that first contact are its contact patch (what a rigid
 pad touches under a 1 mm penetration). Ray casting gave the same patches but took up to 18 s for 100
@@ -30,6 +30,7 @@ from typing import Sequence
 
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import PreparedObject
@@ -37,8 +38,8 @@ from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.vocabulary import Mode
 
 GRAVITY_M_S2 = 9.81
-SURFACE_SPACING_M = 0.001
-"""Mean spacing of the surface samples the pads are swept against (1,000 to 40,000 points)."""
+SURFACE_SPACING_M = 0.0015
+"""Mean spacing of the surface samples the pads are swept against (1,000 to 20,000 points)."""
 _SEED = 0  # the surface samples are fixed: the same run audits the same way
 
 
@@ -64,7 +65,7 @@ def analytic_verdicts(
     """The flat-pad model's held/not-held prediction for every candidate (see the module docstring)."""
     if not candidates:
         return []
-    count = int(np.clip(float(obj.mesh.area) / SURFACE_SPACING_M**2, 1000, 40000))
+    count = int(np.clip(float(obj.mesh.area) / SURFACE_SPACING_M**2, 1000, 20000))
     samples, faces = trimesh.sample.sample_surface(obj.mesh, count, seed=np.random.default_rng(_SEED))
     samples = np.asarray(samples, dtype=np.float64)
     face_normals = np.asarray(obj.mesh.face_normals, dtype=np.float64)[faces]
@@ -106,10 +107,12 @@ def analytic_verdicts(
         if not reason:
             # Some line from the right patch to the left one within the cone: the pressure can shift within
             # each patch, so overlapping patches of a thin plate hold even when their centroids do not face.
-            # Both modes: the right pad's patch (outer: the part's +x side; inner: the +x wall) minus the left's.
-            span = patches[0][0][:, None, :] - patches[1][0][None, :, :]
-            lateral = np.linalg.norm(span[..., 1:], axis=-1)
-            if not np.any((span[..., 0] > 0) & (lateral <= mu * span[..., 0] + 1e-9)):
+            # Both modes: the right pad's patch (outer: the part's +x side; inner: the +x wall) against the
+            # left's, each right point with its nearest left point across the closing axis (KD-tree on y, z).
+            right, left = (p for p, _ in patches)
+            lateral, nearest = cKDTree(left[:, 1:]).query(right[:, 1:], k=1)
+            separation = right[:, 0] - left[nearest, 0]
+            if not np.any((separation > 0) & (lateral <= mu * separation + 1e-9)):
                 reason = f"no grasp line between the contacts inside the friction cone (atan μ = {cone_deg:.1f}°)"
         if not reason and weight > 2.0 * mu * grip_force_n:
             reason = f"weight {weight:.2f} N above the friction limit 2·μ·F = {2 * mu * grip_force_n:.2f} N"
