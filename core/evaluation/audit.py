@@ -144,6 +144,7 @@ def audit_run(
     prepared: PreparedObject | None = None,
 ) -> dict[str, Any]:
     """Audit a finished run folder: write audit/audit.json, audit/report.md and summary.json's `audit`."""
+    started = time.perf_counter()
     spec, candidates, results = _load_run(folder)
     config = spec.config
     audit_config = config.audit
@@ -210,6 +211,7 @@ def audit_run(
     if folder.summary_json.exists():
         summary = json.loads(folder.summary_json.read_text())
         summary["audit"] = audit
+        summary.setdefault("stage_wall_s", {})["audit"] = round(time.perf_counter() - started, 4)
         write_json(folder.summary_json, summary)
     return audit
 

@@ -374,3 +374,12 @@ def test_hull_distance_measures_a_hull_outside_the_mesh():
     # Its point (25, 25) is 15 mm from both the top of the lower arm (z = 10) and the side of the upright
     # (x = 10); every other point of that face is nearer one of them.
     assert distance == pytest.approx(0.015, rel=0.01)
+
+
+def test_pca_setting_is_part_of_the_cache_key(tmp_path, spy):
+    path = _write(_l_shape(), tmp_path / "ell.stl")
+    prepare_object(path, _config(tmp_path, coacd_pca=False))
+    prepare_object(path, _config(tmp_path, coacd_pca=True))
+    assert [call["pca"] for call in spy] == [False, True]  # the second is not served from the first's cache
+    prepare_object(path, _config(tmp_path, coacd_pca=True))
+    assert len(spy) == 2
