@@ -128,6 +128,18 @@ def _run_info(spec: SceneSpec, prepared: PreparedObject) -> dict[str, Any]:
         "object_sha256": prepared.sha256,
         "gripper": spec.gripper,
         "config": spec.config.to_dict(),
+        "object": object_info(prepared),
+    }
+
+
+def object_info(prepared: PreparedObject) -> dict[str, Any]:
+    """What preparation made of the object (run.json and summary.json): mass, how it was found, parts and
+    how far the collision hulls reach outside the mesh."""
+    return {
+        "mass_kg": prepared.mass_kg,
+        "mass_source": prepared.mass_source,
+        "collision_parts": len(prepared.parts),
+        "hull_distance_m": prepared.hull_distance_m,
     }
 
 
@@ -284,12 +296,14 @@ def validate_into_folder(
     workers: int = 1,
     note: str = "",
     robustness_progress: ProgressCallback | None = None,
+    sampler_stats: dict[str, int] | None = None,
 ) -> RunReport:
     """Validate `candidates`, appending each result to candidates.jsonl; then (robustness.trials > 0) the
     robustness stage; then write grasps.xml and summary.json.
 
     With `resume`, candidates already in candidates.jsonl are not run again (a half-written last line,
     from a killed process, is cut off first), nor are re-trials already in robustness.jsonl.
+    `sampler_stats` (the sampler's rejection counts, when this run sampled) go into summary.json.
     """
     stage_wall_s = dict(stage_wall_s or {})
     done = open_run_folder(
@@ -320,6 +334,9 @@ def validate_into_folder(
             note=note,
         )
         summary["resumed_candidates"] = resumed
+        summary["object_preparation"] = object_info(prepared)
+        if sampler_stats is not None:
+            summary["sampler_rejections"] = dict(sampler_stats)
         return summary
 
     return finalise_run_folder(
