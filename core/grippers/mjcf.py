@@ -41,6 +41,7 @@ from graspstudio.core.grippers.base import (
 )
 from graspstudio.core.grippers.calibration import Calibration, calibrate
 from graspstudio.core.grippers.mjcf_description import MjcfGripperDescription, PadContact, SolverOptions
+from graspstudio.core.grippers.subtree import extract_subtree
 
 # Every name of the MJCF gets this prefix in the scene (so none can clash with the scene's own names),
 # except the finger actuator, renamed to `finger_actuator`.
@@ -103,9 +104,12 @@ class MjcfGripper(Gripper):
             where = f" {path}" if self.description.described_in is not None else ""
             raise GripperError(f"gripper MJCF{where} not found", path=path)
         try:
-            return mujoco.MjSpec.from_file(str(path))
+            spec = mujoco.MjSpec.from_file(str(path))
         except Exception as exc:  # MuJoCo reports parse errors as ValueError with several lines
             raise GripperError(f"{path.name} is not a usable MJCF ({one_line(exc)})", path=path) from None
+        if self.description.subtree is None:
+            return spec
+        return extract_subtree(spec, self.description.subtree, path)
 
     def _prepared_child(self) -> tuple[mujoco.MjSpec, dict[str, list[str]]]:
         """The MJCF as a spec, validated and edited into the standard form's pieces (not yet attached),

@@ -86,8 +86,11 @@ class MjcfGripperDescription:
     mapping is kept. None keeps the MJCF's."""
     servo_kv: float | None = None
     """Position-servo damping of the finger actuator. None keeps the MJCF's."""
+    subtree: str | None = None
+    """Use only this body's subtree of the MJCF ("my MJCF is a whole robot; the gripper is body X"): the
+    tendons, equalities and actuators of the hand come along, the arm, keyframes and lights are dropped."""
     source: str = "mjcf"
-    """Where it came from, for listings: "mjcf" (a user's file) or "menagerie"."""
+    """Where it came from, for listings: "mjcf" (a user's file), "urdf" or "menagerie"."""
     described_in: Path | None = None
     """The description file (a gripper .toml), if any: problems are reported against it."""
 
@@ -98,7 +101,7 @@ class MjcfGripperDescription:
 
 
 _TOML_REQUIRED = ("mjcf", "actuator", "ctrl_open", "ctrl_closed", "left_pads", "right_pads", "base_body")
-_TOML_OPTIONAL = ("finger_bodies", "forcerange", "servo_kp", "servo_kv", "options", "pad_contact")
+_TOML_OPTIONAL = ("finger_bodies", "forcerange", "servo_kp", "servo_kv", "subtree", "options", "pad_contact")
 
 
 class _TomlFields:
@@ -172,6 +175,7 @@ def description_from_toml(data: dict[str, Any], path: Path, name: str) -> MjcfGr
         right_pads = ["right_pad"]
         base_body = "base"
         forcerange = [-20, 20]        # optional
+        subtree = "hand"              # optional: only this body of a whole-robot MJCF
         [options]                     # optional: cone, impratio, noslip_iterations
         noslip_iterations = 2
         [pad_contact]                 # optional: friction, priority, condim, solref, solimp
@@ -217,6 +221,7 @@ def description_from_toml(data: dict[str, Any], path: Path, name: str) -> MjcfGr
         forcerange=f.optional("forcerange", lambda k, v: f.numbers(k, v, 2)),
         servo_kp=f.optional("servo_kp", f.number),
         servo_kv=f.optional("servo_kv", f.number),
+        subtree=f.optional("subtree", f.text),
         options=SolverOptions(**options),
         pad_contact=PadContact(**pad_contact),
         source="mjcf",
