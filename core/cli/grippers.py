@@ -18,7 +18,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="List the grippers --gripper NAME accepts: where each comes from (embedded, MuJoCo Menagerie), "
         "its opening range, and whether it can be used offline right now. Nothing is downloaded: a Menagerie "
         "gripper that is not on disk yet (MENAGERIE_ROOT or the mujoco_menagerie cache) shows 'no'. "
-        'A gripper of your own is given as --gripper FILE.toml (type = "parallel_jaw" or "mjcf").',
+        'A gripper of your own is given as --gripper FILE.toml (type = "parallel_jaw", "mjcf" or "urdf").',
     )
     parser.add_argument("--json", action="store_true", help="print the list as JSON")
     parser.set_defaults(handler=run)
@@ -69,5 +69,7 @@ def run(args: argparse.Namespace) -> int:
     widths = [max(len(r[i]) for r in table) for i in range(len(table[0]) - 1)]
     for r in table:
         print("  ".join(f"{cell:<{w}}" for cell, w in zip(r, widths, strict=False)) + "  " + r[-1])
-    print('also: --gripper FILE.toml (type = "parallel_jaw" with its parameters, or type = "mjcf" for your own MJCF)')
+    print(
+        'also: --gripper FILE.toml (type = "parallel_jaw" with its parameters, type = "mjcf" for your own MJCF, type = "urdf" for a URDF)'
+    )
     return 0

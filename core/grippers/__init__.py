@@ -14,6 +14,7 @@ from graspstudio.core.grippers.base import FingerGeometry, Gripper
 from graspstudio.core.grippers.mjcf import MjcfGripper
 from graspstudio.core.grippers.mjcf_description import description_from_toml
 from graspstudio.core.grippers.parallel_jaw import ParallelJawGripper, ParallelJawParams
+from graspstudio.core.grippers.urdf import UrdfGripper, urdf_description_from_toml
 
 DEFAULT_GRIPPER = "parallel_jaw"
 
@@ -90,7 +91,9 @@ def gripper_from_toml(path: Path) -> Gripper:
         return ParallelJawGripper(_params_from_dict(ParallelJawParams, data, path), name=name)
     if kind == "mjcf":
         return MjcfGripper(description_from_toml(data, path, name))
-    raise GripperError(f"unknown gripper type {kind!r} (known: parallel_jaw, mjcf)", path=path)
+    if kind == "urdf":
+        return UrdfGripper(urdf_description_from_toml(data, path, name))
+    raise GripperError(f"unknown gripper type {kind!r} (known: parallel_jaw, mjcf, urdf)", path=path)
 
 
 def _params_from_dict(cls: type, data: dict[str, Any], path: Path) -> Any:

@@ -104,7 +104,7 @@ _TOML_REQUIRED = ("mjcf", "actuator", "ctrl_open", "ctrl_closed", "left_pads", "
 _TOML_OPTIONAL = ("finger_bodies", "forcerange", "servo_kp", "servo_kv", "subtree", "options", "pad_contact")
 
 
-class _TomlFields:
+class TomlFields:
     """Typed readers of a gripper .toml's values; each failure is a GripperError naming the file and the key."""
 
     def __init__(self, data: dict[str, Any], path: Path) -> None:
@@ -160,6 +160,23 @@ class _TomlFields:
     def optional(self, key: str, read: Callable[[str, Any], Any]) -> Any:
         return read(key, self.data[key]) if key in self.data else None
 
+    def options(self) -> dict[str, Any]:
+        """The [options] table: cone, impratio, noslip_iterations."""
+        return self.table("options", {"cone": self.cone, "impratio": self.number, "noslip_iterations": self.integer})
+
+    def pad_contact(self) -> dict[str, Any]:
+        """The [pad_contact] table: friction, priority, condim, solref, solimp."""
+        return self.table(
+            "pad_contact",
+            {
+                "friction": lambda k, v: self.numbers(k, v, 3),
+                "priority": self.integer,
+                "condim": self.integer,
+                "solref": lambda k, v: self.numbers(k, v, 2),
+                "solimp": lambda k, v: self.numbers(k, v, 5),
+            },
+        )
+
 
 def description_from_toml(data: dict[str, Any], path: Path, name: str) -> MjcfGripperDescription:
     """A description from a gripper .toml with `type = "mjcf"` (already parsed, `type`/`name` removed).
@@ -193,18 +210,9 @@ def description_from_toml(data: dict[str, Any], path: Path, name: str) -> MjcfGr
             f"unknown key(s) {', '.join(unknown)} (known: {', '.join(_TOML_REQUIRED + _TOML_OPTIONAL)})", path=path
         )
 
-    f = _TomlFields(data, path)
-    options = f.table("options", {"cone": f.cone, "impratio": f.number, "noslip_iterations": f.integer})
-    pad_contact = f.table(
-        "pad_contact",
-        {
-            "friction": lambda k, v: f.numbers(k, v, 3),
-            "priority": f.integer,
-            "condim": f.integer,
-            "solref": lambda k, v: f.numbers(k, v, 2),
-            "solimp": lambda k, v: f.numbers(k, v, 5),
-        },
-    )
+    f = TomlFields(data, path)
+    options = f.options()
+    pad_contact = f.pad_contact()
     mjcf = Path(f.text("mjcf", data["mjcf"]))
     if not mjcf.is_absolute():
         mjcf = path.parent / mjcf
