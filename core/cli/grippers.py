@@ -1,11 +1,14 @@
-"""`graspstudio grippers`: the known grippers, where they come from, their opening, whether usable offline."""
+"""`graspstudio grippers`: the known grippers, where they come from, their opening, whether usable offline;
+`graspstudio grippers check G`: whether a gripper is fit for labelling (core/grippers/check.py)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
+from graspstudio.core.cli.common import add_config_arguments, config_from_args
 from graspstudio.core.errors import GripperError
 from graspstudio.core.grippers import gripper_source, known_grippers, load_gripper
 
@@ -22,6 +25,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print the list as JSON")
     parser.set_defaults(handler=run)
+    actions = parser.add_subparsers(dest="action", metavar="{check}")
+    check = actions.add_parser(
+        "check",
+        help="measure a gripper and say whether it is fit for labelling",
+        description="Opening range, closing time, squeeze force on a 30 mm reference cube, the heaviest reference "
+        "cube held at the default friction, pad penetration, g_ref against the closed fingertips, and a picture "
+        "of the gripper with g_ref, the closing axis and the pad region; writes report.md, check.json and "
+        "gripper.png. Exit code 0 when fit for labelling, 1 when not.",
+    )
+    check.add_argument("gripper", metavar="G", help="gripper name or a gripper .toml file")
+    check.add_argument("--out", metavar="DIR", help="folder for the report (default: out/gripper_check/NAME)")
+    check.add_argument("--no-picture", action="store_true", help="skip the rendered picture")
+    add_config_arguments(check)
+    check.set_defaults(handler=run_check)
 
 
 def gripper_rows() -> list[dict[str, Any]]:
@@ -73,3 +90,20 @@ def run(args: argparse.Namespace) -> int:
         'also: --gripper FILE.toml (type = "parallel_jaw" with its parameters, type = "mjcf" for your own MJCF, type = "urdf" for a URDF)'
     )
     return 0
+
+
+def run_check(args: argparse.Namespace) -> int:
+    """Check one gripper, write the report, print the verdict (exit 1 when not fit)."""
+    from graspstudio.core.grippers.check import check_gripper, report_markdown, write_check_report
+    from graspstudio.core.render.gripper_picture import render_gripper_picture
+
+    config = config_from_args(args)
+    gripper = load_gripper(args.gripper)
+    result, scene = check_gripper(gripper, config=config, keep_scene=True)
+    out = Path(args.out) if args.out else Path("out") / "gripper_check" / gripper.name
+    if not args.no_picture:
+        result.picture = render_gripper_picture(scene, out / "gripper.png").name
+    md_path, json_path = write_check_report(result, out)
+    print(report_markdown(result).split("\n\n| measure")[0].replace("**", ""))
+    print(f"wrote {md_path} and {json_path}" + (f" and {out / result.picture}" if result.picture else ""))
+    return 0 if result.fit else 1

@@ -105,6 +105,8 @@ def command_renders(argv: Sequence[str]) -> bool:
     args = list(argv)
     if args and args[0] in RENDERING_COMMANDS:
         return True
+    if args[:2] == ["grippers", "check"]:  # its report has a rendered picture of the gripper
+        return True
     return any(a == "--record" or a.startswith("--record=") for a in args)
 
 

@@ -55,6 +55,28 @@ def test_without_menagerie_root_the_genuine_files_are_found_in_installed_package
     assert abs(panda["max_opening_m"] - 0.080) < 0.002
 
 
+def test_grippers_check_writes_the_report_and_a_picture(tmp_path):
+    import imageio.v3 as iio
+
+    out = tmp_path / "check"
+    proc = graspstudio("grippers", "check", "parallel_jaw", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    assert "Verdict: fit for labelling" in proc.stdout
+    assert json.loads((out / "check.json").read_text())["fit"] is True
+    assert "![parallel_jaw" in (out / "report.md").read_text()
+    picture = iio.imread(out / "gripper.png")
+    assert picture.shape[:2] == (600, 800) and picture.std() > 10  # a picture, not a blank frame
+
+
+def test_grippers_check_of_a_weak_gripper_exits_1_with_the_reason(tmp_path):
+    toml = tmp_path / "weak.toml"
+    toml.write_text('type = "parallel_jaw"\ngrip_force_n = 0.5\n')
+    proc = graspstudio("grippers", "check", toml, "--out", tmp_path / "check", "--no-picture")
+    assert proc.returncode == 1, proc.stderr
+    assert "not fit for labelling: holds no reference box" in proc.stdout
+    assert not (tmp_path / "check" / "gripper.png").exists()
+
+
 def _has_command(name: str) -> bool:
     return f"    {name} " in graspstudio("--help").stdout
 
