@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from graspstudio.core.cli.evaluate import add_evaluation_arguments
+from graspstudio.core.evaluation.agreement import label_agreements
 from graspstudio.core.evaluation.evaluate import compare
 from graspstudio.core.evaluation.report import comparison_rows, write_comparison
 
@@ -17,8 +18,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="compare runs (or other systems' grasp files) side by side: grasps, time per grasp, coverage, "
         "precision, centering",
         description="Evaluate several run folders, or other systems' grasp files (MultiGripperGrasp JSON, "
-        "isaac_grasp YAML, grasps.xml), on the same object against the same ground truth, and write a "
-        "side-by-side table (comparison.md, comparison.json) with the plots overlaid.",
+        "isaac_grasp YAML, grasps.xml, ACRONYM HDF5, GraspGen JSON), on the same object against the same ground "
+        "truth, and write a side-by-side table (comparison.md, comparison.json) with the plots overlaid. A "
+        "labelled file (ACRONYM object_in_gripper, MGG results, ...) next to a run that re-labelled it "
+        "(validate --candidates FILE) also gets the label agreement table: theirs held/not held against ours.",
     )
     parser.add_argument("runs", nargs="+", metavar="RUN", help="run folders or grasp files (two or more)")
     add_evaluation_arguments(parser)
@@ -57,6 +60,14 @@ def run(args: argparse.Namespace) -> int:
     for e in evaluations:
         for warning in e.warnings:
             print(f"warning ({e.source.name}): {warning}")
-    report = write_comparison(evaluations, Path(args.out))
+    agreements = label_agreements([e.source for e in evaluations], base_to_tcp=args.base_to_tcp)
+    for a in agreements:
+        pct = "-" if a.agreement is None else f"{100 * a.agreement:.1f}%"
+        kappa = "-" if a.kappa is None else f"{a.kappa:.3f}"
+        print(
+            f"agreement {a.theirs} vs {a.ours}: {a.matched} matched, agreement {pct}, kappa {kappa} "
+            f"(both held {a.both_held}, ours only {a.ours_only}, theirs only {a.theirs_only}, neither {a.neither})"
+        )
+    report = write_comparison(evaluations, Path(args.out), agreements=agreements)
     print(f"report: {report}")
     return 0

@@ -1,8 +1,10 @@
-"""`graspstudio export RUN_DIR --format isaac_grasp|npz --out FILE`: grasps for other tools and learning pipelines."""
+"""`graspstudio export RUN_DIR --format isaac_grasp|npz|acronym|graspgen --out FILE`: grasps for other tools and
+learning pipelines (every format names grasps by candidate id)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from graspstudio.core.errors import InputError
@@ -11,17 +13,23 @@ from graspstudio.core.formats.isaac_grasp import OPENING_JOINT, write_isaac_gras
 from graspstudio.core.formats.npz import export_npz, read_run_records
 from graspstudio.core.grippers import load_gripper
 
-EXPORT_FORMATS = ("isaac_grasp", "npz")
+EXPORT_FORMATS = ("isaac_grasp", "npz", "acronym", "graspgen")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `export` command."""
     parser = subparsers.add_parser(
         "export",
-        help="export a run's grasps as isaac_grasp YAML, or every candidate as NumPy arrays (.npz)",
+        help="export a run's grasps as isaac_grasp YAML, or every candidate as NumPy arrays (.npz), an ACRONYM "
+        "HDF5 file (.h5) or a GraspGen JSON",
         description="isaac_grasp: the grasps of grasps.xml as Isaac Sim grasp-editor YAML v1.0 (gripper pose "
-        "g_ref in the object frame, confidence = score, cspace_position {finger_opening_m: opening}). npz: every "
-        "candidate of candidates.jsonl as arrays (object_T_gripper 4x4, outcome labels, scores) for learning.",
+        "g_ref in the object frame, confidence = score, cspace_position {finger_opening_m: opening}, named "
+        "grasp_<candidate id>). npz: every candidate of candidates.jsonl as arrays (object_T_gripper 4x4, "
+        "outcome labels, scores, robustness with its 95%% interval, the load test) for learning. acronym: every "
+        "candidate as ACRONYM HDF5 (grasps/transforms, grasps/qualities/flex/object_in_gripper = good or "
+        "discovery, object/file, object/scale; the Panda hand's poses in ACRONYM's Franka frame, other grippers' "
+        "in g_ref, stated in grasps.attrs). graspgen: the same as GraspGen's per-object JSON (poses of the "
+        "gripper's base link).",
     )
     parser.add_argument("source", metavar="RUN_DIR", help="run folder (or, for isaac_grasp, a grasps.xml file)")
     parser.add_argument("--format", required=True, choices=EXPORT_FORMATS, help="what to write")
@@ -46,7 +54,56 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"isaac_grasp: pregrasp_cspace_position {OPENING_JOINT} in metres (default: the "
         "gripper's maximum opening, when the run's gripper can be loaded)",
     )
+    parser.add_argument(
+        "--object-file",
+        default=None,
+        metavar="NAME",
+        help="acronym/graspgen: object/file value (default: the object file name of the run)",
+    )
+    parser.add_argument(
+        "--object-scale",
+        type=float,
+        default=None,
+        metavar="S",
+        help="acronym/graspgen: object/scale, mesh units to metres (default: the scale the run used)",
+    )
     parser.set_defaults(handler=run)
+
+
+def _object_scale(source: Path, run_info: dict) -> float:
+    """The mesh-units-to-metres scale the run used (from its config's units, or the mesh itself)."""
+    from graspstudio.core.geometry.mesh import load_mesh
+
+    object_path = run_info.get("object_path")
+    units = ((run_info.get("config") or {}).get("object") or {}).get("units", "auto")
+    fixed = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+    if units in fixed:
+        return fixed[units]
+    if object_path is None or not (source / object_path).exists():
+        raise InputError("cannot tell the object's scale (its mesh is gone): pass --object-scale", path=source)
+    return float(load_mesh(source / object_path, units)[1])
+
+
+def _export_dataset(args: argparse.Namespace, source: Path, out: Path) -> int:
+    from graspstudio.core.formats.acronym import write_acronym
+    from graspstudio.core.formats.graspgen import write_graspgen
+
+    if not source.is_dir():
+        raise InputError(f"{args.format} export needs a run folder (it reads candidates.jsonl)", path=source)
+    records = read_run_records(source / "candidates.jsonl")
+    run_json = source / "run.json"
+    run_info = json.loads(run_json.read_text()) if run_json.exists() else {}
+    gripper = run_info.get("gripper") or read_grasps(source / "grasps.xml").gripper
+    object_file = (
+        args.object_file or Path(run_info.get("object_path") or read_grasps(source / "grasps.xml").object_file).name
+    )
+    scale = args.object_scale if args.object_scale is not None else _object_scale(source, run_info)
+    write = write_acronym if args.format == "acronym" else write_graspgen
+    out.parent.mkdir(parents=True, exist_ok=True)
+    frame = write(out, records, gripper=gripper, object_file=object_file, object_scale=scale)
+    held = sum(r.get("outcome") in ("good", "discovery") for r in records)
+    print(f"wrote {out}: {len(records)} candidates ({held} held), {args.format}, poses about the frame {frame.name}")
+    return 0
 
 
 def _max_opening(gripper_name: str) -> float | None:
@@ -61,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
     """Write the export."""
     source = Path(args.source)
     out = Path(args.out)
+    if args.format in ("acronym", "graspgen"):
+        return _export_dataset(args, source, out)
     if args.format == "npz":
         if not source.is_dir():
             raise InputError("npz export needs a run folder (it reads candidates.jsonl)", path=source)

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Sequence
 
 from graspstudio.core.evaluation import plots as eval_plots
+from graspstudio.core.evaluation.agreement import Agreement, agreement_lines
 from graspstudio.core.evaluation.evaluate import Evaluation
 from graspstudio.core.formats.fileio import atomic_write_text, write_json
 
@@ -213,8 +214,11 @@ def comparison_rows(evaluations: Sequence[Evaluation]) -> tuple[list[str], list[
     return header, rows
 
 
-def write_comparison(evaluations: Sequence[Evaluation], out_dir: str | Path) -> Path:
-    """Write comparison.md, comparison.json and the overlaid plots; returns the markdown's path."""
+def write_comparison(
+    evaluations: Sequence[Evaluation], out_dir: str | Path, *, agreements: Sequence[Agreement] = ()
+) -> Path:
+    """Write comparison.md, comparison.json and the overlaid plots (and the label agreement of labelled
+    grasp files with runs, when there is any); returns the markdown's path."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     header, rows = comparison_rows(evaluations)
@@ -235,6 +239,8 @@ def write_comparison(evaluations: Sequence[Evaluation], out_dir: str | Path) -> 
         "",
     ]
     lines += _md_table(header, rows)
+    if agreements:
+        lines += ["", "## Label agreement", "", *agreement_lines(agreements)]
     names = [e.source.name for e in evaluations]
     eval_plots.plot_scores(out / PLOTS["scores"], [(n, e.scores) for n, e in zip(names, evaluations, strict=True)])
     eval_plots.plot_outcomes(out / PLOTS["outcomes"], [(n, e.counts) for n, e in zip(names, evaluations, strict=True)])
@@ -254,5 +260,8 @@ def write_comparison(evaluations: Sequence[Evaluation], out_dir: str | Path) -> 
         lines += [f"### {caption}", "", f"![{caption}]({file})", ""]
     report = out / COMPARISON_MD
     atomic_write_text(report, "\n".join(lines).rstrip() + "\n")
-    write_json(out / COMPARISON_JSON, {"systems": [e.to_dict() for e in evaluations]})
+    write_json(
+        out / COMPARISON_JSON,
+        {"systems": [e.to_dict() for e in evaluations], "agreement": [a.to_dict() for a in agreements]},
+    )
     return report

@@ -6,11 +6,14 @@ Formats read (`read_candidate_file`, `read_grasp_source`), detected from the suf
 - `grasps_xml`: a grasps.xml (validated, discovered or manual grasps; see grasp_file.py);
 - `isaac_grasp`: Isaac Sim's grasp-editor YAML, format isaac_grasp, format_version 1.0 (`.yaml`/`.yml`;
   see isaac_grasp.py);
-- `mgg`: a MultiGripperGrasp JSON (see mgg.py).
+- `mgg`: a MultiGripperGrasp JSON (see mgg.py);
+- `acronym`: an ACRONYM HDF5 grasp file (`.h5`/`.hdf5`; see acronym.py);
+- `graspgen`: a GraspGen per-object JSON (see graspgen.py).
 
 isaac_grasp and MGG poses are about a gripper base frame and land in g_ref through a base-to-TCP
-transform (see imported.py). Exports: isaac_grasp YAML (`isaac_grasp.write_isaac_grasp`) and NumPy
-arrays of every candidate of a run (`npz.export_npz`).
+transform (see imported.py); ACRONYM and GraspGen poses through the frame the file states (see
+dataset_frames.py). Exports: isaac_grasp YAML (`isaac_grasp.write_isaac_grasp`), NumPy arrays of every
+candidate of a run (`npz.export_npz`), ACRONYM HDF5 and GraspGen JSON of every candidate with its label.
 """
 
 from __future__ import annotations
@@ -22,13 +25,14 @@ from graspstudio.core.errors import InputError
 from graspstudio.core.formats.candidates import Candidate, read_candidates
 from graspstudio.core.formats.documents import load_json, load_yaml, read_text
 from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.core.formats.graspgen import is_graspgen, read_graspgen
 from graspstudio.core.formats.imported import ImportedGrasps, as_base_to_tcp
 from graspstudio.core.formats.isaac_grasp import ISAAC_FORMAT, read_isaac_grasp
 from graspstudio.core.formats.mgg import read_mgg_json
 from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.vocabulary import Mode
 
-FORMATS = ("auto", "candidates", "grasps_xml", "isaac_grasp", "mgg")
+FORMATS = ("auto", "candidates", "grasps_xml", "isaac_grasp", "mgg", "acronym", "graspgen")
 
 
 def detect_format(path: str | Path) -> str:
@@ -39,10 +43,14 @@ def detect_format(path: str | Path) -> str:
         return "grasps_xml"
     if suffix in (".yaml", ".yml"):
         return "isaac_grasp"
+    if suffix in (".h5", ".hdf5"):
+        return "acronym"
     if suffix == ".npz":
         raise InputError(
             "a .npz file is an export for learning pipelines; graspstudio does not read it back", path=path
         )
+    if path.is_file() and _starts_with(path, b"\x89HDF\r\n\x1a\n"):  # HDF5 under another suffix
+        return "acronym"
     text = read_text(path, "grasp file")
     stripped = text.lstrip()
     if stripped.startswith("<"):
@@ -53,16 +61,26 @@ def detect_format(path: str | Path) -> str:
     if isinstance(data, dict) and data.get("format") == ISAAC_FORMAT:
         return "isaac_grasp"
     raise InputError(
-        "unrecognised grasp file (expected graspstudio candidate JSON, grasps.xml, isaac_grasp YAML or "
-        "MultiGripperGrasp JSON)",
+        "unrecognised grasp file (expected graspstudio candidate JSON, grasps.xml, isaac_grasp YAML, "
+        "MultiGripperGrasp JSON, ACRONYM HDF5 or GraspGen JSON)",
         path=path,
     )
+
+
+def _starts_with(path: Path, signature: bytes) -> bool:
+    try:
+        with open(path, "rb") as handle:
+            return handle.read(len(signature)) == signature
+    except OSError:
+        return False  # read_text reports it
 
 
 def _json_kind(data: Any, path: Path) -> str:
     if isinstance(data, dict):
         if "candidates" in data:
             return "candidates"
+        if is_graspgen(data):
+            return "graspgen"
         if data.get("format") == ISAAC_FORMAT:
             return "isaac_grasp"
         if "pose" in data:
@@ -116,6 +134,12 @@ def read_grasp_source(
         )
     if kind == "isaac_grasp":
         return read_isaac_grasp(path, base_to_tcp=offset, mode=mode)
+    if kind == "acronym":
+        from graspstudio.core.formats.acronym import read_acronym  # lazy: h5py loads only for HDF5 files
+
+        return read_acronym(path, base_to_tcp=offset, mode=mode)
+    if kind == "graspgen":
+        return read_graspgen(path, base_to_tcp=offset, mode=mode)
     return read_mgg_json(path, base_to_tcp=offset, mode=mode)
 
 

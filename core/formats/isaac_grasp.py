@@ -2,7 +2,8 @@
 
 Read: each grasp's gripper pose in the object frame about `gripper_frame`, landed in g_ref through the
 base-to-TCP transform (`imported.py`), with its confidence and cspace opening. Written: g_ref poses
-(gripper_frame g_ref), confidence = trial score, cspace finger_opening_m = the grasp's opening.
+(gripper_frame g_ref), confidence = trial score, cspace finger_opening_m = the grasp's opening; each grasp
+is named `grasp_<candidate id>` (a manual grasp `manual_<grasp id>`).
 """
 
 from __future__ import annotations
@@ -131,15 +132,25 @@ def _read_entry(entry: Any, fail: Fail) -> tuple[Pose, float | None, float | Non
 
 
 def _ids_from_names(names: list[Any]) -> list[int]:
-    """grasp_<n> names keep their number as id (so export -> import keeps ids); otherwise ids are 0..n-1."""
-    ids = []
-    for name in names:
+    """grasp_<n> names keep their number as id (graspstudio writes candidate ids, so export -> validate keeps
+    them); other names (manual_<n>, a user's own) get the ids after the largest; duplicates: 0..n-1."""
+    numbered = {}
+    for index, name in enumerate(names):
         text = str(name)
-        tail = text.rsplit("_", 1)[-1]
-        if not tail.isdigit():
-            return list(range(len(names)))
-        ids.append(int(tail))
-    return ids if len(set(ids)) == len(ids) else list(range(len(names)))
+        head, _, tail = text.rpartition("_")
+        if head == "grasp" and tail.isdigit():
+            numbered[index] = int(tail)
+    if len(set(numbered.values())) != len(numbered):
+        return list(range(len(names)))
+    following = max(numbered.values(), default=-1) + 1
+    ids = []
+    for index in range(len(names)):
+        if index in numbered:
+            ids.append(numbered[index])
+        else:
+            ids.append(following)
+            following += 1
+    return ids
 
 
 def isaac_grasp_document(
@@ -163,9 +174,11 @@ def isaac_grasp_document(
             entry["cspace_position"] = {OPENING_JOINT: float(g.opening_m)}
         if pregrasp_opening_m is not None:
             entry["pregrasp_cspace_position"] = {OPENING_JOINT: float(pregrasp_opening_m)}
-        name = f"grasp_{g.id}"
+        # Named by candidate id, as every export (npz ids, acronym grasps/ids): grasp_<candidate id>. A manual
+        # grasp has no candidate: manual_<grasp id>.
+        name = f"grasp_{g.candidate_id}" if g.candidate_id is not None else f"manual_{g.id}"
         if name in entries:
-            raise ValueError(f"duplicate grasp id {g.id}")
+            raise ValueError(f"duplicate grasp name {name}")
         entries[name] = entry
     return {
         "format": ISAAC_FORMAT,

@@ -26,6 +26,39 @@ def _float_or_nan(value: Any) -> float:
     return np.nan if parsed is None else parsed
 
 
+def wilson_interval(successes: np.ndarray, trials: np.ndarray, z: float = 1.96) -> tuple[np.ndarray, np.ndarray]:
+    """95 % Wilson score interval of a binomial proportion, elementwise (NaN where trials == 0)."""
+    n = np.asarray(trials, dtype=float)
+    k = np.asarray(successes, dtype=float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = k / n
+        centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+        half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    low, high = np.where(n > 0, centre - half, np.nan), np.where(n > 0, centre + half, np.nan)
+    return np.clip(low, 0.0, 1.0), np.clip(high, 0.0, 1.0)
+
+
+def _robustness_arrays(records: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
+    n = len(records)
+    robustness = np.array([_float_or_nan(r.get("robustness")) for r in records], dtype=float).reshape(n)
+    trials = np.array([int(r.get("robustness_trials") or 0) for r in records], dtype=np.int64).reshape(n)
+    low, high = wilson_interval(np.round(np.nan_to_num(robustness) * trials), trials)
+    passed = np.array(
+        [-1 if r.get("disturbance_passed") is None else int(bool(r["disturbance_passed"])) for r in records],
+        dtype=np.int8,
+    ).reshape(n)
+    return {
+        "robustness": robustness,
+        "robustness_trials": trials,
+        "robustness_low": low,
+        "robustness_high": high,
+        "load_test": passed,
+        "load_test_failed": np.array(
+            [" ".join(r.get("disturbance_failed") or ()) for r in records], dtype="U32"
+        ).reshape(n),
+    }
+
+
 def candidate_arrays(records: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
     """NumPy arrays of candidates.jsonl records (see export_npz for the keys)."""
     n = len(records)
@@ -53,6 +86,7 @@ def candidate_arrays(records: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]
         "mode": np.array([str(r.get("mode", "")) for r in records], dtype="U8").reshape(n),
         "opening_m": np.array([_float_or_nan(r.get("opening_m")) for r in records], dtype=float).reshape(n),
         "settled_object_T_gripper": settled_inv,
+        **_robustness_arrays(records),
     }
 
 
@@ -69,6 +103,12 @@ NPZ_KEYS = {
     "mode": "(N,) str outer or inner",
     "opening_m": "(N,) float64 opening width at contact from the sampler (NaN where unknown)",
     "settled_object_T_gripper": "(N, 4, 4) float64 g_ref pose in the object frame at the end of the trial (NaN where none)",
+    "robustness": "(N,) float64 fraction of the perturbed re-trials held (NaN where none were run)",
+    "robustness_trials": "(N,) int64 number of re-trials K (0 where none)",
+    "robustness_low": "(N,) float64 lower end of the 95 % Wilson interval of robustness (NaN where K = 0)",
+    "robustness_high": "(N,) float64 upper end of that interval (NaN where K = 0)",
+    "load_test": "(N,) int8 disturbance (load) test: 1 passed, 0 failed, -1 not run",
+    "load_test_failed": "(N,) str the push directions that failed, space-separated (e.g. '+x -z')",
 }
 """What export_npz writes (plus string scalars frame, units, quaternion_order, object_file, gripper)."""
 

@@ -35,6 +35,7 @@ def some_grasps(n=6, seed=0):
             gripper_T_object=random_pose(rng),
             score=None if i % 3 == 2 else float(rng.uniform(0.8, 1.0)),
             opening_m=None if i == 1 else float(rng.uniform(0.01, 0.08)),
+            candidate_id=None if kinds[i % 3] == "manual" else 10 * i + 7,
         )
         for i in range(n)
     ]
@@ -57,14 +58,20 @@ def test_isaac_grasp_export_then_import_round_trips_poses(tmp_path):
     text = path.read_text()
     assert "format: isaac_grasp" in text and "format_version: 1.0" in text and "gripper_frame: g_ref" in text
     imported = read_isaac_grasp(path)
-    assert [c.id for c in imported.candidates] == [g.id for g in grasps]
+    # Named and read back by candidate id; the manual grasps (no candidate) after the largest id.
+    expected_names = [f"grasp_{g.candidate_id}" if g.candidate_id is not None else f"manual_{g.id}" for g in grasps]
+    assert list(imported.names) == expected_names
+    numbered = [g.candidate_id for g in grasps if g.candidate_id is not None]
+    following = iter(range(max(numbered) + 1, max(numbered) + 1 + len(grasps)))
+    assert [c.id for c in imported.candidates] == [
+        g.candidate_id if g.candidate_id is not None else next(following) for g in grasps
+    ]
     for grasp, candidate in zip(grasps, imported.candidates, strict=True):
         assert np.max(np.abs(candidate.object_T_gripper.matrix - grasp.object_T_gripper.matrix)) < 1e-9
         assert np.max(np.abs(candidate.gripper_T_object.matrix - grasp.gripper_T_object.matrix)) < 1e-9
         assert candidate.opening_m == grasp.opening_m
         assert candidate.mode == "outer" and candidate.source == "isaac_grasp"
     assert imported.confidence == tuple(1.0 if g.score is None else g.score for g in grasps)
-    assert imported.names == tuple(f"grasp_{g.id}" for g in grasps)
     assert imported.object_name == "bar.stl" and imported.gripper == "g_ref"
 
 
@@ -75,7 +82,7 @@ def test_isaac_grasp_document_fields(tmp_path):
     path = tmp_path / "one.yaml"
     write_isaac_grasp(path, [grasp], object_frame="bar.stl", pregrasp_opening_m=0.085)
     doc = yaml.safe_load(path.read_text())
-    entry = doc["grasps"][f"grasp_{grasp.id}"]
+    entry = doc["grasps"][f"grasp_{grasp.candidate_id}"]
     pose = grasp.object_T_gripper
     assert entry["position"] == list(pose.pos)
     assert entry["orientation"] == {"w": pose.quat[0], "xyz": list(pose.quat[1:])}
@@ -253,6 +260,11 @@ def test_npz_export_of_every_candidate(tmp_path):
             "outcome": "good",
             "score": 0.95,
             "score_second_half": 0.97,
+            "robustness": 0.8,
+            "robustness_trials": 10,
+            "robustness_outcomes": ["good"] * 8 + ["fall"] * 2,
+            "disturbance_passed": False,
+            "disturbance_failed": ["+x", "-z"],
         },
         {
             "id": 1,
@@ -290,3 +302,10 @@ def test_npz_export_of_every_candidate(tmp_path):
         assert np.isnan(data["settled_object_T_gripper"][0]).all()
         assert list(data["mode"]) == ["outer", "outer", "inner"]
         assert str(data["frame"]) == "g_ref" and str(data["object_file"]) == "bar.stl"
+        # Robustness with its 95 % Wilson interval (8 of 10: 0.490 .. 0.943), and the load test.
+        assert data["robustness"][0] == 0.8 and np.isnan(data["robustness"][1])
+        assert list(data["robustness_trials"]) == [10, 0, 0]
+        assert data["robustness_low"][0] == pytest.approx(0.4902, abs=1e-4)
+        assert data["robustness_high"][0] == pytest.approx(0.9433, abs=1e-4)
+        assert np.isnan(data["robustness_low"][1])
+        assert list(data["load_test"]) == [0, -1, -1] and str(data["load_test_failed"][0]) == "+x -z"
