@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -31,6 +32,9 @@ from graspstudio.core.grippers.base import (
     Gripper,
 )
 from graspstudio.core.sim.export import export_scene_xml
+
+if TYPE_CHECKING:
+    from graspstudio.core.formats.candidates import Candidate
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_joint"
@@ -113,9 +117,10 @@ class Scene:
         mujoco.mju_negQuat(inverse, data.xquat[gripper])
         mujoco.mju_mulQuat(quat_out, inverse, data.xquat[obj])
 
-    def export_xml(self, path: str | Path) -> Path:
-        """Write the scene as MJCF with its meshes as STL files beside it (for MuJoCo's own tools)."""
-        return export_scene_xml(self, Path(path))
+    def export_xml(self, path: str | Path, *, candidate: Candidate | None = None) -> Path:
+        """Write the scene as MJCF with its meshes as STL files beside it (for MuJoCo's own tools); with a
+        candidate, the object starts at its pose between the open fingers."""
+        return export_scene_xml(self, Path(path), candidate=candidate)
 
 
 def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
