@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from graspstudio.core.config import SamplerConfig
 from graspstudio.core.formats.fileio import atomic_write_text, write_json
 
 _LABELS = {
@@ -16,6 +17,25 @@ _LABELS = {
     "sampler_s": ("sampler time for up to 1,000 candidates (1,000 surface samples), one core, worst object", "≤ {} s"),
     "recording_s": ("recording a full 2.7 s trial, 30 fps, 640×480", "≤ {} s"),
 }
+
+
+def _row_labels(results: dict[str, Any]) -> dict[str, tuple[str, str]]:
+    """The target rows' labels for the workload that actually ran (a --quick run is smaller)."""
+    labels = dict(_LABELS)
+    counts = (results.get("scaling") or {}).get("counts")
+    if counts:
+        labels["scaling_10k_over_1k"] = (
+            f"{counts[1]:,} candidates / {counts[0]:,} candidates",
+            _LABELS["scaling_10k_over_1k"][1],
+        )
+    candidates = (results.get("size") or {}).get("candidates")
+    if candidates:
+        samples = max(SamplerConfig().num_samples, candidates)
+        labels["sampler_s"] = (
+            f"sampler time for up to {candidates:,} candidates ({samples:,} surface samples), one core, worst object",
+            _LABELS["sampler_s"][1],
+        )
+    return labels
 
 
 def _fmt(value: Any, digits: int = 3) -> str:
@@ -46,8 +66,15 @@ def markdown(results: dict[str, Any]) -> str:
         "| figure | target | measured | met |",
         "|---|---|---|---|",
     ]
+    if results["quick"]:
+        at = lines.index("## Targets")
+        lines[at:at] = [
+            "**A quick run** (`--quick`: a small workload, one repeat): the targets are set for the full workload, "
+            "so this table is a smoke check, not the committed figures.",
+            "",
+        ]
     totals = results["totals"]
-    for key, (label, target) in _LABELS.items():
+    for key, (label, target) in _row_labels(results).items():
         value = totals["measured"].get(key)
         lines.append(
             f"| {label} | {target.format(totals['targets'][key])} | {_fmt(value)} | {'yes' if totals['met'][key] else '**no**'} |"

@@ -1,4 +1,5 @@
-"""`graspstudio bench [--quick]`: the fixed benchmark; writes bench/results.json and BENCHMARKS.md."""
+"""`graspstudio bench [--quick] [--write]`: the fixed benchmark. It writes bench/results.json and BENCHMARKS.md
+under a scratch folder (out/bench/), or over the committed ones with --write (or under --out DIR)."""
 
 from __future__ import annotations
 
@@ -7,13 +8,15 @@ from pathlib import Path
 
 from graspstudio.core.bench.report import write_results
 from graspstudio.core.bench.runner import run_bench
+from graspstudio.core.errors import InputError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `bench` command."""
     parser = subparsers.add_parser(
         "bench",
-        help="run the fixed, seeded benchmark and write bench/results.json and BENCHMARKS.md",
+        help="run the fixed, seeded benchmark and write bench/results.json and BENCHMARKS.md (to out/bench/, or "
+        "over the committed ones with --write)",
         description="Benchmark every stage on the bundled objects (default gripper; bar and cylinder with the "
         "Robotiq 2F-85 when available): object preparation cold and cached, sampling, validation with 1 and all "
         "workers against the engine floor (mujoco.rollout, no Python per step), peak RSS per worker, scaling "
@@ -21,14 +24,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--quick", action="store_true", help="a small workload (one repeat) for a smoke check")
     parser.add_argument(
-        "--out", metavar="DIR", default=".", help="where bench/results.json and BENCHMARKS.md go (default: .)"
+        "--write",
+        action="store_true",
+        help="replace the committed bench/results.json and BENCHMARKS.md in the current folder (the repository)",
+    )
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help=f"where bench/results.json and BENCHMARKS.md go (default: {SCRATCH}/, or . with --write)",
     )
     parser.set_defaults(handler=run)
 
 
+SCRATCH = "out/bench"
+"""Where a run without --write goes: never over the committed figures by accident."""
+
+
 def run(args: argparse.Namespace) -> int:
     """Run and write the results."""
+    if args.write and args.out is not None:
+        raise InputError("--write replaces the committed files in the current folder; give --write or --out, not both")
+    root = Path(args.out) if args.out is not None else Path("." if args.write else SCRATCH)
     results = run_bench(quick=args.quick)
-    json_path, markdown_path = write_results(results, Path(args.out))
+    json_path, markdown_path = write_results(results, root)
     print(f"wrote {json_path} and {markdown_path}")
     return 0

@@ -1,4 +1,5 @@
-"""`graspstudio validate OBJECT --candidates FILE`: validate given candidates in one process (HST)."""
+"""`graspstudio validate OBJECT --candidates FILE [--workers N]`: validate given candidates, in one process (HST)
+by default or in N worker processes."""
 
 from __future__ import annotations
 
@@ -15,9 +16,9 @@ from graspstudio.core.cli.common import (
     print_summary,
 )
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
-from graspstudio.core.errors import InputError
+from graspstudio.core.errors import ConfigError, InputError
 from graspstudio.core.grippers import load_gripper
-from graspstudio.core.run.executors import SceneSpec, SerialExecutor
+from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, available_cores
 from graspstudio.core.run.pipeline import RunFolder, default_run_dir, validate_into_folder
 from graspstudio.core.sim.scene import build_scene
 
@@ -26,9 +27,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the `validate` command."""
     parser = subparsers.add_parser(
         "validate",
-        help="validate candidates from a file in one process (HST) and write a run folder",
-        description="Validate every candidate of a candidate file in MuJoCo (close, lift 10 cm, hold) in one "
-        "process and write the run folder: candidates.jsonl (as each finishes), grasps.xml, summary.json.",
+        help="validate candidates from a file (one process, or --workers N) and write a run folder",
+        description="Validate every candidate of a candidate file in MuJoCo (close, lift 10 cm, hold), in one "
+        "process (HST) or in --workers N processes, and write the run folder: candidates.jsonl (as each "
+        "finishes), grasps.xml, summary.json.",
     )
     add_object_argument(parser)
     parser.add_argument(
@@ -49,12 +51,24 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also write an MP4 of every trial (all) or of every trial that is not good (failures)",
     )
     parser.add_argument("--record-dir", metavar="DIR", default=None, help="folder for the MP4s (default: recordings/)")
+    parser.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        default=1,
+        help=f"worker processes (default 1: this process only, HST; {available_cores()} cores here); the same "
+        "results whatever N (candidates.jsonl lists them as they finish)",
+    )
     parser.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Check every input first, then validate; the run folder appears only once the inputs are good."""
     config = config_from_args(args)
+    if args.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+    if args.workers > 1 and (args.record or args.record_dir):
+        raise InputError("--record renders in this process: leave out --workers (or give --workers 1)")
     candidates = candidates_from_args(args.candidates, args)
     gripper = load_gripper(args.gripper)
     stage_wall_s: dict[str, float] = {}
@@ -62,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     scene = build_scene(prepared, gripper, config)
     folder = RunFolder(Path(args.out) if args.out else default_run_dir(prepared.name, gripper.name))
     spec = SceneSpec(object_path=str(Path(args.object).resolve()), gripper=args.gripper, config=config)
-    executor = SerialExecutor(scene)
+    executor = SerialExecutor(scene) if args.workers == 1 else ProcessExecutor(args.workers)
     if args.record or args.record_dir:
         # lazy: the renderer (OpenCV, imageio) loads only when recording is asked for
         from graspstudio.core.render.recording import DEFAULT_RECORDINGS_DIR, RecordingExecutor

@@ -46,3 +46,35 @@ def test_report_lists_every_target():
     text = markdown(results)
     for label in ("time per validated grasp", "overhead", "speed-up", "peak RSS", "recording"):
         assert label in text
+
+
+def test_a_quick_report_labels_its_rows_by_the_workload_that_ran():
+    from graspstudio.core.config import SamplerConfig
+
+    results = {"quick": True, "size": BenchSize.for_mode(True).__dict__, "scaling": {"counts": [200, 1000]}}
+    from graspstudio.core.bench.report import _row_labels
+
+    labels = _row_labels(results)
+    assert labels["scaling_10k_over_1k"][0] == "1,000 candidates / 200 candidates"
+    samples = max(SamplerConfig().num_samples, 150)
+    assert labels["sampler_s"][0].startswith(f"sampler time for up to 150 candidates ({samples:,} surface samples)")
+    full = {"quick": False, "size": BenchSize.for_mode(False).__dict__, "scaling": {"counts": [1000, 10000]}}
+    assert _row_labels(full)["scaling_10k_over_1k"][0] == "10,000 candidates / 1,000 candidates"
+
+
+def test_bench_without_write_never_touches_the_committed_files(tmp_path, monkeypatch):
+    """`bench` writes to out/bench/ unless --write (the run itself is replaced by a stub here)."""
+    import argparse
+
+    from graspstudio.core.cli import bench as bench_cli
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(bench_cli, "run_bench", lambda quick: {"quick": quick})
+    written = []
+    monkeypatch.setattr(
+        bench_cli, "write_results", lambda results, root: written.append(root) or (root / "a", root / "b")
+    )
+    bench_cli.run(argparse.Namespace(quick=True, write=False, out=None))
+    bench_cli.run(argparse.Namespace(quick=True, write=True, out=None))
+    bench_cli.run(argparse.Namespace(quick=True, write=False, out="elsewhere"))
+    assert [str(p) for p in written] == ["out/bench", ".", "elsewhere"]

@@ -100,3 +100,19 @@ def test_help_explains_every_option():
     assert proc.returncode == 0
     for option in ("--candidates", "--gripper", "--config", "--set", "--out", "--units"):
         assert option in proc.stdout
+
+
+def test_validate_with_two_workers_gives_the_one_process_results(tmp_path, bar_candidates):
+    runs = {}
+    for workers in ("1", "2"):
+        out = tmp_path / f"run{workers}"
+        proc = graspstudio(
+            "validate", bundled("bar"), "--candidates", bar_candidates, "--out", out, "--workers", workers
+        )
+        assert proc.returncode == 0, proc.stderr
+        runs[workers] = sorted((r["id"], r["outcome"], r["score"]) for r in read_jsonl(out / "candidates.jsonl"))
+    assert runs["2"] == runs["1"]
+    proc = graspstudio(
+        "validate", bundled("bar"), "--candidates", bar_candidates, "--out", tmp_path / "x", "--workers", "0"
+    )
+    assert_one_line_error(proc, "--workers must be at least 1")
