@@ -16,6 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from graspstudio.core.errors import InputError
+from graspstudio.core.evaluation.centering import CenteringParts, centering_parts
 from graspstudio.core.evaluation.sources import (
     ObjectInfo,
     Source,
@@ -47,6 +48,9 @@ class Evaluation:
     """Wall time per stored grasp (validated + discovered)."""
     scores: np.ndarray
     centering: Centering
+    """The paper's figure: distance from the centre of mass to each grasp's closing line."""
+    centering_parts: CenteringParts | None = None
+    """That distance split into the lateral offset and the depth behind the fingertips."""
     similarity: SetSimilarity | None = None
     ground_truth: Path | None = None
     truth_count: int = 0
@@ -101,10 +105,15 @@ class Evaluation:
             "time_per_candidate_s": self.time_per_candidate_s,
             "time_per_validated_grasp_s": self.time_per_validated_grasp_s,
             "time_per_grasp_s": self.time_per_grasp_s,
-            "centering": self.centering.stats(),
+            "centering": {**self.centering.stats(), **self.centering_stats_parts()},
             "similarity": sim,
             "warnings": self.warnings,
         }
+
+    def centering_stats_parts(self) -> dict[str, float | None]:
+        """Lateral and depth means and medians (mm)."""
+        parts = self.centering_parts or centering_parts(self.source.grasps, self.object.com_m)
+        return parts.stats()
 
 
 def _div(a: float | None, b: int) -> float | None:
@@ -167,6 +176,7 @@ def evaluate_source(
         time_per_grasp_s=_div(wall, len(source.grasps)),
         scores=scores,
         centering=centering(source.grasps, obj.com_m, obj.size_m),
+        centering_parts=centering_parts(source.grasps, obj.com_m),
         warnings=warnings,
     )
     if truth is not None:

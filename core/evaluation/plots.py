@@ -95,15 +95,25 @@ def plot_outcomes(path: str | Path, series: Sequence[tuple[str, Mapping[str, int
     _save(fig, path)
 
 
-def plot_centering(path: str | Path, series: Sequence[tuple[str, np.ndarray]]) -> None:
-    """Histogram of centering distances (mm)."""
+def plot_centering(path: str | Path, series: Sequence[tuple[str, np.ndarray, np.ndarray, np.ndarray]]) -> None:
+    """Histograms (mm) of the distance to the closing line (the paper's figure), the lateral offset and the
+    depth behind the fingertips; each series is (label, distances, lateral, depth)."""
     plt = _pyplot()
-    top = max([float(np.nanmax(v)) for _, v in series if len(v)] + [1.0])
-    fig, ax = plt.subplots(figsize=FIGSIZE)
-    _hist(ax, series, np.linspace(0.0, top * 1.05, 21))
-    ax.set_xlabel("distance from the centre of mass to the closing line (mm)")
-    ax.set_ylabel("grasps")
-    ax.set_title("centering", fontsize=10)
+    fig, axes = plt.subplots(1, 3, figsize=(FIGSIZE[0] * 2.2, FIGSIZE[1]))
+    titles = (
+        "distance to the closing line (paper)",
+        "lateral offset across the pads",
+        "depth behind the fingertips",
+    )
+    for k, (ax, caption) in enumerate(zip(axes, titles, strict=True)):
+        values = [(label, np.asarray(parts[k], dtype=float)) for label, *parts in series]
+        finite = [v[np.isfinite(v)] for _, v in values]
+        lo = min([float(v.min()) for v in finite if len(v)] + [0.0])
+        hi = max([float(v.max()) for v in finite if len(v)] + [1.0])
+        _hist(ax, values, np.linspace(lo, hi * 1.05 + 1e-9, 21))
+        ax.set_xlabel("mm", fontsize=8)
+        ax.set_title(caption, fontsize=9)
+    axes[0].set_ylabel("grasps")
     _save(fig, path)
 
 
@@ -122,32 +132,77 @@ def plot_similarity(path: str | Path, series: Sequence[tuple[str, np.ndarray, np
     _save(fig, path)
 
 
-def gripper_segments(grasps: GraspPoses, openings_m: np.ndarray, vertices_m: np.ndarray) -> np.ndarray:
-    """(n, 3, 2, 3) line segments per grasp in object coordinates: closing line, and the two fingers.
+OUTCOME_COLOURS = {
+    "good": "#2ca02c",
+    "validated": "#2ca02c",
+    "discovery": "#ff7f0e",
+    "discovered": "#ff7f0e",
+    "bad": "#d4b000",
+    "fall": "#d62728",
+    "no_contact": "#8c8c8c",
+    "collision": "#1f1f1f",
+    "unstable": "#9467bd",
+    "manual": "#1f77b4",
+}
 
-    Where a grasp's opening is unknown, the object's extent along its closing axis stands in for it.
-    """
+
+def contact_points(
+    mesh: trimesh.Trimesh, grasps: GraspPoses, *, pad_length_m: float = 0.045, samples: int = 10
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where each grasp's fingers first meet the surface: for each side, rays along the closing axis from
+    outside the part towards the centre line, at depths 0..pad_length_m behind the TCP (the pad's length);
+    the hit furthest out along the closing axis is where that finger touches first.
+    Returns (points (k, 3) m, surface normals (k, 3), grasp index (k,))."""
     n = len(grasps)
     if n == 0:
-        return np.zeros((0, 3, 2, 3))
-    vertices_m = np.asarray(vertices_m, dtype=float)
-    size_m = float(np.max(np.ptp(vertices_m, axis=0)))
-    tcp, x, z = grasps.positions, grasps.closing_axes, grasps.approach_axes
-    sample = vertices_m[:: max(1, len(vertices_m) // 4000)]
-    projected = sample @ x.T  # (m, n)
-    extent = 2.0 * np.max(np.abs(projected - np.sum(tcp * x, axis=1)), axis=0) + 0.1 * size_m
-    openings = np.asarray(openings_m, dtype=float).reshape(n)
-    opening = np.where(np.isfinite(openings), openings, extent).reshape(n, 1)
-    finger = 0.25 * size_m
-    a, b = tcp - 0.5 * opening * x, tcp + 0.5 * opening * x
-    return np.stack(
-        [
-            np.stack([a, b], axis=1),
-            np.stack([a, a - finger * z], axis=1),
-            np.stack([b, b - finger * z], axis=1),
-        ],
-        axis=1,
-    )
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=int)
+    reach = 2.0 * float(np.max(mesh.extents)) + 1.0
+    x, z = grasps.closing_axes, grasps.approach_axes
+    depths = np.linspace(0.0, pad_length_m, samples)
+    # (side, depth, grasp) rays
+    centres = grasps.positions[None, :, :] - depths[:, None, None] * z[None]
+    origins, directions, owner, side = [], [], [], []
+    for sign in (1.0, -1.0):
+        origins.append((centres + sign * reach * x[None]).reshape(-1, 3))
+        directions.append(np.broadcast_to(-sign * x[None], centres.shape).reshape(-1, 3))
+        owner.append(np.tile(np.arange(n), samples))
+        side.append(np.full(samples * n, sign))
+    origins, directions = np.concatenate(origins), np.concatenate(directions)
+    owner, side = np.concatenate(owner), np.concatenate(side)
+    points, rays, faces = mesh.ray.intersects_location(origins, directions, multiple_hits=False)
+    if len(rays) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=int)
+    best: dict[tuple[int, float], int] = {}
+    outward = np.sum((points - grasps.positions[owner[rays]]) * x[owner[rays]], axis=1) * side[rays]
+    for k, ray in enumerate(rays):
+        key = (int(owner[ray]), float(side[ray]))
+        if key not in best or outward[k] > outward[best[key]]:
+            best[key] = k
+    chosen = np.array(sorted(best.values()), dtype=int)
+    if len(chosen) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=int)
+    return points[chosen], mesh.face_normals[faces[chosen]], owner[rays[chosen]]
+
+
+def _shaded(mesh: trimesh.Trimesh, view: np.ndarray) -> np.ndarray:
+    """Face colours of a light grey part lit from the camera (and a little from above)."""
+    light = view + np.array([0.0, 0.0, 0.6])
+    light /= np.linalg.norm(light)
+    shade = 0.55 + 0.45 * np.clip(mesh.face_normals @ light, 0.0, 1.0)
+    return np.column_stack([0.78 * shade, 0.80 * shade, 0.84 * shade, np.ones(len(shade))])
+
+
+def _view_vector(azimuth_deg: float, elevation_deg: float) -> np.ndarray:
+    az, el = np.radians(azimuth_deg), np.radians(elevation_deg)
+    return np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+
+
+def _equal_axes(ax, lo: np.ndarray, hi: np.ndarray) -> None:
+    centre, half = (lo + hi) / 2.0, max(float(np.max(hi - lo)) / 2.0, 1e-3)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_zlim(centre[2] - half, centre[2] + half)
+    ax.set_box_aspect((1, 1, 1))
 
 
 def plot_grasps(
@@ -155,53 +210,92 @@ def plot_grasps(
     mesh: trimesh.Trimesh,
     com_m: np.ndarray,
     grasps: GraspPoses,
-    openings_m: np.ndarray,
-    kinds: Sequence[str],
+    labels: Sequence[str],
     *,
     title: str = "",
 ) -> None:
-    """The object mesh (matplotlib 3D) with each grasp drawn as its closing line plus two fingers."""
+    """The part from two sides with each grasp's two contact points on its surface, coloured by outcome
+    (or kind), and the approach directions as points on a unit sphere, in the same colours."""
     plt = _pyplot()
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection  # lazy: matplotlib, as _pyplot
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # lazy: matplotlib, as _pyplot
 
-    vertices = np.asarray(mesh.vertices, dtype=float) * 1000.0
+    labels = [str(label) for label in labels]
+    order = [k for k in OUTCOME_COLOURS if k in labels] + sorted(set(labels) - set(OUTCOME_COLOURS))
+    points, normals, owner = contact_points(mesh, grasps)
+    vertices = np.asarray(mesh.vertices, dtype=float)
     faces = np.asarray(mesh.faces)
     if len(faces) > MAX_FACES_DRAWN:
-        faces = faces[np.random.default_rng(0).choice(len(faces), MAX_FACES_DRAWN, replace=False)]
-    fig = plt.figure(figsize=(5.0, 4.4))
-    ax = fig.add_subplot(projection="3d")
-    ax.add_collection3d(
-        Poly3DCollection(
-            vertices[faces], facecolor=(0.7, 0.7, 0.75, 0.35), edgecolor=(0.4, 0.4, 0.45, 0.15), linewidths=0.2
-        )
-    )
-    shown = np.arange(len(grasps))[:MAX_GRASPS_DRAWN]
-    segments = gripper_segments(grasps, openings_m, vertices / 1000.0)[shown] * 1000.0
-    for kind in dict.fromkeys(kinds[i] for i in shown):
-        idx = [j for j, i in enumerate(shown) if kinds[i] == kind]
+        keep = np.random.default_rng(0).choice(len(faces), MAX_FACES_DRAWN, replace=False)
+    else:
+        keep = np.arange(len(faces))
+    size = float(np.max(mesh.extents))
+    fig = plt.figure(figsize=(12.0, 4.6))
+    views = ((-60.0, 25.0, "front"), (120.0, 25.0, "back"))
+    for column, (azimuth, elevation, side) in enumerate(views, start=1):
+        ax = fig.add_subplot(1, 3, column, projection="3d")
+        ax.computed_zorder = False  # the points stay on top of the part (only the facing side is drawn)
+        view = _view_vector(azimuth, elevation)
         ax.add_collection3d(
-            Line3DCollection(
-                segments[idx].reshape(-1, 2, 3),
-                colors=KIND_COLOURS.get(kind, "tab:purple"),
-                linewidths=1.0,
-                label=f"{kind} ({len(idx)})",
+            Poly3DCollection(
+                vertices[faces[keep]] * 1000.0, facecolors=_shaded(mesh, view)[keep], edgecolor="none", zorder=1
             )
         )
-    com = np.asarray(com_m, dtype=float) * 1000.0
-    ax.scatter([com[0]], [com[1]], [com[2]], color="red", s=20, depthshade=False)
-    points = np.concatenate([vertices, segments.reshape(-1, 3)]) if len(segments) else vertices
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    centre, half = (lo + hi) / 2.0, max(float(np.max(hi - lo)) / 2.0, 1e-3)
-    ax.set_xlim(centre[0] - half, centre[0] + half)
-    ax.set_ylim(centre[1] - half, centre[1] + half)
-    ax.set_zlim(centre[2] - half, centre[2] + half)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x (mm)", fontsize=8)
-    ax.set_ylabel("y (mm)", fontsize=8)
-    ax.set_zlabel("z (mm)", fontsize=8)
-    ax.tick_params(labelsize=7)
-    more = f", first {MAX_GRASPS_DRAWN} of {len(grasps)}" if len(grasps) > MAX_GRASPS_DRAWN else ""
-    ax.set_title(f"{title} grasps{more}".strip(), fontsize=10)
-    if len(shown):
-        ax.legend(fontsize=7, loc="upper left")
-    _save(fig, path)
+        # Only the points on the side facing the camera: matplotlib does not hide what the part covers.
+        facing = normals @ view > 0.05
+        lifted = (points + 0.01 * size * normals) * 1000.0  # just off the surface, so they are not buried
+        for label in order:
+            idx = [i for i in np.flatnonzero(facing) if labels[owner[i]] == label]
+            if idx:
+                p = lifted[idx]
+                ax.scatter(
+                    p[:, 0],
+                    p[:, 1],
+                    p[:, 2],
+                    s=14,
+                    color=OUTCOME_COLOURS.get(label, "tab:purple"),
+                    edgecolors="white",
+                    linewidths=0.3,
+                    depthshade=False,
+                    zorder=2,
+                )
+        com = np.asarray(com_m, dtype=float) * 1000.0
+        lo, hi = vertices.min(axis=0) * 1000.0, vertices.max(axis=0) * 1000.0
+        _equal_axes(ax, lo, hi)
+        ax.view_init(elev=elevation, azim=azimuth)
+        ax.set_title(f"contact points, {side}", fontsize=10)
+        ax.tick_params(labelsize=6)
+        ax.set_xlabel("x (mm)", fontsize=7)
+        ax.set_ylabel("y (mm)", fontsize=7)
+        ax.set_zlabel("z (mm)", fontsize=7)
+        del com
+    ax = fig.add_subplot(1, 3, 3, projection="3d")
+    ax.computed_zorder = False
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 37), np.linspace(0, np.pi, 19))
+    ax.plot_wireframe(np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v), color=(0.75, 0.75, 0.78), linewidth=0.4)
+    # The direction the gripper comes from: minus its approach axis (g_ref +z points into the part).
+    towards = -grasps.approach_axes
+    # Sampled grasps share approach directions: a little jitter shows how many, and of which outcome.
+    towards = towards + np.random.default_rng(0).normal(scale=0.035, size=towards.shape)
+    towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
+    view = _view_vector(-60.0, 25.0)
+    for label in order:
+        idx = [i for i in range(len(grasps)) if labels[i] == label]
+        if not idx:
+            continue
+        d = towards[idx] * 1.02
+        front = d @ view >= 0
+        colour = OUTCOME_COLOURS.get(label, "tab:purple")
+        ax.scatter(*d[front].T, s=16, color=colour, depthshade=False, label=f"{label} ({len(idx)})")
+        ax.scatter(*d[~front].T, s=10, color=colour, alpha=0.25, depthshade=False)
+    _equal_axes(ax, np.full(3, -1.05), np.full(3, 1.05))
+    ax.view_init(elev=25.0, azim=-60.0)
+    ax.set_title("approach directions (where the gripper comes from)", fontsize=10)
+    ax.set_axis_off()
+    if len(grasps):
+        fig.legend(
+            *ax.get_legend_handles_labels(), loc="lower center", ncol=min(7, len(order)), fontsize=9, frameon=False
+        )
+    fig.suptitle(f"{title}: {len(grasps)} grasps, two contact points each".strip(": "), fontsize=11)
+    fig.tight_layout(rect=(0, 0.07, 1, 0.95))
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)

@@ -9,10 +9,15 @@ import math
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
+
 from graspstudio.core.evaluation import plots as eval_plots
 from graspstudio.core.evaluation.agreement import Agreement, agreement_lines
+from graspstudio.core.evaluation.centering import centering_parts
 from graspstudio.core.evaluation.evaluate import Evaluation
 from graspstudio.core.formats.fileio import atomic_write_text, write_json
+from graspstudio.core.geometry.similarity import GraspPoses
+from graspstudio.core.geometry.transforms import Pose
 
 REPORT_MD = "report.md"
 EVALUATION_JSON = "evaluation.json"
@@ -36,7 +41,7 @@ def _fmt(value: float | None, spec: str = ".4f", unit: str = "") -> str:
 
 def summary_rows(e: Evaluation) -> list[tuple[str, str]]:
     """The headline numbers of an evaluation, as (label, value) rows."""
-    c = e.centering.stats()
+    c = {**e.centering.stats(), **e.centering_stats_parts()}
     rows = [
         ("candidates", str(e.candidates)),
         ("validated (good)", str(e.validated)),
@@ -46,9 +51,17 @@ def summary_rows(e: Evaluation) -> list[tuple[str, str]]:
         ("time per candidate", _fmt(e.time_per_candidate_s, ".4f", " s")),
         ("time per validated grasp", _fmt(e.time_per_validated_grasp_s, ".4f", " s")),
         ("time per stored grasp", _fmt(e.time_per_grasp_s, ".4f", " s")),
-        ("centering mean", _fmt(c["mean_mm"], ".2f", " mm")),
+        ("centering mean (distance to the closing line)", _fmt(c["mean_mm"], ".2f", " mm")),
         ("centering median", _fmt(c["median_mm"], ".2f", " mm")),
         ("centering mean / size", _fmt(c["mean_relative"], ".3f")),
+        (
+            "  lateral offset mean / median",
+            f"{_fmt(c['lateral_mean_mm'], '.2f')} / {_fmt(c['lateral_median_mm'], '.2f')} mm",
+        ),
+        (
+            "  depth behind the fingertips mean / median",
+            f"{_fmt(c['depth_mean_mm'], '.2f')} / {_fmt(c['depth_median_mm'], '.2f')} mm",
+        ),
     ]
     if e.similarity is not None:
         rows += [
@@ -57,6 +70,26 @@ def summary_rows(e: Evaluation) -> list[tuple[str, str]]:
             ("precision", _fmt(e.similarity.precision, ".3f")),
         ]
     return rows
+
+
+def _centering_series(e: Evaluation) -> tuple[str, np.ndarray, np.ndarray, np.ndarray]:
+    parts = e.centering_parts or centering_parts(e.source.grasps, e.object.com_m)
+    return e.source.name, e.centering.distances_mm, parts.lateral_m * 1000.0, parts.depth_m * 1000.0
+
+
+def _grasps_to_draw(e: Evaluation) -> tuple[GraspPoses, list[str], str]:
+    """A run's every candidate (commanded pose) with its outcome; a grasp file's stored grasps with their kind."""
+    records = [r for r in e.source.records if isinstance(r.get("gripper_T_object"), dict) and "outcome" in r]
+    if records:
+        poses = [
+            Pose.from_arrays(r["gripper_T_object"]["pos"], r["gripper_T_object"]["quat"]).inverse() for r in records
+        ]
+        return (
+            GraspPoses.from_poses(poses, [int(r["id"]) for r in records]),
+            [str(r["outcome"]) for r in records],
+            "candidate",
+        )
+    return e.source.grasps, list(e.source.grasp_kinds), "grasp"
 
 
 def _md_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> list[str]:
@@ -74,26 +107,22 @@ def write_report(e: Evaluation, out_dir: str | Path, *, render: bool = True) -> 
     plots.append(("Score distribution (every candidate with a score)", PLOTS["scores"]))
     eval_plots.plot_outcomes(out / PLOTS["outcomes"], [(e.source.name, e.counts)])
     plots.append(("Outcomes", PLOTS["outcomes"]))
-    eval_plots.plot_centering(out / PLOTS["centering"], [(e.source.name, e.centering.distances_mm)])
-    plots.append(("Centering: distance from the centre of mass to each grasp's closing line", PLOTS["centering"]))
+    eval_plots.plot_centering(out / PLOTS["centering"], [_centering_series(e)])
+    plots.append(("Centering: the distance to the closing line, and its lateral and depth parts", PLOTS["centering"]))
     if e.similarity is not None:
         eval_plots.plot_similarity(
             out / PLOTS["similarity"], [(e.source.name, e.similarity.best_for_truth, e.similarity.best_for_system)]
         )
         plots.append(("Similarity to the ground truth", PLOTS["similarity"]))
     if render:
+        grasps, labels, what = _grasps_to_draw(e)
         eval_plots.plot_grasps(
-            out / PLOTS["grasps"],
-            e.object.mesh,
-            e.object.com_m,
-            e.source.grasps,
-            e.source.openings_m,
-            e.source.grasp_kinds,
-            title=e.source.name,
+            out / PLOTS["grasps"], e.object.mesh, e.object.com_m, grasps, labels, title=e.source.name
         )
         plots.append(
             (
-                "The object with its grasps (closing line and fingers; the red dot is the centre of mass)",
+                f"The part with each {what}'s two contact points, coloured by {'outcome' if what == 'candidate' else 'kind'}, "
+                "and the approach directions on a sphere",
                 PLOTS["grasps"],
             )
         )
@@ -116,17 +145,30 @@ def write_report(e: Evaluation, out_dir: str | Path, *, render: bool = True) -> 
         ("outcome", "count", "share"),
         [(k, str(v), _fmt(v / total if total else None, ".1%")) for k, v in e.counts.items()],
     )
-    c = e.centering.stats()
+    c = {**e.centering.stats(), **e.centering_stats_parts()}
     lines += [
         "",
         "## Centering",
         "",
-        "Distance from the object's centre of mass to each stored grasp's closing line (through the TCP "
-        "along the closing axis), in mm and relative to the object's size (largest bounding-box extent).",
+        "The paper's figure (design §10): the distance from the object's centre of mass to each stored grasp's "
+        "closing line (through the TCP along the closing axis), in mm and relative to the object's size (largest "
+        "bounding-box extent). It is √(lateral² + depth²) with the centre of mass in the grasp's frame: the "
+        "**lateral offset** across the finger width (off the middle of the pads) and the **depth** along the "
+        "approach behind the fingertips (a deep grasp of a long part has depth but no offset).",
         "",
     ]
     lines += _md_table(
-        ("grasps", "mean mm", "median mm", "p90 mm", "max mm", "mean / size", "median / size"),
+        (
+            "grasps",
+            "mean mm",
+            "median mm",
+            "p90 mm",
+            "max mm",
+            "mean / size",
+            "median / size",
+            "lateral mean / median mm",
+            "depth mean / median mm",
+        ),
         [
             (
                 str(c["count"]),
@@ -136,6 +178,8 @@ def write_report(e: Evaluation, out_dir: str | Path, *, render: bool = True) -> 
                 _fmt(c["max_mm"], ".2f"),
                 _fmt(c["mean_relative"], ".3f"),
                 _fmt(c["median_relative"], ".3f"),
+                f"{_fmt(c['lateral_mean_mm'], '.2f')} / {_fmt(c['lateral_median_mm'], '.2f')}",
+                f"{_fmt(c['depth_mean_mm'], '.2f')} / {_fmt(c['depth_median_mm'], '.2f')}",
             )
         ],
     )
@@ -192,10 +236,12 @@ def comparison_rows(evaluations: Sequence[Evaluation]) -> tuple[list[str], list[
         "centering mean mm",
         "centering median mm",
         "centering / size",
+        "lateral mean mm",
+        "depth mean mm",
     ]
     rows = []
     for e in evaluations:
-        c = e.centering.stats()
+        c = {**e.centering.stats(), **e.centering_stats_parts()}
         rows.append(
             [
                 e.source.name,
@@ -209,6 +255,8 @@ def comparison_rows(evaluations: Sequence[Evaluation]) -> tuple[list[str], list[
                 _fmt(c["mean_mm"], ".2f"),
                 _fmt(c["median_mm"], ".2f"),
                 _fmt(c["mean_relative"], ".3f"),
+                _fmt(c["lateral_mean_mm"], ".2f"),
+                _fmt(c["depth_mean_mm"], ".2f"),
             ]
         )
     return header, rows
@@ -244,9 +292,7 @@ def write_comparison(
     names = [e.source.name for e in evaluations]
     eval_plots.plot_scores(out / PLOTS["scores"], [(n, e.scores) for n, e in zip(names, evaluations, strict=True)])
     eval_plots.plot_outcomes(out / PLOTS["outcomes"], [(n, e.counts) for n, e in zip(names, evaluations, strict=True)])
-    eval_plots.plot_centering(
-        out / PLOTS["centering"], [(n, e.centering.distances_mm) for n, e in zip(names, evaluations, strict=True)]
-    )
+    eval_plots.plot_centering(out / PLOTS["centering"], [_centering_series(e) for e in evaluations])
     plots = [("Scores", PLOTS["scores"]), ("Outcomes", PLOTS["outcomes"]), ("Centering", PLOTS["centering"])]
     with_truth = [(n, e) for n, e in zip(names, evaluations, strict=True) if e.similarity is not None]
     if with_truth:

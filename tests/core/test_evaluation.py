@@ -86,6 +86,12 @@ def test_evaluate_counts_times_and_centering(tmp_path):
     assert e.centering.distances_m[0] == pytest.approx(math.hypot(SHIFT_Y, 0.015), abs=1e-9)
     assert e.centering.distances_m[1] == pytest.approx(0.015, abs=1e-9)
     assert e.centering.relative[1] == pytest.approx(0.015 / 0.06, rel=1e-6)
+    # Split: the first grasp is SHIFT_Y off across the pads, both are 15 mm deep behind the fingertips.
+    assert e.centering_parts.lateral_m == pytest.approx([SHIFT_Y, 0.0], abs=1e-9)
+    assert e.centering_parts.depth_m == pytest.approx([0.015, 0.015], abs=1e-9)
+    stats = e.to_dict()["centering"]
+    assert stats["lateral_mean_mm"] == pytest.approx(SHIFT_Y * 500, abs=1e-6)
+    assert stats["depth_median_mm"] == pytest.approx(15.0, abs=1e-6)
     assert e.similarity is None and e.warnings == []
 
 
@@ -152,3 +158,28 @@ def test_report_and_comparison_files(tmp_path):
     assert (tmp_path / "cmp" / "similarity.png").exists()
     with pytest.raises(InputError, match="--names"):
         compare([run], names=["a", "b"])
+
+
+def test_grasps_png_puts_each_grasps_contact_points_on_the_surface(tmp_path):
+    import numpy as np
+    import trimesh
+
+    from graspstudio.core.evaluation.plots import OUTCOME_COLOURS, contact_points, plot_grasps
+    from graspstudio.core.geometry.similarity import GraspPoses
+
+    box = trimesh.creation.box(extents=[0.04, 0.02, 0.02])
+    # From above (approach -z), the fingertips (g_ref) 15 mm below the box's centre: the box between the pads.
+    down = Pose((0.0, 0.0, -0.015), (0.0, 1.0, 0.0, 0.0))
+    beside = Pose((0.0, 0.5, -0.015), (0.0, 1.0, 0.0, 0.0))  # nowhere near: no contact point
+    grasps = GraspPoses.from_poses([down, beside], [7, 8])
+    points, normals, owner = contact_points(box, grasps)
+    assert list(owner) == [0, 0]
+    assert sorted(np.round(points[:, 0], 6)) == [-0.02, 0.02]  # on the two end faces, where the pads touch
+    assert np.allclose(np.abs(normals[:, 0]), 1.0)
+    path = tmp_path / "grasps.png"
+    plot_grasps(path, box, np.zeros(3), grasps, ["good", "fall"], title="box")
+    import imageio.v3 as iio
+
+    image = iio.imread(path)[..., :3].reshape(-1, 3).astype(int)
+    green = np.array([int(OUTCOME_COLOURS["good"][i : i + 2], 16) for i in (1, 3, 5)])
+    assert (np.abs(image - green).sum(axis=1) < 30).sum() > 20  # the good grasp's points are drawn
