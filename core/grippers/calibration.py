@@ -93,7 +93,7 @@ def calibrate(child: mujoco.MjSpec, d: MjcfGripperDescription, pad_names: dict[s
 
     # TCP: midpoint of the two fingertips, each the middle of the pad's inner-face edge at the tip end.
     tips = {
-        side: _fingertip(boxes, rotation, inward=-1.0 if side == "right" else 1.0)
+        side: fingertip(boxes, rotation, inward=-1.0 if side == "right" else 1.0)
         for side, boxes in closed_boxes.items()
     }
     tcp = 0.5 * (tips["right"] + tips["left"])
@@ -101,7 +101,7 @@ def calibrate(child: mujoco.MjSpec, d: MjcfGripperDescription, pad_names: dict[s
     base_T_gref[:3, :3] = rotation
     base_T_gref[:3, 3] = tcp
 
-    def in_gref(boxes: list[_Box]) -> np.ndarray:
+    def in_gref(boxes: list[PadBox]) -> np.ndarray:
         corners = np.concatenate([b.corners for b in boxes])
         return (corners - tcp) @ rotation
 
@@ -138,7 +138,7 @@ def calibrate(child: mujoco.MjSpec, d: MjcfGripperDescription, pad_names: dict[s
 
 
 @dataclass(frozen=True)
-class _Box:
+class PadBox:
     """A geom's local bounding box (exact for boxes) in the base frame: centre, axes (columns), half sizes."""
 
     centre: np.ndarray
@@ -158,25 +158,25 @@ def _body_pose(data: mujoco.MjData, body: int) -> np.ndarray:
     return out
 
 
-def _box_in(data: mujoco.MjData, model: mujoco.MjModel, geom: int, world_T_frame: np.ndarray) -> _Box:
+def _box_in(data: mujoco.MjData, model: mujoco.MjModel, geom: int, world_T_frame: np.ndarray) -> PadBox:
     rotation = data.geom_xmat[geom].reshape(3, 3)
     aabb = model.geom_aabb[geom]
     centre_world = data.geom_xpos[geom] + rotation @ aabb[:3]
     frame_R = world_T_frame[:3, :3]
-    return _Box(
+    return PadBox(
         centre=frame_R.T @ (centre_world - world_T_frame[:3, 3]),
         axes=frame_R.T @ rotation,
         half=np.array(aabb[3:], dtype=float),
     )
 
 
-def _extent_along(box: _Box, axis: np.ndarray) -> float:
+def _extent_along(box: PadBox, axis: np.ndarray) -> float:
     """The box's own size along its axis most aligned with `axis` (a tilted pad keeps its thickness)."""
     k = int(np.argmax(np.abs(box.axes.T @ axis)))
     return float(2.0 * box.half[k])
 
 
-def _fingertip(boxes: list[_Box], rotation: np.ndarray, *, inward: float) -> np.ndarray:
+def fingertip(boxes: list[PadBox], rotation: np.ndarray, *, inward: float) -> np.ndarray:
     """Middle of the inner-face edge at the tip end of the pad box reaching furthest along approach.
 
     `inward` is the sign of the closing-axis direction that points from this pad towards the other.

@@ -33,7 +33,7 @@ from graspstudio.core.formats.fileio import atomic_write_text
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.grippers.base import CTRL_CLOSED, Gripper
-from graspstudio.core.grippers.calibration import _Box, _fingertip
+from graspstudio.core.grippers.calibration import PadBox, fingertip
 from graspstudio.core.sim.scene import PARKED_POS, Scene, build_scene
 from graspstudio.core.sim.trial import max_penetration_m, start_trial, step_trial, trial_result
 from graspstudio.core.vocabulary import Mode, Outcome, Phase
@@ -262,16 +262,18 @@ def _gref_offset(scene: Scene) -> float:
     tips = []
     for side, inward in (("right", -1.0), ("left", 1.0)):
         boxes = [_box_in_gref(scene, data, g, world_T_gref) for g in _pad_geoms(scene, side)]
-        tips.append(_fingertip(boxes, np.eye(3), inward=inward))
+        tips.append(fingertip(boxes, np.eye(3), inward=inward))
     return float(np.linalg.norm(0.5 * (tips[0] + tips[1])))
 
 
-def _box_in_gref(scene: Scene, data: mujoco.MjData, geom: int, world_T_gref: np.ndarray) -> _Box:
+def _box_in_gref(scene: Scene, data: mujoco.MjData, geom: int, world_T_gref: np.ndarray) -> PadBox:
     rotation = data.geom_xmat[geom].reshape(3, 3)
     aabb = scene.model.geom_aabb[geom]
     centre = data.geom_xpos[geom] + rotation @ aabb[:3]
     R = world_T_gref[:3, :3]
-    return _Box(centre=R.T @ (centre - world_T_gref[:3, 3]), axes=R.T @ rotation, half=np.array(aabb[3:], dtype=float))
+    return PadBox(
+        centre=R.T @ (centre - world_T_gref[:3, 3]), axes=R.T @ rotation, half=np.array(aabb[3:], dtype=float)
+    )
 
 
 def _gap(scene: Scene, data: mujoco.MjData, pads: list[list[int]]) -> float:
