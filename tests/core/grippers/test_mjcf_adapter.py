@@ -170,3 +170,33 @@ def test_no_download_when_the_package_cache_is_empty(tmp_path, monkeypatch):
     assert menagerie.offline_folder(menagerie.ROBOTIQ_2F85) is None
     assert gripper_source("robotiq_2f85")[1] is False
     assert not (tmp_path / "cache").exists()
+
+
+def test_subtree_cuts_the_hand_out_of_a_whole_robot_mjcf(tmp_path):
+    """subtree = "hand": an arm around the hand (joints, geoms, an actuator, a keyframe) is dropped, and the
+    hand adapts exactly as its own file does."""
+    arm_open = (
+        '<body name="link0"><inertial mass="4" pos="0 0 0" diaginertia="0.1 0.1 0.1"/>'
+        '<joint name="arm_joint" type="hinge" axis="0 0 1"/><geom size="0.05" contype="1" conaffinity="1"/>'
+        '<body name="link1" pos="0.1 0.2 0.3" quat="0.9238795 0 0.3826834 0">'
+        '<inertial mass="3" pos="0 0 0" diaginertia="0.1 0.1 0.1"/><geom size="0.04"/>'
+    )
+    whole = PANDA_LIKE_HAND.replace('<body name="hand"', arm_open + '<body name="hand"', 1)
+    whole = whole.replace("  </worldbody>", "  </body></body>\n  </worldbody>", 1)
+    whole = whole.replace("<actuator>", '<actuator>\n    <motor name="arm_motor" joint="arm_joint"/>', 1).replace(
+        "</mujoco>", '<keyframe><key name="home" qpos="0.5 0 0"/></keyframe>\n</mujoco>'
+    )
+    robot = tmp_path / "robot.xml"
+    robot.write_text(whole)
+    own = load_gripper(str(write_toml_hand(tmp_path / "own")))
+    cut = load_gripper(str(write_toml_hand(tmp_path, mjcf=f'"{robot}"', subtree='"hand"')))
+    for key, value in vars(own.finger_geometry).items():
+        assert getattr(cut.finger_geometry, key) == pytest.approx(value, abs=1e-9), key
+    model = cut.build_spec().compile()
+    names = {model.joint(i).name for i in range(model.njnt)}
+    assert "hand/arm_joint" not in names and "hand/finger_joint1" in names
+    assert model.actuator("finger_actuator").id >= 0 and model.nkey == 0
+    assert model.body_mass[model.body("hand/link0").id] == 0.0 and model.body_mass[model.body("hand/link1").id] == 0.0
+    bad = write_toml_hand(tmp_path / "bad", mjcf=f'"{robot}"', subtree='"palm"')
+    with pytest.raises(GripperError, match="subtree body 'palm' not found"):
+        load_gripper(str(bad))
