@@ -165,8 +165,9 @@ def _judge(r: CheckResult, config: Config, *, gravity_m_s2: float) -> list[str]:
         needed = rules.min_held_mass_kg * g / (2.0 * r.contact_friction)
         held = "holds no reference box" if r.heaviest_held_kg == 0 else f"holds at most {r.heaviest_held_kg:g} kg"
         failures.append(
-            f"{held} (needs {rules.min_held_mass_kg:g} kg; {r.first_not_held}): squeeze {weakest:.2f} N per finger "
-            f"holds at most {holds:.2f} kg at friction {r.contact_friction:.2f} (needs {needed:.2f} N)"
+            f"{held} (needs {rules.min_held_mass_kg:g} kg; {r.first_not_held}): squeeze {weakest:.2f} N per finger, "
+            f"which at friction {r.contact_friction:.2f} bears at most {holds:.2f} kg even at rest "
+            f"({needed:.2f} N per finger for {rules.min_held_mass_kg:g} kg)"
         )
     if r.pad_penetration_m > rules.max_pad_penetration_m:
         failures.append(
