@@ -11,125 +11,143 @@ import tomllib
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-from graspstudio.core.errors import ConfigError
+from graspstudio.core.checks import ID_LIMIT, Checked, bounded
+from graspstudio.core.errors import ConfigError, InputError
+from graspstudio.core.formats.fileio import read_input_text
+
+MAX_CANDIDATES = 1_000_000
+"""The most candidates one run (or one candidate file) may hold."""
 
 
 @dataclass(frozen=True)
-class PhysicsConfig:
+class PhysicsConfig(Checked):
     """MuJoCo solver options of the trial scene."""
 
-    timestep_s: float = 0.002
-    integrator: str = "implicitfast"
-    cone: str = "elliptic"
-    impratio: float = 10.0
-    noslip_iterations: int = 0
-    solver_iterations: int = 50
+    SECTION: ClassVar[str] = "physics"
+
+    timestep_s: float = bounded(0.002, gt=0.0, le=0.01)
+    integrator: str = bounded("implicitfast", choices=("euler", "implicit", "implicitfast", "rk4"))
+    cone: str = bounded("elliptic", choices=("elliptic", "pyramidal"))
+    impratio: float = bounded(10.0, gt=0.0, le=1000.0)
+    noslip_iterations: int = bounded(0, ge=0, le=1000)
+    solver_iterations: int = bounded(50, ge=1, le=10000)
     """Upper bound on constraint-solver iterations per step (MuJoCo's default is 100)."""
 
 
 @dataclass(frozen=True)
-class TrialConfig:
+class TrialConfig(Checked):
     """Phase schedule and pass/fail checks of one trial (docs/design.md §5)."""
 
-    close_end_s: float = 0.5
-    settle_end_s: float = 0.7
-    lift_end_s: float = 1.7
-    hold_end_s: float = 2.7
-    lift_height_m: float = 0.10
-    record_every_steps: int = 10
+    SECTION: ClassVar[str] = "trial"
+    RULES: ClassVar[tuple[tuple[str, ...], ...]] = (("close_end_s", "settle_end_s", "lift_end_s", "hold_end_s"),)
+
+    close_end_s: float = bounded(0.5, gt=0.0, le=60.0)
+    settle_end_s: float = bounded(0.7, gt=0.0, le=60.0)
+    lift_end_s: float = bounded(1.7, gt=0.0, le=60.0)
+    hold_end_s: float = bounded(2.7, gt=0.0, le=60.0)
+    lift_height_m: float = bounded(0.10, gt=0.0, le=1.0)
+    record_every_steps: int = bounded(10, ge=1, le=10000)
     """Physics steps per tick: controls are updated and the pose recorded once per tick."""
-    fall_distance_m: float = 0.03
-    max_penetration_m: float = 0.001
+    fall_distance_m: float = bounded(0.03, gt=0.0, le=1.0)
+    max_penetration_m: float = bounded(0.001, ge=0.0, le=0.1)
     """Initial gripper/object penetration above this is outcome `collision` (no simulation)."""
     disturb: bool = False
     """Disturbance test after the hold (good and discovery trials only): push the object along ±x, ±y, ±z
     of g_ref in turn, each push from the state at the end of the hold. Off by default; it never changes
     a trial's outcome or score (those are computed over close -> end of hold)."""
-    disturb_force_mg: float = 1.0
+    disturb_force_mg: float = bounded(1.0, ge=0.0, le=100.0)
     """Push force in units of the object's weight m·g (k in k·m·g), applied at its centre of mass."""
-    disturb_duration_s: float = 0.3
+    disturb_duration_s: float = bounded(0.3, gt=0.0, le=10.0)
     """Duration of each of the six pushes; a push fails when the object moves more than fall_distance_m
     in the gripper (from its pose at the end of the hold)."""
 
 
 @dataclass(frozen=True)
-class ScoreConfig:
+class ScoreConfig(Checked):
     """Score of the recorded object motion in the gripper frame, and the outcome thresholds (docs/design.md §6)."""
 
-    v_max_m_s: float = 0.01
-    omega_max_rad_s: float = 0.2
-    weight_translation: float = 0.5
+    SECTION: ClassVar[str] = "score"
+
+    v_max_m_s: float = bounded(0.01, gt=0.0, le=10.0)
+    omega_max_rad_s: float = bounded(0.2, gt=0.0, le=100.0)
+    weight_translation: float = bounded(0.5, ge=0.0, le=1.0)
     """w_t; the rotation weight is 1 - w_t."""
-    tau_good: float = 0.8
-    tau_discovery: float = 0.9
+    tau_good: float = bounded(0.8, ge=0.0, le=1.0)
+    tau_discovery: float = bounded(0.9, ge=0.0, le=1.0)
 
 
 @dataclass(frozen=True)
-class ObjectConfig:
+class ObjectConfig(Checked):
     """Object preparation: units, physical properties, convex decomposition (docs/design.md §4)."""
 
-    units: str = "auto"
+    SECTION: ClassVar[str] = "object"
+
+    units: str = bounded("auto", choices=("auto", "m", "mm", "cm"), flag="--units")
     """auto | m | mm | cm."""
-    density_kg_m3: float = 1000.0
-    mass_kg: float | None = None
+    density_kg_m3: float = bounded(1000.0, gt=0.0, le=100000.0)
+    mass_kg: float | None = bounded(None, gt=0.0, le=1000.0)
     """Explicit mass; overrides the density when set."""
-    friction: float = 1.0
+    friction: float = bounded(1.0, gt=0.0, le=10.0)
     """Sliding friction coefficient of the object's surface."""
-    coacd_threshold: float = 0.05
-    coacd_max_parts: int = 16
-    coacd_preprocess: str = "auto"
+    coacd_threshold: float = bounded(0.05, gt=0.0, le=1.0)
+    coacd_max_parts: int = bounded(16, ge=1, le=256)
+    coacd_preprocess: str = bounded("auto", choices=("auto", "on", "off"))
     """auto | on | off (CoACD's manifold preprocessing)."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 
 
 @dataclass(frozen=True)
-class SamplerConfig:
+class SamplerConfig(Checked):
     """GPD-style candidate sampler (docs/design.md §7)."""
 
-    num_samples: int = 200
+    SECTION: ClassVar[str] = "sampler"
+
+    num_samples: int = bounded(200, ge=1, le=1_000_000, flag="--samples")
     """Surface points sampled."""
-    num_orientations: int = 8
+    num_orientations: int = bounded(8, ge=1, le=360, flag="--orientations")
     """Hand rotations about the curvature axis over [-pi/2, pi/2)."""
-    num_placements: int = 5
+    num_placements: int = bounded(5, ge=1, le=100, flag="--placements")
     """Lateral finger placements tried per orientation."""
-    deepen_step_m: float = 0.005
-    friction_angle_deg: float = 20.0
-    neighbour_radius_m: float = 0.01
-    max_candidates: int = 1000
-    duplicate_distance_m: float = 0.003
-    duplicate_angle_deg: float = 10.0
-    seed: int = 0
-    cloud_spacing_m: float = 0.002
+    deepen_step_m: float = bounded(0.005, gt=0.0, le=0.1, flag="--deepen-step")
+    friction_angle_deg: float = bounded(20.0, gt=0.0, lt=90.0, flag="--friction-angle")
+    neighbour_radius_m: float = bounded(0.01, gt=0.0, le=1.0)
+    max_candidates: int = bounded(1000, ge=1, le=MAX_CANDIDATES, flag="--num")
+    duplicate_distance_m: float = bounded(0.003, ge=0.0, le=1.0)
+    duplicate_angle_deg: float = bounded(10.0, ge=0.0, le=180.0)
+    seed: int = bounded(0, ge=0, lt=ID_LIMIT, flag="--seed")
+    cloud_spacing_m: float = bounded(0.002, gt=0.0, le=0.1)
     """Mean spacing of the reference surface points (KD-tree) for local frames and the finger/palm
     collision checks: their number follows the object's area (1,000 to 20,000 points)."""
-    clearance_m: float = 0.001
+    clearance_m: float = bounded(0.001, ge=0.0, le=0.05)
     """Free margin kept around the fingers and the palm (the trial flags > 1 mm initial penetration)."""
-    min_bite_m: float = 0.01
+    min_bite_m: float = bounded(0.01, ge=0.0, le=0.2)
     """Each jaw's contact (outer: the part, inner: the wall) must lie at least this far behind the fingertips."""
-    antipodal_band_m: float = 0.003
+    antipodal_band_m: float = bounded(0.003, gt=0.0, le=0.05)
     """Points within this distance of a jaw's extreme contact count as that jaw's contacts."""
-    max_contact_angle_deg: float = 40.0
+    max_contact_angle_deg: float = bounded(40.0, ge=0.0, le=90.0)
     """Each jaw needs a contact whose surface normal is within this angle of the closing axis (no edge pinches)."""
 
 
 @dataclass(frozen=True)
-class RobustnessConfig:
+class RobustnessConfig(Checked):
     """Perturbed re-trials of each good/discovery grasp (label robustness; see core/run/robustness.py)."""
 
-    trials: int = 0
+    SECTION: ClassVar[str] = "robustness"
+
+    trials: int = bounded(0, ge=0, le=10000, flag="--robustness")
     """K re-trials per grasp; 0 = no robustness figures."""
-    pose_noise_m: float = 0.002
+    pose_noise_m: float = bounded(0.002, ge=0.0, le=0.1, flag="--pose-noise")
     """σ of the Gaussian gripper-pose translation error, per axis of g_ref."""
-    pose_noise_deg: float = 3.0
+    pose_noise_deg: float = bounded(3.0, ge=0.0, le=180.0, flag="--pose-noise")
     """σ of the Gaussian gripper-pose rotation error (rotation vector about the TCP), per axis of g_ref."""
-    param_noise_fraction: float = 0.3
+    param_noise_fraction: float = bounded(0.3, ge=0.0, lt=1.0, flag="--param-noise")
     """Friction and object mass are each scaled by a factor drawn uniformly from [1 - f, 1 + f]."""
-    seed: int = 0
+    seed: int = bounded(0, ge=0, lt=ID_LIMIT, flag="--robustness-seed")
     """Each re-trial's noise comes from (seed, candidate id, trial index): independent of workers and order."""
-    min_robustness: float = 0.0
+    min_robustness: float = bounded(0.0, ge=0.0, le=1.0, flag="--min-robustness")
     """Grasps whose robustness is below this are left out of grasps.xml (they stay in candidates.jsonl)."""
 
 
@@ -202,7 +220,10 @@ def config_from_dict(data: dict[str, Any], *, base: Config | None = None, source
             if key not in hints:
                 raise ConfigError(f"{source}: unknown key {section_name}.{key} (known: {', '.join(hints)})")
             changes[key] = _coerce(value, hints[key], f"{source}: {section_name}.{key}")
-        replaced[section_name] = dataclasses.replace(current, **changes)
+        try:
+            replaced[section_name] = dataclasses.replace(current, **changes)
+        except ConfigError as exc:  # the section's own checks (ranges, choices, phase order)
+            raise ConfigError(f"{source}: {exc}") from None
     return config.replace(**replaced)
 
 
@@ -214,10 +235,10 @@ def load_config(
     if path is not None:
         path = Path(path)
         try:
-            data = tomllib.loads(path.read_text())
-        except FileNotFoundError:
-            raise ConfigError("config file not found", path=path) from None
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+            data = tomllib.loads(read_input_text(path, expected="a TOML config file", missing="config file not found"))
+        except InputError as exc:
+            raise ConfigError(exc.problem, path=path) from None
+        except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"not valid TOML ({exc})", path=path) from None
         config = config_from_dict(data, base=config, source=str(path))
     for item in overrides or []:

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import contextlib
 import io
+import secrets
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +36,7 @@ from graspstudio.core.grippers import DEFAULT_GRIPPER
 from graspstudio.studio.cli import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import OBJECT_COLOUR
+from graspstudio.studio.origin_guard import guard_port, release_port
 from graspstudio.studio.panels.authoring import AuthoringPanel
 from graspstudio.studio.panels.candidates import CandidatesPanel
 from graspstudio.studio.panels.playback import PlaybackPanel
@@ -63,6 +66,19 @@ def open_session(
     )
 
 
+def _free_port(host: str, port: int) -> int:
+    """The first port from `port` on that can be bound on `host` (viser would take the same one)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    for candidate in range(port, min(port + 1000, 65536)):
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            try:
+                probe.bind((host, candidate))
+            except OSError:
+                continue
+            return candidate
+    return port
+
+
 class Studio:
     """The studio: a viser server, the current session, the selection and the panels (sources and
     candidates, playback, authoring, recording), wired together."""
@@ -79,15 +95,23 @@ class Studio:
         workers: int | None = None,
         max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
         session: Session | None = None,
+        token: str | None = None,
     ) -> None:
         if out_root is None:
             out_root = Path(source).parent if source is not None and Path(source).is_dir() else Path("out")
         out_root = Path(out_root)
         session = session or open_session(source, gripper=gripper, config=config, out_root=out_root)
         self.host = host
+        # A studio reachable from other machines needs the token in its URL; a local one is guarded
+        # by the Host/Origin checks alone (studio/origin_guard.py).
+        self.token = token if token is not None else (None if host in LOCAL_HOSTS else secrets.token_urlsafe(16))
+        port = _free_port(host, port)
+        guard_port(port, host=host, token=self.token)  # before viser listens: no unguarded moment
         # viser prints a banner of its own; the CLI prints the URL.
         with contextlib.redirect_stdout(io.StringIO()):
             server = viser.ViserServer(host=host, port=port, label="graspstudio", verbose=False)
+        if server.get_port() != port:  # another process took the port in between
+            guard_port(server.get_port(), host=host, token=self.token)
         self.context = StudioContext(
             server=server, session=session, out_root=out_root, workers=workers, max_upload_bytes=int(max_upload_bytes)
         )
@@ -150,7 +174,7 @@ class Studio:
             host = "localhost"
         if ":" in host:
             host = f"[{host}]"
-        return f"http://{host}:{self.port}"
+        return f"http://{host}:{self.port}" + (f"/{self.token}/" if self.token else "")
 
     @property
     def session(self) -> Session:
@@ -166,6 +190,7 @@ class Studio:
         """Stop playback and the server."""
         self.playback.close()
         self.server.stop()
+        release_port(self.port)
 
     def __enter__(self) -> "Studio":
         return self

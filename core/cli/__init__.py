@@ -93,6 +93,12 @@ def main(argv: list[str] | None = None) -> int:
             traceback.print_exc()
         print(f"graspstudio: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # an output path that cannot be written (read-only, full disk, a file in the way)
+        if debug:
+            traceback.print_exc()
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"graspstudio: error: {where}{exc.strerror or one_line(exc)}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("graspstudio: interrupted", file=sys.stderr)
         return 130

@@ -14,7 +14,7 @@ from graspstudio.core.cli.common import (
     executor_from_args,
 )
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
-from graspstudio.core.run.jobs import jobs_from_source, run_batch
+from graspstudio.core.run.jobs import check_jobs, jobs_from_source, run_batch
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -41,6 +41,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_executor_arguments(parser)
     add_config_arguments(parser)
     parser.add_argument("--out", metavar="ROOT", default="out", help="folder for the run folders (default: out)")
+    parser.add_argument(
+        "--keep-going",
+        action="store_true",
+        help="when one object fails at run time, run the rest; the combined summary lists each failure and why",
+    )
     parser.set_defaults(handler=run)
 
 
@@ -50,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
     jobs = jobs_from_source(
         Path(args.source), grippers=args.grippers or [DEFAULT_GRIPPER], config=config, mode=args.mode
     )
-    executor, workers = executor_from_args(args)
+    check_jobs(jobs, root=Path(args.out), resume=args.resume, overwrite=args.overwrite)  # before any work
+    executor, workers = executor_from_args(args, job_size=config.sampler.max_candidates)
     with executor:
         combined = run_batch(
             jobs,
@@ -58,6 +64,8 @@ def run(args: argparse.Namespace) -> int:
             executor=executor,
             workers=workers,
             resume=args.resume,
+            overwrite=args.overwrite,
+            keep_going=args.keep_going,
             progress_for=lambda job: Progress(label=Path(job.object_path).stem),
         )
     rows = [("run", "candidates", "good", "discovered", "s/grasp")]
@@ -86,5 +94,7 @@ def run(args: argparse.Namespace) -> int:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for row in rows:
         print("  ".join(cell.ljust(w) for cell, w in zip(row, widths, strict=False)))
+    for failure in combined["failures"]:
+        print(f"failed: {Path(failure['folder']).name}: {failure['error']}")
     print(f"combined summary: {Path(args.out) / 'summary.json'}")
-    return 0
+    return 1 if combined["failures"] else 0

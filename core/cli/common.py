@@ -217,14 +217,35 @@ def add_executor_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="continue a killed run in the same --out folder: finished candidates are not run again",
     )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the run an existing --out folder holds (without it, an existing run is refused)",
+    )
 
 
-def executor_from_args(args: argparse.Namespace) -> tuple[Executor, int]:
-    """(executor, worker count) for --workers / --executor / --ray-address."""
-    if args.workers is not None and args.workers < 1:
-        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
+MAX_WORKERS_PER_CORE = 4
+"""--workers above this many per core only adds processes that wait (trials are CPU-bound)."""
+
+
+def check_workers(workers: int | None, *, cluster: bool = False) -> None:
+    """--workers must be in [1, 4 x cores] (on a Ray cluster, [1, 4096]): one line otherwise."""
+    if workers is None:
+        return
+    limit = 4096 if cluster else MAX_WORKERS_PER_CORE * available_cores()
+    if not 1 <= workers <= limit:
+        where = "on a cluster" if cluster else f"{MAX_WORKERS_PER_CORE} per core, {available_cores()} cores here"
+        raise ConfigError(f"--workers = {workers} is out of range: must be in [1, {limit}] ({where})")
+
+
+def executor_from_args(args: argparse.Namespace, *, job_size: int | None = None) -> tuple[Executor, int]:
+    """(executor, worker count) for --workers / --executor / --ray-address; never more workers than
+    `job_size` trials (when known) could keep busy."""
+    check_workers(args.workers, cluster=args.executor == "ray")
     if args.executor == "ray":
         executor = RayExecutor(args.ray_address, num_cpus=args.workers)
         return executor, args.workers or available_cores()
     workers = args.workers or available_cores()
+    if job_size is not None:
+        workers = max(1, min(workers, job_size))
     return make_executor(workers), workers

@@ -24,7 +24,9 @@ from graspstudio.core.cli.robustness import (
     print_robustness,
     retrial_progress,
 )
+from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.grippers import load_gripper
+from graspstudio.core.run.claim import precheck_run_folder
 from graspstudio.core.run.jobs import Job, run_job
 from graspstudio.core.run.pipeline import RunFolder, default_run_dir
 
@@ -54,9 +56,11 @@ def run(args: argparse.Namespace) -> int:
     """Sample and validate; an empty candidate set is a normal outcome (exit 0, empty grasps.xml)."""
     config = apply_robustness_arguments(config_from_args(args), args)
     path = object_path(args)
+    check_input_file(path, expected="a mesh file")
     gripper = load_gripper(args.gripper)
     folder = RunFolder(Path(args.out) if args.out else default_run_dir(path.stem, gripper.name))
-    executor, workers = executor_from_args(args)
+    precheck_run_folder(folder.path, resume=args.resume, overwrite=args.overwrite)
+    executor, workers = executor_from_args(args, job_size=config.sampler.max_candidates)
     progress = Progress()
     retrials = retrial_progress()
     try:
@@ -67,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
                 executor=executor,
                 workers=workers,
                 resume=args.resume,
+                overwrite=args.overwrite,
                 progress=progress,
                 robustness_progress=retrials,
             )

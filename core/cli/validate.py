@@ -16,7 +16,9 @@ from graspstudio.core.cli.common import (
 )
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
 from graspstudio.core.errors import InputError
+from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.grippers import load_gripper
+from graspstudio.core.run.claim import check_output_folder, claim_run_folder, clear_run_outputs, precheck_run_folder
 from graspstudio.core.run.executors import SceneSpec, SerialExecutor
 from graspstudio.core.run.pipeline import RunFolder, default_run_dir, validate_into_folder
 from graspstudio.core.sim.scene import build_scene
@@ -43,6 +45,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_config_arguments(parser)
     parser.add_argument("--out", metavar="DIR", help="run folder (default: out/<object>__<gripper>/)")
     parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the run an existing --out folder holds (without it, an existing run is refused)",
+    )
+    parser.add_argument(
         "--record",
         choices=("all", "failures"),
         default=None,
@@ -55,13 +62,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Check every input first, then validate; the run folder appears only once the inputs are good."""
     config = config_from_args(args)
+    check_input_file(args.object, expected="a mesh file")
     candidates = candidates_from_args(args.candidates, args)
     gripper = load_gripper(args.gripper)
+    folder = RunFolder(Path(args.out) if args.out else default_run_dir(Path(args.object).stem, gripper.name))
+    precheck_run_folder(folder.path, resume=False, overwrite=args.overwrite)
+    if args.record_dir:
+        check_output_folder(args.record_dir)
     stage_wall_s: dict[str, float] = {}
     prepared = prepare(args, config, stage_wall_s)
     scene = build_scene(prepared, gripper, config)
-    folder = RunFolder(Path(args.out) if args.out else default_run_dir(prepared.name, gripper.name))
-    spec = SceneSpec(object_path=str(Path(args.object).resolve()), gripper=args.gripper, config=config)
+    if args.record_dir and not args.record:
+        raise InputError("--record-dir needs --record all|failures")
+    with claim_run_folder(folder.path, resume=False, overwrite=args.overwrite):
+        clear_run_outputs(folder.path)
+        spec = SceneSpec(object_path=str(folder.keep_object(args.object)), gripper=args.gripper, config=config)
+        return _validate(
+            args,
+            folder=folder,
+            spec=spec,
+            prepared=prepared,
+            scene=scene,
+            candidates=candidates,
+            stage_wall_s=stage_wall_s,
+        )
+
+
+def _validate(args, *, folder, spec, prepared, scene, candidates, stage_wall_s) -> int:
     executor = SerialExecutor(scene)
     if args.record or args.record_dir:
         # lazy: the renderer (OpenCV, imageio) loads only when recording is asked for

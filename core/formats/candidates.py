@@ -19,6 +19,7 @@ from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from graspstudio.core.checks import ID_LIMIT
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.fileio import read_input_text, write_json
 from graspstudio.core.geometry.transforms import QUAT_NORM_TOLERANCE, Pose
@@ -80,6 +81,8 @@ class Candidate:
         cid = d["id"]
         if not _is_int(cid):
             raise fail(f"'id' must be an integer, got {_type_name(cid)} {cid!r}")
+        if not 0 <= cid < ID_LIMIT:
+            raise fail(f"'id' = {cid} is out of range: must be an integer in [0, 2**63)")
         mode = d["mode"]
         if not isinstance(mode, str):
             raise fail(f"'mode' must be a string, got {_type_name(mode)}")

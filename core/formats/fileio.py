@@ -13,13 +13,15 @@ import contextlib
 import json
 import os
 import secrets
+import shutil
+import time
 from pathlib import Path
 from typing import Any, Iterable
 
 from graspstudio.core.errors import InputError
 
 
-def _fsync_directory(directory: Path) -> None:
+def fsync_directory(directory: str | Path) -> None:
     """Best-effort fsync of a directory so a rename survives a power cut (not supported everywhere)."""
     try:
         fd = os.open(directory, os.O_RDONLY)
@@ -57,7 +59,27 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
-    _fsync_directory(directory)
+    fsync_directory(directory)
+
+
+_fsync_directory = fsync_directory  # the old private name
+
+
+def atomic_copy(source: str | Path, target: str | Path) -> None:
+    """Copy a file to `target` atomically (temp name in the target's folder, fsync, rename, fsync the folder)."""
+    target = Path(target)
+    tmp = target.parent / f".{target.name}.{secrets.token_hex(4)}.tmp"
+    try:
+        with open(source, "rb") as src, open(tmp, "xb") as dst:
+            shutil.copyfileobj(src, dst, 1 << 20)
+            dst.flush()
+            os.fsync(dst.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    fsync_directory(target.parent)
 
 
 def atomic_write_text(path: str | Path, text: str, *, encoding: str = "utf-8") -> None:
@@ -102,6 +124,62 @@ def append_jsonl(path: str | Path, record: dict[str, Any], *, fsync: bool = Fals
         f.flush()
         if fsync:
             os.fsync(f.fileno())
+
+
+class JsonlAppender:
+    """An open JSON Lines file that records are appended to, one write each, fsynced on a clock.
+
+    Each line is flushed to the OS as it is written (a killed process loses nothing); it is fsynced
+    (a power cut loses nothing) at most `sync_every_s` after it was written, at every `sync()` and at
+    `close()`, so the cost of fsync does not grow with the number of candidates."""
+
+    def __init__(self, path: str | Path, *, sync_every_s: float = 1.0) -> None:
+        self.path = Path(path)
+        self.sync_every_s = sync_every_s
+        created = not self.path.exists()
+        self._file = open(self.path, "a+b")
+        end = self._file.seek(0, os.SEEK_END)
+        if end > 0:
+            self._file.seek(end - 1)
+            if self._file.read(1) != b"\n":
+                self._file.close()
+                raise InputError(
+                    "ends with a half-written line; call truncate_partial_jsonl before appending", path=path
+                )
+        if created:
+            fsync_directory(self.path.parent)
+        self._last_sync = time.monotonic()
+        self._dirty = False
+
+    def append(self, record: dict[str, Any]) -> None:
+        """Write one record as one line (serialised first: a bad record leaves no fragment)."""
+        line = _jsonl_line(record).encode("utf-8")
+        self._file.write(line)
+        self._file.flush()
+        self._dirty = True
+        if time.monotonic() - self._last_sync >= self.sync_every_s:
+            self.sync()
+
+    def sync(self) -> None:
+        """fsync what was appended so far."""
+        if self._dirty:
+            os.fsync(self._file.fileno())
+            self._dirty = False
+        self._last_sync = time.monotonic()
+
+    def close(self) -> None:
+        """fsync and close (the end of a stage)."""
+        if not self._file.closed:
+            try:
+                self.sync()
+            finally:
+                self._file.close()
+
+    def __enter__(self) -> "JsonlAppender":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 class JsonlRecords(list):
@@ -164,6 +242,18 @@ def read_input(
         raise error(f"is a directory, expected {expected}", path=path) from None
     except OSError as exc:
         raise error(f"cannot read ({exc.strerror})", path=path) from None
+
+
+def check_input_file(path: str | Path, *, expected: str, error: type[InputError] = InputError) -> Path:
+    """One-line `error` unless `path` is a readable regular file (checked before any output is made)."""
+    path = Path(path)
+    if not path.exists():
+        raise error("file not found", path=path)
+    if path.is_dir():
+        raise error(f"is a directory, expected {expected}", path=path)
+    if not os.access(path, os.R_OK):
+        raise error("cannot read (permission denied)", path=path)
+    return path
 
 
 def read_input_text(path: str | Path, *, expected: str, missing: str = "file not found") -> str:

@@ -18,6 +18,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from graspstudio.core.checks import ID_LIMIT
+from graspstudio.core.config import MAX_CANDIDATES
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.candidates import Candidate, read_candidates
 from graspstudio.core.formats.documents import load_json, load_yaml, read_text
@@ -77,6 +79,10 @@ def _json_kind(data: Any, path: Path) -> str:
 # ----------------------------------------------------------------------------------------- readers
 
 
+MAX_CANDIDATE_FILE_BYTES = 256 * 10**6
+"""Candidate files larger than this are refused before they are read."""
+
+
 def read_grasp_source(
     path: str | Path, *, format: str = "auto", base_to_tcp: Pose | str | None = None, mode: str = Mode.OUTER
 ) -> ImportedGrasps:
@@ -84,6 +90,29 @@ def read_grasp_source(
     path = Path(path)
     if format not in FORMATS:
         raise InputError(f"unknown grasp file format {format!r} (known: {', '.join(FORMATS)})")
+    try:
+        size = path.stat().st_size
+    except OSError:
+        size = 0  # the reader says what is wrong with the path
+    if size > MAX_CANDIDATE_FILE_BYTES:
+        raise InputError(
+            f"candidate file is {size / 1e6:.0f} MB, more than the {MAX_CANDIDATE_FILE_BYTES / 1e6:.0f} MB limit",
+            path=path,
+        )
+    imported = _read_grasp_source(path, format=format, base_to_tcp=base_to_tcp, mode=mode)
+    if len(imported.candidates) > MAX_CANDIDATES:
+        raise InputError(
+            f"{len(imported.candidates)} candidates, more than the limit of {MAX_CANDIDATES} per run", path=path
+        )
+    for candidate in imported.candidates:
+        if not 0 <= candidate.id < ID_LIMIT:
+            raise InputError(
+                f"candidate id {candidate.id} is out of range: must be an integer in [0, 2**63)", path=path
+            )
+    return imported
+
+
+def _read_grasp_source(path: Path, *, format: str, base_to_tcp: Pose | str | None, mode: str) -> ImportedGrasps:
     kind = detect_format(path) if format == "auto" else format
     offset = as_base_to_tcp(base_to_tcp)
     if kind == "candidates":

@@ -136,7 +136,7 @@ def _ids_from_names(names: list[Any]) -> list[int]:
     for name in names:
         text = str(name)
         tail = text.rsplit("_", 1)[-1]
-        if not tail.isdigit():
+        if not (tail.isascii() and tail.isdigit()):  # "²".isdigit() is True, int("²") fails
             return list(range(len(names)))
         ids.append(int(tail))
     return ids if len(set(ids)) == len(ids) else list(range(len(names)))

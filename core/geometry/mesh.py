@@ -21,6 +21,8 @@ CAD_EXTENSIONS = ("step", "stp", "iges", "igs")
 UNIT_SCALES = {"m": 1.0, "mm": 0.001, "cm": 0.01}
 MIN_SIZE_M = 0.002
 MAX_SIZE_M = 1.0
+MAX_FACES = 1_000_000
+"""Meshes with more faces are refused (collision decomposition and every trial would crawl)."""
 
 
 def content_sha256(path: str | Path) -> str:
@@ -104,7 +106,19 @@ def load_mesh(path: str | Path, units: str = "auto") -> tuple[trimesh.Trimesh, f
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise ObjectError("faces refer to vertices that do not exist", path=path)
 
+    if len(faces) > MAX_FACES:
+        raise ObjectError(
+            f"{len(faces)} faces, more than the {MAX_FACES} graspstudio prepares for collision "
+            "(decimate the mesh first, e.g. in Blender or MeshLab)",
+            path=path,
+        )
     extent = float(np.max(np.ptp(vertices[np.unique(faces)], axis=0)))
+    if units == "auto" and not any(MIN_SIZE_M <= extent * UNIT_SCALES[u] <= MAX_SIZE_M for u in ("m", "mm", "cm")):
+        raise ObjectError(
+            f"units auto: no reading of the largest extent {extent:.4g} (as m, mm or cm) lies between "
+            f"{MIN_SIZE_M * 1000:g} mm and {MAX_SIZE_M:g} m; pass --units m, mm or cm if the size is right",
+            path=path,
+        )
     scale, chosen, line = decide_units(extent, units)
     size_m = extent * scale
     if size_m > MAX_SIZE_M:

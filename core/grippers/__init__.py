@@ -8,7 +8,8 @@ import typing
 from pathlib import Path
 from typing import Any, Callable
 
-from graspstudio.core.errors import GripperError
+from graspstudio.core.errors import ConfigError, GripperError, InputError
+from graspstudio.core.formats.fileio import read_input_text
 from graspstudio.core.grippers import menagerie
 from graspstudio.core.grippers.base import FingerGeometry, Gripper
 from graspstudio.core.grippers.mjcf import MjcfGripper
@@ -79,10 +80,12 @@ def load_gripper(name_or_path: str) -> Gripper:
 def gripper_from_toml(path: Path) -> Gripper:
     """A gripper from a description file; `type` picks the family, the other keys are its parameters."""
     try:
-        data: dict[str, Any] = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise GripperError("gripper file not found", path=path) from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        data: dict[str, Any] = tomllib.loads(
+            read_input_text(path, expected="a gripper .toml file", missing="gripper file not found")
+        )
+    except InputError as exc:
+        raise GripperError(exc.problem, path=path) from None
+    except tomllib.TOMLDecodeError as exc:
         raise GripperError(f"not valid TOML ({exc})", path=path) from None
     kind = data.pop("type", None)
     name = str(data.pop("name", path.stem))
@@ -103,7 +106,10 @@ def _params_from_dict(cls: type, data: dict[str, Any], path: Path) -> Any:
         if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
             raise GripperError(f"{key} must be a non-negative number, got {value!r}", path=path)
         values[key] = float(value)
-    return dataclasses.replace(cls(), **values)
+    try:
+        return dataclasses.replace(cls(), **values)
+    except ConfigError as exc:  # the parameters' own ranges (core/checks.py)
+        raise GripperError(exc.problem, path=path) from None
 
 
 __all__ = [

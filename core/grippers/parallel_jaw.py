@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import mujoco
 
+from graspstudio.core.checks import Checked, bounded
 from graspstudio.core.grippers.base import (
     CONTACT_SOLIMP,
     CONTACT_SOLREF,
@@ -20,28 +22,30 @@ from graspstudio.core.grippers.base import (
 
 
 @dataclass(frozen=True)
-class ParallelJawParams:
+class ParallelJawParams(Checked):
     """Dimensions and drive of the parametric gripper (SI units)."""
 
-    max_opening_m: float = 0.085
-    finger_length_m: float = 0.045
+    SECTION: ClassVar[str] = "gripper"
+
+    max_opening_m: float = bounded(0.085, gt=0.0, le=0.5)
+    finger_length_m: float = bounded(0.045, gt=0.0, le=0.5)
     """Along the approach axis."""
-    finger_width_m: float = 0.020
+    finger_width_m: float = bounded(0.020, gt=0.0, le=0.5)
     """Along y, across the closing axis."""
-    finger_thickness_m: float = 0.008
+    finger_thickness_m: float = bounded(0.008, gt=0.0, le=0.1)
     """Along the closing axis."""
-    palm_thickness_m: float = 0.020
+    palm_thickness_m: float = bounded(0.020, gt=0.0, le=0.5)
     """Palm extent along the approach axis, behind the fingers."""
-    palm_width_m: float = 0.0
+    palm_width_m: float = bounded(0.0, ge=0.0, le=1.0)
     """Palm extent along x; 0 means max opening + two finger thicknesses."""
-    grip_force_n: float = 20.0
+    grip_force_n: float = bounded(20.0, gt=0.0, le=10000.0)
     """Squeeze force of each finger on the object (actuator force limit)."""
-    pad_friction: float = 1.0
-    finger_mass_kg: float = 0.03
-    palm_mass_kg: float = 0.4
-    servo_kp_n_m: float = 2000.0
+    pad_friction: float = bounded(1.0, gt=0.0, le=10.0)
+    finger_mass_kg: float = bounded(0.03, gt=0.0, le=100.0)
+    palm_mass_kg: float = bounded(0.4, gt=0.0, le=100.0)
+    servo_kp_n_m: float = bounded(2000.0, gt=0.0, le=1e7)
     """Stiffness of the finger position servo; the force saturates at grip_force_n."""
-    servo_kv_n_s_m: float = 40.0
+    servo_kv_n_s_m: float = bounded(40.0, ge=0.0, le=1e6)
 
 
 class ParallelJawGripper(Gripper):

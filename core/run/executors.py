@@ -23,7 +23,7 @@ from typing import Callable, Hashable, Iterator, Sequence, Union
 
 from graspstudio.core.config import Config
 from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.sim.perturbation import TrialRequest, run_request
 from graspstudio.core.sim.result import TrialResult
@@ -68,8 +68,11 @@ class Executor(abc.ABC):
         This default runs them one after the other in this process; the pools fan them out."""
         yield from SerialExecutor().run_requests(spec, requests)
 
-    def start(self, spec: SceneSpec | None = None) -> None:
-        """Get workers ready ahead of `run` (and, given `spec`, compile its scene), while the caller samples."""
+    def start(self, spec: SceneSpec | None = None, *, prepared: PreparedObject | None = None) -> None:
+        """Get workers ready ahead of `run` (and, given `spec`, compile its scene), while the caller samples.
+
+        `prepared` is the spec's object already prepared by the caller: workers that can be handed it
+        build their scene from it instead of preparing the mesh again."""
 
     def close(self) -> None:
         """Release workers."""
@@ -132,10 +135,23 @@ def run_items(scene: Scene, items: Sequence[TrialItem]) -> list[TrialResult | Re
     ]
 
 
+# Objects prepared by the parent, handed to this worker when its pool started (no re-preparation).
+_WORKER_PREPARED: dict[SceneSpec, PreparedObject] = {}
+
+
+def _install_prepared(spec: SceneSpec, prepared: PreparedObject) -> None:
+    _WORKER_PREPARED[spec] = prepared
+
+
 def _worker_scene(spec: SceneSpec) -> Scene:
     scene = _WORKER_SCENES.get(spec)
     if scene is None:
-        scene = _WORKER_SCENES[spec] = spec.build()
+        prepared = _WORKER_PREPARED.pop(spec, None)
+        if prepared is None:
+            scene = spec.build()
+        else:
+            scene = build_scene(prepared, load_gripper(spec.gripper), spec.config)
+        _WORKER_SCENES[spec] = scene
     return scene
 
 
@@ -159,11 +175,15 @@ class ProcessExecutor(Executor):
         """Fan the requests out in chunks like candidates; yield (key, result) as workers finish them."""
         yield from self._fan_out(spec, requests)
 
-    def start(self, spec: SceneSpec | None = None) -> None:
-        """Spawn the workers (they import the engine) and, given `spec`, have them compile its scene."""
+    def start(self, spec: SceneSpec | None = None, *, prepared: PreparedObject | None = None) -> None:
+        """Spawn the workers (they import the engine) and, given `spec`, have them compile its scene
+        (from `prepared` when the pool starts here: the mesh is prepared once, in this process)."""
         if self._pool is None:
             context = multiprocessing.get_context("spawn")  # fork would copy MuJoCo/GL state; spawn is clean
-            self._pool = context.Pool(self.workers)
+            if spec is not None and prepared is not None:
+                self._pool = context.Pool(self.workers, initializer=_install_prepared, initargs=(spec, prepared))
+            else:
+                self._pool = context.Pool(self.workers)
         if spec is not None:
             for _ in range(self.workers):
                 self._pool.apply_async(_worker_scene, (spec,))

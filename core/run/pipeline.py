@@ -22,7 +22,9 @@ from graspstudio.core.config import Config, config_from_dict, without_robustness
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.candidates import Candidate, read_candidates
 from graspstudio.core.formats.fileio import (
-    append_jsonl,
+    JsonlAppender,
+    atomic_copy,
+    fsync_directory,
     read_jsonl,
     truncate_partial_jsonl,
     write_json,
@@ -30,6 +32,7 @@ from graspstudio.core.formats.fileio import (
 )
 from graspstudio.core.formats.grasp_file import Grasp, GraspSet, now_iso, software_versions, write_grasps
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.run.claim import OBJECT_DIR, lock_run_folder
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec, SerialExecutor
 from graspstudio.core.run.robustness import (
     ROBUSTNESS_JSONL,
@@ -96,19 +99,37 @@ class RunFolder:
 
     def write_run_info(self, spec: SceneSpec, prepared: PreparedObject) -> None:
         """Record the object path and hash, gripper and config of the run (atomic)."""
-        write_json(self.run_json, _run_info(spec, prepared))
+        write_json(self.run_json, _run_info(spec, prepared, self))
 
     def read_run_info(self) -> SceneSpec:
         """The SceneSpec a run folder was made from."""
         try:
             info = json.loads(self.run_json.read_text())
+            object_path = Path(info["object_path"])
+            if not object_path.is_absolute():  # the run's own copy of its mesh, inside the folder
+                object_path = self.path.resolve() / object_path
             return SceneSpec(
-                object_path=info["object_path"], gripper=info["gripper"], config=config_from_dict(info["config"])
+                object_path=str(object_path), gripper=info["gripper"], config=config_from_dict(info["config"])
             )
         except FileNotFoundError:
             raise InputError("not a run folder (no run.json)", path=self.path) from None
         except (ValueError, KeyError, TypeError) as exc:
             raise InputError(f"run.json is malformed ({exc})", path=self.run_json) from None
+
+    @property
+    def object_dir(self) -> Path:
+        """The run's own copy of its mesh file (the run folder does not depend on the input staying put)."""
+        return self.path / OBJECT_DIR
+
+    def keep_object(self, source: str | Path) -> Path:
+        """Copy the mesh file into the folder (atomic; kept when already the same file); returns the copy."""
+        source = Path(source)
+        target = self.object_dir / source.name
+        if target.resolve() == source.resolve():
+            return target
+        self.object_dir.mkdir(exist_ok=True)
+        atomic_copy(source, target)
+        return target
 
     def finished_results(self) -> dict[int, TrialResult]:
         """Results already in candidates.jsonl (a half-written last line is dropped)."""
@@ -122,45 +143,80 @@ class RunFolder:
             ) from None
 
 
-def _run_info(spec: SceneSpec, prepared: PreparedObject) -> dict[str, Any]:
+def _run_info(spec: SceneSpec, prepared: PreparedObject, folder: RunFolder | None = None) -> dict[str, Any]:
+    object_path = Path(spec.object_path).resolve()
+    if folder is not None and object_path.is_relative_to(folder.path.resolve()):
+        object_path = object_path.relative_to(folder.path.resolve())  # the folder's own copy: stays valid if moved
     return {
-        "object_path": str(Path(spec.object_path).resolve()),
+        "object_path": str(object_path),
         "object_sha256": prepared.sha256,
         "gripper": spec.gripper,
         "config": spec.config.to_dict(),
     }
 
 
-def open_run_folder(
-    folder: RunFolder, *, spec: SceneSpec, prepared: PreparedObject, candidate_ids: set[int], resume: bool
+def check_resume(
+    folder: RunFolder, *, spec: SceneSpec, prepared: PreparedObject, candidates: Sequence[Candidate]
 ) -> dict[int, TrialResult]:
-    """Start a run folder afresh, or (resume) check it belongs to this run and return the results it holds."""
-    if resume and folder.run_json.exists():
-        try:
-            info = json.loads(folder.run_json.read_text())
-        except ValueError as exc:
-            raise InputError(f"run.json is malformed ({exc})", path=folder.run_json) from None
-        expected = _run_info(spec, prepared)
-        for key in ("object_sha256", "gripper", "config"):
-            if info.get(key) != expected[key]:
-                raise InputError(
-                    f"cannot resume: this run folder was made with a different {key.split('_')[0]} "
-                    "(use another --out, or leave out --resume to start over)",
-                    path=folder.path,
-                )
-        truncate_partial_jsonl(folder.candidates_jsonl)
-        done = folder.finished_results()
-        unknown = set(done) - candidate_ids
-        if unknown:
+    """The results a folder holds for these candidates, after checking (without changing any file) that
+    the folder is this run: same object, gripper and config in run.json, and every line of candidates.jsonl
+    a candidate of this run with its exact pose and mode, each id once."""
+    if not folder.run_json.exists():
+        raise InputError("cannot resume: not a run folder (no run.json)", path=folder.path)
+    try:
+        info = json.loads(folder.run_json.read_text())
+    except ValueError as exc:
+        raise InputError(f"run.json is malformed ({exc})", path=folder.run_json) from None
+    expected = _run_info(spec, prepared, folder)
+    for key in ("object_sha256", "gripper", "config"):
+        if info.get(key) != expected[key]:
             raise InputError(
-                f"cannot resume: candidates.jsonl holds ids not in this run ({sorted(unknown)[:5]})", path=folder.path
+                f"cannot resume: this run folder was made with a different {key.split('_')[0]} "
+                "(use another --out, or --overwrite to start over)",
+                path=folder.path,
             )
+    if not folder.candidates_jsonl.exists():
+        return {}
+    by_id = {c.id: c for c in candidates}
+    done: dict[int, TrialResult] = {}
+    for line, record in enumerate(read_jsonl(folder.candidates_jsonl), start=1):
+        where = f"cannot resume: candidates.jsonl line {line}"
+        try:
+            candidate = Candidate.from_record(record, where=where)
+            result = TrialResult.from_dict(record)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"{where} is not a trial result ({exc})", path=folder.path) from None
+        mine = by_id.get(candidate.id)
+        if mine is None:
+            raise InputError(f"{where}: id {candidate.id} is not a candidate of this run", path=folder.path)
+        if candidate.id in done:
+            raise InputError(f"{where}: id {candidate.id} appears twice", path=folder.path)
+        if (candidate.mode, candidate.gripper_T_object) != (mine.mode, mine.gripper_T_object):
+            raise InputError(
+                f"{where}: id {candidate.id} was simulated with another pose or mode than this run's candidate "
+                "(the folder mixes two runs; use --overwrite to start over)",
+                path=folder.path,
+            )
+        done[candidate.id] = result
+    return done
+
+
+def open_run_folder(
+    folder: RunFolder, *, spec: SceneSpec, prepared: PreparedObject, candidates: Sequence[Candidate], resume: bool
+) -> dict[int, TrialResult]:
+    """Start a run folder afresh, or (resume) check it belongs to this run and return the results it holds.
+
+    The caller holds the folder's lock. Resuming writes nothing until every check has passed."""
+    if resume and folder.run_json.exists():
+        done = check_resume(folder, spec=spec, prepared=prepared, candidates=candidates)
+        truncate_partial_jsonl(folder.candidates_jsonl)  # only a killed run's half-written last line
         return done
     folder.path.mkdir(parents=True, exist_ok=True)
     for stale in (folder.grasps_xml, folder.summary_json, folder.robustness_jsonl):
         stale.unlink(missing_ok=True)
     folder.write_run_info(spec, prepared)
     folder.candidates_jsonl.write_bytes(b"")
+    fsync_directory(folder.path)
     return {}
 
 
@@ -291,22 +347,51 @@ def validate_into_folder(
     With `resume`, candidates already in candidates.jsonl are not run again (a half-written last line,
     from a killed process, is cut off first), nor are re-trials already in robustness.jsonl.
     """
+    with lock_run_folder(folder.path):
+        return _validate_locked(
+            spec=spec,
+            prepared=prepared,
+            candidates=candidates,
+            folder=folder,
+            executor=executor,
+            stage_wall_s=stage_wall_s,
+            progress=progress,
+            resume=resume,
+            workers=workers,
+            note=note,
+            robustness_progress=robustness_progress,
+        )
+
+
+def _validate_locked(
+    *,
+    spec: SceneSpec,
+    prepared: PreparedObject,
+    candidates: Sequence[Candidate],
+    folder: RunFolder,
+    executor: Executor | None,
+    stage_wall_s: dict[str, float] | None,
+    progress: ProgressCallback | None,
+    resume: bool,
+    workers: int,
+    note: str,
+    robustness_progress: ProgressCallback | None,
+) -> RunReport:
     stage_wall_s = dict(stage_wall_s or {})
-    done = open_run_folder(
-        folder, spec=spec, prepared=prepared, candidate_ids={c.id for c in candidates}, resume=resume
-    )
+    done = open_run_folder(folder, spec=spec, prepared=prepared, candidates=candidates, resume=resume)
     resumed = len(done)
     todo = [c for c in candidates if c.id not in done]
     by_id = {c.id: c for c in candidates}
     begin = time.perf_counter()
     executor = executor or SerialExecutor()
     finished = len(candidates) - len(todo)
-    for result in executor.run(spec, todo):
-        append_jsonl(folder.candidates_jsonl, candidate_record(by_id[result.candidate_id], result))
-        done[result.candidate_id] = result
-        finished += 1
-        if progress is not None:
-            progress(finished, len(candidates), result)
+    with JsonlAppender(folder.candidates_jsonl) as journal:  # fsynced each second and at the end of the stage
+        for result in executor.run(spec, todo):
+            journal.append(candidate_record(by_id[result.candidate_id], result))
+            done[result.candidate_id] = result
+            finished += 1
+            if progress is not None:
+                progress(finished, len(candidates), result)
     stage_wall_s["validate"] = stage_wall_s.get("validate", 0.0) + time.perf_counter() - begin
     stage = _robustness_stage(spec, folder, candidates, done, executor, robustness_progress)
 
@@ -430,6 +515,14 @@ def add_robustness(
     candidates.jsonl, run.json, grasps.xml and summary.json, each atomically.
     """
     check_robustness_config(config.robustness)
+    folder.read_run_info()  # a folder that is not a run is refused before it is locked (locking makes it)
+    with lock_run_folder(folder.path):
+        return _add_robustness_locked(folder, config=config, executor=executor, progress=progress)
+
+
+def _add_robustness_locked(
+    folder: RunFolder, *, config: Config, executor: Executor | None, progress: ProgressCallback | None
+) -> RunReport:
     run_spec = folder.read_run_info()
     if without_robustness(run_spec.config) != without_robustness(config):
         raise InputError("add_robustness may change only the robustness section and trial.disturb of the run's config")

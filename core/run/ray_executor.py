@@ -65,7 +65,7 @@ class RayExecutor(Executor):
         self.chunk_size = chunk_size
         self._started_here = False
 
-    def start(self, spec: SceneSpec | None = None) -> None:
+    def start(self, spec: SceneSpec | None = None, *, prepared: object = None) -> None:
         """Connect to (or start) Ray ahead of the first tasks."""
         self._connect()
 

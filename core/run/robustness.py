@@ -32,7 +32,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 from graspstudio.core.config import Config, RobustnessConfig, without_robustness
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.formats.fileio import append_jsonl, read_jsonl, truncate_partial_jsonl, write_jsonl
+from graspstudio.core.formats.fileio import JsonlAppender, read_jsonl, truncate_partial_jsonl, write_jsonl
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
 from graspstudio.core.run.retrials import Retrial, draw_retrial, retrial_base
 from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
@@ -224,6 +224,7 @@ def robustness_stage(
             requests.append(TrialRequest(key=(cid, DISTURB_TRIAL), candidate=by_id[cid], disturb=True))
 
     journal.parent.mkdir(parents=True, exist_ok=True)
+    appender = JsonlAppender(journal) if requests else None
     for number, (key, result) in enumerate(executor.run_requests(spec, requests), start=1):
         cid, k = key
         record: dict[str, Any] = {"trial": k}
@@ -239,10 +240,15 @@ def robustness_stage(
                 offset_deg=retrial.offset_deg,
                 **retrial.perturbation.to_dict(),
             )
-        append_jsonl(journal, {**result.to_dict(), **record})
+        appender.append({**result.to_dict(), **record})
         done[key] = result
         if progress is not None:
             progress(number, len(requests), result)
+    if appender is not None:
+        appender.close()
+        # The journal was appended in completion order; once complete it is kept in (id, trial) order,
+        # so two identical runs give identical files whatever the workers did.
+        write_jsonl(journal, sorted(read_jsonl(journal, strict=True), key=_journal_order))
 
     figures: dict[int, RobustnessFigure] = {}
     updated = dict(results)
@@ -268,6 +274,11 @@ def robustness_stage(
             stage.updated_ids.add(cid)
     stage.wall_s = time.perf_counter() - begin
     return stage
+
+
+def _journal_order(record: dict[str, Any]) -> tuple[int, int, int]:
+    trial = record.get("trial")
+    return (int(record["id"]), 1, 0) if trial == DISTURB_TRIAL else (int(record["id"]), 0, int(trial))
 
 
 _NOT_MAIN = ("wall_time_s", "steps", "reason", "disturbance_passed", "disturbance_failed", "disturbance_drift_m")

@@ -1,0 +1,98 @@
+"""Who may drive the studio: websocket handshakes from another site's page, or without the token, are refused.
+
+viser 1.1.1 has no public hook on the websocket handshake (its `process_request` is a closure inside
+`WebsockServer._background_worker`, and `on_client_connect` runs only after the connection is open,
+when frames the page already sent would still be handled). So this module wraps the one public
+function viser calls, `websockets.asyncio.server.serve`, adding a `process_request` in front of
+viser's own. The wrapper acts only on ports a studio has registered (`guard_port`); every other
+server in the process is left as it was. A refused handshake gets HTTP 403 and never reaches viser.
+
+The rules for a registered port:
+- without a token, the Host header must name the studio (127.0.0.1, localhost, ::1, or the --host it
+  was started with): a DNS-rebinding page at evil.example:8080 resolved to 127.0.0.1 is refused;
+- a browser's Origin header must be this very server (scheme://Host): a page on another site that
+  opens ws://127.0.0.1:8080 is refused (clients without an Origin, such as scripts, are not pages);
+- with a token (--host not local), the websocket path must be /<token> and pages are served under
+  /<token>/ (viser's client derives the websocket URL from the page URL without its query string).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import http
+import threading
+from dataclasses import dataclass
+from urllib.parse import urlsplit
+
+import websockets.asyncio.server as _ws_server
+
+LOCAL_NAMES = ("127.0.0.1", "localhost", "::1")
+
+
+@dataclass(frozen=True)
+class Policy:
+    """Who may open a websocket to one studio port."""
+
+    hosts: frozenset[str] | None
+    """Host names the Host header may carry (None: any, when a token guards a non-local studio)."""
+    token: str | None = None
+
+    def refusal(self, path: str, headers) -> str | None:
+        """Why a websocket handshake is refused, or None."""
+        host_header = headers.get("Host", "")
+        host = urlsplit(f"//{host_header}").hostname or ""
+        if self.hosts is not None and host not in self.hosts:
+            return f"host {host_header!r} is not this studio"
+        origin = headers.get("Origin")
+        if origin is not None:
+            parts = urlsplit(origin)
+            if parts.scheme not in ("http", "https") or parts.netloc.lower() != host_header.lower():
+                return f"origin {origin!r} is not this studio"
+        if self.token is not None and path.split("?", 1)[0].rstrip("/") != f"/{self.token}":
+            return "missing or wrong token"
+        return None
+
+
+_POLICIES: dict[int, Policy] = {}
+_LOCK = threading.Lock()
+_ORIGINAL_SERVE = _ws_server.serve
+
+
+def guard_port(port: int, *, host: str, token: str | None) -> None:
+    """Apply the studio's rules to the websocket server on `port` (install the wrapper once)."""
+    # A token-guarded studio is reached by whatever name or address the network gives it.
+    hosts = None if token is not None else frozenset((*LOCAL_NAMES, host.strip("[]")))
+    with _LOCK:
+        _POLICIES[port] = Policy(hosts=hosts, token=token)
+        if _ws_server.serve is _ORIGINAL_SERVE:
+            _ws_server.serve = _guarded_serve
+
+
+def release_port(port: int) -> None:
+    """Forget a stopped studio's rules."""
+    with _LOCK:
+        _POLICIES.pop(port, None)
+
+
+def _guarded_serve(handler, *args, **kwargs):
+    """`websockets.asyncio.server.serve` with the studio's check before the caller's process_request."""
+    inner = kwargs.get("process_request")
+
+    def process_request(connection, request):
+        policy = _POLICIES.get(connection.local_address[1])
+        if policy is not None:
+            is_websocket = request.headers.get("Upgrade", "").lower() == "websocket"
+            if is_websocket:
+                reason = policy.refusal(request.path, request.headers)
+                if reason is not None:
+                    return connection.respond(http.HTTPStatus.FORBIDDEN, f"graspstudio: refused: {reason}\n")
+            elif policy.token is not None:
+                prefix = f"/{policy.token}"
+                if request.path == prefix or request.path.startswith(prefix + "/"):
+                    request = dataclasses.replace(request, path=request.path[len(prefix) :] or "/")
+                elif request.path in ("/", "/index.html"):
+                    return connection.respond(http.HTTPStatus.FORBIDDEN, "graspstudio: open the URL with the token\n")
+        return inner(connection, request) if inner is not None else None
+
+    kwargs["process_request"] = process_request
+    return _ORIGINAL_SERVE(handler, *args, **kwargs)
