@@ -51,7 +51,9 @@ def allowed_text(meta: dict[str, Any]) -> str:
 
 
 def _num(value: float) -> str:
-    return "2**63" if value == ID_LIMIT else f"{value:g}"
+    if value == ID_LIMIT:
+        return "2**63"
+    return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else f"{value:g}"
 
 
 def value_problem(value: Any, meta: dict[str, Any]) -> bool:
@@ -85,8 +87,9 @@ class Checked:
             value = getattr(self, f.name)
             if value_problem(value, dict(f.metadata)):
                 kind = "is not allowed" if "choices" in f.metadata else "is out of range"
+                flag = f" ({f.metadata['flag']})" if "flag" in f.metadata else ""
                 raise ConfigError(
-                    f"{self.SECTION}.{f.name} = {value!r} {kind}: must be {allowed_text(dict(f.metadata))}"
+                    f"{self.SECTION}.{f.name}{flag} = {value!r} {kind}: must be {allowed_text(dict(f.metadata))}"
                 )
         for names in self.RULES:
             values = [getattr(self, n) for n in names]

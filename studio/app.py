@@ -35,8 +35,8 @@ from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.grippers import DEFAULT_GRIPPER
 from graspstudio.studio.cli import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
 from graspstudio.studio.context import StudioContext
+from graspstudio.studio.guard import guard_port, release_port
 from graspstudio.studio.markers import OBJECT_COLOUR
-from graspstudio.studio.origin_guard import guard_port, release_port
 from graspstudio.studio.panels.authoring import AuthoringPanel
 from graspstudio.studio.panels.candidates import CandidatesPanel
 from graspstudio.studio.panels.playback import PlaybackPanel

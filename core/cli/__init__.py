@@ -13,6 +13,7 @@ import os
 import pkgutil
 import sys
 import traceback
+import typing
 from importlib import metadata
 
 from graspstudio.core.errors import GraspStudioError, one_line
@@ -49,9 +50,17 @@ def _core_command_modules() -> list[str]:
     return sorted(names)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors as one line (`graspstudio: error: ...`, exit 2) instead of usage + error."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        print(f"graspstudio: error: {self.prog}: {' '.join(message.split())} (see --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with every command registered."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="graspstudio",
         description="Physically validated parallel-jaw grasps from CAD meshes, on CPU (MuJoCo).",
     )
@@ -85,7 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     # Before the command modules import mujoco: probe the GL backend only when this command renders.
     select_gl_backend(probe=command_renders(args_list))
     parser = build_parser()
-    args = parser.parse_args(args_list)
+    try:
+        args = parser.parse_args(args_list)
+    except SystemExit as exc:  # --help, --version, or a one-line usage error
+        return int(exc.code or 0) if isinstance(exc.code, int) else 2
     try:
         return int(args.handler(args) or 0)
     except GraspStudioError as exc:

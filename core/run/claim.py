@@ -9,6 +9,7 @@ The lock is per process and re-entrant (run_job and validate_into_folder both cl
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import fcntl
 import os
@@ -116,11 +117,17 @@ def lock_run_folder(path: str | Path) -> RunLock:
     if held is not None:
         held.count += 1
         return RunLock(key)
-    created = not path.exists()
+    missing = [p for p in (path, *path.parents) if not p.exists()]
     path.mkdir(parents=True, exist_ok=True)
-    if created:
-        fsync_directory(path.parent)
-    fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o666)
+    except OSError:
+        for made in missing:  # leave no empty folder behind (full disk, read-only place, ...)
+            with contextlib.suppress(OSError):
+                made.rmdir()
+        raise
+    if missing:
+        fsync_directory(missing[-1].parent)
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError as exc:

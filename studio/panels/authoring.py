@@ -14,10 +14,13 @@ import numpy as np
 import viser
 from numpy.typing import ArrayLike
 
+from graspstudio.core.errors import InputError
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.render.visual import GraspProbe, PoseCheck, approach_pose, body_meshes, ray_cast
+from graspstudio.core.run.claim import RUN_OUTPUTS
 from graspstudio.core.vocabulary import MODES, Mode
+from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import DEFAULT_FILE, MANUAL, GroundTruth
 from graspstudio.studio.paths import inside
@@ -103,6 +106,7 @@ class AuthoringPanel:
             self.undo_button = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, disabled=True)
             self.undo_button.on_click(lambda _: self.undo())
             self.file_name = gui.add_text("File (in the run folder)", DEFAULT_FILE)
+            self._confirm_overwrite: Path | None = None
             self.save_button = gui.add_button("Save", icon=viser.Icon.DEVICE_FLOPPY)
             self.save_button.on_click(lambda event: self._report(self.save, event.client, "Saved"))
             self.load_button = gui.add_button("Load", icon=viser.Icon.FOLDER_OPEN)
@@ -188,7 +192,7 @@ class AuthoringPanel:
     @property
     def opening_m(self) -> float:
         """The slider's opening in metres."""
-        return float(self.opening.value) * 1e-3
+        return bounded(self.opening) * 1e-3
 
     def set_pose(self, object_T_gripper: Pose) -> None:
         """Move the gizmo (and ghost) to a pose and re-check collisions."""
@@ -207,7 +211,7 @@ class AuthoringPanel:
         if hit is None:
             return None
         closing = self.pose.matrix[:3, 0]
-        pose = approach_pose(hit.point, hit.normal, closing_hint=closing, depth_m=float(self.depth.value) * 1e-3)
+        pose = approach_pose(hit.point, hit.normal, closing_hint=closing, depth_m=bounded(self.depth) * 1e-3)
         self.set_pose(pose)
         return pose
 
@@ -337,11 +341,20 @@ class AuthoringPanel:
     def ground_truth_path(self) -> Path:
         """The file the Save and Load buttons use: the GUI's name, inside the run folder (checked)."""
         folder = self.context.session.folder.path
-        return inside(folder, self.file_name.value, suffixes=(".xml",))
+        path = inside(folder, self.file_name.value, suffixes=(".xml",))
+        if path.name.lower() in RUN_OUTPUTS:
+            raise InputError(f"{path.name!r} is one of the run's own outputs; choose another name for the ground truth")
+        return path
 
-    def save(self) -> Path:
-        """Write the ground truth as grasps.xml (kind manual) in the run folder; returns the path."""
+    def save(self, *, overwrite: bool = False) -> Path:
+        """Write the ground truth as grasps.xml (kind manual) in the run folder; returns the path.
+
+        An existing file is overwritten only with `overwrite` or when Save is pressed a second time."""
         path = self.ground_truth_path()
+        if path.exists() and not overwrite and self._confirm_overwrite != path:
+            self._confirm_overwrite = path  # the next Save of this name overwrites it
+            raise InputError(f"{path.name} exists: press Save again to overwrite it")
+        self._confirm_overwrite = None
         session = self.context.session
         path.parent.mkdir(parents=True, exist_ok=True)
         self.ground_truth.save(

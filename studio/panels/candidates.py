@@ -19,6 +19,7 @@ from graspstudio.core.render.visual import gripper_marker_mesh
 from graspstudio.core.run.executors import available_cores, make_executor
 from graspstudio.core.run.pipeline import RunReport, validate_into_folder
 from graspstudio.core.sim.result import TrialResult
+from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import (
     CATEGORIES,
@@ -120,7 +121,7 @@ class CandidatesPanel:
         return Filter(
             outcomes=frozenset(name for name, box in self.outcome_boxes.items() if box.value),
             mode=self.mode_filter.value,
-            min_score=float(self.min_score.value),
+            min_score=bounded(self.min_score),
         )
 
     def apply_filter(self, flt: Filter | None = None) -> None:

@@ -26,6 +26,7 @@ from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
 from graspstudio.core.render.visual import body_meshes, body_poses, object_contacts, world_T_body
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.trial import TrialState
+from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
 from graspstudio.studio.markers import OBJECT_COLOUR
@@ -161,7 +162,7 @@ class PlaybackPanel:
             self.last_result = None
             self.frames_sent = 0
             self.player = TrialPlayer(
-                scene, candidate, on_frame=self._on_frame, on_done=self._on_done, speed=float(self.speed.value)
+                scene, candidate, on_frame=self._on_frame, on_done=self._on_done, speed=bounded(self.speed)
             )
             self.title.content = (
                 f"**Trial of candidate {candidate.id}** ({candidate.mode}"
@@ -253,7 +254,7 @@ class PlaybackPanel:
 
     def _on_speed(self) -> None:
         if self.player is not None:
-            self.player.speed = float(self.speed.value)
+            self.player.speed = bounded(self.speed)
 
     # ------------------------------------------------------------------ streaming
 

@@ -6,7 +6,11 @@ candidates panel and to the studio's session switch)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import os
+import shutil
+import tempfile
 import threading
 from pathlib import Path
 from typing import Callable
@@ -16,12 +20,16 @@ import viser
 from graspstudio.core.config import SamplerConfig
 from graspstudio.core.errors import InputError, ObjectError
 from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.formats.fileio import atomic_write_bytes
+from graspstudio.core.formats.fileio import fsync_directory
 from graspstudio.core.geometry.mesh import CAD_EXTENSIONS, MESH_EXTENSIONS
+from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.run.claim import holds_run
 from graspstudio.core.run.pipeline import default_run_dir
 from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.vocabulary import SAMPLING_MODES, SamplingMode
+from graspstudio.studio.bounds import bounded_int
 from graspstudio.studio.context import StudioContext
+from graspstudio.studio.guard import limit_uploads
 from graspstudio.studio.paths import inside, sanitize_file_name
 from graspstudio.studio.session import Session, find_run_folders
 
@@ -62,6 +70,8 @@ class SourcesPanel:
             self.load_button = gui.add_button("Load run folder", icon=viser.Icon.FOLDER_OPEN)
             self.load_button.on_click(lambda event: self.load_run_async(self.run_folders.value, client=event.client))
             limit_mb = context.max_upload_bytes / 1e6
+            self.refused_uploads: list[tuple[str, int]] = []
+            """(file name, declared size) of uploads refused at their start for their size."""
             self.upload = gui.add_upload_button(
                 "Upload mesh",
                 icon=viser.Icon.UPLOAD,
@@ -72,6 +82,9 @@ class SourcesPanel:
                     event.target.value.name, event.target.value.content, client=event.client
                 )
             )
+            limit_uploads(context.server, max_bytes=lambda: self.context.max_upload_bytes, refused=self._refused_upload)
+            # A tab that goes away mid-upload must not leave the button disabled for the others.
+            context.server.on_client_disconnect(lambda _client: setattr(self.upload, "disabled", False))
         self.on_session()
 
     # ------------------------------------------------------------------ session
@@ -99,11 +112,11 @@ class SourcesPanel:
         base = self.context.session.spec.config.sampler
         return dataclasses.replace(
             base,
-            num_samples=int(self.num_samples.value),
-            num_orientations=int(self.num_orientations.value),
-            num_placements=int(self.num_placements.value),
-            max_candidates=int(self.max_candidates.value),
-            seed=int(self.seed.value),
+            num_samples=bounded_int(self.num_samples),
+            num_orientations=bounded_int(self.num_orientations),
+            num_placements=bounded_int(self.num_placements),
+            max_candidates=bounded_int(self.max_candidates),
+            seed=bounded_int(self.seed),
         )
 
     def generate(self) -> int:
@@ -187,25 +200,51 @@ class SourcesPanel:
         if extension not in MESH_EXTENSIONS + CAD_EXTENSIONS:
             raise InputError(f"{name}: not a mesh file (use one of {', '.join(MESH_EXTENSIONS + CAD_EXTENSIONS)})")
         current = context.session
-        folder = default_run_dir(Path(safe).stem, current.gripper.name, context.out_root)
+        folder = self._upload_folder(Path(safe).stem, content, current.gripper.name)
         folder.mkdir(parents=True, exist_ok=True)
         path = inside(folder, safe)
-        existed = path.exists()
-        atomic_write_bytes(path, content)
+        # Prepared from a temporary folder first: the run's mesh is replaced only by one that prepares.
+        staging = Path(tempfile.mkdtemp(prefix=".upload-", dir=folder))
         try:
-            session = Session.for_object(path, gripper=current.spec.gripper, config=current.spec.config, run_dir=folder)
-        except Exception as exc:
-            if not existed:
-                path.unlink(missing_ok=True)
-                try:
-                    folder.rmdir()  # only if empty
-                except OSError:
-                    pass
-            if isinstance(exc, InputError):
-                raise
-            raise ObjectError(f"{name}: cannot be used ({exc})") from None
+            staged = staging / safe
+            staged.write_bytes(content)
+            try:
+                prepare_object(staged, current.spec.config.object)
+            except Exception as exc:
+                if isinstance(exc, InputError):
+                    raise type(exc)(f"{name}: {exc.problem}") from None
+                raise ObjectError(f"{name}: cannot be used ({exc})") from None
+            os.replace(staged, path)
+            fsync_directory(folder)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
+            with contextlib.suppress(OSError):
+                folder.rmdir()  # a folder made for an upload that was refused (only if empty)
+        session = Session.for_object(path, gripper=current.spec.gripper, config=current.spec.config, run_dir=folder)
         self.open_session(session)
         return session
+
+    def _upload_folder(self, stem: str, content: bytes, gripper_name: str) -> Path:
+        """`<out>/<stem>__<gripper>/`, or `<stem>-2__...` and on when that folder holds a run of another mesh."""
+        for n in range(1, 1000):
+            name = stem if n == 1 else f"{stem}-{n}"
+            folder = default_run_dir(name, gripper_name, self.context.out_root)
+            existing = [p for p in folder.glob(f"{stem}.*") if p.is_file()] if folder.is_dir() else []
+            if not (folder.is_dir() and holds_run(folder)) or any(p.read_bytes() == content for p in existing):
+                return folder
+        raise InputError(f"too many run folders named {stem}")
+
+    def _refused_upload(self, client_id: int, filename: str, size_bytes: int) -> None:
+        """An upload declared over the limit: refused before its bytes came, said to its tab."""
+        limit = self.context.max_upload_bytes
+        self.refused_uploads.append((filename, size_bytes))
+        client = self.context.server.get_clients().get(client_id)
+        self.context.error(
+            InputError(f"{filename}: {size_bytes / 1e6:.1f} MB is more than the upload limit of {limit / 1e6:.0f} MB"),
+            client=client,
+            title="Upload rejected",
+        )
+        self.upload.disabled = False
 
     def upload_async(self, name: str, content: bytes, *, client: viser.ClientHandle | None = None) -> threading.Thread:
         """Handle an upload on a background thread (preparing a mesh can take seconds)."""

@@ -1,4 +1,5 @@
-"""Who may drive the studio: websocket handshakes from another site's page, or without the token, are refused.
+"""Who may drive the studio: websocket handshakes from another site's page, or without the token, are refused;
+uploads declared larger than the limit are refused before any of their bytes are kept.
 
 viser 1.1.1 has no public hook on the websocket handshake (its `process_request` is a closure inside
 `WebsockServer._background_worker`, and `on_client_connect` runs only after the connection is open,
@@ -22,9 +23,11 @@ import dataclasses
 import http
 import threading
 from dataclasses import dataclass
+from typing import Callable
 from urllib.parse import urlsplit
 
 import websockets.asyncio.server as _ws_server
+from viser import _messages
 
 LOCAL_NAMES = ("127.0.0.1", "localhost", "::1")
 
@@ -96,3 +99,23 @@ def _guarded_serve(handler, *args, **kwargs):
 
     kwargs["process_request"] = process_request
     return _ORIGINAL_SERVE(handler, *args, **kwargs)
+
+
+def limit_uploads(server, *, max_bytes: Callable[[], int], refused: Callable[[int, str, int], None]) -> None:
+    """Refuse uploads whose declared size is over `max_bytes()` when they start, before any byte is kept.
+
+    viser buffers an upload's parts only for transfers its start handler registered, so the start
+    handler is wrapped: a transfer declared too large is never registered and its parts are dropped
+    as they arrive (viser's own `_handle_file_transfer_part` ignores unknown transfers).
+    `refused(client_id, filename, size_bytes)` is told, to say so to that tab."""
+    interface = server._websock_server  # viser's handler registry (register_handler is its public method)
+    original = server.gui._handle_file_transfer_start
+
+    def start(client_id, message: _messages.FileTransferStartUpload) -> None:
+        if message.size_bytes > max_bytes():
+            refused(client_id, message.filename, message.size_bytes)
+            return
+        original(client_id, message)
+
+    interface.unregister_handler(_messages.FileTransferStartUpload, original)
+    interface.register_handler(_messages.FileTransferStartUpload, start)

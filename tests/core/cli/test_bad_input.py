@@ -1,0 +1,359 @@
+"""Bad input, command by command: one line on stderr naming the problem, exit 2, no traceback, and no
+output created or changed (the whole workspace is snapshotted before and after each case).
+
+The cases run in-process through `graspstudio.core.cli.main(argv)` (fast); a few run through the real
+console script, including the read-only output folder, run as user `nobody` with setpriv (root may
+write anywhere, so a chmod'ed folder proves nothing for root).
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import json
+import os
+import shutil
+import stat
+import subprocess
+import tempfile
+from pathlib import Path
+
+import pytest
+import trimesh
+from cli_helpers import GRASPSTUDIO, assert_one_line_error, graspstudio
+
+from graspstudio.core.cli import main
+
+pytestmark = pytest.mark.filterwarnings("ignore")
+
+BOX = "box.stl"
+GOOD_CANDIDATES = {
+    "candidates": [
+        {"id": 0, "mode": "outer", "gripper_T_object": {"pos": [0.0, 0.0, -0.015], "quat": [1.0, 0.0, 0.0, 0.0]}}
+    ]
+}
+
+
+def _candidate_file(entry_changes: dict | None = None, **top) -> str:
+    entry = dict(GOOD_CANDIDATES["candidates"][0], **(entry_changes or {}))
+    return json.dumps({"candidates": [entry], **top})
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory):
+    """Inputs of every kind, good and bad, and one finished run folder (`run/`)."""
+    ws = tmp_path_factory.mktemp("bad_input")
+    trimesh.creation.box(extents=[0.03, 0.02, 0.04]).export(ws / BOX)
+    trimesh.creation.box(extents=[5000.0, 10.0, 10.0]).export(ws / "huge.stl")  # no reading fits 2 mm - 1 m
+    trimesh.creation.box(extents=[0.03, 0.02, 0.05]).export(ws / "box2.stl")
+    trimesh.creation.box(extents=[1e-5, 1e-5, 1e-5]).export(ws / "speck.stl")
+    (ws / "empty.stl").write_bytes(b"")
+    (ws / "garbage.stl").write_bytes(b"solid x\nfacet nonsense\nendsolid\n")
+    (ws / "notes.txt").write_text("not a mesh\n")
+    (ws / "a_dir").mkdir()
+    (ws / "a_file").write_text("I am a file\n")
+    files = {
+        "cands.json": json.dumps(GOOD_CANDIDATES),
+        "c_notjson.json": "{not json",
+        "c_nolist.json": json.dumps({"candidates": 3}),
+        "c_negid.json": _candidate_file({"id": -1}),
+        "c_bigid.json": _candidate_file({"id": 2**63}),
+        "c_mode.json": _candidate_file({"mode": "sideways"}),
+        "c_quat.json": _candidate_file({"gripper_T_object": {"pos": [0, 0, 0], "quat": [2, 0, 0, 0]}}),
+        "c_nanpos.json": _candidate_file({"gripper_T_object": {"pos": [0, 0, "x"], "quat": [1, 0, 0, 0]}}),
+        "c_units.json": _candidate_file(units="mm"),
+        "c_dup.json": json.dumps({"candidates": GOOD_CANDIDATES["candidates"] * 2}),
+        "isaac_super.yaml": "format: isaac_grasp\nformat_version: 1.0\nobject_frame: o\ngripper_frame: g\ngrasps:\n"
+        "  grasp_²:\n    confidence: 1.0\n    position: [0, 0, 0]\n    orientation: {w: 1.0, xyz: [0, 0, 0]}\n"
+        "    cspace_position: {}\n",
+        "isaac_bad.yaml": "format: isaac_grasp\nformat_version: 1.0\ngrasps: 7\n",
+        "cfg_good.toml": "[trial]\nfall_distance_m = 0.02\n",
+        "cfg_timestep0.toml": "[physics]\ntimestep_s = 0\n",
+        "cfg_integrator.toml": "[physics]\nintegrator = 'bogus'\n",
+        "cfg_cone.toml": "[physics]\ncone = 'round'\n",
+        "cfg_impratio.toml": "[physics]\nimpratio = -10\n",
+        "cfg_solver.toml": "[physics]\nsolver_iterations = 0\n",
+        "cfg_phase.toml": "[trial]\nhold_end_s = 1.0\n",
+        "cfg_record.toml": "[trial]\nrecord_every_steps = 0\n",
+        "cfg_fall.toml": "[trial]\nfall_distance_m = 'far'\n",
+        "cfg_tau.toml": "[score]\ntau_good = 2\n",
+        "cfg_weight.toml": "[score]\nweight_translation = -0.5\n",
+        "cfg_units.toml": "[object]\nunits = 'feet'\n",
+        "cfg_density.toml": "[object]\ndensity_kg_m3 = 0\n",
+        "cfg_mass.toml": "[object]\nmass_kg = 'heavy'\n",
+        "cfg_friction.toml": "[object]\nfriction = -1\n",
+        "cfg_sampler.toml": "[sampler]\nnum_samples = 0\n",
+        "cfg_seed.toml": "[sampler]\nseed = -1\n",
+        "cfg_robust.toml": "[robustness]\nparam_noise_fraction = 1.5\n",
+        "cfg_section.toml": "[nope]\nx = 1\n",
+        "cfg_key.toml": "[trial]\nfall_distance = 0.1\n",
+        "cfg_syntax.toml": "[trial\n",
+        "g_zero.toml": "type = 'parallel_jaw'\nmax_opening_m = 0\n",
+        "g_nan.toml": "type = 'parallel_jaw'\ngrip_force_n = nan\n",
+        "g_neg.toml": "type = 'parallel_jaw'\nfinger_length_m = -0.01\n",
+        "g_unknown.toml": "type = 'parallel_jaw'\nfingers = 3\n",
+        "g_type.toml": "type = 'vacuum'\n",
+        "g_syntax.toml": "type = \n",
+        "g_mjcf_missing.toml": "type = 'mjcf'\nmjcf = 'nowhere.xml'\n",
+        "g_mjcf_bad.toml": "type = 'mjcf'\nmjcf = 'bad.xml'\n",
+        "bad.xml": "<mujoco><worldbody><body name='x'></mujoco>",
+        "m_nolist.toml": "title = 'no objects'\n",
+        "m_nopath.toml": "[[objects]]\nunits = 'mm'\n",
+        "m_key.toml": f"[[objects]]\npath = '{BOX}'\ncolour = 'red'\n",
+        "m_mass.toml": f"[[objects]]\npath = '{BOX}'\nmass_kg = 'heavy'\n",
+        "m_units.toml": f"[[objects]]\npath = '{BOX}'\nunits = 'feet'\n",
+        "m_mode.toml": f"[[objects]]\npath = '{BOX}'\nmode = 'sideways'\n",
+        "m_gripper.toml": f"[[objects]]\npath = '{BOX}'\ngrippers = 'no_such_gripper'\n",
+        "m_grippers_type.toml": f"[[objects]]\npath = '{BOX}'\ngrippers = [1, 2]\n",
+        "m_second_bad.toml": f"[[objects]]\npath = '{BOX}'\n[[objects]]\npath = 'garbage.stl'\n",
+        "m_missing.toml": "[[objects]]\npath = 'nowhere.stl'\n",
+        "m_syntax.toml": "[[objects]\n",
+    }
+    for name, text in files.items():
+        (ws / name).write_text(text)
+    batch_dir = ws / "meshes"
+    batch_dir.mkdir()
+    shutil.copy(ws / BOX, batch_dir / BOX)
+    shutil.copy(ws / "garbage.stl", batch_dir / "garbage.stl")
+    assert main(["run", str(ws / BOX), "--num", "4", "--workers", "1", "--out", str(ws / "run")]) == 0
+    return ws
+
+
+def snapshot(root: Path) -> dict[str, str]:
+    """Every path under `root` with its content hash (directories as 'dir')."""
+    state = {}
+    for path in sorted(root.rglob("*")):
+        rel = str(path.relative_to(root))
+        state[rel] = "dir" if path.is_dir() else hashlib.sha256(path.read_bytes()).hexdigest()
+    return state
+
+
+# (case id, argv with {ws} for the workspace, a fragment the one line must contain)
+CASES = [
+    # meshes
+    ("mesh-missing", "run {ws}/nowhere.stl --out {ws}/new", "nowhere.stl: file not found"),
+    ("mesh-dir", "run {ws}/a_dir --out {ws}/new", "is a directory"),
+    ("mesh-empty", "run {ws}/empty.stl --out {ws}/new", "empty"),
+    ("mesh-garbage", "run {ws}/garbage.stl --out {ws}/new", "garbage.stl"),
+    ("mesh-type", "run {ws}/notes.txt --out {ws}/new", "unsupported file type"),
+    ("mesh-huge-auto", "run {ws}/huge.stl --out {ws}/new", "no reading"),
+    ("mesh-huge-m", "run {ws}/huge.stl --units m --out {ws}/new", "larger than"),
+    ("mesh-speck", "run {ws}/speck.stl --units m --out {ws}/new", "smaller than"),
+    ("validate-mesh-missing", "validate {ws}/nowhere.stl --candidates {ws}/cands.json --out {ws}/new", "not found"),
+    ("sample-mesh-garbage", "sample {ws}/garbage.stl --out {ws}/new.json", "garbage.stl"),
+    ("export-scene-mesh-dir", "export-scene {ws}/a_dir --out {ws}/new.xml", "is a directory"),
+    # candidate files
+    ("cand-missing", "validate {ws}/box.stl --candidates {ws}/nowhere.json --out {ws}/new", "not found"),
+    ("cand-dir", "validate {ws}/box.stl --candidates {ws}/a_dir --out {ws}/new", "a_dir"),
+    ("cand-notjson", "validate {ws}/box.stl --candidates {ws}/c_notjson.json --out {ws}/new", "not valid JSON"),
+    ("cand-nolist", "validate {ws}/box.stl --candidates {ws}/c_nolist.json --out {ws}/new", "must be a list"),
+    ("cand-negid", "validate {ws}/box.stl --candidates {ws}/c_negid.json --out {ws}/new", "[0, 2**63)"),
+    ("cand-bigid", "validate {ws}/box.stl --candidates {ws}/c_bigid.json --out {ws}/new", "[0, 2**63)"),
+    ("cand-mode", "validate {ws}/box.stl --candidates {ws}/c_mode.json --out {ws}/new", "'mode'"),
+    ("cand-quat", "validate {ws}/box.stl --candidates {ws}/c_quat.json --out {ws}/new", "unit quaternion"),
+    ("cand-pos", "validate {ws}/box.stl --candidates {ws}/c_nanpos.json --out {ws}/new", "pos"),
+    ("cand-units", "validate {ws}/box.stl --candidates {ws}/c_units.json --out {ws}/new", "units"),
+    ("cand-dup", "validate {ws}/box.stl --candidates {ws}/c_dup.json --out {ws}/new", "duplicate id"),
+    ("isaac-superscript", "validate {ws}/box.stl --candidates {ws}/isaac_super.yaml --out {ws}/new", ""),
+    ("isaac-bad", "validate {ws}/box.stl --candidates {ws}/isaac_bad.yaml --out {ws}/new", "isaac_bad.yaml"),
+    ("cand-format", "validate {ws}/box.stl --candidates {ws}/cands.json --candidates-format nope", "invalid choice"),
+    # config files and overrides, every section
+    ("cfg-missing", "run --config {ws}/nowhere.toml --out {ws}/new", "config file not found"),
+    ("cfg-dir", "run --config {ws}/a_dir --out {ws}/new", "is a directory"),
+    ("cfg-syntax", "run --config {ws}/cfg_syntax.toml --out {ws}/new", "not valid TOML"),
+    ("cfg-section", "run --config {ws}/cfg_section.toml --out {ws}/new", "unknown section"),
+    ("cfg-key", "run --config {ws}/cfg_key.toml --out {ws}/new", "unknown key trial.fall_distance"),
+    ("physics-timestep0", "run --config {ws}/cfg_timestep0.toml --out {ws}/new", "physics.timestep_s = 0"),
+    ("physics-timestep-nan", "run --set physics.timestep_s=nan --out {ws}/new", "physics.timestep_s = nan"),
+    ("physics-timestep-huge", "run --set physics.timestep_s=5 --out {ws}/new", "(0, 0.01]"),
+    ("physics-integrator", "run --config {ws}/cfg_integrator.toml --out {ws}/new", "one of euler"),
+    ("physics-cone", "run --config {ws}/cfg_cone.toml --out {ws}/new", "physics.cone"),
+    ("physics-impratio", "run --config {ws}/cfg_impratio.toml --out {ws}/new", "physics.impratio = -10"),
+    ("physics-solver", "run --config {ws}/cfg_solver.toml --out {ws}/new", "physics.solver_iterations = 0"),
+    ("trial-phase-order", "run --config {ws}/cfg_phase.toml --out {ws}/new", "trial.hold_end_s (1.0)"),
+    ("trial-record", "run --config {ws}/cfg_record.toml --out {ws}/new", "trial.record_every_steps = 0"),
+    ("trial-type", "run --config {ws}/cfg_fall.toml --out {ws}/new", "must be float"),
+    ("trial-lift", "run --set trial.lift_height_m=-1 --out {ws}/new", "trial.lift_height_m"),
+    ("score-tau", "run --config {ws}/cfg_tau.toml --out {ws}/new", "score.tau_good = 2.0"),
+    ("score-weight", "run --config {ws}/cfg_weight.toml --out {ws}/new", "score.weight_translation"),
+    ("object-units", "run --config {ws}/cfg_units.toml --out {ws}/new", "object.units"),
+    ("object-density", "run --config {ws}/cfg_density.toml --out {ws}/new", "object.density_kg_m3"),
+    ("object-mass", "run --config {ws}/cfg_mass.toml --out {ws}/new", "object.mass_kg"),
+    ("object-friction", "run --config {ws}/cfg_friction.toml --out {ws}/new", "object.friction"),
+    ("sampler-samples", "run --config {ws}/cfg_sampler.toml --out {ws}/new", "sampler.num_samples"),
+    ("sampler-seed", "run --config {ws}/cfg_seed.toml --out {ws}/new", "sampler.seed"),
+    ("robustness-noise", "run --config {ws}/cfg_robust.toml --out {ws}/new", "robustness.param_noise_fraction"),
+    ("override-form", "run --set fall_distance_m=0.1 --out {ws}/new", "section.key=value"),
+    # CLI flags
+    ("flag-seed", "run --seed -1 --out {ws}/new", "--seed"),
+    ("flag-num", "run --num 0 --out {ws}/new", "--num"),
+    ("flag-workers-0", "run --workers 0 --out {ws}/new", "--workers = 0"),
+    ("flag-workers-huge", "run --workers 100000 --out {ws}/new", "--workers = 100000"),
+    ("flag-workers-type", "run --workers many --out {ws}/new", "invalid int value"),
+    ("flag-resume-overwrite", "run --resume --overwrite --out {ws}/new", "exclude each other"),
+    ("flag-robustness", "robustness {ws}/run --robustness 0", "--robustness"),
+    ("flag-param-noise", "run --robustness 2 --param-noise 2 --out {ws}/new", "--param-noise"),
+    ("flag-unknown", "run --frobnicate --out {ws}/new", "unrecognized arguments"),
+    ("studio-port", "studio --port 0", "--port"),
+    # grippers: TOML and MJCF
+    ("gripper-unknown", "run --gripper no_such_gripper --out {ws}/new", "unknown gripper"),
+    ("gripper-missing", "run --gripper {ws}/nowhere.toml --out {ws}/new", "gripper file not found"),
+    ("gripper-zero", "run --gripper {ws}/g_zero.toml --out {ws}/new", "max_opening_m = 0.0"),
+    ("gripper-nan", "run --gripper {ws}/g_nan.toml --out {ws}/new", "grip_force_n = nan"),
+    ("gripper-negative", "run --gripper {ws}/g_neg.toml --out {ws}/new", "finger_length_m"),
+    ("gripper-param", "run --gripper {ws}/g_unknown.toml --out {ws}/new", "unknown gripper parameter"),
+    ("gripper-type", "run --gripper {ws}/g_type.toml --out {ws}/new", "unknown gripper type"),
+    ("gripper-syntax", "run --gripper {ws}/g_syntax.toml --out {ws}/new", "not valid TOML"),
+    ("gripper-mjcf-missing", "run --gripper {ws}/g_mjcf_missing.toml --out {ws}/new", "g_mjcf_missing.toml"),
+    ("gripper-mjcf-bad", "run --gripper {ws}/g_mjcf_bad.toml --out {ws}/new", "g_mjcf_bad.toml"),
+    (
+        "validate-gripper",
+        "validate {ws}/box.stl --candidates {ws}/cands.json --gripper {ws}/g_zero.toml",
+        "max_opening",
+    ),
+    # batch manifests
+    ("batch-missing", "batch {ws}/nowhere.toml --out {ws}/newroot", "not found"),
+    ("batch-syntax", "batch {ws}/m_syntax.toml --out {ws}/newroot", "not valid TOML"),
+    ("batch-nolist", "batch {ws}/m_nolist.toml --out {ws}/newroot", "[[objects]]"),
+    ("batch-nopath", "batch {ws}/m_nopath.toml --out {ws}/newroot", "needs a path"),
+    ("batch-key", "batch {ws}/m_key.toml --out {ws}/newroot", "unknown key(s) colour"),
+    ("batch-mass", "batch {ws}/m_mass.toml --out {ws}/newroot", "object.mass_kg"),
+    ("batch-units", "batch {ws}/m_units.toml --out {ws}/newroot", "object.units"),
+    ("batch-mode", "batch {ws}/m_mode.toml --out {ws}/newroot", "mode = 'sideways'"),
+    ("batch-gripper-string", "batch {ws}/m_gripper.toml --out {ws}/newroot", "unknown gripper 'no_such_gripper'"),
+    ("batch-grippers-type", "batch {ws}/m_grippers_type.toml --out {ws}/newroot", "grippers = [1, 2]"),
+    ("batch-second-mesh-bad", "batch {ws}/m_second_bad.toml --out {ws}/newroot", "garbage.stl"),
+    ("batch-mesh-missing", "batch {ws}/m_missing.toml --out {ws}/newroot", "nowhere.stl"),
+    ("batch-dir-bad-mesh", "batch {ws}/meshes --out {ws}/newroot", "garbage.stl"),
+    ("batch-existing-run", "batch {ws}/meshes --out {ws}", "garbage.stl"),
+    # output paths
+    ("out-existing-file", "run --out {ws}/a_file", "exists and is not a folder"),
+    ("out-under-file", "run --out {ws}/a_file/run", "is a file"),
+    ("out-existing-run", "run {ws}/box.stl --out {ws}/run", "already holds a run"),
+    ("validate-out-existing-run", "validate {ws}/box.stl --candidates {ws}/cands.json --out {ws}/run", "already holds"),
+    ("validate-out-file", "validate {ws}/box.stl --candidates {ws}/cands.json --out {ws}/a_file", "not a folder"),
+    ("sample-out-dir", "sample {ws}/box.stl --out {ws}/a_dir", "a_dir"),
+    ("sample-out-under-file", "sample {ws}/box.stl --out {ws}/a_file/c.json", "a_file"),
+    ("export-out-dir", "export {ws}/run --format npz --out {ws}/a_dir", "a_dir"),
+    ("export-scene-out-under-file", "export-scene {ws}/box.stl --out {ws}/a_file/s.xml", "a_file"),
+    ("record-out-dir", "record {ws}/run --candidate 0 --out {ws}/a_dir", "a_dir"),
+    # run folders read by other commands
+    ("robustness-not-run", "robustness {ws}/a_dir", "not a run folder"),
+    ("export-not-run", "export {ws}/a_dir --format npz --out {ws}/new.npz", "a_dir"),
+    ("evaluate-not-run", "evaluate {ws}/a_dir --out {ws}/new", "a_dir"),
+    ("record-candidate", "record {ws}/run --candidate 999 --out {ws}/new.mp4", "999"),
+    ("resume-other-object", "run {ws}/box2.stl --resume --out {ws}/run", "different object"),
+    (
+        "resume-other-config",
+        "run {ws}/box.stl --num 4 --set trial.fall_distance_m=0.02 --resume --out {ws}/run",
+        "different config",
+    ),
+]
+
+
+@pytest.mark.parametrize("case_id, argv, fragment", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_is_one_line_exit_2_and_changes_nothing(workspace, capsys, case_id, argv, fragment):
+    before = snapshot(workspace)
+    capsys.readouterr()
+    code = main(argv.format(ws=workspace).split())
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert code == 2, (case_id, code, err)
+    assert len(lines) == 1 and lines[0].startswith("graspstudio: error: "), err
+    assert "Traceback" not in err and "internal error" not in err
+    assert fragment in lines[0], (fragment, lines[0])
+    assert snapshot(workspace) == before
+
+
+def test_the_table_covers_every_command_and_at_least_60_cases():
+    commands = {argv.split()[0] for _, argv, _ in CASES}
+    assert {
+        "run",
+        "validate",
+        "sample",
+        "batch",
+        "robustness",
+        "export",
+        "export-scene",
+        "evaluate",
+        "record",
+    } <= commands
+    assert len(CASES) >= 60
+
+
+def test_a_full_disk_is_one_line_and_leaves_no_folder(workspace, capsys, monkeypatch):
+    """ENOSPC when the run folder is made (simulated in-process: no small filesystem can be mounted here)."""
+    from graspstudio.core.run import claim
+
+    real_open = os.open
+
+    def full_disk(path, *args, **kwargs):
+        if str(path).endswith(claim.LOCK_FILE):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(claim.os, "open", full_disk)
+    before = snapshot(workspace)
+    capsys.readouterr()
+    code = main(["run", str(workspace / BOX), "--num", "2", "--workers", "1", "--out", str(workspace / "full" / "run")])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "No space left on device" in err, err
+    assert snapshot(workspace) == before
+
+
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        (("run", "--set", "physics.timestep_s=0"), "physics.timestep_s"),
+        (("batch", "{ws}/m_gripper.toml"), "no_such_gripper"),
+        (("validate", "{ws}/box.stl", "--candidates", "{ws}/c_negid.json"), "2**63"),
+    ],
+)
+def test_the_console_script_gives_the_same_one_line(workspace, args, fragment):
+    before = snapshot(workspace)
+    proc = graspstudio(*(a.format(ws=workspace) for a in args), "--out", workspace / "new", cwd=workspace)
+    assert_one_line_error(proc, fragment)
+    assert snapshot(workspace) == before
+
+
+@pytest.mark.skipif(shutil.which("setpriv") is None or os.geteuid() != 0, reason="needs root and setpriv")
+def test_a_read_only_output_folder_is_one_line(workspace):
+    """Run as `nobody` (root may write anywhere) into a folder nobody may write to."""
+    place = Path(tempfile.mkdtemp(prefix="gs-ro-", dir="/tmp"))
+    try:
+        mesh = place / BOX
+        shutil.copy(workspace / BOX, mesh)
+        read_only = place / "read_only"
+        read_only.mkdir()
+        for p in (place, read_only):
+            p.chmod(stat.S_IRWXU | stat.S_IRGRP | stat.S_IXGRP | stat.S_IROTH | stat.S_IXOTH)  # 755, owned by root
+        mesh.chmod(0o644)
+        env = dict(os.environ, HOME=str(place), XDG_CACHE_HOME=str(place / "cache"))
+        before = snapshot(place)
+        proc = subprocess.run(
+            [
+                "setpriv",
+                "--reuid=65534",
+                "--regid=65534",
+                "--clear-groups",
+                GRASPSTUDIO,
+                "run",
+                str(mesh),
+                "--num",
+                "2",
+                "--workers",
+                "1",
+                "--out",
+                str(read_only / "run"),
+            ],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=place,
+            timeout=300,
+            check=False,
+        )
+        assert_one_line_error(proc, "Permission denied")
+        assert snapshot(place) == before
+    finally:
+        shutil.rmtree(place, ignore_errors=True)
