@@ -42,11 +42,14 @@ class Policy:
 
     def refusal(self, path: str, headers) -> str | None:
         """Why a websocket handshake is refused, or None."""
-        host_header = headers.get("Host", "")
+        hosts, origins = headers.get_all("Host"), headers.get_all("Origin")
+        if len(hosts) != 1 or len(origins) > 1:
+            return "one Host and at most one Origin header are allowed"
+        host_header = hosts[0]
         host = urlsplit(f"//{host_header}").hostname or ""
         if self.hosts is not None and host not in self.hosts:
             return f"host {host_header!r} is not this studio"
-        origin = headers.get("Origin")
+        origin = origins[0] if origins else None
         if origin is not None:
             parts = urlsplit(origin)
             if parts.scheme not in ("http", "https") or parts.netloc.lower() != host_header.lower():

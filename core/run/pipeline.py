@@ -392,6 +392,7 @@ def _validate_locked(
             finished += 1
             if progress is not None:
                 progress(finished, len(candidates), result)
+    _in_id_order(folder.candidates_jsonl)
     stage_wall_s["validate"] = stage_wall_s.get("validate", 0.0) + time.perf_counter() - begin
     stage = _robustness_stage(spec, folder, candidates, done, executor, robustness_progress)
 
@@ -417,6 +418,15 @@ def _validate_locked(
         stage_wall_s=stage_wall_s,
         summary_of=summary_of,
     )
+
+
+def _in_id_order(path: Path) -> None:
+    """Once a stage is complete, its journal (appended in completion order) is rewritten by candidate id,
+    atomically: two identical runs give identical files whatever the workers did."""
+    records = read_jsonl(path, strict=True)
+    ordered = sorted(records, key=lambda r: int(r["id"]))
+    if ordered != list(records):
+        write_jsonl(path, ordered)
 
 
 def finalise_run_folder(
