@@ -13,6 +13,7 @@ from graspstudio.core.formats.candidates import Candidate, read_candidates, writ
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import Gripper, load_gripper
+from graspstudio.core.run.claim import lock_run_folder
 from graspstudio.core.run.executors import SceneSpec
 from graspstudio.core.run.pipeline import RunFolder, default_run_dir
 from graspstudio.core.sim.result import TrialResult
@@ -83,8 +84,8 @@ class Session:
 
     def save_candidates(self, candidates: list[Candidate]) -> None:
         """Make `candidates` the session's set (results forgotten) and keep them in the run folder."""
-        self.folder.path.mkdir(parents=True, exist_ok=True)
-        write_candidates(self.candidates_json, candidates)
+        with lock_run_folder(self.folder.path):  # refused while a CLI run works in this folder
+            write_candidates(self.candidates_json, candidates)
         self.candidates, self.results = list(candidates), []
 
 

@@ -96,8 +96,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(args_list)
-    except SystemExit as exc:  # --help, --version, or a one-line usage error
-        return int(exc.code or 0) if isinstance(exc.code, int) else 2
+    except SystemExit as exc:  # a one-line usage error is returned; --help and --version exit as argparse does
+        if not exc.code:
+            raise
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return int(args.handler(args) or 0)
     except GraspStudioError as exc:

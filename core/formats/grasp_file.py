@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from lxml import etree
 
+from graspstudio.core.checks import ID_LIMIT
 from graspstudio.core.errors import GraspFileError, one_line
 from graspstudio.core.formats.candidates import unit_quat
 from graspstudio.core.formats.fileio import atomic_write_bytes, read_input
@@ -247,7 +248,12 @@ def _float(el: etree._Element, name: str) -> float | None:
 
 def _int(el: etree._Element, name: str) -> int | None:
     text = el.get(name)
-    return None if text is None else int(text)
+    if text is None:
+        return None
+    value = int(text)
+    if name in ("id", "candidate_id") and not 0 <= value < ID_LIMIT:
+        raise _Fail(el.sourceline, f"<{el.tag}> {name} {value} is out of range: must be an integer in [0, 2**63)")
+    return value
 
 
 def _read_pose(el: etree._Element) -> Pose:
@@ -287,7 +293,7 @@ def _read_param(el: etree._Element) -> Any:
 
 
 def _read_grasp(el: etree._Element) -> Grasp:
-    gid = int(el.get("id"))
+    gid = _int(el, "id")
     poses = {child.tag: child for child in el}
     try:
         gripper_T_object = _read_pose(poses["gripper_T_object"])

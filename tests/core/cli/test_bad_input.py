@@ -116,6 +116,15 @@ def workspace(tmp_path_factory):
     shutil.copy(ws / BOX, batch_dir / BOX)
     shutil.copy(ws / "garbage.stl", batch_dir / "garbage.stl")
     assert main(["run", str(ws / BOX), "--num", "4", "--workers", "1", "--out", str(ws / "run")]) == 0
+    big = ws / "run_bigid"  # a hand-edited grasps.xml with an id no int64 holds
+    shutil.copytree(ws / "run", big)
+    xml = (big / "grasps.xml").read_text()
+    assert ' id="0"' in xml
+    (big / "grasps.xml").write_text(xml.replace(' id="0"', f' id="{2**63}"', 1))
+    negative = ws / "run_negid"  # a hand-edited candidates.jsonl with a negative id
+    shutil.copytree(ws / "run", negative)
+    lines = (negative / "candidates.jsonl").read_text().splitlines(keepends=True)
+    (negative / "candidates.jsonl").write_text(lines[0].replace('"id": 0', '"id": -1', 1) + "".join(lines[1:]))
     return ws
 
 
@@ -241,6 +250,8 @@ CASES = [
     ("robustness-not-run", "robustness {ws}/a_dir", "not a run folder"),
     ("export-not-run", "export {ws}/a_dir --format npz --out {ws}/new.npz", "a_dir"),
     ("evaluate-not-run", "evaluate {ws}/a_dir --out {ws}/new", "a_dir"),
+    ("export-bigid", "export {ws}/run_bigid --format npz --out {ws}/new.npz", "2**63"),
+    ("robustness-negid", "robustness {ws}/run_negid --robustness 1 --workers 1", "2**63"),
     ("record-candidate", "record {ws}/run --candidate 999 --out {ws}/new.mp4", "999"),
     ("resume-other-object", "run {ws}/box2.stl --resume --out {ws}/run", "different object"),
     (
