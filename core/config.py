@@ -213,7 +213,7 @@ def config_from_dict(data: dict[str, Any], *, base: Config | None = None, source
         if not isinstance(values, dict):
             raise ConfigError(f"{source}: [{section_name}] must be a table")
         cls = sections[section_name]
-        hints = typing.get_type_hints(cls)
+        hints = {f.name: typing.get_type_hints(cls)[f.name] for f in dataclasses.fields(cls)}  # not ClassVars
         current = getattr(config, section_name)
         changes = {}
         for key, value in values.items():

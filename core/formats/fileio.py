@@ -10,6 +10,7 @@ as each candidate finishes; a run killed mid-write leaves at most one half-writt
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
 import secrets
@@ -38,7 +39,18 @@ def fsync_directory(directory: str | Path) -> None:
 def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write `data` to `path` atomically: temp file in the same directory, fsync, os.replace."""
     path = Path(path)
+    try:
+        _atomic_write(path, data)
+    except OSError as exc:  # name the target, not the temporary file, in the one-line error
+        if exc.filename is not None and exc.filename != str(path):
+            raise type(exc)(exc.errno, exc.strerror, str(path)) from None
+        raise
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
     directory = path.parent
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a directory, a file is needed", str(path))
     # Same directory as the target: os.replace is only atomic within one filesystem.
     # os.open with mode 0o666 lets the umask decide the permissions, as for an ordinary file
     # (tempfile.mkstemp would force 0o600).

@@ -97,7 +97,7 @@ def gripper_from_toml(path: Path) -> Gripper:
 
 
 def _params_from_dict(cls: type, data: dict[str, Any], path: Path) -> Any:
-    hints = typing.get_type_hints(cls)
+    hints = {f.name: typing.get_type_hints(cls)[f.name] for f in dataclasses.fields(cls)}  # not ClassVars
     unknown = sorted(set(data) - set(hints))
     if unknown:
         raise GripperError(f"unknown gripper parameter(s) {', '.join(unknown)} (known: {', '.join(hints)})", path=path)

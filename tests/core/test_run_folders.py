@@ -172,3 +172,33 @@ def test_robustness_twice_on_identical_runs_gives_identical_files(tmp_path):
     assert summaries[0] == summaries[1]
     grasps = [[line for line in (f / "grasps.xml").read_text().splitlines() if "created" not in line] for f in folders]
     assert grasps[0] == grasps[1]
+
+
+def _batch_folder(tmp_path: Path) -> Path:
+    """A good part and one that loads but cannot be prepared (zero volume): it fails at run time."""
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    shutil.copy(bundled("bar"), parts / "a_bar.stl")
+    (parts / "b_plane.obj").write_text("v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n")
+    return parts
+
+
+def test_batch_keep_going_runs_the_rest_and_lists_each_failure(tmp_path):
+    parts = _batch_folder(tmp_path)
+    root = tmp_path / "out"
+    proc = graspstudio("batch", parts, "--num", "4", "--workers", "1", "--out", root, "--keep-going")
+    assert proc.returncode == 1, proc.stderr
+    combined = json.loads((root / "summary.json").read_text())
+    assert combined["total"]["runs"] == 1 and combined["total"]["failed"] == 1
+    (failure,) = combined["failures"]
+    assert failure["object"].endswith("b_plane.obj") and "zero volume" in failure["error"]
+    assert "failed: b_plane__parallel_jaw" in proc.stdout
+
+
+def test_batch_without_keep_going_stops_with_one_line_and_a_summary_of_what_ran(tmp_path):
+    parts = _batch_folder(tmp_path)
+    root = tmp_path / "out"
+    proc = graspstudio("batch", parts, "--num", "4", "--workers", "1", "--out", root)
+    assert_one_line_error(proc, "zero volume")
+    combined = json.loads((root / "summary.json").read_text())
+    assert combined["total"]["runs"] == 1 and combined["failures"][0]["object"].endswith("b_plane.obj")

@@ -163,7 +163,8 @@ CASES = [
     ("cand-pos", "validate {ws}/box.stl --candidates {ws}/c_nanpos.json --out {ws}/new", "pos"),
     ("cand-units", "validate {ws}/box.stl --candidates {ws}/c_units.json --out {ws}/new", "units"),
     ("cand-dup", "validate {ws}/box.stl --candidates {ws}/c_dup.json --out {ws}/new", "duplicate id"),
-    ("isaac-superscript", "validate {ws}/box.stl --candidates {ws}/isaac_super.yaml --out {ws}/new", ""),
+    ("isaac-frame", "validate {ws}/box.stl --candidates {ws}/isaac_super.yaml --out {ws}/new", "gripper_frame 'g'"),
+    ("set-classvar", "run --set trial.SECTION=x --out {ws}/new", "unknown key trial.SECTION"),
     ("isaac-bad", "validate {ws}/box.stl --candidates {ws}/isaac_bad.yaml --out {ws}/new", "isaac_bad.yaml"),
     ("cand-format", "validate {ws}/box.stl --candidates {ws}/cands.json --candidates-format nope", "invalid choice"),
     # config files and overrides, every section
@@ -368,3 +369,16 @@ def test_a_read_only_output_folder_is_one_line(workspace):
         assert snapshot(place) == before
     finally:
         shutil.rmtree(place, ignore_errors=True)
+
+
+def test_an_isaac_grasp_name_with_a_superscript_digit_is_numbered_not_a_crash(tmp_path):
+    """`grasp_²`: "²".isdigit() is True but int("²") fails; such names get ids 0..n-1 like any other name."""
+    from graspstudio.core.formats.interop import read_candidate_file
+
+    path = tmp_path / "g.yaml"
+    path.write_text(
+        "format: isaac_grasp\nformat_version: 1.0\nobject_frame: o\ngripper_frame: g_ref\ngrasps:\n"
+        "  grasp_²:\n    confidence: 1.0\n    position: [0, 0, 0]\n    orientation: {w: 1.0, xyz: [0, 0, 0]}\n"
+        "  grasp_7:\n    confidence: 1.0\n    position: [0, 0, 0.01]\n    orientation: {w: 1.0, xyz: [0, 0, 0]}\n"
+    )
+    assert [c.id for c in read_candidate_file(path)] == [0, 1]
