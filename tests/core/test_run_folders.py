@@ -199,6 +199,29 @@ def test_batch_without_keep_going_stops_with_one_line_and_a_summary_of_what_ran(
     parts = _batch_folder(tmp_path)
     root = tmp_path / "out"
     proc = graspstudio("batch", parts, "--num", "4", "--workers", "1", "--out", root)
-    assert_one_line_error(proc, "zero volume")
+    # a_bar ran (its progress is on stderr too); the batch stops at b_plane with one error line, no traceback
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith("graspstudio: error: ") and "zero volume" in proc.stderr
     combined = json.loads((root / "summary.json").read_text())
     assert combined["total"]["runs"] == 1 and combined["failures"][0]["object"].endswith("b_plane.obj")
+
+
+def test_workers_build_their_scene_from_the_parents_prepared_object(tmp_path):
+    """The mesh is prepared once: workers get the prepared object, so they never read the mesh file
+    (here it is gone before they start)."""
+    from helpers import bar_candidate
+
+    from graspstudio.core.geometry.objects import prepare_object
+    from graspstudio.core.run.executors import ProcessExecutor, SceneSpec
+
+    mesh = tmp_path / "bar.stl"
+    shutil.copy(bundled("bar"), mesh)
+    prepared = prepare_object(mesh)
+    spec = SceneSpec(object_path=str(mesh), gripper="parallel_jaw")
+    mesh.unlink()
+    candidates = [bar_candidate((0.0, 0.0, -0.015), id=i) for i in range(4)]
+    with ProcessExecutor(2) as executor:
+        executor.start(spec, prepared=prepared)
+        results = sorted(executor.run(spec, candidates), key=lambda r: r.candidate_id)
+    assert [r.candidate_id for r in results] == [0, 1, 2, 3]
+    assert all(r.outcome == "good" for r in results)
