@@ -382,3 +382,38 @@ def test_an_isaac_grasp_name_with_a_superscript_digit_is_numbered_not_a_crash(tm
         "  grasp_7:\n    confidence: 1.0\n    position: [0, 0, 0.01]\n    orientation: {w: 1.0, xyz: [0, 0, 0]}\n"
     )
     assert [c.id for c in read_candidate_file(path)] == [0, 1]
+
+
+@pytest.mark.parametrize(
+    "module, limit, value, argv, fragment",
+    [
+        ("graspstudio.core.geometry.mesh", "MAX_FACES", 10, "run {ws}/box.stl --out {ws}/new", "12 faces, more than"),
+        (
+            "graspstudio.core.formats.interop",
+            "MAX_CANDIDATE_FILE_BYTES",
+            10,
+            "validate {ws}/box.stl --candidates {ws}/cands.json --out {ws}/new",
+            "MB limit",
+        ),
+        (
+            "graspstudio.core.formats.interop",
+            "MAX_CANDIDATES",
+            0,
+            "validate {ws}/box.stl --candidates {ws}/cands.json --out {ws}/new",
+            "more than the limit of 0",
+        ),
+    ],
+)
+def test_large_inputs_are_refused_with_a_clear_line(
+    workspace, capsys, monkeypatch, module, limit, value, argv, fragment
+):
+    """The limits (1,000,000 faces, 256 MB and 1,000,000 candidates) lowered so that small files cross them."""
+    import importlib
+
+    monkeypatch.setattr(importlib.import_module(module), limit, value)
+    before = snapshot(workspace)
+    capsys.readouterr()
+    assert main(argv.format(ws=workspace).split()) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and fragment in err[0], err
+    assert snapshot(workspace) == before
