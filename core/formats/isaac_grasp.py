@@ -138,7 +138,8 @@ def _ids_from_names(names: list[Any]) -> list[int]:
     for index, name in enumerate(names):
         text = str(name)
         head, _, tail = text.rpartition("_")
-        if head == "grasp" and tail.isdigit():
+        # "²".isdigit() is True but int("²") fails: only ASCII digits name an id, and ids stay below 2**63.
+        if head == "grasp" and tail.isascii() and tail.isdigit() and int(tail) < 2**63:
             numbered[index] = int(tail)
     if len(set(numbered.values())) != len(numbered):
         return list(range(len(names)))
