@@ -372,7 +372,8 @@ def test_a_read_only_output_folder_is_one_line(workspace):
 
 
 def test_an_isaac_grasp_name_with_a_superscript_digit_is_numbered_not_a_crash(tmp_path):
-    """`grasp_²`: "²".isdigit() is True but int("²") fails; such names get ids 0..n-1 like any other name."""
+    """`grasp_²`: "²".isdigit() is True but int("²") fails; such a name is not a number: it gets the id after
+    the largest `grasp_<n>` (which keeps its candidate id), like any other name."""
     from graspstudio.core.formats.interop import read_candidate_file
 
     path = tmp_path / "g.yaml"
@@ -381,7 +382,7 @@ def test_an_isaac_grasp_name_with_a_superscript_digit_is_numbered_not_a_crash(tm
         "  grasp_²:\n    confidence: 1.0\n    position: [0, 0, 0]\n    orientation: {w: 1.0, xyz: [0, 0, 0]}\n"
         "  grasp_7:\n    confidence: 1.0\n    position: [0, 0, 0.01]\n    orientation: {w: 1.0, xyz: [0, 0, 0]}\n"
     )
-    assert [c.id for c in read_candidate_file(path)] == [0, 1]
+    assert [c.id for c in read_candidate_file(path)] == [8, 7]
 
 
 @pytest.mark.parametrize(
