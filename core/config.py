@@ -131,6 +131,13 @@ class RobustnessConfig:
     """Each re-trial's noise comes from (seed, candidate id, trial index): independent of workers and order."""
     min_robustness: float = 0.0
     """Grasps whose robustness is below this are left out of grasps.xml (they stay in candidates.jsonl)."""
+    adaptive: bool = False
+    """`--robustness auto`: re-trials of a grasp stop once the Wilson interval of its robustness lies wholly
+    above or below `min_robustness`; `trials` is then the most re-trials a grasp gets (core/run/adaptive.py)."""
+    batch_trials: int = 4
+    """Adaptive: re-trials are run and judged in fixed batches of this many per grasp (scheduling-independent)."""
+    confidence: float = 0.95
+    """Adaptive: the confidence level of the Wilson score interval."""
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,22 @@ from typing import Any
 from graspstudio.core.cli.common import Progress, executor_from_args
 from graspstudio.core.config import Config
 from graspstudio.core.errors import ConfigError
+from graspstudio.core.run.adaptive import AUTO_MAX_TRIALS
 from graspstudio.core.run.pipeline import RunFolder, add_robustness
 from graspstudio.core.run.retrials import parse_pose_noise
 from graspstudio.core.run.robustness import DEFAULT_TRIALS, check_robustness_config
+
+AUTO = "auto"
+
+
+def robustness_trials(text: str) -> int | str:
+    """--robustness: a whole number K, or `auto` (adaptive: stop once the Wilson interval is decided)."""
+    if text.strip().lower() == AUTO:
+        return AUTO
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number K or 'auto', got {text!r}") from None
 
 
 def add_robustness_arguments(parser: argparse.ArgumentParser, *, trials_default: str) -> None:
@@ -21,11 +34,13 @@ def add_robustness_arguments(parser: argparse.ArgumentParser, *, trials_default:
     group = parser.add_argument_group("robustness (perturbed re-trials of each good/discovery grasp)")
     group.add_argument(
         "--robustness",
-        type=int,
-        metavar="K",
+        type=robustness_trials,
+        metavar="K|auto",
         default=None,
         help=f"K re-trials per grasp with the gripper pose, friction and mass perturbed; the grasp's robustness is "
-        f"the fraction that stay good or discovery ({trials_default})",
+        f"the fraction that stay good or discovery ({trials_default}). 'auto': re-trials in batches of "
+        f"robustness.batch_trials until the 95%% Wilson interval lies wholly above or below --min-robustness "
+        f"(at most robustness.trials, default {AUTO_MAX_TRIALS})",
     )
     group.add_argument(
         "--pose-noise",
@@ -63,8 +78,14 @@ def apply_robustness_arguments(
 ) -> Config:
     """The config with the robustness flags that were given put in (checked)."""
     changes: dict[str, Any] = {}
-    if args.robustness is not None:
+    if args.robustness == AUTO:
+        changes["adaptive"] = True
+        # The cap: one set for an adaptive run before (run.json, --set robustness.trials=N), else the default.
+        keep = config.robustness.adaptive and config.robustness.trials > 0
+        changes["trials"] = config.robustness.trials if keep else AUTO_MAX_TRIALS
+    elif args.robustness is not None:
         changes["trials"] = args.robustness
+        changes["adaptive"] = False
     elif default_trials is not None and config.robustness.trials == 0:
         changes["trials"] = default_trials
     if args.pose_noise is not None:
@@ -93,11 +114,17 @@ def print_robustness(summary: dict[str, Any]) -> None:
         mean = "-" if block["mean"] is None else f"{block['mean']:.3f}"
         median = "-" if block["median"] is None else f"{block['median']:.3f}"
         print(
-            f"robustness: {block['grasps']} grasps x {block['trials_per_grasp']} re-trials, mean {mean}, median {median}; "
+            f"robustness: {block['grasps']} grasps x {'up to ' if block.get('adaptive') else ''}{block['trials_per_grasp']} re-trials, mean {mean}, median {median}; "
             f"{block['at_least_min_robustness']} with robustness >= {block['min_robustness']:g}"
             + (f", {block['grasps_written']} in grasps.xml" if "grasps_written" in block else "")
         )
         print(f"robustness histogram (0-1, 10 bins): {' '.join(map(str, block['histogram']['counts']))}")
+        if block.get("adaptive"):
+            verdicts = ", ".join(f"{v} {n}" for v, n in block["verdicts"].items())
+            print(
+                f"adaptive: {block['trials_used']} re-trials ({block['mean_trials_used']:.1f} per grasp); "
+                f"{int(round(100 * block['confidence']))}% Wilson interval against {block['min_robustness']:g}: {verdicts}"
+            )
         if block.get("time_per_grasp_s") is not None:
             print(f"robustness wall {block['wall_s']:.2f} s, {block['time_per_grasp_s']:.4f} s per grasp")
     disturbance = summary.get("disturbance")
@@ -143,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
     """Re-trials into the run folder; then grasps.xml and summary.json are rewritten."""
     folder = RunFolder(Path(args.run_dir))
     spec = folder.read_run_info()
-    if args.robustness is not None and args.robustness < 1:
+    if isinstance(args.robustness, int) and args.robustness < 1:
         raise ConfigError(f"--robustness must be at least 1, got {args.robustness}")
     config = apply_robustness_arguments(spec.config, args, default_trials=DEFAULT_TRIALS)
     executor, _ = executor_from_args(args)

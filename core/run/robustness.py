@@ -15,6 +15,10 @@ perturbed pose and its full result), so a killed stage loses only the trials in 
 when they were made with the same noise settings, seed, configuration and grasp pose (a fingerprint
 and the base pose are stored in each line). The per-grasp figures (`robustness`, `robustness_trials`,
 `robustness_outcomes`) are then added to that grasp's line of `candidates.jsonl`.
+
+With `robustness.adaptive` (`--robustness auto`) a grasp's re-trials run in fixed batches and stop once
+the Wilson interval of its robustness clears `min_robustness` (core/run/adaptive.py); its figure then
+also holds the interval and the verdict (`robustness_low`, `robustness_high`, `robustness_verdict`).
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ from graspstudio.core.config import Config, RobustnessConfig, without_robustness
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.formats.fileio import append_jsonl, read_jsonl, truncate_partial_jsonl, write_jsonl
+from graspstudio.core.run import adaptive
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
 from graspstudio.core.run.retrials import Retrial, draw_retrial, retrial_base
 from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
@@ -45,7 +50,14 @@ DEFAULT_TRIALS = 8
 ROBUSTNESS_JSONL = "robustness.jsonl"
 ROBUST_OUTCOMES = (Outcome.GOOD, Outcome.DISCOVERY)
 """Re-trial outcomes that count as the grasp surviving the perturbation."""
-RECORD_KEYS = ("robustness", "robustness_trials", "robustness_outcomes")
+RECORD_KEYS = (
+    "robustness",
+    "robustness_trials",
+    "robustness_outcomes",
+    "robustness_low",
+    "robustness_high",
+    "robustness_verdict",
+)
 """The keys a grasp's candidates.jsonl line gets."""
 DISTURB_TRIAL = "disturb"
 """`trial` of a journal line that holds a nominal re-run with the disturbance test (not a re-trial)."""
@@ -74,6 +86,7 @@ def check_robustness_config(config: RobustnessConfig) -> None:
         )
     if config.min_robustness > 0.0 and config.trials == 0:
         raise ConfigError("--min-robustness needs robustness figures: add --robustness K")
+    adaptive.check_adaptive_config(config)
 
 
 # ------------------------------------------------------------------------------------ re-trials
@@ -87,21 +100,37 @@ class RobustnessFigure:
     trials: int
     outcomes: tuple[str, ...]
     """Each re-trial's outcome, in trial order."""
+    interval: tuple[float, float] | None = None
+    """Adaptive only: the Wilson interval of the robustness, at the configured confidence."""
+    verdict: str | None = None
+    """Adaptive only: adaptive.ABOVE, BELOW or UNDECIDED against min_robustness."""
 
     @staticmethod
-    def from_outcomes(outcomes: Iterable[str]) -> "RobustnessFigure":
-        """The figure of these re-trial outcomes."""
+    def from_outcomes(outcomes: Iterable[str], config: RobustnessConfig | None = None) -> "RobustnessFigure":
+        """The figure of these re-trial outcomes (with interval and verdict when `config` is adaptive)."""
         outcomes = tuple(outcomes)
         survived = sum(outcome in ROBUST_OUTCOMES for outcome in outcomes)
-        return RobustnessFigure(survived / len(outcomes) if outcomes else 0.0, len(outcomes), outcomes)
+        figure = RobustnessFigure(survived / len(outcomes) if outcomes else 0.0, len(outcomes), outcomes)
+        if config is None or not config.adaptive:
+            return figure
+        return dataclasses.replace(
+            figure,
+            interval=adaptive.wilson_interval(survived, len(outcomes), config.confidence),
+            verdict=adaptive.verdict(survived, len(outcomes), config) or adaptive.UNDECIDED,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The keys added to the grasp's candidates.jsonl line."""
-        return {
+        record: dict[str, Any] = {
             "robustness": self.robustness,
             "robustness_trials": self.trials,
             "robustness_outcomes": list(self.outcomes),
         }
+        if self.interval is not None:
+            record.update(robustness_low=self.interval[0], robustness_high=self.interval[1])
+        if self.verdict is not None:
+            record["robustness_verdict"] = self.verdict
+        return record
 
 
 # ------------------------------------------------------------------------------------ run folders
@@ -209,50 +238,64 @@ def robustness_stage(
     done: dict[tuple[int, Any], TrialResult] = {}
     for record in _journal_records(journal, usable):
         done[(int(record["id"]), record["trial"])] = TrialResult.from_dict(record)
-    reused = sum(1 for (cid, k) in done if k != DISTURB_TRIAL and k < trials)
+    from_journal = set(done)
 
-    requests: list[TrialRequest] = []
     retrials: dict[tuple[int, Any], Retrial] = {}
-    for cid, base in bases.items():
-        for k in range(trials):
+    requests_run: list[TrialRequest] = []
+
+    def run(requests: list[TrialRequest]) -> None:
+        """Run `requests` through the executor, journalling each result as it finishes."""
+        if not requests:
+            return
+        journal.parent.mkdir(parents=True, exist_ok=True)
+        first = len(requests_run)
+        requests_run.extend(requests)
+        for number, (key, result) in enumerate(executor.run_requests(spec, requests), start=first + 1):
+            cid, k = key
+            record: dict[str, Any] = {"trial": k}
+            if k == DISTURB_TRIAL:
+                record["fingerprint"] = disturb_fp
+            else:
+                retrial = retrials[key]
+                record.update(
+                    fingerprint=retrial_fp,
+                    base_gripper_T_object=bases[cid].gripper_T_object.to_dict(),
+                    gripper_T_object=retrial.candidate.gripper_T_object.to_dict(),
+                    offset_m=retrial.offset_m,
+                    offset_deg=retrial.offset_deg,
+                    **retrial.perturbation.to_dict(),
+                )
+            append_jsonl(journal, {**result.to_dict(), **record})
+            done[key] = result
+            if progress is not None:
+                progress(number, len(requests_run), result)
+
+    def missing(cid: int, indices: Iterable[int]) -> list[TrialRequest]:
+        out = []
+        for k in indices:
             if (cid, k) not in done:
-                retrial = draw_retrial(base, k, config.robustness)
+                retrial = draw_retrial(bases[cid], k, config.robustness)
                 retrials[retrial.key] = retrial
-                requests.append(retrial.request())
-        if config.trial.disturb and results[cid].disturbance_passed is None and (cid, DISTURB_TRIAL) not in done:
-            # The nominal trial again, from the candidate pose, with the pushes after the hold.
-            requests.append(TrialRequest(key=(cid, DISTURB_TRIAL), candidate=by_id[cid], disturb=True))
+                out.append(retrial.request())
+        return out
 
-    journal.parent.mkdir(parents=True, exist_ok=True)
-    for number, (key, result) in enumerate(executor.run_requests(spec, requests), start=1):
-        cid, k = key
-        record: dict[str, Any] = {"trial": k}
-        if k == DISTURB_TRIAL:
-            record["fingerprint"] = disturb_fp
-        else:
-            retrial = retrials[key]
-            record.update(
-                fingerprint=retrial_fp,
-                base_gripper_T_object=bases[cid].gripper_T_object.to_dict(),
-                gripper_T_object=retrial.candidate.gripper_T_object.to_dict(),
-                offset_m=retrial.offset_m,
-                offset_deg=retrial.offset_deg,
-                **retrial.perturbation.to_dict(),
-            )
-        append_jsonl(journal, {**result.to_dict(), **record})
-        done[key] = result
-        if progress is not None:
-            progress(number, len(requests), result)
-
+    disturb_requests = [
+        # The nominal trial again, from the candidate pose, with the pushes after the hold.
+        TrialRequest(key=(cid, DISTURB_TRIAL), candidate=by_id[cid], disturb=True)
+        for cid in bases
+        if config.trial.disturb and results[cid].disturbance_passed is None and (cid, DISTURB_TRIAL) not in done
+    ]
+    used = _schedule_retrials(list(bases), done, missing, run, disturb_requests, config.robustness)
     figures: dict[int, RobustnessFigure] = {}
     updated = dict(results)
-    stage = RobustnessStage(figures=figures, results=updated, retrials_reused=reused)
-    stage.retrials_run = sum(1 for r in requests if r.key[1] != DISTURB_TRIAL)
-    stage.disturbance_run = len(requests) - stage.retrials_run
+    stage = RobustnessStage(figures=figures, results=updated)
+    stage.retrials_run = sum(1 for r in requests_run if r.key[1] != DISTURB_TRIAL)
+    stage.disturbance_run = len(requests_run) - stage.retrials_run
+    stage.retrials_reused = sum(1 for cid, n in used.items() for k in range(n) if (cid, k) in from_journal)
     for cid in bases:
         if trials:
-            outcomes = [done[(cid, k)] for k in range(trials)]
-            figures[cid] = RobustnessFigure.from_outcomes(r.outcome for r in outcomes)
+            outcomes = [done[(cid, k)] for k in range(used[cid])]
+            figures[cid] = RobustnessFigure.from_outcomes((r.outcome for r in outcomes), config.robustness)
             stage.retrial_wall_s += sum(r.wall_time_s for r in outcomes)
             stage.updated_ids.add(cid)
         nominal = done.get((cid, DISTURB_TRIAL))
@@ -268,6 +311,45 @@ def robustness_stage(
             stage.updated_ids.add(cid)
     stage.wall_s = time.perf_counter() - begin
     return stage
+
+
+def _schedule_retrials(
+    grasp_ids: list[int],
+    done: Mapping[tuple[int, Any], TrialResult],
+    missing: Callable[[int, Iterable[int]], list[TrialRequest]],
+    run: Callable[[list[TrialRequest]], None],
+    disturb_requests: list[TrialRequest],
+    config: RobustnessConfig,
+) -> dict[int, int]:
+    """Run the re-trials (fixed K: all at once; adaptive: round by round, a batch per undecided grasp) and
+    the disturbance re-runs; return the number of re-trials behind each grasp's figure."""
+    if not config.adaptive:
+        run([r for cid in grasp_ids for r in missing(cid, range(config.trials))] + disturb_requests)
+        return {cid: config.trials for cid in grasp_ids}
+    used = {cid: 0 for cid in grasp_ids}
+    open_ids = grasp_ids
+    while True:
+        requests: list[TrialRequest] = []
+        still_open = []
+        for cid in open_ids:
+            # Judge every whole batch already at hand; ask for the first batch that is not.
+            while True:
+                batch = adaptive.next_batch(used[cid], config)
+                wanted = missing(cid, batch)
+                if wanted:
+                    requests += wanted
+                    still_open.append(cid)
+                    break
+                used[cid] = batch.stop
+                survived = sum(done[(cid, k)].outcome in ROBUST_OUTCOMES for k in range(used[cid]))
+                if adaptive.verdict(survived, used[cid], config) is not None:
+                    break
+        open_ids = still_open
+        requests += disturb_requests  # the disturbance re-runs go with the first round
+        disturb_requests = []
+        if not requests:
+            return used
+        run(requests)
 
 
 _NOT_MAIN = ("wall_time_s", "steps", "reason", "disturbance_passed", "disturbance_failed", "disturbance_drift_m")
@@ -299,6 +381,11 @@ def grasp_attributes(result: TrialResult, figure: RobustnessFigure | None) -> di
     if figure is not None:
         extra["robustness"] = repr(float(figure.robustness))
         extra["robustness_trials"] = str(figure.trials)
+        if figure.interval is not None:
+            extra["robustness_low"] = repr(float(figure.interval[0]))
+            extra["robustness_high"] = repr(float(figure.interval[1]))
+        if figure.verdict is not None:
+            extra["robustness_verdict"] = figure.verdict
     if result.disturbance_passed is not None:
         extra["disturbance_passed"] = "true" if result.disturbance_passed else "false"
         extra["disturbance_failed"] = " ".join(result.disturbance_failed or ())
@@ -332,6 +419,16 @@ def robustness_summary(
         "min_robustness": config.min_robustness,
         "at_least_min_robustness": sum(v >= config.min_robustness for v in values),
     }
+    used = sum(f.trials for f in figures.values())
+    if config.adaptive:
+        block.update(
+            adaptive=True,
+            batch_trials=config.batch_trials,
+            confidence=config.confidence,
+            trials_used=used,
+            mean_trials_used=used / len(values) if values else None,
+            verdicts={v: sum(f.verdict == v for f in figures.values()) for v in adaptive.VERDICTS},
+        )
     if grasps_written is not None:
         block["grasps_written"] = grasps_written
     if stage is not None:
@@ -339,12 +436,14 @@ def robustness_summary(
         block["retrials_reused"] = stage.retrials_reused
         block["disturbance_reruns"] = stage.disturbance_run
         block["wall_s"] = stage.wall_s
-        fresh = stage.retrials_run == len(values) * config.trials and stage.retrials_run > 0
+        fresh = stage.retrials_run == used and stage.retrials_run > 0
         # Wall-time costs only mean something when this stage ran every re-trial itself (not resumed).
         block["time_per_grasp_s"] = stage.wall_s / len(values) if fresh else None
         block["cost_vs_validation"] = stage.wall_s / validate_wall_s if fresh and validate_wall_s else None
-        total = len(values) * config.trials
-        block["time_per_retrial_s"] = stage.retrial_wall_s / total if total else None
+        block["time_per_retrial_s"] = stage.retrial_wall_s / used if used else None
+        if config.adaptive:
+            certified = block["verdicts"][adaptive.ABOVE]
+            block["time_per_certified_grasp_s"] = stage.wall_s / certified if fresh and certified else None
     return block
 
 

@@ -107,3 +107,34 @@ def test_bad_robustness_arguments_are_one_line_errors(tmp_path):
         "param-noise",
     )
     assert_one_line_error(graspstudio("robustness", tmp_path), "not a run folder")
+
+
+def test_run_with_robustness_auto_records_interval_verdict_and_trials_used(tmp_path):
+    from lxml import etree
+
+    from graspstudio.core.formats.grasp_file import schema_path
+
+    out = tmp_path / "auto"
+    proc = graspstudio(
+        "run", bundled("cylinder"), "--num", "8", "--workers", "1", "--robustness", "auto", "--min-robustness", "0.5",
+        "--out", out,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "adaptive:" in proc.stdout
+    records = [r for r in read_jsonl(out / "candidates.jsonl") if r["outcome"] in ("good", "discovery")]
+    assert records
+    for record in records:
+        trials = record["robustness_trials"]
+        assert trials % 4 == 0 and 4 <= trials <= 32 and len(record["robustness_outcomes"]) == trials
+        assert record["robustness_low"] <= record["robustness"] <= record["robustness_high"]
+        assert record["robustness_verdict"] in ("above", "below", "undecided")
+    grasps = read_grasps(out / "grasps.xml").grasps
+    assert grasps and all("robustness_verdict" in g.extra and "robustness_low" in g.extra for g in grasps)
+    assert etree.XMLSchema(etree.parse(str(schema_path()))).validate(etree.parse(str(out / "grasps.xml")))
+    summary = json.loads((out / "summary.json").read_text())["robustness"]
+    assert summary["adaptive"] and summary["trials_used"] == sum(r["robustness_trials"] for r in records)
+
+
+def test_robustness_auto_without_a_threshold_is_one_line(tmp_path):
+    proc = graspstudio("run", bundled("cylinder"), "--num", "4", "--robustness", "auto", "--out", tmp_path / "x")
+    assert_one_line_error(proc, "--min-robustness")
