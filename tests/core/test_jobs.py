@@ -112,3 +112,29 @@ def test_bad_manifest_is_one_line(tmp_path, text, fragment):
     manifest.write_text(text)
     proc = graspstudio("batch", manifest, "--out", tmp_path / "out")
     assert proc.returncode == 2 and fragment in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def _lines_without_wall_times(path):
+    return {json.dumps({k: v for k, v in r.items() if k != "wall_time_s"}, sort_keys=True) for r in read_jsonl(path)}
+
+
+def test_prefetched_batch_on_two_workers_writes_what_the_staged_serial_batch_writes(tmp_path, monkeypatch):
+    from graspstudio.core.config import Config, SamplerConfig
+    from graspstudio.core.run import pipeline
+    from graspstudio.core.run.executors import ProcessExecutor, SerialExecutor
+    from graspstudio.core.run.jobs import Job, run_batch
+
+    monkeypatch.setattr(pipeline, "now_iso", lambda: "2026-01-01T00:00:00+00:00")  # the one line that may differ
+    config = Config().replace(sampler=SamplerConfig(max_candidates=10, num_samples=60, seed=4))
+    jobs = [Job(object_path=bundled(name), gripper="parallel_jaw", config=config) for name in ("bar", "l_bracket")]
+    log = lambda line: None  # noqa: E731
+    staged = run_batch(jobs, root=tmp_path / "staged", executor=SerialExecutor(), workers=1, prefetch=False, log=log)
+    with ProcessExecutor(2, chunk_size=1) as executor:
+        streamed = run_batch(jobs, root=tmp_path / "streamed", executor=executor, workers=2, prefetch=True, log=log)
+    assert staged["total"]["candidates"] == streamed["total"]["candidates"] == 20
+    for name in ("bar", "l_bracket"):
+        a, b = tmp_path / "staged" / f"{name}__parallel_jaw", tmp_path / "streamed" / f"{name}__parallel_jaw"
+        assert _lines_without_wall_times(a / "candidates.jsonl") == _lines_without_wall_times(b / "candidates.jsonl")
+        assert read_grasps(a / "grasps.xml").grasps  # something to compare
+        assert (a / "grasps.xml").read_bytes() == (b / "grasps.xml").read_bytes()
+        assert (a / "candidates.json").read_bytes() == (b / "candidates.json").read_bytes()
