@@ -15,7 +15,80 @@ _LABELS = {
     "peak_rss_mb_per_worker": ("peak RSS per worker (MB)", "≤ {}"),
     "sampler_s": ("sampler time for up to 1,000 candidates (1,000 surface samples), one core, worst object", "≤ {} s"),
     "recording_s": ("recording a full 2.7 s trial, 30 fps, 640×480", "≤ {} s"),
+    "run_time_per_validated_grasp_s": (
+        "whole `run` wall / validated grasps, all workers (sampling, start-up included)",
+        "≤ {} s",
+    ),
+    "run_speedup": ("whole-job speed-up from 1 to all workers (`run` wall)", "≥ {}×"),
+    "retrials_overhead": ("re-trials (K = 8): wall × workers / engine floor", "≤ {}"),
+    "pushes_overhead": ("disturbance re-runs: wall × workers / engine floor", "≤ {}"),
+    "time_per_certified_grasp_0.5_s": (
+        "whole `run --robustness auto --min-robustness 0.5` wall / certified grasps",
+        "≤ {} s",
+    ),
 }
+
+
+def _issue17_sections(results: dict[str, Any], workers: str) -> list[str]:
+    """Whole runs, the stages after validation against their floors, certified grasps, collision geometry."""
+    lines: list[str] = []
+    whole = results.get("whole_run")
+    if whole:
+        lines += [
+            "",
+            "## Whole `graspstudio run` (a fresh process each)",
+            "",
+            f"| object | validated | wall 1 / {workers} workers (s) | speed-up | outside the stages (s) |",
+            "|---|---|---|---|---|",
+        ]
+        for e in whole["objects"]:
+            lines.append(
+                f"| {e['object']} | {e['validated']} | {_fmt(e['wall_s']['1'], 2)} / {_fmt(e['wall_s'][workers], 2)} | "
+                f"{_fmt(e['speedup'], 2)} | {_fmt(e['outside_stages_s'], 2)} |"
+            )
+    staged = [p for p in results["pairs"] if p.get("stages")]
+    if staged:
+        lines += [
+            "",
+            "## Stages after validation against their floor",
+            "",
+            "| object | gripper | stage | trials | process wall (s) | rollout ×threads, full length (s) | floor (s) | overhead | path |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for p in staged:
+            for name in ("retrials", "pushes"):
+                e = p["stages"].get(name)
+                if e:
+                    lines.append(
+                        f"| {p['object']} | {p['gripper']} | {name} | {e['requests']} | {_fmt(e['process_wall_s'], 2)} | "
+                        f"{_fmt(e['rollout_threads_wall_s'], 2)} | {_fmt(e['engine_floor_s'], 2)} | {_fmt(e['overhead'], 2)} | {e['path']} |"
+                    )
+    certified = results.get("certified")
+    if certified:
+        lines += ["", "## Certified grasps (`--robustness auto`, 95% Wilson interval)", ""]
+        for key, e in certified.items():
+            lines.append(
+                f"- min robustness {key}: {e['certified']} certified, {e['retrials']} re-trials, whole runs "
+                f"{_fmt(e['wall_s'], 2)} s, {_fmt(e['time_per_certified_grasp_s'], 4)} s per certified grasp "
+                f"(robustness stage alone {_fmt(e['robustness_time_per_certified_grasp_s'], 4)} s)"
+            )
+    geometry = results.get("geometry")
+    if geometry:
+        lines += [
+            "",
+            f"## Collision geometry (labels against {geometry['finest']}, {geometry['candidates_per_object']} candidates per object)",
+            "",
+            "| setting | agreement | mean speed vs finest |",
+            "|---|---|---|",
+        ]
+        for name, e in geometry["settings"].items():
+            lines.append(
+                f"| {name} | {_fmt(100 * e['overall_agreement'], 2)}% | {_fmt(e['mean_speed_vs_finest'], 2)}× |"
+            )
+        lines.append(
+            f"\nCheapest with ≥ {100 * geometry['agreement_needed']:g}% agreement: {geometry['cheapest_acceptable']}."
+        )
+    return lines
 
 
 def _fmt(value: Any, digits: int = 3) -> str:
@@ -91,6 +164,7 @@ def markdown(results: dict[str, Any]) -> str:
         lines.append(
             f"| {p['object']} | {p['gripper']} | {batch['candidates']} | {_fmt(batch['wall_s'], 2)} | {_fmt(share, 2)} |"
         )
+    lines += _issue17_sections(results, workers)
     lines += [
         "",
         "## Notes",
@@ -119,6 +193,9 @@ def markdown(results: dict[str, Any]) -> str:
             "recording_s",
             "totals",
             "robotiq_2f85_skipped",
+            "whole_run",
+            "certified",
+            "geometry",
         }
     ]
     if extra:

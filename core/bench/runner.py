@@ -42,11 +42,18 @@ TARGETS = {
     "time_per_validated_grasp_s": 0.05,
     "overhead": 1.15,
     "speedup": 1.8,
-    "scaling_10k_over_1k": 10.5,
+    "scaling_10k_over_1k": 10.2,
     "peak_rss_mb_per_worker": 400.0,
     "sampler_s": 2.0,
     "recording_s": 3.0,
+    # Issue 17: the whole job (a fresh `graspstudio run`), every stage against its floor, certified grasps.
+    "run_time_per_validated_grasp_s": 0.03,
+    "run_speedup": 1.85,
+    "retrials_overhead": 1.10,
+    "pushes_overhead": 1.10,
+    "time_per_certified_grasp_0.5_s": 0.10,
 }
+HIGHER_IS_BETTER = ("speedup", "run_speedup")
 
 Log = Callable[[str], None]
 
@@ -59,10 +66,19 @@ class BenchSize:
     repeats: int
     scaling: tuple[int, int]
 
+    stage_grasps: int = 50
+    """Grasps per pair whose re-trials (K = 8) and pushes are benchmarked against their floor."""
+    certified_candidates: int = 200
+    """Candidates per object of the `--robustness auto` runs (time per certified grasp)."""
+    geometry_candidates: int = 200
+    """Candidates per object of the collision-geometry sweep."""
+
     @staticmethod
     def for_mode(quick: bool) -> "BenchSize":
         """The full workload, or a quick one for a smoke check."""
-        return BenchSize(candidates=150, repeats=1, scaling=(200, 1000)) if quick else BenchSize(1000, 3, (1000, 10000))
+        if quick:
+            return BenchSize(150, 1, (200, 1000), stage_grasps=8, certified_candidates=20, geometry_candidates=20)
+        return BenchSize(1000, 3, (1000, 10000))
 
 
 def machine_info() -> dict[str, Any]:
@@ -225,6 +241,14 @@ def bench_pair(
     scene = build_scene(prepared, hand, config)
     floor = statistics.median(engine_floor_s(scene, candidates, results) for _ in range(size.repeats))
     rollout_2 = rollout_batch_s(scene, candidates[: min(len(candidates), 200)], threads=workers)
+    from graspstudio.core.bench.stages import bench_stages  # it imports trial_controls from here
+
+    grasp_ids = [r.candidate_id for r in results if r.is_grasp][: size.stage_grasps]
+    chosen = [c for c in candidates if c.id in set(grasp_ids)]
+    by_id = {r.candidate_id: r for r in results}
+    stages = bench_stages(
+        spec, scene, chosen, [by_id[c.id] for c in chosen], workers=workers, repeats=size.repeats, trials=8, log=log
+    )
     outcomes = {o: sum(r.outcome == o for r in results) for o in sorted({r.outcome for r in results})}
     validated = outcomes.get(Outcome.GOOD, 0)
     wall_1, wall_n = statistics.median(runs[1]), statistics.median(runs[workers])
@@ -256,6 +280,7 @@ def bench_pair(
             "threads": workers,
             "wall_s": rollout_2,
         },
+        "stages": stages,
     }
     log(
         f"  {object_name:>10} {gripper:<13} {len(candidates):5d} cand  sample {sample_s:5.2f} s  "
@@ -316,6 +341,16 @@ def run_bench(*, quick: bool = False, log: Log = print) -> dict[str, Any]:
             log(f"  robotiq_2f85 skipped: {exc}")
     results["pairs"] = [bench_pair(o, g, size=size, workers=workers, log=log) for o, g in pairs]
     results["scaling"] = bench_scaling(size=size, workers=workers, log=log)
+    from graspstudio.core.bench.geometry import bench_geometry
+    from graspstudio.core.bench.wholerun import bench_certified, bench_whole_runs
+
+    results["whole_run"] = bench_whole_runs(
+        BUNDLED, candidates=size.candidates, workers=workers, repeats=size.repeats, log=log
+    )
+    results["certified"] = bench_certified(
+        BUNDLED, candidates=size.certified_candidates, workers=workers, repeats=size.repeats, log=log
+    )
+    results["geometry"] = bench_geometry(BUNDLED, candidates=size.geometry_candidates, log=log)
     from graspstudio.core.render.recording import bench_recording
 
     results["recording_s"] = bench_recording(repeats=size.repeats)
@@ -347,9 +382,32 @@ def totals(results: dict[str, Any]) -> dict[str, Any]:
         "peak_rss_mb_per_worker": max(p["peak_rss_mb"][workers] for p in results["pairs"]),
         "sampler_s": max(p["sample_s"] for p in default),
         "recording_s": results["recording_s"],
+        **_issue17_figures(results, default),
     }
     met = {}
     for key, target in TARGETS.items():
         value = measured.get(key)
-        met[key] = value is not None and (value >= target if key == "speedup" else value <= target)
+        met[key] = value is not None and (value >= target if key in HIGHER_IS_BETTER else value <= target)
     return {"measured": measured, "targets": TARGETS, "met": met}
+
+
+def _issue17_figures(results: dict[str, Any], default: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Whole-run, per-stage overhead and certified-grasp headline figures (absent parts give None)."""
+    workers = int(results["workers"])
+    figures: dict[str, Any] = {}
+    whole = results.get("whole_run") or {}
+    figures["run_time_per_validated_grasp_s"] = whole.get("time_per_validated_grasp_s")
+    figures["run_speedup"] = whole.get("speedup")
+    for stage in ("retrials", "pushes"):
+        entries = [p["stages"][stage] for p in default if stage in p.get("stages", {})]
+        floor = sum(e["engine_floor_s"] for e in entries)
+        wall = sum(e["process_wall_s"] for e in entries)
+        figures[f"{stage}_overhead"] = wall * workers / floor if floor else None
+        batch = sum(e["rollout_threads_wall_s"] for e in entries)
+        figures[f"{stage}_rollout_over_process"] = batch / wall if wall else None
+    for key, entry in (results.get("certified") or {}).items():
+        figures[f"time_per_certified_grasp_{key}_s"] = entry["time_per_certified_grasp_s"]
+    geometry = results.get("geometry")
+    if geometry:
+        figures["geometry_cheapest_acceptable"] = geometry["cheapest_acceptable"]
+    return figures

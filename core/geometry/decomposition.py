@@ -183,3 +183,26 @@ def decompose(
         mesh, threshold=threshold, max_parts=max_parts, preprocess=preprocess, cache_dir=cache_dir
     )
     return parts, hit
+
+
+def limit_hull_vertices(parts: tuple[Part, ...], max_vertices: int) -> tuple[Part, ...]:
+    """Each part with more than `max_vertices` vertices replaced by the hull of `max_vertices` of them, spread
+    by farthest-point order from the vertex farthest from the part's centroid (deterministic). 0 = as is.
+
+    Fewer hull vertices make MuJoCo's convex collision (support-function searches) cheaper."""
+    if max_vertices <= 0:
+        return parts
+    if max_vertices < 4:
+        raise ConfigError(f"a hull needs at least 4 vertices, got a limit of {max_vertices}")
+    out = []
+    for vertices, faces in parts:
+        if len(vertices) <= max_vertices:
+            out.append((vertices, faces))
+            continue
+        chosen = [int(np.argmax(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1)))]
+        distance = np.linalg.norm(vertices - vertices[chosen[0]], axis=1)
+        while len(chosen) < max_vertices:
+            chosen.append(int(np.argmax(distance)))
+            distance = np.minimum(distance, np.linalg.norm(vertices - vertices[chosen[-1]], axis=1))
+        out.append(_hull_part(trimesh.Trimesh(vertices[sorted(chosen)], np.zeros((0, 3), dtype=np.int32))))
+    return tuple(out)

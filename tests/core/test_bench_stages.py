@@ -1,0 +1,75 @@
+"""The stages after validation: re-trials and pushes through the process workers are the stepping function's
+bit for bit; their engine floor, the rollout comparison and the whole-run and geometry benchmarks run."""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from helpers import bar_candidate, bundled
+
+from graspstudio.core.bench.stages import bench_stages, request_floor_s
+from graspstudio.core.bench.wholerun import timed_run
+from graspstudio.core.config import Config, RobustnessConfig
+from graspstudio.core.geometry.decomposition import limit_hull_vertices
+from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.run.executors import ProcessExecutor, SceneSpec
+from graspstudio.core.run.retrials import draw_retrial
+from graspstudio.core.sim.perturbation import TrialRequest, run_request
+from graspstudio.core.sim.trial import run_trial
+
+CENTRED = bar_candidate([0.0, 0.0, -0.015], id=0)
+TILTED_25 = bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0, id=2)
+SPEC = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", config=Config())
+
+
+def _requests():
+    noise = RobustnessConfig(trials=3, seed=1)
+    retrials = [draw_retrial(c, k, noise).request() for c in (CENTRED, TILTED_25) for k in range(3)]
+    pushes = [TrialRequest(key=(c.id, "disturb"), candidate=c, disturb=True) for c in (CENTRED, TILTED_25)]
+    return retrials + pushes
+
+
+def test_retrials_and_pushes_through_the_workers_equal_the_stepping_function_bit_for_bit(bar_scene):
+    requests = _requests()
+    with ProcessExecutor(2, chunk_size=1) as executor:
+        pooled = dict(executor.run_requests(SPEC, requests))
+    for request in requests:
+        direct = run_request(bar_scene, request).to_dict()
+        through = pooled[request.key].to_dict()
+        direct.pop("wall_time_s"), through.pop("wall_time_s")
+        assert through == direct, request.key  # floats compared exactly
+    assert any(pooled[r.key].disturbance_passed is not None for r in requests if r.disturb)
+
+
+def test_stage_floors_count_every_step_and_the_stage_bench_runs(bar_scene):
+    requests = _requests()
+    results = [run_request(bar_scene, r) for r in requests]
+    assert request_floor_s(bar_scene, requests, results) > 0.0
+    candidates = [CENTRED, TILTED_25]
+    nominal = [run_trial(bar_scene, c) for c in candidates]
+    out = bench_stages(SPEC, bar_scene, candidates, nominal, workers=1, repeats=1, trials=2, log=lambda line: None)
+    assert out["grasps"] == 2
+    assert out["retrials"]["requests"] == 4 and out["pushes"]["requests"] == 2
+    for stage in ("retrials", "pushes"):
+        entry = out[stage]
+        assert entry["engine_floor_s"] > 0 and entry["path"] in ("process", "rollout")
+        assert 0 < entry["full_length_fraction"] <= 1.0
+    assert out["pushes"]["push_floor_s"] > 0
+
+
+def test_hull_vertex_limit_keeps_a_hull_of_that_many_original_vertices():
+    obj = prepare_object(bundled("cylinder"))
+    ((vertices, _),) = obj.parts
+    assert len(vertices) > 16
+    ((limited, faces),) = limit_hull_vertices(obj.parts, 16)
+    assert len(limited) <= 16
+    original = {tuple(v) for v in np.round(vertices, 12)}
+    assert all(tuple(v) in original for v in np.round(limited, 12))
+    hull = trimesh.Trimesh(limited, faces)
+    assert hull.is_watertight and 0.85 * obj.mesh.volume < hull.volume <= obj.mesh.convex_hull.volume + 1e-12
+    assert limit_hull_vertices(obj.parts, 0) is obj.parts
+
+
+def test_whole_run_timing_reads_the_runs_summary():
+    run = timed_run("bar", candidates=4, workers=1)
+    assert run["wall_s"] > 0 and run["summary"]["candidates"] == 4
