@@ -4,9 +4,9 @@ Each stage's floor is its trials' physics with no Python per step: `mujoco.rollo
 same initial states (under the same perturbation) with the same per-step controls, each trial for as
 many steps as it took. `overhead = stage wall × workers / floor`.
 
-Which path a stage takes is measured, not assumed: the stage through the process workers (what the
-pipeline runs, early exits included) against a `mujoco.rollout` batch with as many threads, which must
-run every trial full length (an open-loop rollout cannot stop a trial whose object fell).
+Each stage is also timed as a `mujoco.rollout` batch with as many threads as workers, every trial full
+length (an open-loop rollout cannot stop a trial whose object fell), against the process workers (what
+the pipeline runs, early exits included): the cost a batched path would have.
 """
 
 from __future__ import annotations
@@ -32,6 +32,11 @@ from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.schedule import Schedule
 
 Log = Callable[[str], None]
+PATH = "process"
+"""The path both stages take in the pipeline: the process workers through `run_trial`. The only path that
+gives the stepping function's results: a rollout batch steps open loop, so it cannot stop a trial at its
+outcome, detect contact onset within a tick or reset a push at a failure. `rollout_over_process` says
+what a batch would cost against it (> 1: the workers are faster even before those differences)."""
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
@@ -175,13 +180,14 @@ def bench_stages(
             "overhead": wall * workers / floor if floor else None,
             "steps": steps,
             "full_length_fraction": steps / full if full else None,
-            "path": "process" if wall <= batch else "rollout",
+            "rollout_over_process": batch / wall if wall else None,
+            "path": PATH,
         }
         out[name] = entry
         log(
             f"    {name:>8}: {len(requests)} trials, process {wall:.2f} s, rollout x{workers} full length {batch:.2f} s, "
             f"floor {floor:.2f} s, overhead {entry['overhead'] or float('nan'):.2f}, "
-            f"{100 * (entry['full_length_fraction'] or 0):.0f}% of full length -> {entry['path']}"
+            f"{100 * (entry['full_length_fraction'] or 0):.0f}% of full length; path {PATH}"
         )
     return out
 

@@ -52,7 +52,7 @@ def test_stage_floors_count_every_step_and_the_stage_bench_runs(bar_scene):
     assert out["retrials"]["requests"] == 4 and out["pushes"]["requests"] == 2
     for stage in ("retrials", "pushes"):
         entry = out[stage]
-        assert entry["engine_floor_s"] > 0 and entry["path"] in ("process", "rollout")
+        assert entry["engine_floor_s"] > 0 and entry["path"] == "process" and entry["rollout_over_process"] > 0
         assert 0 < entry["full_length_fraction"] <= 1.0
     assert out["pushes"]["push_floor_s"] > 0
 
