@@ -2,7 +2,8 @@
 geometry (CoACD part limit, hull vertex limit), and how far each setting's labels agree with the finest.
 
 The candidates are sampled once per object on its true mesh and validated under every setting, serially
-in this process (steps/s per worker: no scheduling noise). The finest setting is the default CoACD
+in this process; steps/s is the engine's (the trials' steps replayed by `mujoco.rollout`) in CPU seconds,
+which a machine shared with other work does not disturb much. The finest setting is the default CoACD
 decomposition with every hull vertex kept; a setting is acceptable when its labels (trial outcomes)
 agree with the finest on at least `AGREEMENT` of the candidates over all objects.
 """
@@ -10,12 +11,13 @@ agree with the finest on at least `AGREEMENT` of the candidates over all objects
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from graspstudio import assets
+from graspstudio.core.bench.runner import engine_floor_s
 from graspstudio.core.config import Config
-from graspstudio.core.geometry.decomposition import limit_hull_vertices
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, load_gripper
 from graspstudio.core.run.executors import SceneSpec, SerialExecutor
@@ -44,7 +46,6 @@ SETTINGS = (
     FINEST,
     GeometrySetting(16, 32),
     GeometrySetting(16, 16),
-    GeometrySetting(16, 8),
     GeometrySetting(8),
     GeometrySetting(4),
 )
@@ -66,23 +67,22 @@ def bench_geometry(
     parts: dict[str, dict[str, list[int]]] = {s.name: {} for s in settings}
     for name in objects:
         path = assets.object_path(name)
-        finest = prepare_object(path, config.object)
+        finest = prepare_object(path, dataclasses.replace(config.object, max_hull_vertices=0))
         sampler = dataclasses.replace(
             config.sampler, max_candidates=candidates, num_samples=max(config.sampler.num_samples, candidates)
         )
         cands = list(sample_candidates(finest, gripper.finger_geometry, sampler).candidates)
         for setting in settings:
-            object_config = dataclasses.replace(config.object, coacd_max_parts=setting.max_parts)
-            prepared = prepare_object(path, object_config)
-            prepared = dataclasses.replace(
-                prepared, parts=limit_hull_vertices(prepared.parts, setting.max_hull_vertices)
+            object_config = dataclasses.replace(
+                config.object, coacd_max_parts=setting.max_parts, max_hull_vertices=setting.max_hull_vertices
             )
+            prepared = prepare_object(path, object_config)
             scene = build_scene(prepared, gripper, config)
             spec = SceneSpec(object_path=str(path), gripper=DEFAULT_GRIPPER, config=config)
             results = sorted(SerialExecutor(scene).run(spec, cands), key=lambda r: r.candidate_id)
-            wall = sum(r.wall_time_s for r in results)
+            cpu_s = engine_floor_s(scene, cands, results, clock=time.thread_time)
             outcomes[setting.name][name] = [str(r.outcome) for r in results]
-            rates[setting.name][name] = sum(r.steps for r in results) / wall if wall else 0.0
+            rates[setting.name][name] = sum(r.steps for r in results) / cpu_s if cpu_s else 0.0
             parts[setting.name][name] = [len(v) for v, _ in prepared.parts]
     table = {}
     for setting in settings:

@@ -129,8 +129,15 @@ def trial_controls(scene: Scene, candidate: Candidate, steps: int) -> np.ndarray
     return controls
 
 
-def engine_floor_s(scene: Scene, candidates: Sequence[Candidate], results: Sequence[TrialResult]) -> float:
-    """Seconds `mujoco.rollout` (one thread, no Python per step) takes for the same trials' steps."""
+def engine_floor_s(
+    scene: Scene,
+    candidates: Sequence[Candidate],
+    results: Sequence[TrialResult],
+    *,
+    clock: Callable[[], float] = time.perf_counter,
+) -> float:
+    """Seconds `mujoco.rollout` (one thread, no Python per step) takes for the same trials' steps
+    (`clock=time.thread_time`: CPU seconds, what a machine shared with other work still measures)."""
     model, data = scene.model, scene.new_data()
     state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -144,9 +151,9 @@ def engine_floor_s(scene: Scene, candidates: Sequence[Candidate], results: Seque
         scene.place_object(data, candidate.gripper_T_object, closed=candidate.mode == "inner")
         mujoco.mj_getState(model, data, initial, state_spec)
         controls = trial_controls(scene, candidate, result.steps)
-        begin = time.perf_counter()
+        begin = clock()
         rollout.rollout(model, data, initial[None], controls[None], control_spec=control_spec, nstep=result.steps)
-        total += time.perf_counter() - begin
+        total += clock() - begin
     return total
 
 
@@ -240,6 +247,10 @@ def bench_pair(
                 pool_start.append(cold)
     scene = build_scene(prepared, hand, config)
     floor = statistics.median(engine_floor_s(scene, candidates, results) for _ in range(size.repeats))
+    floor_cpu = engine_floor_s(scene, candidates, results, clock=time.thread_time)
+    begin = time.thread_time()
+    list(SerialExecutor(scene).run(spec, candidates))
+    validate_cpu = time.thread_time() - begin
     rollout_2 = rollout_batch_s(scene, candidates[: min(len(candidates), 200)], threads=workers)
     from graspstudio.core.bench.stages import bench_stages  # it imports trial_controls from here
 
@@ -273,6 +284,7 @@ def bench_pair(
         "steps": int(sum(r.steps for r in results)),
         "engine_floor_s": floor,
         "overhead": {"1": wall_1 / floor, str(workers): wall_n * workers / floor},
+        "cpu_overhead": validate_cpu / floor_cpu if floor_cpu else None,
         "speedup": wall_1 / wall_n,
         "peak_rss_mb": {"1": rss[1], str(workers): rss[workers]},
         "rollout_batch_full_length_s": {

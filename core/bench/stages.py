@@ -57,9 +57,16 @@ def push_controls(scene: Scene, direction: int, steps: int) -> np.ndarray:
     return controls
 
 
-def request_floor_s(scene: Scene, requests: Sequence[TrialRequest], results: Sequence[TrialResult]) -> float:
+def request_floor_s(
+    scene: Scene,
+    requests: Sequence[TrialRequest],
+    results: Sequence[TrialResult],
+    *,
+    clock: Callable[[], float] = time.perf_counter,
+) -> float:
     """Seconds one rollout thread takes for these requests' steps (each under its perturbation; pushes
-    replayed as six pushes from the end of the hold sharing the push steps the trial took)."""
+    replayed as six pushes from the end of the hold sharing the push steps the trial took). With
+    `clock=time.thread_time`, CPU seconds."""
     data = scene.new_data()
     schedule = Schedule.from_scene(scene, disturb=True)
     hold_steps = schedule.hold_end * schedule.steps_per_tick
@@ -72,9 +79,9 @@ def request_floor_s(scene: Scene, requests: Sequence[TrialRequest], results: Seq
             initial = _initial_state(scene, data, request.candidate)
             trial_steps = min(result.steps, hold_steps)
             controls = trial_controls(scene, request.candidate, trial_steps)
-            begin = time.perf_counter()
+            begin = clock()
             states, _ = rollout.rollout(model, data, initial[None], controls[None], control_spec=_CONTROL)
-            total += time.perf_counter() - begin
+            total += clock() - begin
             push_steps = result.steps - trial_steps
             if push_steps <= 0:
                 continue
@@ -89,9 +96,9 @@ def request_floor_s(scene: Scene, requests: Sequence[TrialRequest], results: Seq
                 controls = push_controls(scene, direction, len(steps))
                 xfrc = model.nu + 6 * scene.object_body
                 controls[:, xfrc : xfrc + 3] = weight * (world_R_gripper @ _DISTURB_AXES[direction])
-                begin = time.perf_counter()
+                begin = clock()
                 rollout.rollout(model, data, held[None], controls[None], control_spec=_CONTROL)
-                total += time.perf_counter() - begin
+                total += clock() - begin
     return total
 
 
@@ -163,6 +170,12 @@ def bench_stages(
             walls.append(wall)
         wall = statistics.median(walls)
         floor = request_floor_s(scene, requests, stage_results)
+        # CPU seconds of the stepping function in this process against the floor's: the Python per tick,
+        # without the scheduling noise of a shared machine (wall × workers / floor has it all).
+        floor_cpu = request_floor_s(scene, requests, stage_results, clock=time.thread_time)
+        begin = time.thread_time()
+        list(SerialExecutor(scene).run_requests(spec, requests))
+        serial_cpu = time.thread_time() - begin
         plain_floor = 0.0
         if disturb:  # the pushes' own floor: the re-run's floor less that of the trial up to the hold
             plain_floor = request_floor_s(scene, [q for q, _ in nominal], [r for _, r in nominal])
@@ -178,6 +191,7 @@ def bench_stages(
             "engine_floor_s": floor,
             "push_floor_s": floor - plain_floor if disturb else None,
             "overhead": wall * workers / floor if floor else None,
+            "cpu_overhead": serial_cpu / floor_cpu if floor_cpu else None,
             "steps": steps,
             "full_length_fraction": steps / full if full else None,
             "rollout_over_process": batch / wall if wall else None,
@@ -186,7 +200,7 @@ def bench_stages(
         out[name] = entry
         log(
             f"    {name:>8}: {len(requests)} trials, process {wall:.2f} s, rollout x{workers} full length {batch:.2f} s, "
-            f"floor {floor:.2f} s, overhead {entry['overhead'] or float('nan'):.2f}, "
+            f"floor {floor:.2f} s, overhead {entry['overhead'] or float('nan'):.2f} (CPU {entry['cpu_overhead'] or float('nan'):.2f}), "
             f"{100 * (entry['full_length_fraction'] or 0):.0f}% of full length; path {PATH}"
         )
     return out

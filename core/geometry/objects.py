@@ -15,7 +15,7 @@ import trimesh
 
 from graspstudio.core.config import ObjectConfig
 from graspstudio.core.errors import ConfigError, ObjectError
-from graspstudio.core.geometry.decomposition import Part, decompose_with_report
+from graspstudio.core.geometry.decomposition import Part, decompose_with_report, limit_hull_vertices
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh, mass_properties, repair_mesh
 
 
@@ -66,6 +66,12 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
     except ObjectError as exc:
         raise ObjectError(exc.problem, path=path) from None
     report += lines
+    if config.max_hull_vertices:
+        limited = limit_hull_vertices(parts, config.max_hull_vertices)
+        changed = sum(len(a[0]) != len(b[0]) for a, b in zip(parts, limited, strict=True))
+        if changed:
+            report.append(f"collision: {changed} part hull(s) limited to {config.max_hull_vertices} vertices")
+        parts = limited
     return PreparedObject(
         name=path.stem,
         source_path=path.resolve(),
