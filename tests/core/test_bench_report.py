@@ -6,8 +6,8 @@ from graspstudio.core.bench.report import markdown
 from graspstudio.core.bench.runner import BenchSize, totals
 
 
-def test_report_lists_every_target():
-    pair = {
+def _pair():
+    return {
         "object": "bar",
         "gripper": "parallel_jaw",
         "candidates": 10,
@@ -24,6 +24,9 @@ def test_report_lists_every_target():
         "peak_rss_mb": {"1": 100.0, "2": 120.0},
         "rollout_batch_full_length_s": {"candidates": 10, "threads": 2, "wall_s": 1.0},
     }
+
+
+def _results(pair):
     results = {
         "machine": {
             "date": "d",
@@ -41,8 +44,48 @@ def test_report_lists_every_target():
         "scaling": {"object": "cylinder", "counts": [1, 10], "wall_s": [1.0, 10.0], "ratio": 10.0},
         "recording_s": 1.0,
     }
+    return results
+
+
+def test_report_lists_every_target():
+    results = _results(_pair())
     results["totals"] = totals(results)
     assert results["totals"]["met"]["speedup"] and not results["totals"]["met"]["time_per_validated_grasp_s"]
     text = markdown(results)
     for label in ("time per validated grasp", "overhead", "speed-up", "peak RSS", "recording"):
         assert label in text
+
+
+def test_report_has_the_whole_run_stage_certified_and_geometry_figures():
+    stage = {
+        "requests": 16, "process_wall_s": 2.0, "rollout_threads_wall_s": 2.5, "engine_floor_s": 3.8,
+        "push_floor_s": None, "overhead": 1.05, "cpu_overhead": 1.1, "steps": 100, "full_length_fraction": 0.9,
+        "rollout_over_process": 1.25, "path": "process",
+    }  # fmt: skip
+    pair = {**_pair(), "stages": {"retrials": stage, "pushes": {**stage, "process_wall_s": 2.5}}}
+    results = _results(pair)
+    results["whole_run"] = {
+        "objects": [
+            {"object": "bar", "validated": 5, "wall_s": {"1": 2.0, "2": 1.0}, "speedup": 2.0, "outside_stages_s": 0.1}
+        ],
+        "time_per_validated_grasp_s": 0.02,
+        "speedup": 1.9,
+    }
+    results["certified"] = {
+        "0.5": {"certified": 4, "retrials": 16, "wall_s": 0.3, "time_per_certified_grasp_s": 0.075,
+                "robustness_time_per_certified_grasp_s": 0.05},
+    }  # fmt: skip
+    setting = {"overall_agreement": 1.0, "mean_speed_vs_finest": 1.2}
+    results["geometry"] = {
+        "finest": "parts16_vall", "candidates_per_object": 10, "agreement_needed": 0.99,
+        "settings": {"parts16_vall": setting, "parts16_v32": setting}, "cheapest_acceptable": "parts16_v32",
+    }  # fmt: skip
+    results["totals"] = totals(results)
+    met, measured = results["totals"]["met"], results["totals"]["measured"]
+    assert met["run_speedup"] and met["run_time_per_validated_grasp_s"] and met["time_per_certified_grasp_0.5_s"]
+    assert met["retrials_overhead"] and not met["pushes_overhead"]
+    assert measured["retrials_rollout_over_process"] == 1.25
+    text = markdown(results)
+    for label in ("Whole `graspstudio run`", "against their floor", "Certified grasps", "Collision geometry"):
+        assert label in text
+    assert "parts16_v32" in text
