@@ -81,9 +81,10 @@ class ObjectConfig:
     coacd_max_parts: int = 16
     coacd_preprocess: str = "auto"
     """auto | on | off (CoACD's manifold preprocessing)."""
-    max_hull_vertices: int = 0
+    max_hull_vertices: int = 32
     """Each collision part keeps at most this many hull vertices (0 = all; see
-    decomposition.limit_hull_vertices): fewer make contacts cheaper. `graspstudio bench` measures the labels' agreement."""
+    decomposition.limit_hull_vertices): fewer make contacts cheaper. 32 is the cheapest limit whose labels agree
+    with all vertices on >= 99% of the bundled set's candidates (`graspstudio bench`, geometry section)."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 
