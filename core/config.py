@@ -100,6 +100,10 @@ class ObjectConfig(Checked):
     """Align the mesh to its principal axes before cutting (CoACD's pca): cuts follow an L-bracket's plates."""
     max_hull_distance_m: float = bounded(0.001, gt=0.0, le=0.1)
     """Preparation warns when a collision part reaches farther than this outside the mesh surface."""
+    max_hull_vertices: int = bounded(32, ge=0, le=100_000)
+    """Each collision part keeps at most this many hull vertices (0 = all; see
+    decomposition.limit_hull_vertices): fewer make contacts cheaper. 32 is the cheapest limit whose labels agree
+    with all vertices on >= 99% of the bundled set's candidates (`graspstudio bench`, geometry section)."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 
@@ -162,6 +166,13 @@ class RobustnessConfig(Checked):
     """Each re-trial's noise comes from (seed, candidate id, trial index): independent of workers and order."""
     min_robustness: float = bounded(0.0, ge=0.0, le=1.0, flag="--min-robustness")
     """Grasps whose robustness is below this are left out of grasps.xml (they stay in candidates.jsonl)."""
+    adaptive: bool = False
+    """`--robustness auto`: re-trials of a grasp stop once the Wilson interval of its robustness lies wholly
+    above or below `min_robustness`; `trials` is then the most re-trials a grasp gets (core/run/adaptive.py)."""
+    batch_trials: int = 4
+    """Adaptive: re-trials are run and judged in fixed batches of this many per grasp (scheduling-independent)."""
+    confidence: float = 0.95
+    """Adaptive: the confidence level of the Wilson score interval."""
 
 
 @dataclass(frozen=True)

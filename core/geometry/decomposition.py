@@ -229,3 +229,26 @@ def hull_distance_m(mesh: trimesh.Trimesh, parts: tuple[Part, ...], *, seed: int
     side = np.einsum("ij,ij->i", p[candidates] - closest, np.asarray(mesh.face_normals)[triangle])
     largest = float(np.max(np.where(side > 0, distance, 0.0), initial=0.0))
     return largest if largest > 1e-9 else 0.0  # rounding noise of points on the surface
+
+
+def limit_hull_vertices(parts: tuple[Part, ...], max_vertices: int) -> tuple[Part, ...]:
+    """Each part with more than `max_vertices` vertices replaced by the hull of `max_vertices` of them, spread
+    by farthest-point order from the vertex farthest from the part's centroid (deterministic). 0 = as is.
+
+    Fewer hull vertices make MuJoCo's convex collision (support-function searches) cheaper."""
+    if max_vertices <= 0:
+        return parts
+    if max_vertices < 4:
+        raise ConfigError(f"a hull needs at least 4 vertices, got a limit of {max_vertices}")
+    out = []
+    for vertices, faces in parts:
+        if len(vertices) <= max_vertices:
+            out.append((vertices, faces))
+            continue
+        chosen = [int(np.argmax(np.linalg.norm(vertices - vertices.mean(axis=0), axis=1)))]
+        distance = np.linalg.norm(vertices - vertices[chosen[0]], axis=1)
+        while len(chosen) < max_vertices:
+            chosen.append(int(np.argmax(distance)))
+            distance = np.minimum(distance, np.linalg.norm(vertices - vertices[chosen[-1]], axis=1))
+        out.append(_hull_part(trimesh.Trimesh(vertices[sorted(chosen)], np.zeros((0, 3), dtype=np.int32))))
+    return tuple(out)

@@ -16,7 +16,12 @@ import trimesh
 
 from graspstudio.core.config import ObjectConfig
 from graspstudio.core.errors import ConfigError, ObjectError
-from graspstudio.core.geometry.decomposition import Part, decompose_with_report, hull_distance_m
+from graspstudio.core.geometry.decomposition import (
+    Part,
+    decompose_with_report,
+    hull_distance_m,
+    limit_hull_vertices,
+)
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh, repair_mesh, weigh
 
 
@@ -72,6 +77,12 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
     except ObjectError as exc:
         raise ObjectError(exc.problem, path=path) from None
     report += lines
+    if config.max_hull_vertices:
+        limited = limit_hull_vertices(parts, config.max_hull_vertices)
+        changed = sum(len(a[0]) != len(b[0]) for a, b in zip(parts, limited, strict=True))
+        if changed:
+            report.append(f"collision: {changed} part hull(s) limited to {config.max_hull_vertices} vertices")
+        parts = limited
     begin = time.perf_counter()
     distance = hull_distance_m(mesh, parts)
     elapsed = time.perf_counter() - begin

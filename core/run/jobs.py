@@ -8,19 +8,21 @@ import json
 import math
 import time
 import tomllib
-from dataclasses import dataclass
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 from graspstudio.core.config import Config, config_from_dict
 from graspstudio.core.errors import ConfigError, GraspStudioError, InputError, one_line
 from graspstudio.core.evaluation.audit import audit_run
-from graspstudio.core.formats.candidates import read_candidates, write_candidates
+from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
 from graspstudio.core.formats.fileio import read_input_text, write_json
 from graspstudio.core.geometry.mesh import CAD_EXTENSIONS, MESH_EXTENSIONS, load_mesh
-from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.claim import (
+    RunLock,
     check_output_folder,
     claim_run_folder,
     clear_run_outputs,
@@ -45,35 +47,45 @@ class Job:
     mode: str = SamplingMode.OUTER
 
 
-def run_job(
-    job: Job,
-    *,
-    folder: RunFolder,
-    executor: Executor,
-    workers: int,
-    resume: bool = False,
-    overwrite: bool = False,
-    progress: ProgressCallback | None = None,
-    log: Log = print,
-    robustness_progress: ProgressCallback | None = None,
-    audit_sample: int | None = None,
-) -> RunReport:
-    """Prepare, sample (or, resuming, reload the sampled candidates), validate, write the run folder, audit
-    its labels (core/evaluation/audit.py; `audit_sample` re-trials, default `audit.run_sample`).
+@dataclass
+class StagedJob:
+    """A job prepared and sampled (or, resuming, its candidates reloaded and checked), ready to validate.
 
-    The folder is locked for the whole job; one that holds a run is refused unless `resume` (which
-    checks, before writing anything, that the folder is this job's run) or `overwrite`.
-    With `config.robustness.trials` > 0 the robustness stage follows validation (see core/robustness.py)."""
+    It holds its run folder's lock from staging to the end of validation (`validate_job` releases it)."""
+
+    job: Job
+    folder: RunFolder
+    lock: RunLock
+    prepared: PreparedObject
+    spec: SceneSpec
+    candidates: list[Candidate]
+    message: str
+    resuming: bool
+    stage_wall_s: dict[str, float]
+    sampler_stats: dict[str, int] | None = None
+    lines: list[str] = field(default_factory=list)
+    """What preparing and sampling had to say, logged when validation begins (a prefetched job's lines
+    would otherwise interleave with the current job's)."""
+
+
+def stage_job(job: Job, *, folder: RunFolder, resume: bool = False, overwrite: bool = False) -> StagedJob:
+    """Prepare the object, claim the run folder and sample its candidates (resuming: reload them and check
+    the folder is this job's run, before writing anything); writes candidates.json.
+
+    Touches nothing but this job's run folder, so it may run (in a thread) while another job validates."""
     stage_wall_s: dict[str, float] = {}
+    lines: list[str] = []
     gripper = load_gripper(job.gripper)
     check_output_folder(folder.path)
     begin = time.perf_counter()
     prepared = prepare_object(job.object_path, job.config.object)
     stage_wall_s["prepare"] = time.perf_counter() - begin
-    for line in prepared.report:
-        log(f"  {line}")
-    with claim_run_folder(folder.path, resume=resume, overwrite=overwrite):
+    lines += [f"  {line}" for line in prepared.report]
+    lock = claim_run_folder(folder.path, resume=resume, overwrite=overwrite)
+    try:
         resuming = resume and holds_run(folder.path)
+        message = ""
+        sampler_stats = None
         if resuming:
             if not folder.run_json.exists() or not folder.candidates_json.exists():
                 raise InputError(
@@ -89,48 +101,101 @@ def run_job(
                 config=job.config,
             )
             check_resume(folder, spec=spec, prepared=prepared, candidates=candidates)  # before any write
-            log(f"resuming {folder.path}: {len(candidates)} candidates from {folder.candidates_json.name}")
-            executor.start(spec, prepared=prepared)
-            message = ""
-            sampler_stats = None
+            lines.append(f"resuming {folder.path}: {len(candidates)} candidates from {folder.candidates_json.name}")
         else:
             clear_run_outputs(folder.path)  # claim_run_folder refused a run unless --overwrite
             spec = SceneSpec(
                 object_path=str(folder.keep_object(job.object_path)), gripper=job.gripper, config=job.config
             )
-            executor.start(spec, prepared=prepared)  # workers start and compile the scene while this process samples
             begin = time.perf_counter()
             sampled = sample_candidates(prepared, gripper.finger_geometry, job.config.sampler, mode=job.mode)
             stage_wall_s["sample"] = time.perf_counter() - begin
             candidates = list(sampled.candidates)
             message = sampled.message
             sampler_stats = dict(sampled.stats)
-            log(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
-            log(f"  {rules_line(sampler_stats)}")
+            lines.append(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
+            lines.append(f"  {rules_line(sampler_stats)}")
             if message:
-                log(message)
+                lines.append(message)
             write_candidates(folder.candidates_json, candidates)
+    except BaseException:
+        lock.release()
+        raise
+    return StagedJob(
+        job, folder, lock, prepared, spec, candidates, message, resuming, stage_wall_s, sampler_stats, lines
+    )
+
+
+def validate_job(
+    staged: StagedJob,
+    *,
+    executor: Executor,
+    workers: int,
+    progress: ProgressCallback | None = None,
+    log: Log = print,
+    robustness_progress: ProgressCallback | None = None,
+    audit_sample: int | None = None,
+) -> RunReport:
+    """Validate a staged job into its run folder (then the robustness stage, grasps.xml, summary.json) and
+    audit its labels (core/evaluation/audit.py; `audit_sample` re-trials, default `audit.run_sample`)."""
+    with staged.lock:
+        for line in staged.lines:
+            log(line)
         report = validate_into_folder(
-            spec=spec,
-            prepared=prepared,
-            candidates=candidates,
-            folder=folder,
+            spec=staged.spec,
+            prepared=staged.prepared,
+            candidates=staged.candidates,
+            folder=staged.folder,
             executor=executor,
-            stage_wall_s=stage_wall_s,
+            stage_wall_s=staged.stage_wall_s,
             progress=progress,
-            resume=resuming,
+            resume=staged.resuming,
             workers=workers,
-            note=message,
+            note=staged.message,
             robustness_progress=robustness_progress,
-            sampler_stats=sampler_stats,
+            sampler_stats=staged.sampler_stats,
         )
         if report.results:
             # A plain run re-runs at most 10 % of its candidates (20 % more trials at most): runs stay fast.
             sample = audit_sample
             if sample is None:
-                sample = min(job.config.audit.run_sample, math.ceil(0.1 * len(report.results)))
-            report.summary["audit"] = audit_run(folder, executor=executor, sample=sample, prepared=prepared)
+                sample = min(staged.job.config.audit.run_sample, math.ceil(0.1 * len(report.results)))
+            report.summary["audit"] = audit_run(
+                staged.folder, executor=executor, sample=sample, prepared=staged.prepared
+            )
         return report
+
+
+def run_job(
+    job: Job,
+    *,
+    folder: RunFolder,
+    executor: Executor,
+    workers: int,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: ProgressCallback | None = None,
+    log: Log = print,
+    robustness_progress: ProgressCallback | None = None,
+    audit_sample: int | None = None,
+) -> RunReport:
+    """Prepare, sample (or, resuming, reload the sampled candidates), validate, write the run folder, audit.
+
+    The folder is locked for the whole job; one that holds a run is refused unless `resume` (which
+    checks, before writing anything, that the folder is this job's run) or `overwrite`. The workers
+    compile the scene (from this process's prepared object) while the candidates are written.
+    With `config.robustness.trials` > 0 the robustness stage follows validation (see core/run/robustness.py)."""
+    staged = stage_job(job, folder=folder, resume=resume, overwrite=overwrite)
+    executor.start(staged.spec, prepared=staged.prepared)
+    return validate_job(
+        staged,
+        executor=executor,
+        workers=workers,
+        progress=progress,
+        log=log,
+        robustness_progress=robustness_progress,
+        audit_sample=audit_sample,
+    )
 
 
 def jobs_from_source(source: Path, *, grippers: list[str], config: Config, mode: str = SamplingMode.OUTER) -> list[Job]:
@@ -239,32 +304,49 @@ def run_batch(
     keep_going: bool = False,
     log: Log = print,
     progress_for: Callable[[Job], ProgressCallback | None] = lambda job: None,
+    prefetch: bool | None = None,
 ) -> dict[str, Any]:
     """Run every job into `root/<object>__<gripper>/`; with `resume`, finished folders are skipped and
     interrupted ones continued. Every job is checked first (`check_jobs`). With `keep_going`, a job
     that fails at run time is listed under `failures` with its reason and the rest run. Writes and
-    returns the combined `root/summary.json` (also when a job failed)."""
+    returns the combined `root/summary.json` (also when a job failed).
+
+    With `prefetch` (default: when `workers` > 1, so one worker stays one core) the next object is prepared
+    and sampled in a thread of this process, which otherwise only writes results, while the current one
+    validates: the workers do not wait between objects. Each job's results are those of running it alone:
+    staging touches only its own run folder."""
     check_jobs(jobs, root=root, resume=resume, overwrite=overwrite)
+    prefetch = workers > 1 if prefetch is None else prefetch
+    begin = time.perf_counter()
+    folders = [job_folder(job, root) for job in jobs]
+    todo = [i for i, folder in enumerate(folders) if not (resume and is_complete(folder))]
     runs: list[dict[str, Any]] = []
     failures: list[dict[str, Any]] = []
+    staged: dict[int, Future[StagedJob]] = {}
+    stager = ThreadPoolExecutor(max_workers=1, thread_name_prefix="graspstudio-stage")
+
+    def stage(index: int) -> Future[StagedJob]:
+        if index not in staged:
+            staged[index] = stager.submit(
+                stage_job, jobs[index], folder=folders[index], resume=resume, overwrite=overwrite
+            )
+        return staged[index]
+
     try:
-        for index, job in enumerate(jobs):
-            folder = job_folder(job, root)
+        for index, (job, folder) in enumerate(zip(jobs, folders, strict=True)):
             log(f"[{index + 1}/{len(jobs)}] {Path(job.object_path).name} with {job.gripper} -> {folder.path}")
-            if resume and is_complete(folder):
+            if index not in todo:
                 log("  already complete")
                 runs.append({"folder": str(folder.path), **json.loads(folder.summary_json.read_text())})
                 continue
             try:
-                summary = run_job(
-                    job,
-                    folder=folder,
-                    executor=executor,
-                    workers=workers,
-                    resume=resume,
-                    overwrite=overwrite,
-                    progress=progress_for(job),
-                    log=log,
+                current = stage(index).result()
+                following = [i for i in todo if i > index]
+                if prefetch and following:
+                    stage(following[0])  # staged while this one validates
+                executor.start(current.spec, prepared=current.prepared)
+                summary = validate_job(
+                    current, executor=executor, workers=workers, progress=progress_for(job), log=log
                 ).summary
             except (GraspStudioError, OSError) as exc:
                 failure = {
@@ -278,13 +360,21 @@ def run_batch(
                     raise
                 log(f"  failed: {failure['error']}")
                 continue
+            finally:
+                staged.pop(index, None)
             runs.append({"folder": str(folder.path), **summary})
     finally:
-        _write_combined(root, runs, failures, planned=len(jobs))
-    return _combined(runs, failures, planned=len(jobs))
+        stager.shutdown(wait=True)
+        for future in staged.values():  # a prefetched job that will not run now: let its folder go
+            if future.exception() is None:
+                future.result().lock.release()
+        _write_combined(root, runs, failures, planned=len(jobs), wall_s=time.perf_counter() - begin)
+    return _combined(runs, failures, planned=len(jobs), wall_s=time.perf_counter() - begin)
 
 
-def _combined(runs: list[dict[str, Any]], failures: list[dict[str, Any]], *, planned: int) -> dict[str, Any]:
+def _combined(
+    runs: list[dict[str, Any]], failures: list[dict[str, Any]], *, planned: int, wall_s: float
+) -> dict[str, Any]:
     total = {
         "runs": len(runs),
         "planned": planned,
@@ -295,11 +385,15 @@ def _combined(runs: list[dict[str, Any]], failures: list[dict[str, Any]], *, pla
     }
     busy = sum(r["stage_wall_s"].get("sample", 0.0) + r["stage_wall_s"].get("validate", 0.0) for r in runs)
     total["time_per_validated_grasp_s"] = busy / total["validated"] if total["validated"] else None
+    total["wall_s"] = wall_s  # the whole batch, staging overlapped with validation
+    total["wall_per_validated_grasp_s"] = wall_s / total["validated"] if total["validated"] else None
     return {"total": total, "runs": runs, "failures": failures}
 
 
-def _write_combined(root: Path, runs: list[dict[str, Any]], failures: list[dict[str, Any]], *, planned: int) -> None:
+def _write_combined(
+    root: Path, runs: list[dict[str, Any]], failures: list[dict[str, Any]], *, planned: int, wall_s: float
+) -> None:
     if not runs and not failures:
         return
     root.mkdir(parents=True, exist_ok=True)
-    write_json(root / "summary.json", _combined(runs, failures, planned=planned))
+    write_json(root / "summary.json", _combined(runs, failures, planned=planned, wall_s=wall_s))
