@@ -105,14 +105,24 @@ class Studio:
         context, selection = self.context, self.selection
         self.tabs = server.gui.add_tab_group()
         with self.tabs.add_tab("Candidates", icon=viser.Icon.LIST):
+            # The selection's details first; where candidates come from below (collapsed).
+            self.candidates = CandidatesPanel(
+                context, selection, back=self._back_to_candidates, reset_view=lambda: self.frame_camera(clients=True)
+            )
             self.sources = SourcesPanel(context, on_candidates=self._show_candidates, open_session=self.set_session)
-            self.candidates = CandidatesPanel(context, selection)
-        with self.tabs.add_tab("Playback", icon=viser.Icon.PLAYER_PLAY):
+        with self.tabs.add_tab("Play", icon=viser.Icon.PLAYER_PLAY):
             self.playback = PlaybackPanel(context, selection, show_static=self.set_static_visible)
-        with self.tabs.add_tab("Authoring", icon=viser.Icon.HAND_GRAB):
-            self.authoring = AuthoringPanel(context, play=self.play)
+        with self.tabs.add_tab("Author", icon=viser.Icon.HAND_GRAB):
+            self.authoring = AuthoringPanel(
+                context,
+                play=self.play,
+                selection=selection,
+                on_ghost_shown=self.candidates.set_authoring,
+                on_ground_truth=self.candidates.set_ground_truth,
+            )
         with self.tabs.add_tab("Record", icon=viser.Icon.VIDEO):
             self.recording = RecordingPanel(context, target=self.trial_to_record)
+        selection.subscribe(lambda _: self.recording.refresh())
         self._route_object_clicks()
         self.frame_camera()
 
@@ -127,13 +137,18 @@ class Studio:
         return self.playback.load(candidate, autoplay=True)
 
     def trial_to_record(self) -> Candidate | None:
-        """What the recording panel records: the trial loaded in playback, else the selected candidate."""
-        return self.playback.candidate or self.selection.candidate
+        """What the recording panel records: the selected candidate (it follows the selection), else
+        the trial loaded in playback (an authored grasp under test)."""
+        return self.selection.candidate or self.playback.candidate
+
+    def _back_to_candidates(self) -> None:
+        """The candidates panel's "Back to candidates": unload the played trial."""
+        self.playback.unload()
 
     def _route_object_clicks(self) -> None:
-        """Clicks on the object mesh go to the authoring panel (snap to surface)."""
+        """Clicks (and, in snap mode, drags) on the object mesh go to the authoring panel."""
         if self.object_handle is not None:
-            self.object_handle.on_click(self.authoring.on_object_click)
+            self.authoring.attach_object(self.object_handle)
 
     # ------------------------------------------------------------------ server
 
@@ -245,11 +260,13 @@ class Studio:
         self.frame_camera(clients=True)
 
     def set_static_visible(self, visible: bool) -> None:
-        """Show or hide what inspection and authoring draw (hidden while a trial plays)."""
+        """A trial is loaded (False) or unloaded (True): the static object and the ghost give way to the
+        simulated ones, the markers are dimmed (not hidden) under a "trial loaded" banner."""
         if self.object_handle is not None:
             self.object_handle.visible = visible
-        self.candidates.set_visible(visible)
+        self.candidates.set_trial(None if visible else self.playback.candidate)
         self.authoring.set_visible(visible)
+        self.recording.refresh()
 
 
 def _nice_cell(size: float) -> float:

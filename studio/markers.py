@@ -12,6 +12,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.geometry.similarity import GraspPoses
 from graspstudio.core.render.visual import object_T_gripper_arrays
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.vocabulary import MODES, OUTCOMES, Mode, Outcome
@@ -38,8 +39,12 @@ assert set(COLOURS) == set(CATEGORIES), "every outcome needs a marker colour"
 _CODE = {name: code for code, name in enumerate(CATEGORIES)}
 _PALETTE = np.array([COLOURS[name] for name in CATEGORIES], dtype=np.uint8)
 MODE_FILTERS: tuple[str, ...] = ("all", *MODES)
-COLOUR_BY = ("outcome", "robustness")
-"""Marker colouring: by outcome, or by robustness (red 0 → green 1; grey where not measured)."""
+COLOUR_BY = ("outcome", "robustness", "similarity")
+"""Marker colouring: by outcome, by robustness or by similarity S to the ground truth (red 0 → green 1;
+grey where not measured or when there is no ground truth)."""
+SELECTED_COLOUR = (0, 225, 255)
+"""The selection highlight: a cyan that no outcome uses (nor the object's light blue, nor the ghost)."""
+assert SELECTED_COLOUR not in COLOURS.values()
 _ROBUST_LOW, _ROBUST_HIGH = np.array(COLOURS[Outcome.FALL], dtype=float), np.array(COLOURS[Outcome.GOOD], dtype=float)
 
 
@@ -90,6 +95,8 @@ class CandidateSet:
     """Score of each validated candidate (NaN when not validated)."""
     robustness: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Robustness (fraction of perturbed re-trials that held) of each grasp (NaN when not measured)."""
+    similarity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Best similarity S of each candidate to the ground truth (NaN when there is none)."""
     row_of_id: dict[int, int] = field(default_factory=dict)
 
     @staticmethod
@@ -110,6 +117,7 @@ class CandidateSet:
             codes=np.zeros(n, dtype=np.int8),
             scores=np.full(n, np.nan),
             robustness=np.full(n, np.nan),
+            similarity=np.full(n, np.nan),
             row_of_id={c.id: row for row, c in enumerate(candidates)},
         )
         for result in results:
@@ -157,15 +165,22 @@ class CandidateSet:
         return np.flatnonzero(self.mask(flt))
 
     def colours(self, rows: np.ndarray | None = None, *, by: str = "outcome") -> np.ndarray:
-        """(k, 3) uint8 colours of `rows` (default: all), by outcome or by robustness."""
-        if by == "robustness":
-            values = self.robustness if rows is None else self.robustness[rows]
+        """(k, 3) uint8 colours of `rows` (default: all), by outcome, robustness or similarity."""
+        if by in ("robustness", "similarity"):
+            values = getattr(self, by)
+            values = values if rows is None else values[rows]
             known = np.isfinite(values)
             t = np.clip(np.nan_to_num(values), 0.0, 1.0)[:, None]
             blend = (_ROBUST_LOW + t * (_ROBUST_HIGH - _ROBUST_LOW)).astype(np.uint8)
             return np.where(known[:, None], blend, _PALETTE[category_code(NOT_VALIDATED)])
         codes = self.codes if rows is None else self.codes[rows]
         return _PALETTE[codes]
+
+    def grasp_poses(self, rows: np.ndarray | None = None) -> GraspPoses:
+        """The candidates (of `rows`, default all) as core's similarity input (object_T_gripper)."""
+        rows = np.arange(len(self)) if rows is None else np.asarray(rows, dtype=np.int64)
+        ids = np.array([self.candidates[r].id for r in rows], dtype=int)
+        return GraspPoses(self.positions[rows], self.wxyzs[rows], ids)
 
     def counts(self, rows: np.ndarray | None = None) -> dict[str, int]:
         """Number of candidates per category (of `rows`, default all)."""

@@ -176,15 +176,19 @@ def isaac_grasp_document(
     }
 
 
-def write_isaac_grasp(
-    path: str | Path, grasps: Sequence[Grasp], *, object_frame: str, pregrasp_opening_m: float | None = None
-) -> None:
-    """Write grasps as an isaac_grasp YAML file, atomically (floats written exactly)."""
+def isaac_grasp_text(grasps: Sequence[Grasp], *, object_frame: str, pregrasp_opening_m: float | None = None) -> str:
+    """The isaac_grasp YAML text for grasps, header included (what `write_isaac_grasp` writes)."""
     document = isaac_grasp_document(grasps, object_frame=object_frame, pregrasp_opening_m=pregrasp_opening_m)
     header = (
         "# isaac_grasp v1.0 written by graspstudio: position/orientation = pose of g_ref (TCP between the closed\n"
         "# fingertips; +z approach, +x closing axis) in the object frame (metres, the mesh's own CAD frame);\n"
         f"# confidence = trial score; cspace {OPENING_JOINT} = distance between the finger pads (m).\n"
     )
-    text = header + yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=120)
-    atomic_write_text(path, text)
+    return header + yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=120)
+
+
+def write_isaac_grasp(
+    path: str | Path, grasps: Sequence[Grasp], *, object_frame: str, pregrasp_opening_m: float | None = None
+) -> None:
+    """Write grasps as an isaac_grasp YAML file, atomically (floats written exactly)."""
+    atomic_write_text(path, isaac_grasp_text(grasps, object_frame=object_frame, pregrasp_opening_m=pregrasp_opening_m))

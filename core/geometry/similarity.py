@@ -132,6 +132,26 @@ def similarity_matrix(a: GraspPoses, b: GraspPoses, *, symmetric: bool = True) -
     return POSITION_WEIGHT * (1.0 - np.minimum(d, DISTANCE_CAP_M) / DISTANCE_CAP_M) + ORIENTATION_WEIGHT * rot
 
 
+def best_similarity(truth: GraspPoses, system: GraspPoses, *, symmetric: bool = True) -> np.ndarray:
+    """(len(system),) the best S of each system grasp against the ground truth (zeros when it is empty)."""
+    if len(truth) == 0:
+        return np.zeros(len(system))
+    return similarity_matrix(truth, system, symmetric=symmetric).max(axis=0)
+
+
+def most_similar(grasps: GraspPoses, index: int, count: int, *, symmetric: bool = True) -> np.ndarray:
+    """Indices of the `count` grasps most similar (S) to grasp `index`, itself excluded, best first."""
+    if not 0 <= index < len(grasps):
+        raise IndexError(f"no grasp {index} (there are {len(grasps)})")
+    s = similarity(grasps.positions[index], grasps.quats[index], grasps.positions, grasps.quats, symmetric=symmetric)
+    s[index] = -np.inf
+    count = max(0, min(int(count), len(grasps) - 1))
+    if count == 0:
+        return np.zeros(0, dtype=np.int64)
+    top = np.argpartition(-s, count - 1)[:count]
+    return top[np.argsort(-s[top], kind="stable")].astype(np.int64)
+
+
 def orientation_distance_rad(a: GraspPoses, b: GraspPoses, *, symmetric: bool = True) -> np.ndarray:
     """(len(a), len(b)) angles between orientations (rad), the smaller of b and its twin when symmetric."""
     dot = np.abs(a.quats @ b.quats.T)

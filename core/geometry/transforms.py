@@ -57,6 +57,16 @@ def quat_from_axis_angle(axis: ArrayLike, angle_rad: float | ArrayLike) -> np.nd
     return Rotation.from_rotvec(axis * np.asarray(angle_rad, dtype=float)[..., None]).as_quat(scalar_first=True)
 
 
+def quat_from_rpy_deg(rpy_deg: ArrayLike) -> np.ndarray:
+    """wxyz quaternion of roll, pitch, yaw in degrees: R = Rz(yaw) · Ry(pitch) · Rx(roll) (fixed axes x, y, z)."""
+    return Rotation.from_euler("xyz", np.asarray(rpy_deg, dtype=float), degrees=True).as_quat(scalar_first=True)
+
+
+def quat_to_rpy_deg(quat: ArrayLike) -> np.ndarray:
+    """Roll, pitch, yaw in degrees of a wxyz quaternion (the inverse of `quat_from_rpy_deg`)."""
+    return _rotation(quat).as_euler("xyz", degrees=True)
+
+
 def quat_angle(q1: ArrayLike, q2: ArrayLike) -> np.ndarray:
     """Angle in rad between two orientations: 2·acos(|⟨q1, q2⟩|)."""
     # The closed form on purpose: the trial's scores are defined with it (see the module docstring).

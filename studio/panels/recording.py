@@ -1,8 +1,8 @@
 """Recording panel: render a trial to MP4 with core's recorder (mujoco.Renderer, headless), keep it in
 the run folder's recordings/ and offer it as a download in the browser.
 
-Which trial is the app's call (`target`): the one loaded in the playback panel, else the selected
-candidate."""
+Which trial is the app's call (`target`): the selected candidate, else the trial loaded in playback;
+the button names it and follows the selection (the app calls `refresh` when either changes)."""
 
 from __future__ import annotations
 
@@ -17,8 +17,10 @@ from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.render.options import RecordOptions
 from graspstudio.core.render.recording import Recording, record_trial
 from graspstudio.studio.context import StudioContext
+from graspstudio.studio.groundtruth import MANUAL
 
 RECORDINGS = "recordings"
+NOTHING_TO_RECORD = "Record (select a candidate first)"
 
 
 class RecordingPanel:
@@ -35,12 +37,28 @@ class RecordingPanel:
         self.side_view = gui.add_checkbox("Side view", False)
         self.contacts = gui.add_checkbox("Contacts and forces", True)
         self.button = gui.add_button(
-            "Record selected trial (MP4)",
+            NOTHING_TO_RECORD,
             icon=viser.Icon.VIDEO,
             hint="renders headless with mujoco.Renderer, then offers the MP4 as a download",
         )
         self.button.on_click(lambda event: self.record_async(client=event.client))
         self.status = gui.add_markdown("")
+        self.refresh()
+
+    def refresh(self) -> None:
+        """Name the trial the button will record (it follows the selection)."""
+        candidate = self.target()
+        if candidate is None:
+            label = NOTHING_TO_RECORD
+        elif candidate.source == MANUAL:
+            label = "Record the authored grasp (MP4)"
+        else:
+            label = f"Record candidate {candidate.id} (MP4)"
+        if self.button.label != label:  # only changes are sent
+            self.button.label = label
+        disabled = self.recording or candidate is None
+        if self.button.disabled != disabled:
+            self.button.disabled = disabled
 
     @property
     def folder(self) -> Path:
@@ -87,7 +105,7 @@ class RecordingPanel:
                 self.context.error(exc, client=client, title="Recording failed")
             finally:
                 self.recording = False
-                self.button.disabled = False
+                self.refresh()
 
         self.thread = self.context.run_in_thread(work, name="studio-record")
         return self.thread

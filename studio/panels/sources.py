@@ -26,6 +26,21 @@ from graspstudio.studio.paths import inside, sanitize_file_name
 from graspstudio.studio.session import Session, find_run_folders
 
 NO_RUN_FOLDERS = "(none)"
+SETTINGS_SECTIONS = ("sampler", "trial", "score", "physics", "robustness")
+"""The config sections the Run settings folder lists (the sampler and the trial protocol)."""
+
+
+def run_settings_text(session: Session) -> str:
+    """The session's gripper and its run's sampler and protocol settings, as markdown lines."""
+    config = session.spec.config
+    lines = [f"- gripper: **{session.gripper.name}** ({session.spec.gripper})"]
+    for section in SETTINGS_SECTIONS:
+        values = getattr(config, section, None)
+        if values is None or not dataclasses.is_dataclass(values):
+            continue
+        fields = ", ".join(f"{f.name} {getattr(values, f.name)}" for f in dataclasses.fields(values))
+        lines.append(f"- **{section}**: {fields}")
+    return "\n".join(lines)
 
 
 class SourcesPanel:
@@ -45,6 +60,8 @@ class SourcesPanel:
         self.generate_message = ""
         gui = context.server.gui
         self.info = gui.add_markdown("")
+        with gui.add_folder("Run settings", expand_by_default=False):
+            self.settings = gui.add_markdown("")
         with gui.add_folder("Generate", expand_by_default=False):
             sampler = context.session.spec.config.sampler
             self.mode = gui.add_dropdown("Mode", SAMPLING_MODES, initial_value=SamplingMode.OUTER)
@@ -83,6 +100,7 @@ class SourcesPanel:
             f"**{session.prepared.name}** ({session.prepared.source_path.name}, {session.prepared.units}) · "
             f"gripper **{session.gripper.name}**  \nrun folder `{session.folder.path}`"
         )
+        self.settings.content = run_settings_text(session)
 
     def _run_folder_options(self) -> tuple[str, ...]:
         names = tuple(p.name for p in find_run_folders(self.context.out_root))

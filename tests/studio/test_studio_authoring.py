@@ -82,7 +82,7 @@ def test_gizmo_updates_from_the_browser_run_the_check(studio):
     panel.gizmo.position = (0.0, 0.0, 0.05)
     panel._on_gizmo(None)
     assert panel.updates == count + 1 and panel.pose.pos[2] == pytest.approx(0.05)
-    assert "50.0" in panel.pose_text.content
+    assert panel.position_mm.value[2] == pytest.approx(50.0)  # the numeric fields follow the gizmo
 
 
 def test_test_in_simulation_then_add_with_its_score(studio):

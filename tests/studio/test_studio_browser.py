@@ -145,7 +145,7 @@ def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
     tab.page.mouse.click(*point)
     wait_for(lambda: panel.selected_row == row, timeout=10)
     tab.page.get_by_text(f"Candidate {panel.set.candidates[row].id}").first.wait_for(timeout=10_000)
-    tab.tab("Playback")
+    tab.tab("Play")
     tab.button("Play").click()
     wait_for(lambda: studio.playback.player is not None and studio.playback.player.playing, timeout=10)
     begin = tab.now_ms()
@@ -165,7 +165,7 @@ def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
 
 def test_dragging_the_gizmo_changes_the_authored_pose(tab, studio):
     panel = studio.authoring
-    tab.tab("Authoring")
+    tab.tab("Author")
     tab.page.locator("label", has_text="Show ghost gripper").click()
     wait_for(lambda: panel.gizmo.visible, timeout=10)
     time.sleep(1.0)
@@ -192,7 +192,7 @@ def test_dragging_the_gizmo_changes_the_authored_pose(tab, studio):
 
 def test_add_to_ground_truth_then_save_writes_grasps_xml(tab, studio):
     panel = studio.authoring
-    tab.tab("Authoring")
+    tab.tab("Author")
     authored = panel.pose
     tab.button("Add to ground truth").click()
     wait_for(lambda: len(panel.ground_truth) == 1, timeout=10)

@@ -29,11 +29,15 @@ def test_record_the_selected_trial_and_download_it(tmp_path):
     studio = make_studio(tmp_path)
     try:
         panel = studio.recording
-        assert not panel.button.disabled
+        assert panel.button.disabled  # nothing selected: nothing to record
         studio.candidates.set_candidates(small_candidates())
         client = FakeClient()
         assert panel.record_async(client=client) is None  # nothing selected yet
         assert client.notifications and client.notifications[-1][0] == "Nothing to record"
+        studio.candidates.select_id(0)
+        assert panel.button.label == "Record candidate 0 (MP4)" and not panel.button.disabled  # follows the selection
+        studio.candidates.select_id(3)
+        assert panel.button.label == "Record candidate 3 (MP4)"
         studio.candidates.select_id(0)
         panel.record_async(client=client).join(timeout=120)
         path = panel.last_path
