@@ -7,6 +7,10 @@
   message) and re-filtered, in server time.
 - `bench_browser`: the same trial played with a real browser attached (Playwright driving Debian's
   chromium, software WebGL): update batches per second the page receives, frames per second it draws.
+- `bench_marker_click`: with 10,000 candidates loaded, the server time from a marker click (the
+  callback viser runs) until its details, the id field, the slider and the highlight are set.
+- `bench_marker_fps`: 2,000 markers drawn in chromium (software WebGL) while the camera turns about
+  the object: frames per second the page draws.
 
 Each starts a studio on a free 127.0.0.1 port and stops it. These are the rates; the tests check only
 behaviour (updates arrive, the played trial ends with the batch's result).
@@ -19,6 +23,7 @@ import shutil
 import socket
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -154,6 +159,117 @@ def bench_markers(count: int = 10_000, *, seed: int = 0) -> dict[str, Any]:
             studio.stop()
 
 
+def _random_candidates(count: int, *, seed: int = 0, spread_m: float = 0.03) -> list[Candidate]:
+    rng = np.random.default_rng(seed)
+    positions = rng.normal(scale=spread_m, size=(count, 3))
+    quats = rng.normal(size=(count, 4))
+    return [
+        Candidate(
+            id=i,
+            mode=Mode.OUTER if i % 4 else Mode.INNER,
+            gripper_T_object=Pose.from_arrays(p, q),
+            opening_m=float(0.01 + 0.06 * (i % 7) / 6),
+        )
+        for i, (p, q) in enumerate(zip(positions, quats, strict=True))
+    ]
+
+
+@dataclass
+class _Click:
+    """What viser hands a marker's click callback (the fields the panel reads)."""
+
+    instance_index: int
+    client: Any = None
+
+
+def bench_marker_click(count: int = 10_000, *, clicks: int = 50, seed: int = 0) -> dict[str, Any]:
+    """Load `count` candidates, then click `clicks` random markers (the panel's click callback, as
+    viser calls it): median and worst server time until the details are set, in the default view and
+    with "selected + nearest" (which redraws the neighbours on every click)."""
+    from graspstudio.studio.panels.candidates import SHOW_ALL, SHOW_NEAREST
+
+    candidates = _random_candidates(count, seed=seed)
+    rng = np.random.default_rng(seed + 1)
+    with tempfile.TemporaryDirectory() as tmp:
+        studio = _studio(Path(tmp))
+        try:
+            panel = studio.candidates
+            panel.set_candidates(candidates)
+            out: dict[str, Any] = {"candidates": count, "clicks": clicks}
+            for label, mode in (("all", SHOW_ALL), ("nearest", SHOW_NEAREST)):
+                panel.show_mode.value = SHOW_ALL
+                panel.select_row(0)
+                panel.show_mode.value = mode
+                times = []
+                for instance in rng.integers(0, count, size=clicks):
+                    instance = int(instance) % max(1, len(panel.drawn))
+                    begin = time.perf_counter()
+                    panel._on_marker_click(_Click(instance_index=instance))
+                    times.append(time.perf_counter() - begin)
+                    assert panel.details.content.startswith(
+                        f"**Candidate {panel.set.candidates[panel.selected_row].id}**"
+                    )
+                out[f"{label}_median_ms"] = 1e3 * float(np.median(times))
+                out[f"{label}_max_ms"] = 1e3 * float(np.max(times))
+            return out
+        finally:
+            studio.stop()
+
+
+def bench_marker_fps(
+    count: int = 2_000, *, opacity: float | None = None, seconds: float = 6.0, timeout_s: float = 90.0
+) -> dict[str, Any]:
+    """`count` markers around the bundled object in one chromium tab (software WebGL), the camera turned
+    about the object from the server ~30 times a second: frames per second the page drew (at the
+    studio's default marker opacity, or `opacity`)."""
+    problem = browser_problem()
+    if problem is not None:
+        return {"skipped": problem}
+    from playwright.sync_api import sync_playwright  # lazy: Playwright is in the test extra only
+
+    executable = CHROMIUM if Path(CHROMIUM).exists() else shutil.which("chromium")
+    candidates = _random_candidates(count, spread_m=0.02)
+    with tempfile.TemporaryDirectory() as tmp, sync_playwright() as playwright:
+        studio = _studio(Path(tmp))
+        browser = playwright.chromium.launch(executable_path=executable, args=list(CHROMIUM_ARGS))
+        try:
+            if opacity is not None:
+                studio.candidates.opacity.value = opacity
+            studio.candidates.set_candidates(candidates)
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.add_init_script(PAGE_COUNTERS)
+            page.goto(studio.url)
+            page.locator("canvas").first.wait_for(timeout=timeout_s * 1000)
+            deadline = time.monotonic() + timeout_s
+            while not studio.server.get_clients() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            page.get_by_text(f"{count} candidates").first.wait_for(timeout=timeout_s * 1000)
+            time.sleep(2.0)  # the markers reach the GPU
+            client = next(iter(studio.server.get_clients().values()))
+            centre = np.asarray(client.camera.look_at, dtype=float)
+            offset = np.asarray(client.camera.position, dtype=float) - centre
+            begin_ms = page.evaluate("performance.now()")
+            begin = time.monotonic()
+            while time.monotonic() - begin < seconds:
+                angle = 2.0 * np.pi * (time.monotonic() - begin) / seconds
+                c, s = np.cos(angle), np.sin(angle)
+                turned = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]])
+                client.camera.position = tuple(centre + turned)
+                time.sleep(1.0 / 30.0)
+            end_ms = page.evaluate("performance.now()")
+            frames = page.evaluate(
+                "([a, b]) => window.__frames.filter(t => t >= a && t <= b).length", [begin_ms, end_ms]
+            )
+            return {
+                "markers": count,
+                "seconds": (end_ms - begin_ms) / 1e3,
+                "frames_per_s": frames / ((end_ms - begin_ms) / 1e3),
+            }
+        finally:
+            browser.close()
+            studio.stop()
+
+
 def browser_problem() -> str | None:
     """Why `bench_browser` cannot run here (Playwright or chromium missing), or None."""
     try:
@@ -220,6 +336,9 @@ def run_benchmarks(quick: bool = False) -> dict[str, Any]:
         "playback": bench_playback(repeats=1 if quick else 3),
         "markers": bench_markers(),
         "browser": bench_browser(),
+        "marker_click": bench_marker_click(),
+        "marker_fps": bench_marker_fps(),
+        "marker_fps_opaque": bench_marker_fps(opacity=1.0),
     }
 
 

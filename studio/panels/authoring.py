@@ -465,13 +465,15 @@ class AuthoringPanel:
         return text
 
     def _tested_score(self) -> float | None:
-        """The score of the last test, if it was made at the current pose and has finished."""
+        """The score of the last test, if it was made at the current pose, opening and mode and has finished."""
         if self.last_test is None:
             return None
         pose, player = self.last_test
-        result = player.result
+        result, tested = player.result, player.candidate
         if result is None or not np.allclose(pose.matrix, self.pose.matrix, atol=1e-9):
             return None
+        if tested.mode != self.mode.value or tested.opening_m != self.opening_m:
+            return None  # tested at this pose, but not with this opening and mode
         return float(result.score)
 
     def add_current(self) -> int:

@@ -125,3 +125,27 @@ def test_centering_of_a_grasp_closing_along_the_object_z_axis():
     g = GraspPoses([[0.003, 0.004, 0.05]], [quat])
     assert np.allclose(g.closing_axes[0], Z)
     assert closing_line_distance(g, np.zeros(3))[0] == pytest.approx(0.005)
+
+
+def test_most_similar_ranks_by_s_and_leaves_the_grasp_itself_out():
+    from graspstudio.core.geometry.similarity import GraspPoses, most_similar, similarity
+
+    rng = np.random.default_rng(3)
+    grasps = GraspPoses(rng.normal(scale=0.03, size=(50, 3)), rng.normal(size=(50, 4)))
+    top = most_similar(grasps, 7, 5)
+    s = similarity(grasps.positions[7], grasps.quats[7], grasps.positions, grasps.quats)
+    others = np.delete(np.arange(50), 7)
+    expected = others[np.argsort(-s[others], kind="stable")][:5]
+    assert list(top) == list(expected) and 7 not in top
+    assert len(most_similar(grasps, 0, 500)) == 49 and len(most_similar(grasps, 0, 0)) == 0
+
+
+def test_best_similarity_is_the_column_maximum_and_zero_without_truth():
+    from graspstudio.core.geometry.similarity import GraspPoses, best_similarity, similarity_matrix
+
+    rng = np.random.default_rng(4)
+    truth = GraspPoses(rng.normal(scale=0.03, size=(3, 3)), rng.normal(size=(3, 4)))
+    system = GraspPoses(rng.normal(scale=0.03, size=(8, 3)), rng.normal(size=(8, 4)))
+    assert np.allclose(best_similarity(truth, system), similarity_matrix(truth, system).max(axis=0))
+    empty = GraspPoses(np.zeros((0, 3)), np.zeros((0, 4)))
+    assert np.array_equal(best_similarity(empty, system), np.zeros(8))

@@ -63,3 +63,16 @@ def test_stacks_of_transforms_broadcast():
     pos, quat = matrix_to_pose(a_T_b)
     assert np.allclose(pos, positions) and np.all(quat[..., 0] >= 0)
     assert np.allclose(np.abs(np.sum(quat * quats, axis=-1)), 1.0)
+
+
+def test_rpy_in_degrees_round_trips_and_is_fixed_axis_xyz():
+    from graspstudio.core.geometry.transforms import quat_from_rpy_deg, quat_to_matrix, quat_to_rpy_deg
+
+    rpy = np.array([10.0, -35.0, 120.0])
+    q = quat_from_rpy_deg(rpy)
+    assert np.allclose(quat_to_rpy_deg(q), rpy)
+    r, p, y = np.radians(rpy)
+    rx = np.array([[1, 0, 0], [0, np.cos(r), -np.sin(r)], [0, np.sin(r), np.cos(r)]])
+    ry = np.array([[np.cos(p), 0, np.sin(p)], [0, 1, 0], [-np.sin(p), 0, np.cos(p)]])
+    rz = np.array([[np.cos(y), -np.sin(y), 0], [np.sin(y), np.cos(y), 0], [0, 0, 1]])
+    assert np.allclose(quat_to_matrix(q), rz @ ry @ rx)  # R = Rz(yaw) Ry(pitch) Rx(roll)

@@ -140,3 +140,44 @@ def test_names_from_the_gui_cannot_leave_the_run_folder(studio, tmp_path):
         panel.save_button.value = True  # in the GUI: a notification, no file, no crash
     assert not (studio.session.folder.path.parent / "escape.xml").exists()
     panel.file_name.value = "ground_truth.xml"
+
+
+def test_numeric_fields_turns_and_copying_a_candidate(studio):
+    from graspstudio.core.geometry.transforms import quat_from_rpy_deg
+
+    panel = studio.authoring
+    panel.show.value = True
+    panel.position_mm.value = (1.0, 2.0, 3.0)
+    panel.rpy_deg.value = (180.0, 0.0, 45.0)
+    assert np.allclose(panel.pose.pos, [0.001, 0.002, 0.003])
+    assert np.allclose(
+        panel.pose.matrix[:3, :3], Pose.from_arrays([0, 0, 0], quat_from_rpy_deg([180, 0, 45])).matrix[:3, :3]
+    )
+    before = panel.pose.matrix.copy()
+    panel.turn("90° approach")
+    after = panel.pose.matrix
+    assert np.allclose(after[:3, 3], before[:3, 3]) and np.allclose(after[:3, 2], before[:3, 2])  # about the TCP
+    assert np.allclose(after[:3, 0], before[:3, 1])  # the closing axis turned a quarter about the approach
+    panel.turn("180° closing")
+    assert np.allclose(panel.pose.matrix[:3, 2], -after[:3, 2]) and np.allclose(panel.pose.matrix[:3, 0], after[:3, 0])
+    studio.candidates.set_candidates([bar_candidate([0.0, 0.0, -0.015], yaw_deg=20.0, id=9)])
+    studio.candidates.select_id(9)
+    assert np.array_equal(panel.copy_selected().pos, panel.pose.pos)
+    assert np.array_equal(panel.pose.quat, studio.selection.candidate.object_T_gripper.quat)
+
+
+def test_the_verdict_shows_in_the_tab_and_untested_grasps_say_so(studio):
+    panel = studio.authoring
+    panel.show.value = True
+    panel.set_pose(bar_candidate([0.0015, 0.0, -0.015]).object_T_gripper)
+    panel.ground_truth.clear()
+    panel.add_current()
+    assert "untested" in panel.list.value
+    player = panel.test_in_simulation()
+    wait_for(lambda: "Tested:" in panel.test_text.content, timeout=60)
+    assert f"Tested: {player.result.outcome}" in panel.test_text.content
+    panel.add_current()
+    assert f"tested, score {player.result.score:.2f}" in panel.list.value
+    studio.playback.unload()
+    name, text = panel.export_isaac_grasp()
+    assert name.endswith(".yaml") and text.count("  confidence: ") == 2  # one entry per authored grasp

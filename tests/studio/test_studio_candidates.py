@@ -125,3 +125,63 @@ def test_upload_of_a_good_mesh_switches_the_session(tmp_path):
         assert "my_cylinder__parallel_jaw" not in studio.sources.run_folders.options  # no run.json yet
     finally:
         studio.stop()
+
+
+def test_draw_modes_opacity_size_and_the_id_field(studio):
+    from graspstudio.studio.panels.candidates import DEFAULT_OPACITY, SHOW_ALL, SHOW_NEAREST, SHOW_SELECTED
+
+    panel = studio.candidates
+    panel.set_candidates(small_candidates())
+    assert panel.markers.opacity == pytest.approx(DEFAULT_OPACITY)
+    panel.id_field.value = 5
+    panel.id_field.value = 3  # as typed in the browser (only a change runs the callback)
+    assert panel.selected_row == panel.set.row_of_id[3] and studio.selection.candidate_id == 3
+    assert panel.index_slider.value == 3 and panel.details.content.startswith("**Candidate 3**")
+    panel.show_mode.value = SHOW_SELECTED
+    assert list(panel.drawn) == [3] and len(panel.markers.batched_positions) == 1
+    assert panel.select_instance(0) == 3  # instance 0 is now the selected candidate
+    panel.nearest.value = 2
+    panel.show_mode.value = SHOW_NEAREST
+    assert len(panel.drawn) == 3 and 3 in panel.drawn
+    panel.show_mode.value = SHOW_ALL
+    panel.opacity.value = 0.7
+    assert panel.markers.opacity == pytest.approx(0.7)
+    before = panel.markers.batched_scales.copy()
+    panel.size.value = 2.0
+    assert np.allclose(panel.markers.batched_scales, 2.0 * before)
+    panel.size.value = 1.0
+    panel.opacity.value = DEFAULT_OPACITY
+
+
+def test_a_loaded_trial_dims_the_markers_under_a_banner_and_authoring_hides_them(studio):
+    from graspstudio.studio.panels.candidates import DIMMED_OPACITY
+
+    panel = studio.candidates
+    panel.set_candidates(small_candidates())
+    panel.select_row(1)
+    studio.playback.load_selected()
+    assert panel.markers.visible and panel.markers.opacity == pytest.approx(DIMMED_OPACITY)  # dimmed, not gone
+    assert panel.banner.visible and "candidate 1" in panel.banner.content and panel.back_button.visible
+    panel.back_button.value = True  # "Back to candidates"
+    wait_for(lambda: studio.playback.candidate is None, timeout=10)
+    assert not panel.banner.visible and panel.markers.opacity == pytest.approx(panel.opacity.value)
+    studio.authoring.show.value = True
+    assert not panel.markers.visible  # out of the way while authoring
+    studio.authoring.show.value = False
+    assert panel.markers.visible
+
+
+def test_similarity_colouring_and_coverage_against_the_ground_truth(studio):
+    panel = studio.candidates
+    panel.set_candidates(small_candidates())
+    panel.set_ground_truth([panel.set.candidates[0].object_T_gripper])
+    assert panel.set.similarity[0] == pytest.approx(1.0)
+    assert np.all(panel.set.similarity[1:] < 1.0)
+    panel.colour_by.value = "similarity"
+    colours = panel.markers.batched_colors
+    assert tuple(colours[0]) == COLOURS["good"]  # S = 1: green end of the scale
+    assert "vs ground truth" in panel.status.content  # coverage/precision, over validated good/discovery only
+    assert panel.truth_comparison.matrix.shape == (1, 0)
+    panel.colour_by.value = "outcome"
+    panel.set_ground_truth([])
+    assert panel.truth_comparison is None and np.all(np.isnan(panel.set.similarity))
