@@ -27,3 +27,12 @@ def test_the_browser_benchmark_measures_what_the_page_receives():
     }, numbers
     assert numbers["sim_s"] == pytest.approx(2.7, abs=1e-6)  # the whole trial played
     assert numbers["browser_batches_per_s"] > 0 and numbers["browser_frames_per_s"] > 0
+
+
+def test_the_click_benchmark_times_the_details_of_the_clicked_marker():
+    from graspstudio.studio.bench import bench_marker_click
+
+    numbers = bench_marker_click(500, clicks=5)
+    assert numbers["candidates"] == 500 and numbers["clicks"] == 5
+    assert 0.0 <= numbers["all_median_ms"] <= numbers["all_max_ms"]
+    assert 0.0 <= numbers["nearest_median_ms"] <= numbers["nearest_max_ms"]

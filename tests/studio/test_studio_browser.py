@@ -220,6 +220,7 @@ def test_two_tabs_share_the_session_and_a_closed_tab_is_harmless(browser, tab, s
     # The remaining tab still drives the server.
     tab.tab("Candidates")
     shown = len(studio.candidates.rows)
+    tab.page.get_by_text("Filters", exact=True).click()  # the folder is collapsed by default
     tab.page.locator("label", has_text="not validated").click()  # any filter click round-trips
     tab.page.locator("label", has_text="good").first.click()
     wait_for(lambda: len(studio.candidates.rows) != shown, timeout=10)

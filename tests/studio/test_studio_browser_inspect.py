@@ -62,6 +62,25 @@ def type_into(tab: Tab, label: str, values, handle=None) -> None:
             wait_for(lambda k=k, value=value: abs(handle.value[k] - value) < 1e-9, timeout=60)
 
 
+def press(tab: Tab, name: str, until, timeout: float = 90.0) -> None:
+    """Click the button `name` where it is on the page until `until()` holds. A pointer click, not
+    Playwright's `click()`: viser re-mounts panel controls while updates stream in (a trial playing,
+    results arriving), so Playwright's wait for a "stable" element may never end; a press still lands."""
+    button = tab.button(name)
+
+    def pressed() -> bool:
+        box = button.bounding_box()
+        if box is not None:
+            tab.page.mouse.click(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
+            try:
+                return bool(wait_for(until, timeout=3.0))
+            except AssertionError:
+                return False
+        return bool(until())
+
+    wait_for(pressed, timeout=timeout, interval=0.2)
+
+
 def choose(tab: Tab, label: str, option: str) -> None:
     """Pick an option of a dropdown."""
     row(tab, label).locator("input").first.click()
@@ -141,9 +160,8 @@ def test_copy_selected_candidate_puts_the_ghost_exactly_at_its_pose(tab, studio)
     studio.candidates.select_id(4)
     candidate = studio.selection.candidate
     tab.tab("Author")
-    tab.button("Copy selected candidate").click()
     expected = candidate.object_T_gripper
-    wait_for(lambda: np.array_equal(panel.pose.pos, expected.pos), timeout=20)
+    press(tab, "Copy selected candidate", lambda: np.array_equal(panel.pose.pos, expected.pos))
     assert np.array_equal(panel.pose.quat, expected.quat) and panel.mode.value == candidate.mode
     assert panel.position_mm.value == pytest.approx(
         tuple(1e3 * np.asarray(expected.pos)), abs=1e-3
@@ -248,17 +266,7 @@ def test_cancel_during_validate_all_keeps_the_finished_results(tab, studio):
     tab.page.get_by_text("400 candidates").first.wait_for(timeout=20_000)
     tab.button("Validate all").click()  # nothing validated yet: no question asked
     wait_for(lambda: np.count_nonzero(panel.set.codes) >= 2, timeout=120)
-    # A pointer click where the button is: viser re-mounts the panel's controls as progress updates
-    # stream in, so Playwright's wait for a "stable" element never ends; a press still lands.
-    cancel = tab.button("Cancel validation")
-
-    def press_cancel() -> bool:
-        box = cancel.bounding_box()
-        if box is not None:
-            tab.page.mouse.click(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
-        return panel._cancel.is_set() or not panel.validating
-
-    wait_for(press_cancel, timeout=60, interval=0.5)
+    press(tab, "Cancel validation", lambda: panel._cancel.is_set() or not panel.validating)
     wait_for(lambda: not panel.validating, timeout=120)
     assert panel.cancelled and panel.last_report is None
     kept = {c.id for c, r in zip(panel.set.candidates, panel.set.results, strict=True) if r is not None}
