@@ -288,7 +288,8 @@ class AuthoringPanel:
     def pose(self) -> Pose:
         """The authored `object_T_gripper` (the gizmo's pose in the object frame)."""
         assert self.gizmo is not None
-        return Pose.from_arrays(np.array(self.gizmo.position, dtype=float), np.array(self.gizmo.wxyz, dtype=float))
+        with self._lock:  # position and orientation of the same update
+            return Pose.from_arrays(np.array(self.gizmo.position, dtype=float), np.array(self.gizmo.wxyz, dtype=float))
 
     @property
     def opening_m(self) -> float:
@@ -298,9 +299,10 @@ class AuthoringPanel:
     def set_pose(self, object_T_gripper: Pose) -> None:
         """Move the gizmo (and ghost) to a pose and re-check collisions."""
         assert self.gizmo is not None
-        self.gizmo.position = tuple(float(v) for v in object_T_gripper.pos)
-        self.gizmo.wxyz = tuple(float(v) for v in object_T_gripper.quat)
-        self.refresh()
+        with self._lock:
+            self.gizmo.position = tuple(float(v) for v in object_T_gripper.pos)
+            self.gizmo.wxyz = tuple(float(v) for v in object_T_gripper.quat)
+            self.refresh()
 
     def _sync_fields(self, pose: Pose) -> None:
         """Show the pose in the numeric fields (without that counting as an edit). Not after an edit of
