@@ -31,6 +31,7 @@ from graspstudio.core.errors import InputError
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.grippers import DEFAULT_GRIPPER
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.studio.cli import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import OBJECT_COLOUR
@@ -108,7 +109,9 @@ class Studio:
             self.sources = SourcesPanel(context, on_candidates=self._show_candidates, open_session=self.set_session)
             self.candidates = CandidatesPanel(context, selection)
         with self.tabs.add_tab("Playback", icon=viser.Icon.PLAYER_PLAY):
-            self.playback = PlaybackPanel(context, selection, show_static=self.set_static_visible)
+            self.playback = PlaybackPanel(
+                context, selection, show_static=self.set_static_visible, candidates=self.candidate_list
+            )
         with self.tabs.add_tab("Authoring", icon=viser.Icon.HAND_GRAB):
             self.authoring = AuthoringPanel(context, play=self.play)
         with self.tabs.add_tab("Record", icon=viser.Icon.VIDEO):
@@ -125,6 +128,12 @@ class Studio:
     def play(self, candidate: Candidate) -> TrialPlayer:
         """Play `candidate`'s trial in the playback panel, from the start."""
         return self.playback.load(candidate, autoplay=True)
+
+    def candidate_list(self) -> list[tuple[Candidate, TrialResult | None]]:
+        """The candidates shown and their results (what playback offers to compare with)."""
+        candidate_set = self.candidates.set
+        results = list(candidate_set.results) + [None] * (len(candidate_set.candidates) - len(candidate_set.results))
+        return list(zip(candidate_set.candidates, results, strict=True))
 
     def trial_to_record(self) -> Candidate | None:
         """What the recording panel records: the trial loaded in playback, else the selected candidate."""

@@ -1,11 +1,12 @@
-"""Real-time playback of one trial: `core.sim.trial.step_trial` at wall-clock pace on a background thread.
+"""Playback of one trial's timeline: a cursor over its ticks, moved at wall-clock pace on a background thread.
 
-There is no second physics loop: the player only decides *when* to call the trial's own stepping
-function (one tick = `record_every_steps` physics steps), so the outcome is the batch's. After each
-batch of ticks that became due it calls `on_frame(state)`, which streams the body poses.
+The trial is computed once, by `core.sim.timeline.record_timeline` (the one stepping function, so the
+result is the batch's); the player only decides *which* stored tick to show: `play` moves the cursor at
+`speed` times real time, `seek`, `step(±n)`, `restart` and `jump_to_end` move it at once. After each
+move it calls `on_frame(tick)`, which shows that tick's stored state. Nothing is simulated here.
 
-If the machine falls behind (a slow frame), the player steps every tick that is due before the next
-frame, so simulated time keeps pace with the wall clock (times `speed`) instead of drifting.
+If a frame is slow, the cursor jumps to the tick that is due, so playback keeps pace with the wall
+clock (times `speed`) instead of drifting.
 """
 
 from __future__ import annotations
@@ -15,15 +16,13 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.sim.scene import Scene
-from graspstudio.core.sim.trial import TrialState, start_trial, step_trial, trial_result
+from graspstudio.core.sim.timeline import Timeline
 
 MIN_SPEED = 0.1
-MAX_SPEED = 1.0
+MAX_SPEED = 5.0
 
-FrameCallback = Callable[[TrialState], None]
+FrameCallback = Callable[[int], None]
 
 
 @dataclass
@@ -35,7 +34,7 @@ class PlaybackStats:
     wall_s: float = 0.0
     """Wall time it took."""
     frames: int = 0
-    """Pose updates sent (calls of on_frame)."""
+    """Frames shown (calls of on_frame)."""
     ticks: int = 0
     speed: float = 1.0
 
@@ -46,24 +45,23 @@ class PlaybackStats:
 
     @property
     def updates_per_s(self) -> float:
-        """Pose updates per second of wall time."""
+        """Frames shown per second of wall time."""
         return self.frames / self.wall_s if self.wall_s > 0 else 0.0
 
 
 class TrialPlayer:
-    """Plays one candidate's trial; `play`, `pause`, `step`, `restart`, `speed` are thread-safe."""
+    """Plays one timeline; `play`, `pause`, `seek`, `step`, `restart`, `jump_to_end`, `speed` are thread-safe."""
 
     def __init__(
         self,
-        scene: Scene,
-        candidate: Candidate,
+        timeline: Timeline,
         *,
         on_frame: FrameCallback | None = None,
         on_done: Callable[[TrialResult], None] | None = None,
         speed: float = 1.0,
     ) -> None:
-        self.scene = scene
-        self.candidate = candidate
+        self.timeline = timeline
+        self.candidate = timeline.candidate
         self.on_frame = on_frame
         self.on_done = on_done
         self._speed = _clamp_speed(speed)
@@ -71,32 +69,49 @@ class TrialPlayer:
         self._wake = threading.Condition(self._lock)
         self._playing = False
         self._closed = False
+        self._tick = 0
         self._anchor_wall = 0.0
-        self._anchor_sim = 0.0
+        self._anchor_tick = 0
         self.stats = PlaybackStats(speed=self._speed)
         """Stats of the current (or last) uninterrupted stretch of playing."""
-        self.result: TrialResult | None = None
-        self.state: TrialState = start_trial(scene, candidate)
-        if self.state.done:  # decided by the pre-check (collision), before any step
-            self.result = trial_result(self.state)
-        self._thread = threading.Thread(target=self._run, name=f"trial-player-{candidate.id}", daemon=True)
+        self._thread = threading.Thread(target=self._run, name=f"trial-player-{self.candidate.id}", daemon=True)
         self._thread.start()
 
-    # ------------------------------------------------------------------ controls
+    # ------------------------------------------------------------------ state
 
     @property
-    def playing(self) -> bool:
-        """Whether the trial is advancing by itself."""
-        return self._playing
+    def tick(self) -> int:
+        """The tick shown now (0: placed; num_ticks: the end)."""
+        return self._tick
+
+    @property
+    def end_tick(self) -> int:
+        """The last tick."""
+        return self.timeline.num_ticks
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time of the tick shown."""
+        return float(self.timeline.times_s[self._tick])
 
     @property
     def done(self) -> bool:
-        """The trial has its outcome."""
-        return self.state.done
+        """The cursor is at the end of the trial."""
+        return self._tick >= self.end_tick
+
+    @property
+    def result(self) -> TrialResult | None:
+        """The trial's result once the cursor is at the end (None before)."""
+        return self.timeline.result if self.done else None
+
+    @property
+    def playing(self) -> bool:
+        """Whether the cursor is moving by itself."""
+        return self._playing
 
     @property
     def speed(self) -> float:
-        """Playback speed (0.1 to 1.0 times real time)."""
+        """Playback speed (0.1 to 5 times real time)."""
         return self._speed
 
     @speed.setter
@@ -106,41 +121,51 @@ class TrialPlayer:
             self._reanchor()
             self.stats = PlaybackStats(speed=self._speed)
 
+    # ------------------------------------------------------------------ controls
+
     def play(self) -> None:
-        """Advance at wall-clock pace (times `speed`) until done or paused."""
+        """Move the cursor at wall-clock pace (times `speed`) until the end or a pause; from the start
+        when it is at the end."""
         with self._lock:
-            if self.state.done or self._playing:
+            if self._playing or self.end_tick == 0:
                 return
+            if self.done:
+                self._show(0)
             self._playing = True
             self._reanchor()
             self.stats = PlaybackStats(speed=self._speed)
             self._wake.notify_all()
 
     def pause(self) -> None:
-        """Stop advancing (the state is kept)."""
+        """Stop moving (the cursor stays)."""
         with self._lock:
             self._playing = False
             self._wake.notify_all()
 
-    def step(self) -> None:
-        """Pause, then advance exactly one tick."""
+    def seek(self, tick: int) -> None:
+        """Show tick `tick` (clamped to the trial); playing goes on from there."""
+        with self._lock:
+            self._show(int(min(max(tick, 0), self.end_tick)))
+            self._reanchor()
+
+    def step(self, ticks: int = 1) -> None:
+        """Pause, then move `ticks` ticks (negative: back)."""
         with self._lock:
             self._playing = False
-            if self.state.done:
-                return
-            step_trial(self.state)
-            self._after_ticks(1)
+            self.seek(self._tick + int(ticks))
 
     def restart(self) -> None:
         """Back to the placement (paused)."""
         with self._lock:
             self._playing = False
-            self.result = None
-            self.state = start_trial(self.scene, self.candidate, data=self.state.data)
-            if self.state.done:
-                self.result = trial_result(self.state)
-            self._emit_frame()
+            self._show(0)
             self._wake.notify_all()
+
+    def jump_to_end(self) -> None:
+        """To the last tick (paused)."""
+        with self._lock:
+            self._playing = False
+            self._show(self.end_tick)
 
     def close(self) -> None:
         """Stop the background thread."""
@@ -152,9 +177,9 @@ class TrialPlayer:
             self._thread.join(timeout=5.0)
 
     def wait_done(self, timeout: float | None = None) -> bool:
-        """Block until the trial has its outcome (True) or the timeout passes (False)."""
+        """Block until the cursor reaches the end (True) or the timeout passes (False)."""
         deadline = None if timeout is None else time.monotonic() + timeout
-        while not self.state.done:
+        while not self.done:
             if deadline is not None and time.monotonic() > deadline:
                 return False
             time.sleep(0.01)
@@ -164,21 +189,20 @@ class TrialPlayer:
 
     def _reanchor(self) -> None:
         self._anchor_wall = time.perf_counter()
-        self._anchor_sim = self.state.time_s
+        self._anchor_tick = self._tick
 
-    def _emit_frame(self) -> None:
+    def _show(self, tick: int) -> None:
+        was_done = self.done
+        self._tick = tick
         if self.on_frame is not None:
-            self.on_frame(self.state)
-
-    def _after_ticks(self, ticks: int) -> None:
-        self._emit_frame()
-        if self.state.done and self.result is None:
-            self.result = trial_result(self.state)
+            self.on_frame(tick)
+        if self.done and not was_done:
             self._playing = False
             if self.on_done is not None:
-                self.on_done(self.result)
+                self.on_done(self.timeline.result)
 
     def _run(self) -> None:
+        times = self.timeline.times_s
         while True:
             with self._lock:
                 while not self._closed and not self._playing:
@@ -186,23 +210,20 @@ class TrialPlayer:
                 if self._closed:
                     return
                 now = time.perf_counter()
-                state = self.state
-                tick_s = state.schedule.tick_s
-                due_sim = self._anchor_sim + (now - self._anchor_wall) * self._speed
-                ticks = 0
-                # Every tick whose end time has come (a tiny tolerance avoids a 1-tick stutter).
-                while not state.done and state.time_s + tick_s <= due_sim + 1e-9:
-                    step_trial(state)
-                    ticks += 1
-                if ticks:
-                    self.stats.ticks += ticks
+                due_sim = times[self._anchor_tick] + (now - self._anchor_wall) * self._speed
+                due = min(self.end_tick, int(self.timeline.tick_at(due_sim)))
+                if due > self._tick:
+                    self.stats.ticks += due - self._tick
                     self.stats.frames += 1
-                    self._after_ticks(ticks)
-                    self.stats.sim_s = state.time_s - self._anchor_sim
+                    self._show(due)
+                    self.stats.sim_s = float(times[self._tick] - times[self._anchor_tick])
                     self.stats.wall_s = time.perf_counter() - self._anchor_wall
                 if not self._playing:
                     continue
-                next_due = self._anchor_wall + (state.time_s + tick_s - self._anchor_sim) / self._speed
+                if self._tick >= self.end_tick:
+                    self._playing = False
+                    continue
+                next_due = self._anchor_wall + (times[self._tick + 1] - times[self._anchor_tick]) / self._speed
                 delay = next_due - time.perf_counter()
                 if delay > 0:
                     self._wake.wait(timeout=delay)

@@ -1,180 +1,279 @@
-"""Playback panel: the selected candidate's trial in real time (play, pause, step, restart, speed
-0.1x-1x), MuJoCo body poses streamed to the browser, the phase, contacts as points and a live uPlot of
-the object's drift in the gripper frame; the outcome and score when it ends (the batch's own, since
-`core.sim.trial.step_trial` is the only stepping function).
+"""Playback panel: a trial debugger. The selected candidate's trial is computed once
+(`core.sim.timeline.record_timeline`, the one stepping function, so its result is the batch's) and then
+scrubbed: a tick slider over the whole trial with the phases as bands, play/pause at 0.1x-5x, step
+forward and back, jump to the end. Each tick shows its stored state: body poses, contacts with force
+arrows (scaled, the scale stated) and normals, plots of drift, grip force per finger, finger opening and
+object speeds with a time cursor, the actuators and joints, and the verdict in words from core
+(`core.sim.verdict.explain`).
 
-The gripper's meshes are sent once, one node per body under `/sim`; each frame only sets the body
-nodes' poses inside `server.atomic()`. `/sim` maps the simulation world into the studio's frame:
-"gripper" view (default): g_ref stays at the candidate's pose (where its marker was drawn) and the
-object moves only as it moves in the gripper, which is what the score measures; "world" view: as
-simulated, gravity down and the gripper lifting (shifted so the object starts in frame).
+Any robustness re-trial of the candidate (robustness.jsonl) or disturbance push opens as a playable
+trial with its perturbation stated; a second trial (another candidate, a re-trial or a push) can be
+compared on the same timeline: its gripper drawn as a ghost, its plots overlaid dashed, the details side
+by side with the differences marked. "Export trial" writes a self-contained folder (studio/share.py)
+and offers it as a zip download.
+
+While playing, contact markers are hidden (they are drawn when paused), and the text, the plots and the
+scrubber update at most 10 times a second; each frame only sets body poses inside `server.atomic()`.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
 import viser
-from viser import uplot
 
 from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.geometry.transforms import invert_transform, matrix_to_quat, quat_angle
-from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
-from graspstudio.core.render.visual import body_meshes, body_poses, object_contacts, world_T_body
+from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
 from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.sim.trial import TrialState
+from graspstudio.core.sim.timeline import Timeline
+from graspstudio.core.sim.verdict import explain
+from graspstudio.studio.compare import compare_table
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
-from graspstudio.studio.markers import OBJECT_COLOUR
 from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
+from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.selection import Selection
+from graspstudio.studio.share import export_trial, zip_folder
+from graspstudio.studio.trials import NOMINAL, TrialSource, phase_at, trial_sources
+from graspstudio.studio.trialview import VIEWS, TrialView, camera_framing, force_scale_m_per_n, root_pose
 
 SIM = "/sim"
+GHOST = "/sim_b"
+GHOST_OPACITY = 0.35
 TEXT_INTERVAL_S = 0.1
-VIEWS = ("gripper", "world")
-CONTACT_COLOUR = (230, 30, 30)
 IDLE_TEXT = "No trial loaded: select a candidate, then **Play**."
+NONE = "none"
+SHARED = "shared"
+BAND_COLOURS = {
+    "place": "#bbbbbb",
+    "close": "#8ecae6",
+    "settle": "#90be6d",
+    "lift": "#f9c74f",
+    "hold": "#f8961e",
+    "disturb": "#e76f51",
+}
+
+CandidateList = Callable[[], list[tuple[Candidate, TrialResult | None]]]
 
 
 class PlaybackPanel:
     """Plays one trial at a time; `player` is the current TrialPlayer (None when nothing is loaded).
 
-    `show_static(visible)` is the app's: it hides what inspection and authoring draw while a trial plays.
+    `show_static(visible)` is the app's: it hides what inspection and authoring draw while a trial plays;
+    `candidates()` lists the session's candidates and results (what Compare offers).
     """
 
-    def __init__(self, context: StudioContext, selection: Selection, *, show_static: Callable[[bool], None]) -> None:
+    def __init__(
+        self,
+        context: StudioContext,
+        selection: Selection,
+        *,
+        show_static: Callable[[bool], None],
+        candidates: CandidateList | None = None,
+    ) -> None:
         self.context = context
         self.selection = selection
         self.show_static = show_static
+        self.list_candidates = candidates or (lambda: [])
         gui = context.server.gui
         self.player: TrialPlayer | None = None
+        self.timeline: Timeline | None = None
+        self.source: TrialSource | None = None
         self.candidate: Candidate | None = None
         self.batch_result: TrialResult | None = None
         self.last_result: TrialResult | None = None
+        self.compare_timeline: Timeline | None = None
+        self.compare_source: TrialSource | None = None
+        self.sources: list[TrialSource] = []
+        self.force_scale = 0.0
+        self.force_reference_n = 0.0
         self.frames_sent = 0
+        self.last_export: Path | None = None
         self._last_text = 0.0
         self._frame_lock = threading.Lock()
-        self.body_ids: np.ndarray = np.zeros(0, dtype=np.int64)
-        self.body_handles: list[viser.FrameHandle] = []
-        self.root: viser.FrameHandle | None = None
-        self.contacts: viser.PointCloudHandle | None = None
+        self.view_a: TrialView | None = None
+        self.view_b: TrialView | None = None
 
         self.title = gui.add_markdown(IDLE_TEXT)
         self.play_button = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY, color="green")
         self.play_button.on_click(lambda _: self.play())
         self.pause_button = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
         self.pause_button.on_click(lambda _: self.pause())
+        self.back_button = gui.add_button("Step back", icon=viser.Icon.PLAYER_TRACK_PREV, hint="one tick back")
+        self.back_button.on_click(lambda _: self.step(-1))
         self.step_button = gui.add_button(
             "Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="one tick (20 ms of sim time)"
         )
-        self.step_button.on_click(lambda _: self.step())
+        self.step_button.on_click(lambda _: self.step(1))
         self.restart_button = gui.add_button("Restart", icon=viser.Icon.ROTATE)
         self.restart_button.on_click(lambda _: self.restart())
+        self.end_button = gui.add_button("Jump to end", icon=viser.Icon.PLAYER_SKIP_FORWARD)
+        self.end_button.on_click(lambda _: self.jump_to_end())
         self.stop_button = gui.add_button("Stop", icon=viser.Icon.PLAYER_STOP, hint="back to the candidates")
         self.stop_button.on_click(lambda _: self.unload())
-        self.speed = gui.add_slider("Speed", MIN_SPEED, MAX_SPEED, 0.1, 1.0, hint="times real time")
+        self.speed = gui.add_slider(
+            "Speed",
+            MIN_SPEED,
+            MAX_SPEED,
+            0.1,
+            1.0,
+            hint="times real time",
+            marks=((0.1, "0.1×"), (1.0, "1×"), (5.0, "5×")),
+        )
         self.speed.on_update(lambda _: self._on_speed())
-        self.view = gui.add_dropdown(
-            "View",
-            VIEWS,
-            initial_value="gripper",
-            hint="gripper: the gripper stays at the candidate's pose; world: as simulated",
-        )
-        self.view.on_update(lambda _: self._place_root())
-        self.show_contacts = gui.add_checkbox("Show contacts", True)
+        self.scrubber = gui.add_slider("Tick", 0, 1, 1, 0, hint="scrub the trial: every tick is stored")
+        self.scrubber.on_update(lambda _: self._on_scrub())
+        self.bands = gui.add_html("")
         self.status = gui.add_markdown("")
-        self.plot = gui.add_uplot(
-            data=(np.zeros(1), np.zeros(1), np.zeros(1)),
-            series=(
-                uplot.Series(label="t (s)"),
-                uplot.Series(label="translation (mm)", stroke="#d62728", width=2, scale="mm"),
-                uplot.Series(label="rotation (deg)", stroke="#1f77b4", width=2, scale="deg"),
-            ),
-            scales={"x": uplot.Scale(time=False), "mm": uplot.Scale(auto=True), "deg": uplot.Scale(auto=True)},
-            axes=(uplot.Axis(), uplot.Axis(scale="mm", label="mm"), uplot.Axis(scale="deg", label="deg", side=1)),
-            title="Object drift in the gripper frame",
-            aspect=1.6,
-        )
-        self.result = gui.add_markdown("")
+        with gui.add_folder("View"):
+            self.view = gui.add_dropdown(
+                "View",
+                VIEWS,
+                initial_value="gripper",
+                hint="gripper: the gripper stays at the candidate's pose; world: as simulated",
+            )
+            self.view.on_update(lambda _: self._redraw(frame=True))
+            self.follow = gui.add_checkbox(
+                "Follow object", False, hint="world view: the camera keeps the object in view"
+            )
+            self.show_contacts = gui.add_checkbox("Show contacts", True)
+            self.show_forces = gui.add_checkbox("Force arrows", True)
+            self.show_normals = gui.add_checkbox("Contact normals", True)
+            self.markers_while_playing = gui.add_checkbox(
+                "Markers while playing", False, hint="off: contact markers are drawn only when paused (faster)"
+            )
+            for handle in (self.show_contacts, self.show_forces, self.show_normals):
+                handle.on_update(lambda _: self._redraw())
+            self.force_text = gui.add_markdown("")
+            self.frame_button = gui.add_button("Frame the trial", icon=viser.Icon.FOCUS_2)
+            self.frame_button.on_click(lambda _: self.frame_camera())
+        self.verdict = gui.add_markdown("")
+        self.result = self.verdict
+        """The outcome and the verdict in words (kept under this name too: what older code read)."""
+        self.plots = TrialPlots(gui)
+        self.plot = self.plots.handles["drift"]
+        with gui.add_folder("Actuators and joints", expand_by_default=False):
+            self.actuators = gui.add_markdown("")
+        with gui.add_folder("Re-trials and compare"):
+            self.trial_choice = gui.add_dropdown(
+                "Trial", (NOMINAL,), hint="the candidate's own trial, a re-trial or a push"
+            )
+            self.trial_choice.on_update(lambda _: self._on_trial_choice())
+            self.perturbation_text = gui.add_markdown("")
+            self.compare_choice = gui.add_dropdown(
+                "Compare with", (NONE,), hint="a second trial on the same timeline (ghost)"
+            )
+            self.compare_choice.on_update(lambda _: self._on_compare_choice())
+            self.compare_text = gui.add_markdown("")
+        with gui.add_folder("Share"):
+            self.export_button = gui.add_button(
+                "Export trial (HTML)",
+                icon=viser.Icon.SHARE,
+                hint="a folder that plays in any browser, as a zip download",
+            )
+            self.export_button.on_click(lambda event: self.export_async(client=event.client))
+            self.export_status = gui.add_markdown("")
+        with gui.add_folder("What the outcomes mean", expand_by_default=False):
+            self.definitions = gui.add_markdown("")
         selection.subscribe(lambda _: self._update_idle_title())
         self.on_session()
 
     # ------------------------------------------------------------------ scene
 
     def on_session(self) -> None:
-        """(Re)build the `/sim` tree for the session's scene: one node per body, meshes sent once."""
-        scene = self.context.server.scene
+        """(Re)build the trial views for the session's scene (meshes sent once)."""
         session = self.context.session
-        model_scene = session.scene
-        self.root = scene.add_frame(SIM, show_axes=False, visible=False)
-        meshes = body_meshes(model_scene)
-        ids = sorted({m.body for m in meshes} | {model_scene.object_body, model_scene.g_ref_body})
-        self.body_ids = np.array(ids, dtype=np.int64)
         size = self.context.object_size()
-        self.body_handles = []
-        for body in ids:
-            name = f"{SIM}/body_{body}"
-            show_axes = body == model_scene.g_ref_body
-            self.body_handles.append(
-                scene.add_frame(name, show_axes=show_axes, axes_length=0.4 * size, axes_radius=0.01 * size)
-            )
-        for index, mesh in enumerate(meshes):
-            scene.add_mesh_simple(
-                f"{SIM}/body_{mesh.body}/mesh_{index}",
-                vertices=mesh.vertices,
-                faces=mesh.faces,
-                color=mesh.rgb255,
-                flat_shading=True,
-            )
-        obj = session.prepared.mesh
-        scene.add_mesh_simple(
-            f"{SIM}/body_{model_scene.object_body}/object",
-            vertices=np.asarray(obj.vertices, np.float32),
-            faces=np.asarray(obj.faces, np.uint32),
-            color=OBJECT_COLOUR,
-            side="double",
+        server = self.context.server
+        self.view_a = TrialView(server, session.scene, session.prepared.mesh, name=SIM, object_size_m=size)
+        self.view_b = TrialView(
+            server, session.scene, session.prepared.mesh, name=GHOST, object_size_m=size, opacity=GHOST_OPACITY
         )
-        self.contacts = scene.add_point_cloud(
-            f"{SIM}/contacts",
-            points=np.zeros((1, 3), np.float32),
-            colors=CONTACT_COLOUR,
-            point_size=max(0.002, 0.05 * size),
-            point_shape="circle",
-            precision="float32",
-            visible=False,
+        self.definitions.content = "\n".join(
+            f"- **{o}**: {d}" for o, d in explain(TrialResult(0, "outer", "good", ""), session.scene.config).definitions
         )
+
+    @property
+    def root(self) -> viser.FrameHandle | None:
+        """The `/sim` node."""
+        return None if self.view_a is None else self.view_a.root
+
+    @property
+    def body_ids(self) -> np.ndarray:
+        """MuJoCo ids of the bodies drawn."""
+        assert self.view_a is not None
+        return self.view_a.body_ids
+
+    @property
+    def body_handles(self) -> list[viser.FrameHandle]:
+        """One frame node per drawn body, in `body_ids` order."""
+        assert self.view_a is not None
+        return self.view_a.body_handles
+
+    @property
+    def contacts(self) -> viser.PointCloudHandle | None:
+        """The contact points of the trial shown."""
+        return None if self.view_a is None else self.view_a.contacts
 
     # ------------------------------------------------------------------ loading
 
+    def _journal(self) -> Path:
+        return self.context.session.folder.path / ROBUSTNESS_JSONL
+
     def load(
-        self, candidate: Candidate, *, batch_result: TrialResult | None = None, autoplay: bool = False
+        self,
+        candidate: Candidate,
+        *,
+        batch_result: TrialResult | None = None,
+        autoplay: bool = False,
+        source: TrialSource | None = None,
     ) -> TrialPlayer:
-        """Start a trial for `candidate` (paused unless `autoplay`) and switch the view to it."""
+        """Compute `candidate`'s timeline (or `source`'s: a re-trial or a push), show it and switch the view to it."""
         self.close()
         with self.context.lock:
             scene = self.context.session.scene
-            self.candidate = candidate
+            source = source or TrialSource(NOMINAL, candidate)
+            timeline = source.record(scene)
+            self.timeline, self.source, self.candidate = timeline, source, candidate
             self.batch_result = batch_result
             self.last_result = None
             self.frames_sent = 0
+            self.force_scale, self.force_reference_n = force_scale_m_per_n(timeline, self.context.object_size())
             self.player = TrialPlayer(
-                scene, candidate, on_frame=self._on_frame, on_done=self._on_done, speed=float(self.speed.value)
+                timeline, on_frame=self._on_frame, on_done=self._on_done, speed=float(self.speed.value)
             )
+            if source.label == NOMINAL:
+                grasp = timeline.result.is_grasp
+                self.sources = trial_sources(candidate, journal=self._journal(), grasp=grasp)
+                self._set_options(self.trial_choice, [s.label for s in self.sources], NOMINAL)
+                self._refresh_compare_options()
+            extra = f" · {source.label}" if source.label != NOMINAL else ""
             self.title.content = (
-                f"**Trial of candidate {candidate.id}** ({candidate.mode}"
+                f"**Trial of candidate {candidate.id}**{extra} ({candidate.mode}"
                 f"{', ' + candidate.source if candidate.source else ''})"
             )
-            self.result.content = ""
-            self._place_root()
+            self.perturbation_text.content = (
+                f"**{source.label}**: {source.description}" if source.description else "the candidate's own trial"
+            )
+            self.verdict.content = ""
+            self.scrubber.max = max(1, timeline.num_ticks)
+            self.bands.content = self._bands_html(timeline)
+            self.force_text.content = (
+                f"force arrows: {1e3 * self.force_reference_n * self.force_scale:.0f} mm = {self.force_reference_n:g} N "
+                "(orange: finger 0, blue: finger 1) · normals: green"
+            )
             self.show_static(False)
-            assert self.root is not None
-            self.root.visible = True
-            self._on_frame(self.player.state)
-            if self.player.result is not None:  # decided before any step (collision)
-                self._on_done(self.player.result)
+            assert self.view_a is not None
+            self.view_a.visible = True
+            start = source.start_tick(timeline)
+            self.player.seek(start)
+            if self.player.done:  # decided before any step (collision)
+                self._on_done(timeline.result)
+        self.frame_camera()
         if autoplay:
             self.player.play()
         return self.player
@@ -187,6 +286,26 @@ class PlaybackPanel:
             return None
         return self.load(candidate, batch_result=batch_result, autoplay=autoplay)
 
+    def open_trial(self, label: str, *, autoplay: bool = False) -> TrialPlayer | None:
+        """Open one of the loaded candidate's trials (its own, a re-trial, a push) by label."""
+        if self.candidate is None:
+            return None
+        source = next((s for s in self.sources if s.label == label), None)
+        if source is None:
+            return None
+        candidate, batch = self.candidate, self.batch_result
+        sources = self.sources
+        player = self.load(
+            candidate, batch_result=batch if label == NOMINAL else None, autoplay=autoplay, source=source
+        )
+        self.sources = sources
+        return player
+
+    def _on_trial_choice(self) -> None:
+        label = str(self.trial_choice.value)
+        if self.source is not None and label != self.source.label:
+            self.open_trial(label)
+
     def close(self) -> None:
         """Stop the current player's thread (the view stays)."""
         if self.player is not None:
@@ -197,8 +316,10 @@ class PlaybackPanel:
         """Stop the trial and go back to the candidates view."""
         self.close()
         self.candidate = None
-        if self.root is not None:
-            self.root.visible = False
+        self.timeline = None
+        self.clear_compare()
+        if self.view_a is not None:
+            self.view_a.visible = False
         self.show_static(True)
         self.status.content = ""
         self._update_idle_title()
@@ -212,6 +333,73 @@ class PlaybackPanel:
             IDLE_TEXT if selected is None else f"Candidate {selected} selected: **Play** to watch its trial."
         )
 
+    @staticmethod
+    def _set_options(handle: viser.GuiDropdownHandle, options: list[str], value: str) -> None:
+        handle.options = tuple(options)
+        handle.value = value
+
+    # ------------------------------------------------------------------ compare
+
+    def _refresh_compare_options(self) -> None:
+        own = [f"this candidate: {s.label}" for s in self.sources if s.label != NOMINAL]
+        others = [
+            f"candidate {c.id}"
+            for c, _ in self.list_candidates()
+            if self.candidate is None or c.id != self.candidate.id
+        ]
+        self._set_options(self.compare_choice, [NONE, *own, *others], NONE)
+
+    def _on_compare_choice(self) -> None:
+        choice = str(self.compare_choice.value)
+        if choice == NONE:
+            self.clear_compare()
+        elif self.compare_source is None or self.compare_source.label != choice:
+            self.compare_with(choice)
+
+    def compare_with(self, choice: str | Candidate) -> Timeline | None:
+        """Show a second trial beside the loaded one: a Candidate, "candidate N", or "this candidate: <trial>"."""
+        if self.timeline is None:
+            return None
+        if isinstance(choice, Candidate):
+            source = TrialSource(f"candidate {choice.id}", choice)
+        elif choice.startswith("this candidate: "):
+            label = choice.removeprefix("this candidate: ")
+            found = next((s for s in self.sources if s.label == label), None)
+            if found is None:
+                return None
+            source = TrialSource(
+                choice, found.candidate, found.perturbation, found.disturb, found.push, found.offset_m, found.offset_deg
+            )
+        else:
+            wanted = int(choice.split()[-1])
+            candidate = next((c for c, _ in self.list_candidates() if c.id == wanted), None)
+            if candidate is None:
+                return None
+            source = TrialSource(choice, candidate)
+        with self.context.lock:
+            self.compare_timeline = source.record(self.context.session.scene)
+            self.compare_source = source
+        assert self.view_b is not None and self.source is not None
+        self.view_b.visible = True
+        self.compare_text.content = compare_table(
+            self.timeline,
+            self.compare_timeline,
+            labels=(f"candidate {self.timeline.candidate.id} {self.source.label}", source.label),
+            descriptions=(self.source.description, source.description),
+        )
+        self._redraw(frame=True)
+        return self.compare_timeline
+
+    def clear_compare(self) -> None:
+        """Back to one trial."""
+        self.compare_timeline = None
+        self.compare_source = None
+        self.compare_text.content = ""
+        if self.view_b is not None:
+            self.view_b.visible = False
+        if self.timeline is not None:
+            self._redraw(frame=True)
+
     # ------------------------------------------------------------------ controls
 
     def _needs_loading(self) -> bool:
@@ -222,117 +410,223 @@ class PlaybackPanel:
         return selected is not None and self.candidate.source != MANUAL and selected.id != self.candidate.id
 
     def play(self) -> TrialPlayer | None:
-        """Play the loaded trial (from the start when it has ended); loads the selected candidate first
+        """Play the loaded trial (from the start when it is at the end); loads the selected candidate first
         when nothing is loaded or the selection changed."""
         if self._needs_loading():
             return self.load_selected(autoplay=True)
         assert self.player is not None
-        if self.player.done:
-            self.player.restart()
         self.player.play()
         return self.player
 
     def pause(self) -> None:
-        """Pause the trial."""
+        """Pause the trial (the markers of the tick shown are drawn)."""
         if self.player is not None:
             self.player.pause()
+            self._redraw()
 
-    def step(self) -> None:
-        """Advance one tick (loading the selected candidate first if nothing is loaded)."""
+    def step(self, ticks: int = 1) -> None:
+        """Move `ticks` ticks (negative: back), loading the selected candidate first if nothing is loaded."""
         if self._needs_loading() and self.load_selected() is None:
             return
         assert self.player is not None
-        self.player.step()
+        self.player.step(ticks)
+
+    def seek(self, tick: int) -> None:
+        """Show tick `tick` of the loaded trial."""
+        if self.player is not None:
+            self.player.seek(tick)
 
     def restart(self) -> None:
         """Back to the placement, paused."""
         if self.player is not None:
             self.player.restart()
             self.last_result = None
-            self.result.content = ""
+
+    def jump_to_end(self) -> None:
+        """To the last tick, paused."""
+        if self.player is not None:
+            self.player.jump_to_end()
 
     def _on_speed(self) -> None:
         if self.player is not None:
             self.player.speed = float(self.speed.value)
 
-    # ------------------------------------------------------------------ streaming
+    def _on_scrub(self) -> None:
+        if self.player is not None and int(self.scrubber.value) != self.player.tick:
+            self.player.seek(int(self.scrubber.value))
 
-    def root_pose(self, state: TrialState) -> np.ndarray:
-        """viser_T_world, the pose of `/sim` for the view at the state's time (4x4)."""
-        candidate = state.candidate
-        if self.view.value == "gripper":
-            # object_T_gripper of the candidate times gripper_T_world now: g_ref stays put.
-            return candidate.object_T_gripper.matrix @ invert_transform(
-                world_T_body(state.data, state.scene.g_ref_body)
-            )
-        # The placement pose (Scene.place_object): world_T_gripper at rest times the candidate.
-        world_T_object = (WORLD_T_GRIPPER_REST @ candidate.gripper_T_object).matrix
-        bounds = self.context.object_bounds()
-        centre = 0.5 * (bounds[0] + bounds[1])
-        viser_T_world = np.eye(4)
-        viser_T_world[:3, 3] = centre - (world_T_object[:3, :3] @ centre + world_T_object[:3, 3])
-        return viser_T_world
+    # ------------------------------------------------------------------ drawing
 
-    def _set_root(self, state: TrialState) -> None:
-        assert self.root is not None
-        viser_T_world = self.root_pose(state)
-        self.root.position = tuple(float(v) for v in viser_T_world[:3, 3])
-        self.root.wxyz = tuple(float(v) for v in matrix_to_quat(viser_T_world[:3, :3]))
+    def root_pose(self, timeline: Timeline, tick: int) -> np.ndarray:
+        """viser_T_world, the pose of a trial's root node for the view at `tick` (4x4)."""
+        scene = self.context.session.scene
+        return root_pose(timeline, tick, str(self.view.value), self.context.object_bounds(), scene.g_ref_body)
 
-    def _place_root(self) -> None:
-        if self.player is not None and self.root is not None:
-            self._set_root(self.player.state)
+    def frame_camera(self) -> None:
+        """Point every tab's camera at the trial (the gripper and the object at the tick shown)."""
+        if self.timeline is None or self.player is None:
+            return
+        tick = self.player.tick
+        viser_T_world = self.root_pose(self.timeline, tick)
+        points = self.timeline.xpos[tick, self.body_ids] @ viser_T_world[:3, :3].T + viser_T_world[:3, 3]
+        camera = camera_framing(points, self.context.object_size())
+        for client in self.context.server.get_clients().values():
+            with client.atomic():
+                client.camera.position = camera["position"]
+                client.camera.look_at = camera["look_at"]
+                client.camera.up_direction = camera["up"]
 
-    def _on_frame(self, state: TrialState) -> None:
-        """Stream one frame: every body's pose (atomically), contacts, and at most 10 Hz the text and plot."""
-        server = self.context.server
-        positions, quats = body_poses(state.data, self.body_ids)
+    def _redraw(self, *, frame: bool = False) -> None:
+        if self.player is not None:
+            self._on_frame(self.player.tick, force_text=True)
+            if frame:
+                self.frame_camera()
+
+    def _on_frame(self, tick: int, *, force_text: bool = False) -> None:
+        """Show one stored tick: every body's pose (atomically), the markers when paused, and at most 10 Hz
+        the text, the scrubber and the plots."""
+        timeline, player = self.timeline, self.player
+        if timeline is None or self.view_a is None:
+            return
+        playing = player is not None and player.playing and not player.done
+        markers = not playing or bool(self.markers_while_playing.value)
         with self._frame_lock:
+            server = self.context.server
             with server.atomic():
-                self._set_root(state)
-                for handle, position, quat in zip(self.body_handles, positions, quats, strict=True):
-                    handle.position = position
-                    handle.wxyz = quat
-                if self.contacts is not None:
-                    points, _ = object_contacts(state.scene, state.data)
-                    if len(points) and self.show_contacts.value:
-                        self.contacts.points = points.astype(np.float32)
-                        self.contacts.visible = True
-                    elif self.contacts.visible:
-                        self.contacts.visible = False
+                self.view_a.show(
+                    timeline,
+                    tick,
+                    self.root_pose(timeline, tick),
+                    contacts=markers and bool(self.show_contacts.value),
+                    forces=markers and bool(self.show_forces.value),
+                    normals=markers and bool(self.show_normals.value),
+                    force_scale=self.force_scale,
+                )
+                other = self.compare_timeline
+                if other is not None and self.view_b is not None:
+                    k = min(tick, other.num_ticks)
+                    self.view_b.show(other, k, self.root_pose(other, k), contacts=False, forces=False, normals=False)
             self.frames_sent += 1
             now = time.monotonic()
-            if state.done or now - self._last_text >= TEXT_INTERVAL_S:
+            if force_text or not playing or now - self._last_text >= TEXT_INTERVAL_S:
                 self._last_text = now
-                self._update_text(state)
+                self._update_text(timeline, tick)
 
-    def _update_text(self, state: TrialState) -> None:
-        score = state.running_score()
-        drift_m, drift_rad = state.drift()
-        left, right = state.fingers_touching()
+    def _update_text(self, timeline: Timeline, tick: int) -> None:
+        drift_mm, drift_deg = 1e3 * timeline.drift_m[tick], np.degrees(timeline.drift_rad[tick])
+        score = timeline.running_score[tick]
+        left, right = timeline.grip_force_n[tick]
+        rows = timeline.contacts(tick)
+        fingers = set(timeline.contact_finger[rows]) & {0, 1}
+        touching = "both fingers" if len(fingers) == 2 else "one finger" if fingers else "no finger"
         self.status.content = (
-            f"phase **{state.phase}** · t = {state.time_s:.2f} s · "
-            f"{'both fingers' if left and right else 'one finger' if left or right else 'no finger'} touching  \n"
-            f"drift {drift_m * 1e3:.1f} mm / {np.degrees(drift_rad):.1f}° · running score "
-            f"{'-' if score is None else f'{score.score:.3f}'}"
+            f"tick **{tick}**/{timeline.num_ticks} · phase **{phase_at(timeline, tick)}** · t = {timeline.times_s[tick]:.2f} s · "
+            f"{touching} touching  \n"
+            f"drift {_num(drift_mm, 1)} mm / {_num(drift_deg, 1)}° · grip {left:.1f} N / {right:.1f} N · "
+            f"opening {1e3 * timeline.finger_opening_m[tick]:.1f} mm · running score {_num(score, 3)}"
         )
-        n = state.num_records
-        if n >= 1:
-            records = state.records[:n]
-            t = records[:, 0]
-            mm = 1e3 * np.linalg.norm(records[:, 1:4] - records[0, 1:4], axis=1)
-            deg = np.degrees(quat_angle(records[:, 4:8], records[0, 4:8]))
-            self.plot.data = (t, mm, deg)
-        else:
-            self.plot.data = (np.zeros(1), np.zeros(1), np.zeros(1))
+        if int(self.scrubber.value) != tick:
+            self.scrubber.value = tick
+        timelines = [timeline] if self.compare_timeline is None else [timeline, self.compare_timeline]
+        self.plots.update(timelines, tick)
+        self.actuators.content = self._actuator_table(timeline, tick)
+        if self.follow.value and self.view.value == "world":
+            self._follow(timeline, tick)
+
+    def _follow(self, timeline: Timeline, tick: int) -> None:
+        viser_T_world = self.root_pose(timeline, tick)
+        target = (
+            viser_T_world[:3, :3] @ timeline.xpos[tick, self.context.session.scene.object_body] + viser_T_world[:3, 3]
+        )
+        for client in self.context.server.get_clients().values():
+            offset = np.asarray(client.camera.position) - np.asarray(client.camera.look_at)
+            with client.atomic():
+                client.camera.look_at = tuple(map(float, target))
+                client.camera.position = tuple(map(float, target + offset))
+
+    def _actuator_table(self, timeline: Timeline, tick: int) -> str:
+        model = self.context.session.scene.model
+        lines = ["| actuator | ctrl | force |", "|---|---|---|"]
+        for i, name in enumerate(timeline.actuator_names):
+            lines.append(f"| {name} | {timeline.ctrl[tick, i]:.4g} | {timeline.actuator_force[tick, i]:.4g} |")
+        lines += ["", "| joint | qpos |", "|---|---|"]
+        for j, name in enumerate(timeline.joint_names):
+            if int(model.jnt_type[j]) == 0:  # the object's free joint: its pose is drawn, not listed
+                continue
+            lines.append(f"| {name} | {timeline.qpos[tick, int(model.jnt_qposadr[j])]:.5g} |")
+        return "\n".join(lines)
+
+    @staticmethod
+    def _bands_html(timeline: Timeline) -> str:
+        total = max(1, timeline.num_ticks + 1)
+        cells = []
+        for label, a, b in timeline.phase_bands():
+            colour = BAND_COLOURS.get(label.split(" ")[0], "#cccccc")
+            width = 100.0 * (b - a + 1) / total
+            cells.append(
+                f'<div title="{label}: ticks {a}-{b}" style="width:{width:.3f}%;background:{colour};'
+                f'font-size:10px;overflow:hidden;white-space:nowrap;text-align:center">{label.split(" ")[-1]}</div>'
+            )
+        return '<div style="display:flex;height:16px;border-radius:3px;overflow:hidden">' + "".join(cells) + "</div>"
 
     def _on_done(self, result: TrialResult) -> None:
         self.last_result = result
-        text = f"**Outcome: {result.outcome}** · score {result.score:.3f}  \n{result.reason}"
+        timeline = self.timeline
+        verdict = explain(result, self.context.session.scene.config, timeline)
+        text = f"**Outcome: {result.outcome}** · score {result.score:.3f}  \n**{verdict.headline}**  \n" + "  \n".join(
+            verdict.lines
+        )
         batch = self.batch_result
         if batch is not None:
             same = batch.outcome == result.outcome and abs(batch.score - result.score) < 1e-9
             text += (
                 f"  \nbatch result: {batch.outcome}, score {batch.score:.3f} ({'the same' if same else 'DIFFERENT'})"
             )
-        self.result.content = text
+        self.verdict.content = text
+
+    # ------------------------------------------------------------------ share
+
+    def export(self, folder: str | Path | None = None) -> Path:
+        """Write the loaded trial's share folder (default: shared/ in the run folder); returns it."""
+        if self.timeline is None or self.source is None:
+            raise RuntimeError("load a trial first")
+        timeline, source = self.timeline, self.source
+        if folder is None:
+            suffix = (
+                "" if source.label == NOMINAL else "_" + "".join(ch if ch.isalnum() else "_" for ch in source.label)
+            )
+            folder = self.context.session.folder.path / SHARED / f"trial_{timeline.candidate.id}{suffix}"
+        session = self.context.session
+        verdict = explain(timeline.result, session.scene.config, timeline)
+        title = f"Trial of candidate {timeline.candidate.id}" + (
+            "" if source.label == NOMINAL else f" · {source.label}"
+        )
+        with self.context.lock:
+            self.last_export = export_trial(
+                timeline, session.scene, session.prepared.mesh, verdict, folder, title=title, view=str(self.view.value)
+            )
+        return self.last_export
+
+    def export_async(self, *, client: viser.ClientHandle | None = None) -> threading.Thread | None:
+        """Export on a background thread, then send the folder as a zip to the tab that asked."""
+        if self.timeline is None:
+            self.context.notify("Nothing to export", "load a trial first", client=client)
+            return None
+        self.export_status.content = "Exporting…"
+
+        def work() -> None:
+            try:
+                path = self.export()
+                data = zip_folder(path)
+                self.export_status.content = f"Exported `{path}` ({len(data) / 1e6:.1f} MB zip): open index.html"
+                target = client if client is not None else self.context.server
+                target.send_file_download(f"{path.name}.zip", data)
+            except Exception as exc:
+                self.export_status.content = "Export failed."
+                self.context.error(exc, client=client, title="Export failed")
+
+        return self.context.run_in_thread(work, name="studio-export")
+
+
+def _num(value: float, digits: int) -> str:
+    return "-" if not np.isfinite(value) else f"{value:.{digits}f}"

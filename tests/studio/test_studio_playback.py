@@ -1,4 +1,5 @@
-"""The playback panel in-process: the played trial streams body poses and ends with the batch's result."""
+"""The playback panel in-process: a trial computed once and scrubbed; what is shown at a tick is the
+batch trial's state at that tick; forces, plots, the verdict, re-trials, compare and the share export."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
 from studio_fixtures import make_studio, small_candidates, wait_for
 
-from graspstudio.core.sim.trial import run_trial
+from graspstudio.core.geometry.transforms import quat_to_matrix
+from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
 
 
 @pytest.fixture(scope="module")
@@ -23,10 +25,20 @@ def studio(tmp_path_factory):
     studio.stop()
 
 
+def _shown_equals(panel, xpos, xquat) -> None:
+    """The poses the panel sent for the tick shown equal the trial's (1e-9); the scene nodes hold them
+    up to viser's own dedupe of pose updates within np.allclose of the last value."""
+    ids = panel.body_ids
+    assert np.allclose(panel.view_a.shown_positions, xpos[ids], atol=1e-9, rtol=0)
+    assert np.allclose(panel.view_a.shown_quats, xquat[ids], atol=1e-9, rtol=0)
+    for body, handle in zip(ids, panel.body_handles, strict=True):
+        assert np.allclose(handle.position, xpos[body]) and np.allclose(handle.wxyz, xquat[body])
+
+
 def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     panel = studio.playback
     studio.candidates.select_id(1)  # discovery: the bar turns in the fingers
-    panel.speed.value = 1.0
+    panel.speed.value = 5.0
     panel.play_button.value = True
     player = panel.player
     assert player is not None and player.candidate.id == 1
@@ -35,42 +47,71 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     batch = studio.selection.result
     assert panel.last_result.outcome == batch.outcome == "discovery"
     assert panel.last_result.score == batch.score
-    assert "the same" in panel.result.content and "discovery" in panel.result.content
+    assert "the same" in panel.result.content and "discovery: score" in panel.result.content
     assert panel.frames_sent > 0
-    state = player.state  # the last frame streamed is the trial's final state
-    for body, handle in zip(panel.body_ids, panel.body_handles, strict=True):
-        assert np.allclose(handle.wxyz, state.data.xquat[body], atol=1e-6)
-    assert len(panel.plot.data[0]) > 50 and panel.plot.data[2][-1] > 5.0  # the rotation drift, in degrees
-    assert "phase **done**" in panel.status.content
+    state = start_trial(studio.session.scene, player.candidate)
+    while not state.done:
+        step_trial(state)
+    assert panel.view_a.shown_tick == state.tick
+    _shown_equals(panel, state.data.xpos, state.data.xquat)  # the last frame shown is the trial's final state
+    x, translation, rotation = panel.plot.data[:3]
+    assert len(x) > 50 and np.nanmax(rotation) > 5.0  # the rotation drift, in degrees
+    assert "phase **hold**" in panel.status.content
 
 
-def test_body_nodes_follow_mujoco(studio):
+def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):
     panel = studio.playback
     studio.candidates.select_id(0)
-    panel.view.value = "world"
     panel.step_button.value = True  # loads the selection, one tick
     player = panel.player
-    for _ in range(30):
-        panel.step_button.value = True
-    state = player.state
-    assert state.tick == 31 and not player.playing
-    for body, handle in zip(panel.body_ids, panel.body_handles, strict=True):
-        assert np.allclose(handle.position, state.data.xpos[body], atol=1e-6)
-        assert np.allclose(handle.wxyz, state.data.xquat[body], atol=1e-6)
+    assert player.tick == 1
+    scene = studio.session.scene
+    states = {}
+    state = start_trial(scene, player.candidate)
+    chosen = (7, 31, 64, 120)
+    while not state.done:
+        step_trial(state)
+        if state.tick in chosen:
+            states[state.tick] = (np.array(state.data.xpos), np.array(state.data.xquat))
+    for tick in (*chosen, *reversed(chosen)):  # forward, then backward
+        panel.scrubber.value = tick
+        assert player.tick == panel.view_a.shown_tick == tick
+        _shown_equals(panel, *states[tick])
+    panel.end_button.value = True
+    while player.tick > 0:
+        panel.back_button.value = True
+        if player.tick in states:  # stepping back one tick at a time shows the same states
+            _shown_equals(panel, *states[player.tick])
+    assert player.tick == panel.view_a.shown_tick == 0 and panel.scrubber.value == 0
+    panel.view.value = "world"
+    panel.seek(31)
     assert panel.contacts.visible  # the fingers touch the bar by now
     panel.view.value = "gripper"
-    # g_ref drawn at the candidate's object_T_gripper, whatever the lift did.
-    g_ref = list(panel.body_ids).index(state.scene.g_ref_body)
-    root = panel.root_pose(state)
+    g_ref = scene.g_ref_body
+    root = panel.root_pose(panel.timeline, 31)
     world = np.eye(4)
-    world[:3, :3] = state.data.xmat[state.scene.g_ref_body].reshape(3, 3)
-    world[:3, 3] = state.data.xpos[state.scene.g_ref_body]
+    world[:3, :3] = quat_to_matrix(states[31][1][g_ref])
+    world[:3, 3] = states[31][0][g_ref]
     assert np.allclose(root @ world, player.candidate.object_T_gripper.matrix, atol=1e-9)
-    assert g_ref >= 0
-    panel.restart_button.value = True
-    assert player.state.tick == 0
     panel.stop_button.value = True
     assert panel.player is None and studio.object_handle.visible and not panel.root.visible
+
+
+def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(studio):
+    panel = studio.playback
+    studio.candidates.select_id(0)
+    panel.load_selected()
+    panel.seek(100)  # lifting: both fingers squeeze
+    timeline = panel.timeline
+    forces = timeline.contact_force_n[timeline.contacts(100)]
+    arrows = panel.view_a.force_points
+    assert len(arrows) == len(forces) > 0 and panel.view_a.forces.visible
+    lengths = np.linalg.norm(arrows[:, 1] - arrows[:, 0], axis=1)
+    assert np.allclose(lengths, np.linalg.norm(forces, axis=1) * panel.force_scale, rtol=1e-6)
+    assert f"= {panel.force_reference_n:g} N" in panel.force_text.content
+    grip = panel.plots.handles["grip"].data
+    assert np.nanmax(grip[1]) > 1.0 and np.nanmax(grip[2]) > 1.0  # both fingers' grip force, in N
+    panel.unload()
 
 
 def test_pause_and_speed(studio):
@@ -80,11 +121,11 @@ def test_pause_and_speed(studio):
     panel.play()
     player = panel.player
     assert player.speed == 0.5
-    wait_for(lambda: player.state.time_s > 0.2, timeout=5)
+    wait_for(lambda: player.time_s > 0.2, timeout=5)
     panel.pause_button.value = True
-    t = player.state.time_s
+    t = player.time_s
     time.sleep(0.1)
-    assert not player.playing and player.state.time_s == t
+    assert not player.playing and player.time_s == t
     panel.unload()
 
 
@@ -93,5 +134,35 @@ def test_a_collision_candidate_shows_its_outcome_at_once(studio):
     studio.candidates.select_id(2)
     panel.play()
     assert panel.last_result.outcome == "collision" == run_trial(studio.session.scene, panel.candidate).outcome
-    assert "collision" in panel.result.content
+    assert "collision: initial penetration" in panel.result.content
+    panel.unload()
+
+
+def test_compare_two_candidates_on_one_timeline(studio):
+    panel = studio.playback
+    studio.candidates.select_id(0)
+    panel.load_selected()
+    assert "candidate 1" in panel.compare_choice.options
+    panel.compare_choice.value = "candidate 1"
+    assert panel.compare_timeline is not None and panel.view_b.visible
+    drift = panel.plot.data
+    assert len(drift) == 1 + 4 + 1  # t, A's two series, B's two series, the cursor
+    assert "≠" in panel.compare_text.content and "| outcome | good | discovery | ≠ |" in panel.compare_text.content
+    panel.seek(60)
+    b = panel.compare_timeline
+    for body, handle in zip(panel.view_b.body_ids, panel.view_b.body_handles, strict=True):
+        assert np.allclose(handle.position, b.xpos[60, body]) and np.allclose(handle.wxyz, b.xquat[60, body])
+    panel.compare_choice.value = "none"
+    assert panel.compare_timeline is None and not panel.view_b.visible
+    panel.unload()
+
+
+def test_a_push_opens_as_a_playable_trial_with_its_perturbation_stated(studio):
+    panel = studio.playback
+    studio.candidates.select_id(0)
+    panel.load_selected()
+    assert "push +z" in panel.trial_choice.options
+    panel.trial_choice.value = "push +z"
+    assert panel.source.push == "+z" and "disturbance push +z" in panel.perturbation_text.content
+    assert panel.timeline.phases[panel.player.tick + 1] == "disturb"
     panel.unload()

@@ -1,13 +1,16 @@
-"""graspstudio.studio.player: real-time playback through core.sim.trial.step_trial gives the batch's result
+"""graspstudio.studio.player: playback of a recorded timeline (the trial computed once through
+core.sim.trial.step_trial) ends with the batch's result; seek, step back and forth, speeds 0.1x-5x
 (its pace is measured by `graspstudio bench`, not asserted here)."""
 
 from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 from helpers import bar_candidate
 
+from graspstudio.core.sim.timeline import record_timeline
 from graspstudio.core.sim.trial import run_trial
 from graspstudio.studio.player import TrialPlayer
 
@@ -17,54 +20,64 @@ def _same(a, b) -> bool:
     return strip(a) == strip(b)
 
 
-def test_real_time_playback_matches_the_batch(bar_scene):
-    candidate = bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0)  # discovery: the bar turns
+def test_playback_matches_the_batch(bar_scene):
+    candidate = bar_candidate([0.0, 0.0, -0.015])
     frames = []
-    player = TrialPlayer(bar_scene, candidate, on_frame=lambda state: frames.append(state.time_s), speed=1.0)
+    player = TrialPlayer(record_timeline(bar_scene, candidate), on_frame=frames.append, speed=5.0)
     try:
         player.play()
         assert player.wait_done(timeout=15.0)
-        time.sleep(0.05)
-        assert _same(player.result, run_trial(bar_scene, candidate))
-        assert frames == sorted(frames) and frames[-1] == pytest.approx(2.7, abs=1e-6)
+        assert player.result is not None and _same(player.result, run_trial(bar_scene, candidate))
+        assert frames[-1] == player.end_tick == 135 and frames == sorted(frames)
         assert player.stats.frames == len(frames) and player.stats.sim_s == pytest.approx(2.7, abs=1e-6)
     finally:
         player.close()
 
 
-def test_pause_step_restart_and_speed(bar_scene):
-    candidate = bar_candidate([0.0, 0.0, -0.015])
-    player = TrialPlayer(bar_scene, candidate, speed=5.0)
+def test_pause_step_back_and_forth_seek_restart_and_speed(bar_scene):
+    player = TrialPlayer(record_timeline(bar_scene, bar_candidate([0.0, 0.0, -0.015])), speed=20.0)
     try:
-        assert player.speed == 1.0  # clamped to 0.1..1
+        assert player.speed == 5.0  # clamped to 0.1..5
         player.speed = 0.01
         assert player.speed == 0.1
-        assert player.state.time_s == 0.0 and not player.playing
+        assert player.time_s == 0.0 and not player.playing
         player.step()
         player.step()
-        assert player.state.tick == 2 and player.state.time_s == pytest.approx(0.04)
+        assert player.tick == 2 and player.time_s == pytest.approx(0.04)
+        player.step(-1)
+        assert player.tick == 1
+        player.seek(100)
+        assert player.tick == 100 and player.result is None
+        player.jump_to_end()
+        assert player.done and player.result is not None
+        while player.tick > 0:  # stepping back from the end reaches tick 0
+            player.step(-1)
+        player.step(-1)
+        assert player.tick == 0
         player.speed = 0.5
         player.play()
         assert player.playing and player.stats.speed == 0.5
-        deadline = time.monotonic() + 10.0
-        while player.state.time_s <= 0.04 and time.monotonic() < deadline:
+        deadline = time.monotonic() + 5.0
+        while player.time_s <= 0.04 and time.monotonic() < deadline:
             time.sleep(0.01)
         player.pause()
-        t = player.state.time_s
+        t = player.time_s
         assert t > 0.04 and not player.playing  # it advanced while playing
         time.sleep(0.1)
-        assert player.state.time_s == t  # paused
+        assert player.time_s == t  # paused
         player.restart()
-        assert player.state.time_s == 0.0 and player.state.tick == 0 and player.result is None
+        assert player.tick == 0 and player.result is None
     finally:
         player.close()
 
 
 def test_a_collision_is_decided_before_any_step(bar_scene):
-    player = TrialPlayer(bar_scene, bar_candidate([0.0425, 0.0, -0.015]))
+    timeline = record_timeline(bar_scene, bar_candidate([0.0425, 0.0, -0.015]))
+    player = TrialPlayer(timeline)
     try:
-        assert player.done and player.result.outcome == "collision"
+        assert player.done and player.result.outcome == "collision" and timeline.num_ticks == 0
         player.play()  # nothing to play
         assert not player.playing
+        assert np.array_equal(timeline.xpos[0], timeline.xpos[-1])
     finally:
         player.close()

@@ -1,0 +1,95 @@
+"""The trials the playback panel can open for a candidate: its own trial, each robustness re-trial from the
+run folder's robustness.jsonl (its perturbation stated), and each disturbance push (the trial with the
+load test on, opened at that push). No viser here."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.run.retrials import retrial_request
+from graspstudio.core.run.robustness import journal_retrials
+from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
+from graspstudio.core.sim.perturbation import IDENTITY, Perturbation
+from graspstudio.core.sim.scene import Scene
+from graspstudio.core.sim.timeline import Timeline, record_timeline
+from graspstudio.core.vocabulary import Phase
+
+NOMINAL = "nominal trial"
+
+
+@dataclass(frozen=True)
+class TrialSource:
+    """One playable trial: what to run, and how it differs from the candidate's own trial."""
+
+    label: str
+    candidate: Candidate
+    perturbation: Perturbation = IDENTITY
+    disturb: bool | None = None
+    push: str | None = None
+    """Open at the start of this push (a DISTURB_DIRECTIONS entry)."""
+    offset_m: float = 0.0
+    offset_deg: float = 0.0
+
+    @property
+    def description(self) -> str:
+        """The perturbation in words (empty for the candidate's own trial)."""
+        parts = []
+        if self.offset_m or self.offset_deg:
+            parts.append(f"pose offset {1e3 * self.offset_m:.2f} mm / {self.offset_deg:.2f}°")
+        if self.perturbation != IDENTITY or parts:
+            parts.append(f"friction ×{self.perturbation.friction_scale:.3f}, mass ×{self.perturbation.mass_scale:.3f}")
+        if self.push is not None:
+            parts.append(f"disturbance push {self.push} (load test on)")
+        return "; ".join(parts)
+
+    def record(self, scene: Scene) -> Timeline:
+        """Its timeline (computed once through the one stepping function)."""
+        return record_timeline(scene, self.candidate, disturb=self.disturb, perturbation=self.perturbation)
+
+    def start_tick(self, timeline: Timeline) -> int:
+        """Where to open it: the first tick of its push, else the start."""
+        if self.push is None:
+            return 0
+        direction = DISTURB_DIRECTIONS.index(self.push)
+        rows = [k for k, p in enumerate(timeline.push) if p == direction]
+        return max(0, rows[0] - 1) if rows else 0
+
+
+def trial_sources(candidate: Candidate, *, journal: Path | None = None, grasp: bool = True) -> list[TrialSource]:
+    """The candidate's own trial, its re-trials in `journal` (robustness.jsonl), and, for a grasp, its six
+    disturbance pushes."""
+    sources = [TrialSource(NOMINAL, candidate)]
+    if journal is not None:
+        for record in journal_retrials(journal, candidate.id):
+            if "friction_scale" not in record:
+                continue
+            request = retrial_request(record)
+            sources.append(
+                TrialSource(
+                    label=f"re-trial {record['trial']} ({record.get('outcome', '?')})",
+                    candidate=request.candidate,
+                    perturbation=request.perturbation,
+                    disturb=False,
+                    offset_m=float(record.get("offset_m", 0.0)),
+                    offset_deg=float(record.get("offset_deg", 0.0)),
+                )
+            )
+    if grasp:
+        sources.extend(
+            TrialSource(label=f"push {d}", candidate=candidate, disturb=True, push=d) for d in DISTURB_DIRECTIONS
+        )
+    return sources
+
+
+def phase_at(timeline: Timeline, tick: int) -> str:
+    """The phase of a row, pushes named by direction."""
+    push = int(timeline.push[tick])
+    return f"{Phase.DISTURB} {DISTURB_DIRECTIONS[push]}" if push >= 0 else timeline.phases[tick]
+
+
+def finite(value: float) -> bool:
+    """A finite number (plots and tables show nan as '-')."""
+    return value is not None and math.isfinite(value)
