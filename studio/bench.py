@@ -5,8 +5,11 @@
   pose updates per second.
 - `bench_markers`: 10,000 candidates loaded into the candidates panel (arrays + one batched mesh
   message) and re-filtered, in server time.
+- `bench_seek`: server time to show a tick of a loaded trial (stored poses, contacts, force arrows, text
+  and plots), over random ticks; and the time to compute the timeline once.
 - `bench_browser`: the same trial played with a real browser attached (Playwright driving Debian's
-  chromium, software WebGL): update batches per second the page receives, frames per second it draws.
+  chromium, software WebGL, 1280x800): update batches per second the page receives, frames per second
+  it draws.
 
 Each starts a studio on a free 127.0.0.1 port and stops it. These are the rates; the tests check only
 behaviour (updates arrive, the played trial ends with the batch's result).
@@ -154,6 +157,37 @@ def bench_markers(count: int = 10_000, *, seed: int = 0) -> dict[str, Any]:
             studio.stop()
 
 
+def bench_seek(*, seeks: int = 200, seed: int = 0) -> dict[str, Any]:
+    """Seek the playback panel to `seeks` random ticks of the centred bar grasp (paused, so every marker
+    is drawn and the text and plots are updated each time): median and worst server time per seek."""
+    rng = np.random.default_rng(seed)
+    with tempfile.TemporaryDirectory() as tmp:
+        studio = _studio(Path(tmp))
+        try:
+            candidate = _centred_bar_grasp()
+            studio.candidates.set_candidates([candidate])
+            studio.candidates.select_row(0)
+            begin = time.perf_counter()
+            player = studio.playback.load_selected()
+            load_s = time.perf_counter() - begin
+            assert player is not None
+            times = []
+            for tick in rng.integers(0, player.end_tick + 1, size=seeks):
+                begin = time.perf_counter()
+                studio.playback.seek(int(tick))
+                studio.playback._redraw()  # the text and plots too, as for the last tick of a scrub
+                times.append(time.perf_counter() - begin)
+            return {
+                "seeks": seeks,
+                "ticks": int(player.end_tick),
+                "load_s": load_s,
+                "seek_median_ms": 1e3 * float(np.median(times)),
+                "seek_max_ms": 1e3 * float(np.max(times)),
+            }
+        finally:
+            studio.stop()
+
+
 def browser_problem() -> str | None:
     """Why `bench_browser` cannot run here (Playwright or chromium missing), or None."""
     try:
@@ -182,7 +216,7 @@ def bench_browser(*, timeout_s: float = 60.0) -> dict[str, Any]:
             candidate = _centred_bar_grasp()
             studio.candidates.set_candidates([candidate])
             studio.candidates.select_row(0)
-            page = browser.new_page(viewport={"width": 1280, "height": 860})
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.add_init_script(PAGE_COUNTERS)
             page.goto(studio.url)
             page.locator("canvas").first.wait_for(timeout=30_000)
@@ -219,6 +253,7 @@ def run_benchmarks(quick: bool = False) -> dict[str, Any]:
     return {
         "playback": bench_playback(repeats=1 if quick else 3),
         "markers": bench_markers(),
+        "seek": bench_seek(),
         "browser": bench_browser(),
     }
 

@@ -19,22 +19,25 @@ def time_axis(timelines: list[Timeline]) -> np.ndarray:
 
 
 def padded(values: np.ndarray, n: int) -> np.ndarray:
-    """`values` extended with nan to length n (a trial that ended earlier draws nothing after its end)."""
-    out = np.full(n, np.nan)
+    """`values` with nan as 0 (drift and speeds count from two-finger contact), extended to length n with
+    its last value (a trial that ended earlier stays as it ended). uPlot draws no scale at all for a
+    series with nan in it, so none is sent."""
+    values = np.nan_to_num(np.asarray(values, float), nan=0.0, posinf=0.0, neginf=0.0)
+    out = np.full(n, values[-1] if len(values) else 0.0)
     out[: min(n, len(values))] = values[:n]
     return out
 
 
 def with_cursor(x: np.ndarray, ys: list[np.ndarray], t: float) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
     """x and ys with two samples inserted at time t, and a cursor series that is 0 and 1 there only (a
-    vertical line on its own 0..1 scale) and nan elsewhere."""
+    vertical line on its own 0..1 scale) and -1 (off the scale) elsewhere."""
     i = int(np.searchsorted(x, t, side="right"))
     x_out = np.insert(x, [i, i], [t, t])
     ys_out = []
     for y in ys:
         value = y[max(0, i - 1)] if len(y) else np.nan
         ys_out.append(np.insert(y, [i, i], [value, value]))
-    cursor = np.full(len(x_out), np.nan)
+    cursor = np.full(len(x_out), -1.0)  # below its 0..1 scale: not drawn
     cursor[i], cursor[i + 1] = 0.0, 1.0
     return x_out, ys_out, cursor
 

@@ -94,6 +94,8 @@ class PlaybackPanel:
         self.frames_sent = 0
         self.last_export: Path | None = None
         self._last_text = 0.0
+        self._text_timer: threading.Timer | None = None
+        self._scrubber_echo = False
         self._frame_lock = threading.Lock()
         self.view_a: TrialView | None = None
         self.view_b: TrialView | None = None
@@ -129,6 +131,11 @@ class PlaybackPanel:
         self.scrubber.on_update(lambda _: self._on_scrub())
         self.bands = gui.add_html("")
         self.status = gui.add_markdown("")
+        self.verdict = gui.add_markdown("")
+        self.result = self.verdict
+        """The outcome and the verdict in words (kept under this name too: what older code read)."""
+        self.plots = TrialPlots(gui)
+        self.plot = self.plots.handles["drift"]
         with gui.add_folder("View"):
             self.view = gui.add_dropdown(
                 "View",
@@ -151,11 +158,6 @@ class PlaybackPanel:
             self.force_text = gui.add_markdown("")
             self.frame_button = gui.add_button("Frame the trial", icon=viser.Icon.FOCUS_2)
             self.frame_button.on_click(lambda _: self.frame_camera())
-        self.verdict = gui.add_markdown("")
-        self.result = self.verdict
-        """The outcome and the verdict in words (kept under this name too: what older code read)."""
-        self.plots = TrialPlots(gui)
-        self.plot = self.plots.handles["drift"]
         with gui.add_folder("Actuators and joints", expand_by_default=False):
             self.actuators = gui.add_markdown("")
         with gui.add_folder("Re-trials and compare"):
@@ -269,6 +271,7 @@ class PlaybackPanel:
             self.show_static(False)
             assert self.view_a is not None
             self.view_a.visible = True
+            self._update_compare_text()  # a comparison stays while another trial is opened
             start = source.start_tick(timeline)
             self.player.seek(start)
             if self.player.done:  # decided before any step (collision)
@@ -381,14 +384,20 @@ class PlaybackPanel:
             self.compare_source = source
         assert self.view_b is not None and self.source is not None
         self.view_b.visible = True
-        self.compare_text.content = compare_table(
-            self.timeline,
-            self.compare_timeline,
-            labels=(f"candidate {self.timeline.candidate.id} {self.source.label}", source.label),
-            descriptions=(self.source.description, source.description),
-        )
+        self._update_compare_text()
         self._redraw(frame=True)
         return self.compare_timeline
+
+    def _update_compare_text(self) -> None:
+        a, b, source_a, source_b = self.timeline, self.compare_timeline, self.source, self.compare_source
+        if a is None or b is None or source_a is None or source_b is None:
+            return
+        self.compare_text.content = compare_table(
+            a,
+            b,
+            labels=(f"candidate {a.candidate.id} {source_a.label}", source_b.label),
+            descriptions=(source_a.description, source_b.description),
+        )
 
     def clear_compare(self) -> None:
         """Back to one trial."""
@@ -452,6 +461,8 @@ class PlaybackPanel:
             self.player.speed = float(self.speed.value)
 
     def _on_scrub(self) -> None:
+        if self._scrubber_echo:  # the panel moving the slider to the tick shown, not the user
+            return
         if self.player is not None and int(self.scrubber.value) != self.player.tick:
             self.player.seek(int(self.scrubber.value))
 
@@ -508,9 +519,25 @@ class PlaybackPanel:
                     self.view_b.show(other, k, self.root_pose(other, k), contacts=False, forces=False, normals=False)
             self.frames_sent += 1
             now = time.monotonic()
-            if force_text or not playing or now - self._last_text >= TEXT_INTERVAL_S:
+            if force_text or tick in (0, timeline.num_ticks) or now - self._last_text >= TEXT_INTERVAL_S:
                 self._last_text = now
                 self._update_text(timeline, tick)
+            elif self._text_timer is None:
+                # Rapid seeks (scrubbing, playing): the text and plots follow at most 10 times a second,
+                # and the last tick shown always gets them.
+                delay = TEXT_INTERVAL_S - (now - self._last_text)
+                self._text_timer = threading.Timer(delay, self._trailing_text)
+                self._text_timer.daemon = True
+                self._text_timer.start()
+
+    def _trailing_text(self) -> None:
+        with self._frame_lock:
+            self._text_timer = None
+            timeline, player = self.timeline, self.player
+            if timeline is None or player is None or player.timeline is not timeline:
+                return
+            self._last_text = time.monotonic()
+            self._update_text(timeline, player.tick)
 
     def _update_text(self, timeline: Timeline, tick: int) -> None:
         drift_mm, drift_deg = 1e3 * timeline.drift_m[tick], np.degrees(timeline.drift_rad[tick])
@@ -526,7 +553,11 @@ class PlaybackPanel:
             f"opening {1e3 * timeline.finger_opening_m[tick]:.1f} mm · running score {_num(score, 3)}"
         )
         if int(self.scrubber.value) != tick:
-            self.scrubber.value = tick
+            self._scrubber_echo = True
+            try:
+                self.scrubber.value = tick
+            finally:
+                self._scrubber_echo = False
         timelines = [timeline] if self.compare_timeline is None else [timeline, self.compare_timeline]
         self.plots.update(timelines, tick)
         self.actuators.content = self._actuator_table(timeline, tick)

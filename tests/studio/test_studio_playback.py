@@ -82,7 +82,8 @@ def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):
         panel.back_button.value = True
         if player.tick in states:  # stepping back one tick at a time shows the same states
             _shown_equals(panel, *states[player.tick])
-    assert player.tick == panel.view_a.shown_tick == 0 and panel.scrubber.value == 0
+    assert player.tick == panel.view_a.shown_tick == 0
+    wait_for(lambda: panel.scrubber.value == 0, timeout=5)
     panel.view.value = "world"
     panel.seek(31)
     assert panel.contacts.visible  # the fingers touch the bar by now

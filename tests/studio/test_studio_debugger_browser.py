@@ -1,0 +1,287 @@
+"""The playback debugger end to end in a real browser (Playwright driving Debian's chromium, software
+WebGL): scrub with the tick slider and the step buttons, force arrows, the verdict of a bad trial,
+compare, a re-trial from robustness.jsonl, and the share export opened from file:// with the studio
+stopped. Set GS_SCREENSHOTS=<folder> to keep 1280x800 screenshots of each view."""
+
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import time
+import zipfile
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
+
+from helpers import bar_candidate
+from studio_fixtures import make_studio, small_candidates, wait_for
+
+from graspstudio.core.config import RobustnessConfig
+from graspstudio.core.formats.fileio import append_jsonl
+from graspstudio.core.run.retrials import draw_retrial
+from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
+from graspstudio.core.sim.perturbation import perturbed
+from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
+from graspstudio.studio.bench import CHROMIUM, CHROMIUM_ARGS
+
+VIEWPORT = {"width": 1280, "height": 800}
+BAD_ID = 6
+EDGE_2MM = bar_candidate([0.0, 0.038, 0.008], id=BAD_ID)  # a corner sliver: the bar keeps turning (bad)
+
+playwright_api = pytest.importorskip("playwright.sync_api", reason="Playwright (the test extra) is not installed")
+pytestmark = pytest.mark.skipif(
+    not Path(CHROMIUM).exists() and shutil.which("chromium") is None,
+    reason=f"Debian chromium is not installed at {CHROMIUM} (`make test` installs it)",
+)
+
+
+def _shot(page, name: str) -> None:
+    folder = os.environ.get("GS_SCREENSHOTS")
+    if folder:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        time.sleep(1.0)  # a few frames of the software renderer
+        page.screenshot(path=str(Path(folder) / f"{name}.png"))
+
+
+def _write_retrial(studio, candidate) -> dict:
+    """One real re-trial of `candidate`, journalled in the run folder's robustness.jsonl as the
+    robustness stage writes it."""
+    retrial = draw_retrial(candidate, 0, RobustnessConfig(trials=1, pose_noise_m=0.002, pose_noise_deg=3.0))
+    scene = studio.session.scene
+    with perturbed(scene, retrial.perturbation):
+        result = run_trial(scene, retrial.candidate)
+    record = {
+        **result.to_dict(),
+        "trial": 0,
+        "gripper_T_object": retrial.candidate.gripper_T_object.to_dict(),
+        "base_gripper_T_object": candidate.gripper_T_object.to_dict(),
+        "offset_m": retrial.offset_m,
+        "offset_deg": retrial.offset_deg,
+        **retrial.perturbation.to_dict(),
+    }
+    append_jsonl(studio.session.folder.path / ROBUSTNESS_JSONL, record)
+    return record
+
+
+@pytest.fixture(scope="module")
+def studio(tmp_path_factory):
+    studio = make_studio(tmp_path_factory.mktemp("out"))
+    studio.candidates.set_candidates([*small_candidates(), EDGE_2MM])
+    studio.candidates.validate_all().join(timeout=180)
+    yield studio
+    studio.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS))
+        yield browser
+        browser.close()
+
+
+@pytest.fixture(scope="module")
+def page(browser, studio):
+    before = set(studio.server.get_clients())
+    page = browser.new_page(viewport=VIEWPORT, accept_downloads=True)
+    page.goto(studio.url)
+    wait_for(lambda: set(studio.server.get_clients()) - before, timeout=60)
+    page.locator("canvas").first.wait_for(timeout=60_000)
+    page.get_by_role("tab", name="Playback").click()
+    yield page
+    page.close()
+
+
+def _button(page, name: str):
+    return page.get_by_role("button", name=name, exact=True)
+
+
+def _slider(page, label: str):
+    """The thumb of the viser slider labelled `label`."""
+    row = page.locator("div.mantine-Flex-root", has=page.locator("label", has_text=label)).last
+    return row.get_by_role("slider").first
+
+
+def _scrub(page, player, fraction: float) -> int:
+    """Click the tick slider's track at `fraction` of its width; the tick the server then shows."""
+    row = page.locator("div.mantine-Flex-root", has=page.locator("label", has_text="Tick")).last
+    track = row.locator(".mantine-Slider-track").first
+    box = track.bounding_box()
+    before = player.tick
+    page.mouse.click(box["x"] + fraction * box["width"], box["y"] + 0.5 * box["height"])
+    wanted = fraction * player.end_tick
+    return wait_for(
+        lambda: player.tick if player.tick != before and abs(player.tick - wanted) <= 4 else None, timeout=30
+    )
+
+
+def _choose(page, label: str, option: str) -> None:
+    """Pick `option` in the viser dropdown labelled `label`."""
+    row = page.locator("div.mantine-Flex-root", has=page.locator("label", has_text=label)).last
+    row.locator("input").first.click()
+    page.get_by_role("option", name=option, exact=True).click()
+
+
+def _states(scene, candidate, ticks) -> dict:
+    """The batch trial's body poses after each of `ticks` ticks."""
+    out = {}
+    state = start_trial(scene, candidate)
+    while True:
+        if state.tick in ticks:
+            out[state.tick] = (np.array(state.data.xpos), np.array(state.data.xquat))
+        if state.done:
+            return out
+        step_trial(state)
+
+
+def _assert_shown(panel, tick, states) -> None:
+    """The poses sent for the tick shown are the batch trial's after `tick` ticks (1e-9)."""
+    wait_for(lambda: panel.view_a.shown_tick == tick, timeout=30)
+    xpos, xquat = states[tick]
+    ids = panel.body_ids
+    assert np.allclose(panel.view_a.shown_positions, xpos[ids], atol=1e-9, rtol=0)
+    assert np.allclose(panel.view_a.shown_quats, xquat[ids], atol=1e-9, rtol=0)
+
+
+def _load(studio, candidate_id: int):
+    studio.candidates.select_id(candidate_id)
+    player = studio.playback.load_selected()
+    assert player is not None
+    return player
+
+
+def test_scrub_to_a_tick_shows_the_batch_state_forward_and_backward(page, studio):
+    panel = studio.playback
+    player = _load(studio, 0)
+    thumb = _slider(page, "Tick")
+    thumb.wait_for(timeout=20_000)
+    states = _states(studio.session.scene, player.candidate, set(range(0, 136)))
+    for fraction in (0.3, 0.75, 0.45, 0.1):  # forward, then backward
+        tick = _scrub(page, player, fraction)
+        _assert_shown(panel, tick, states)
+    page.keyboard.press("End")
+    wait_for(lambda: player.tick == player.end_tick == 135, timeout=20)
+    _assert_shown(panel, 135, states)
+    _shot(page, "scrub_end")
+    # Stepping back from the end reaches tick 0: Step back a few times, then the slider's Home key.
+    _button(page, "Jump to end").click()
+    wait_for(lambda: player.tick == 135, timeout=20)
+    back = _button(page, "Step back")
+    for k in range(5):
+        back.click()
+        wait_for(lambda k=k: player.tick == 134 - k, timeout=20)
+        _assert_shown(panel, 134 - k, states)
+    thumb.focus()
+    page.keyboard.press("Home")
+    wait_for(lambda: player.tick == 0, timeout=20)
+    back.click()  # no further than 0
+    time.sleep(0.5)
+    assert player.tick == 0
+    _assert_shown(panel, 0, states)
+    page.get_by_text("tick 0/135").first.wait_for(timeout=20_000)
+
+
+def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(page, studio):
+    panel = studio.playback
+    player = _load(studio, 0)
+    tick = _scrub(page, player, 0.75)  # lifting: both fingers squeeze the bar
+    timeline = panel.timeline
+    forces = np.linalg.norm(timeline.contact_force_n[timeline.contacts(tick)], axis=1)
+    arrows = panel.view_a.force_points
+    assert len(arrows) == len(forces) > 0 and panel.view_a.forces.visible
+    lengths = np.linalg.norm(arrows[:, 1] - arrows[:, 0], axis=1)
+    assert np.allclose(lengths, forces * panel.force_scale, rtol=1e-6)
+    assert np.corrcoef(lengths, forces)[0, 1] > 0.999
+    grip = panel.plots.handles["grip"].data
+    assert np.nanmax(grip[1]) > 1.0 and np.nanmax(grip[2]) > 1.0
+    page.get_by_text("force arrows:").first.wait_for(timeout=20_000)
+    panel.frame_camera()
+    _shot(page, "forces_lift")
+
+
+def test_the_verdict_of_a_bad_trial_names_the_rule_and_the_number(page, studio):
+    panel = studio.playback
+    player = _load(studio, BAD_ID)
+    _button(page, "Jump to end").click()
+    wait_for(lambda: player.done and panel.last_result is not None, timeout=30)
+    result = panel.last_result
+    assert result.outcome == "bad"
+    tau = studio.session.scene.config.score.tau_good
+    expected = f"bad: score {result.score:.3f} < τ_good {tau:.2f}"
+    page.get_by_text(expected).first.wait_for(timeout=20_000)
+    page.get_by_text("largest event: rotation").first.wait_for(timeout=20_000)
+    _shot(page, "verdict_bad")
+
+
+def test_compare_two_candidates_and_open_a_retrial(page, studio):
+    panel = studio.playback
+    record = _write_retrial(studio, studio.candidates.set.candidates[0])
+    player = _load(studio, 0)
+    _choose(page, "Compare with", "candidate 1")
+    wait_for(lambda: panel.compare_timeline is not None and panel.view_b.visible, timeout=30)
+    assert panel.compare_timeline.candidate.id == 1
+    assert len(panel.plot.data) == 6  # both trials' drift on one time axis, and the cursor
+    page.get_by_text("≠").first.wait_for(timeout=20_000)
+    player.seek(80)
+    panel.frame_camera()
+    _shot(page, "compare_0_vs_1")
+    label = f"re-trial 0 ({record['outcome']})"
+    _choose(page, "Trial", label)
+    wait_for(lambda: panel.source is not None and panel.source.label == label, timeout=30)
+    assert panel.timeline.perturbation.friction_scale == record["friction_scale"]
+    assert panel.timeline.result.score == record["score"]  # the journalled re-trial, replayed
+    page.get_by_text(f"friction ×{record['friction_scale']:.3f}").first.wait_for(timeout=20_000)
+    page.get_by_text(f"pose offset {1e3 * record['offset_m']:.2f} mm").first.wait_for(timeout=20_000)
+    _shot(page, "retrial_0")
+
+
+def test_the_exported_trial_plays_from_file_with_the_studio_stopped(browser, tmp_path):
+    studio = make_studio(tmp_path / "out")
+    try:
+        studio.candidates.set_candidates(small_candidates())
+        studio.candidates.select_id(0)
+        studio.playback.load_selected()
+        page = browser.new_page(viewport=VIEWPORT, accept_downloads=True)
+        page.goto(studio.url)
+        wait_for(studio.server.get_clients, timeout=60)
+        page.locator("canvas").first.wait_for(timeout=60_000)
+        page.get_by_role("tab", name="Playback").click(timeout=90_000)
+        _button(page, "Export trial (HTML)").click(timeout=90_000)
+        link = page.get_by_text("trial_0.zip").first  # viser offers the file in a notification
+        link.wait_for(timeout=120_000)
+        with page.expect_download(timeout=60_000) as download_info:
+            link.click()
+        archive = tmp_path / "trial.zip"
+        download_info.value.save_as(archive)
+        page.close()
+    finally:
+        studio.stop()
+    with zipfile.ZipFile(archive) as z:
+        z.extractall(tmp_path / "shared")
+    folder = next((tmp_path / "shared").iterdir())
+    assert {"index.html", "trial.html", "verdict.txt", "timeline.npz"} <= {p.name for p in folder.iterdir()}
+    page = browser.new_page(viewport=VIEWPORT)
+    try:
+        index = (folder / "index.html").as_uri()
+        page.goto(index)
+        page.get_by_text("good: score").first.wait_for(timeout=20_000)
+        player = page.locator("iframe").first.get_attribute("src")
+        page.goto(f"{(folder / 'trial.html').as_uri()}?{player.split('?', 1)[1]}")
+        canvas = page.locator("canvas").first
+        canvas.wait_for(timeout=60_000)
+        time.sleep(3.0)  # the recording decodes and a few frames are drawn
+        box = canvas.bounding_box()
+        clip = {"x": box["x"], "y": box["y"], "width": box["width"], "height": box["height"] - 60}  # not the bar
+        pixels = iio.imread(io.BytesIO(page.screenshot(clip=clip))).astype(float)[..., :3]
+        # The gripper and the bar, not a blank canvas: many pixels well away from the background.
+        background = np.median(pixels.reshape(-1, 3), axis=0)
+        drawn = np.linalg.norm(pixels - background, axis=-1) > 30
+        assert drawn.mean() > 0.002, drawn.mean()
+        _shot(page, "export_file_url")
+    finally:
+        page.close()
