@@ -41,6 +41,10 @@ _API = {
     "start_trial": "graspstudio.core.sim.trial",
     "step_trial": "graspstudio.core.sim.trial",
     "run_trial": "graspstudio.core.sim.trial",
+    "Timeline": "graspstudio.core.sim.timeline",
+    "record_timeline": "graspstudio.core.sim.timeline",
+    "Verdict": "graspstudio.core.sim.verdict",
+    "explain": "graspstudio.core.sim.verdict",
     # sampling
     "Candidate": "graspstudio.core.formats.candidates",
     "sample_candidates": "graspstudio.core.sampling.sampler",
@@ -92,4 +96,6 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from graspstudio.core.sampling.sampler import sample_candidates
     from graspstudio.core.sim.result import TrialResult
     from graspstudio.core.sim.scene import Scene, build_scene
+    from graspstudio.core.sim.timeline import Timeline, record_timeline
     from graspstudio.core.sim.trial import TrialState, run_trial, start_trial, step_trial
+    from graspstudio.core.sim.verdict import Verdict, explain

@@ -38,7 +38,8 @@ from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
 from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.selection import Selection
 from graspstudio.studio.share import export_trial, zip_folder
-from graspstudio.studio.trials import NOMINAL, TrialSource, phase_at, trial_sources
+from graspstudio.studio.trials import NOMINAL, TrialSource, trial_sources
+from graspstudio.studio.trialtext import actuator_table, bands_html, status_text, verdict_markdown
 from graspstudio.studio.trialview import VIEWS, TrialView, camera_framing, force_scale_m_per_n, root_pose
 
 SIM = "/sim"
@@ -48,14 +49,6 @@ TEXT_INTERVAL_S = 0.1
 IDLE_TEXT = "No trial loaded: select a candidate, then **Play**."
 NONE = "none"
 SHARED = "shared"
-BAND_COLOURS = {
-    "place": "#bbbbbb",
-    "close": "#8ecae6",
-    "settle": "#90be6d",
-    "lift": "#f9c74f",
-    "hold": "#f8961e",
-    "disturb": "#e76f51",
-}
 
 CandidateList = Callable[[], list[tuple[Candidate, TrialResult | None]]]
 
@@ -96,6 +89,7 @@ class PlaybackPanel:
         self._last_text = 0.0
         self._text_timer: threading.Timer | None = None
         self._scrubber_echo = False
+        self._fast = False
         self._frame_lock = threading.Lock()
         self.view_a: TrialView | None = None
         self.view_b: TrialView | None = None
@@ -152,6 +146,11 @@ class PlaybackPanel:
             self.show_normals = gui.add_checkbox("Contact normals", True)
             self.markers_while_playing = gui.add_checkbox(
                 "Markers while playing", False, hint="off: contact markers are drawn only when paused (faster)"
+            )
+            self.fast_rendering = gui.add_checkbox(
+                "Fast rendering while playing",
+                True,
+                hint="no shadows and no environment lighting while a trial plays (software WebGL draws far more frames)",
             )
             for handle in (self.show_contacts, self.show_forces, self.show_normals):
                 handle.on_update(lambda _: self._redraw())
@@ -263,7 +262,7 @@ class PlaybackPanel:
             )
             self.verdict.content = ""
             self.scrubber.max = max(1, timeline.num_ticks)
-            self.bands.content = self._bands_html(timeline)
+            self.bands.content = bands_html(timeline)
             self.force_text.content = (
                 f"force arrows: {1e3 * self.force_reference_n * self.force_scale:.0f} mm = {self.force_reference_n:g} N "
                 "(orange: finger 0, blue: finger 1) · normals: green"
@@ -278,6 +277,7 @@ class PlaybackPanel:
                 self._on_done(timeline.result)
         self.frame_camera()
         if autoplay:
+            self._set_fast(bool(self.fast_rendering.value))
             self.player.play()
         return self.player
 
@@ -318,6 +318,7 @@ class PlaybackPanel:
     def unload(self) -> None:
         """Stop the trial and go back to the candidates view."""
         self.close()
+        self._set_fast(False)
         self.candidate = None
         self.timeline = None
         self.clear_compare()
@@ -424,13 +425,27 @@ class PlaybackPanel:
         if self._needs_loading():
             return self.load_selected(autoplay=True)
         assert self.player is not None
+        self._set_fast(bool(self.fast_rendering.value))
         self.player.play()
         return self.player
+
+    def _set_fast(self, fast: bool) -> None:
+        """Light rendering (no shadows, no environment map) while playing; the full look when paused."""
+        if fast == self._fast:
+            return
+        self._fast = fast
+        scene = self.context.server.scene
+        scene.configure_default_lights(True, cast_shadow=not fast)
+        if fast:
+            scene.configure_environment_map(hdri=None)
+        else:
+            scene.configure_environment_map()
 
     def pause(self) -> None:
         """Pause the trial (the markers of the tick shown are drawn)."""
         if self.player is not None:
             self.player.pause()
+            self._set_fast(False)
             self._redraw()
 
     def step(self, ticks: int = 1) -> None:
@@ -540,18 +555,7 @@ class PlaybackPanel:
             self._update_text(timeline, player.tick)
 
     def _update_text(self, timeline: Timeline, tick: int) -> None:
-        drift_mm, drift_deg = 1e3 * timeline.drift_m[tick], np.degrees(timeline.drift_rad[tick])
-        score = timeline.running_score[tick]
-        left, right = timeline.grip_force_n[tick]
-        rows = timeline.contacts(tick)
-        fingers = set(timeline.contact_finger[rows]) & {0, 1}
-        touching = "both fingers" if len(fingers) == 2 else "one finger" if fingers else "no finger"
-        self.status.content = (
-            f"tick **{tick}**/{timeline.num_ticks} · phase **{phase_at(timeline, tick)}** · t = {timeline.times_s[tick]:.2f} s · "
-            f"{touching} touching  \n"
-            f"drift {_num(drift_mm, 1)} mm / {_num(drift_deg, 1)}° · grip {left:.1f} N / {right:.1f} N · "
-            f"opening {1e3 * timeline.finger_opening_m[tick]:.1f} mm · running score {_num(score, 3)}"
-        )
+        self.status.content = status_text(timeline, tick)
         if int(self.scrubber.value) != tick:
             self._scrubber_echo = True
             try:
@@ -560,7 +564,7 @@ class PlaybackPanel:
                 self._scrubber_echo = False
         timelines = [timeline] if self.compare_timeline is None else [timeline, self.compare_timeline]
         self.plots.update(timelines, tick)
-        self.actuators.content = self._actuator_table(timeline, tick)
+        self.actuators.content = actuator_table(timeline, self.context.session.scene.model, tick)
         if self.follow.value and self.view.value == "world":
             self._follow(timeline, tick)
 
@@ -575,44 +579,12 @@ class PlaybackPanel:
                 client.camera.look_at = tuple(map(float, target))
                 client.camera.position = tuple(map(float, target + offset))
 
-    def _actuator_table(self, timeline: Timeline, tick: int) -> str:
-        model = self.context.session.scene.model
-        lines = ["| actuator | ctrl | force |", "|---|---|---|"]
-        for i, name in enumerate(timeline.actuator_names):
-            lines.append(f"| {name} | {timeline.ctrl[tick, i]:.4g} | {timeline.actuator_force[tick, i]:.4g} |")
-        lines += ["", "| joint | qpos |", "|---|---|"]
-        for j, name in enumerate(timeline.joint_names):
-            if int(model.jnt_type[j]) == 0:  # the object's free joint: its pose is drawn, not listed
-                continue
-            lines.append(f"| {name} | {timeline.qpos[tick, int(model.jnt_qposadr[j])]:.5g} |")
-        return "\n".join(lines)
-
-    @staticmethod
-    def _bands_html(timeline: Timeline) -> str:
-        total = max(1, timeline.num_ticks + 1)
-        cells = []
-        for label, a, b in timeline.phase_bands():
-            colour = BAND_COLOURS.get(label.split(" ")[0], "#cccccc")
-            width = 100.0 * (b - a + 1) / total
-            cells.append(
-                f'<div title="{label}: ticks {a}-{b}" style="width:{width:.3f}%;background:{colour};'
-                f'font-size:10px;overflow:hidden;white-space:nowrap;text-align:center">{label.split(" ")[-1]}</div>'
-            )
-        return '<div style="display:flex;height:16px;border-radius:3px;overflow:hidden">' + "".join(cells) + "</div>"
-
     def _on_done(self, result: TrialResult) -> None:
         self.last_result = result
+        self._set_fast(False)
         timeline = self.timeline
         verdict = explain(result, self.context.session.scene.config, timeline)
-        text = f"**Outcome: {result.outcome}** · score {result.score:.3f}  \n**{verdict.headline}**  \n" + "  \n".join(
-            verdict.lines
-        )
-        batch = self.batch_result
-        if batch is not None:
-            same = batch.outcome == result.outcome and abs(batch.score - result.score) < 1e-9
-            text += (
-                f"  \nbatch result: {batch.outcome}, score {batch.score:.3f} ({'the same' if same else 'DIFFERENT'})"
-            )
+        text = verdict_markdown(result, verdict, self.batch_result)
         self.verdict.content = text
 
     # ------------------------------------------------------------------ share
@@ -657,7 +629,3 @@ class PlaybackPanel:
                 self.context.error(exc, client=client, title="Export failed")
 
         return self.context.run_in_thread(work, name="studio-export")
-
-
-def _num(value: float, digits: int) -> str:
-    return "-" if not np.isfinite(value) else f"{value:.{digits}f}"

@@ -155,9 +155,9 @@ def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
     assert result.outcome == batch.outcome == "discovery" and result.score == batch.score
     # The poses streamed while it played reached the page, and the last one drawn is the final state.
     wait_for(lambda: tab.batches_since(begin) > 0, timeout=10)
-    state = player.state
+    timeline = player.timeline
     for body, handle in zip(studio.playback.body_ids, studio.playback.body_handles, strict=True):
-        assert np.allclose(handle.wxyz, state.data.xquat[body], atol=1e-6)
+        assert np.allclose(handle.wxyz, timeline.xquat[-1, body], atol=1e-6)
     tab.page.get_by_text("Outcome: discovery").first.wait_for(timeout=10_000)
     tab.button("Stop").click()
     wait_for(lambda: studio.playback.player is None, timeout=10)
