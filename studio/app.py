@@ -39,6 +39,7 @@ from graspstudio.studio.panels.authoring import AuthoringPanel
 from graspstudio.studio.panels.candidates import CandidatesPanel
 from graspstudio.studio.panels.playback import PlaybackPanel
 from graspstudio.studio.panels.recording import RecordingPanel
+from graspstudio.studio.panels.share import SharePanel
 from graspstudio.studio.panels.sources import SourcesPanel
 from graspstudio.studio.player import TrialPlayer
 from graspstudio.studio.selection import Selection
@@ -112,6 +113,7 @@ class Studio:
             self.playback = PlaybackPanel(
                 context, selection, show_static=self.set_static_visible, candidates=self.candidate_list
             )
+            self.share = SharePanel(context, trial=self.playback.trial_to_share)
         with self.tabs.add_tab("Authoring", icon=viser.Icon.HAND_GRAB):
             self.authoring = AuthoringPanel(context, play=self.play)
         with self.tabs.add_tab("Record", icon=viser.Icon.VIDEO):

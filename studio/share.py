@@ -17,6 +17,7 @@ import json
 import shutil
 import socket
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +74,15 @@ def record_scene_html(
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
     return page, camera_framing(np.array(shown), size)
+
+
+@dataclass(frozen=True)
+class SharedTrial:
+    """What the share panel exports: a timeline, which of the candidate's trials it is, and the view."""
+
+    timeline: Timeline
+    label: str
+    view: str = "world"
 
 
 def _svg_plot(times: np.ndarray, series: list[tuple[str, str, np.ndarray]], title: str) -> str:

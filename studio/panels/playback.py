@@ -9,8 +9,8 @@ object speeds with a time cursor, the actuators and joints, and the verdict in w
 Any robustness re-trial of the candidate (robustness.jsonl) or disturbance push opens as a playable
 trial with its perturbation stated; a second trial (another candidate, a re-trial or a push) can be
 compared on the same timeline: its gripper drawn as a ghost, its plots overlaid dashed, the details side
-by side with the differences marked. "Export trial" writes a self-contained folder (studio/share.py)
-and offers it as a zip download.
+by side with the differences marked. The share panel (panels/share.py) exports the trial loaded here
+(`trial_to_share`).
 
 While playing, contact markers are hidden (they are drawn when paused), and the text, the plots and the
 scrubber update at most 10 times a second; each frame only sets body poses inside `server.atomic()`.
@@ -37,7 +37,7 @@ from graspstudio.studio.groundtruth import MANUAL
 from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
 from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.selection import Selection
-from graspstudio.studio.share import export_trial, zip_folder
+from graspstudio.studio.share import SharedTrial
 from graspstudio.studio.trials import NOMINAL, TrialSource, trial_sources
 from graspstudio.studio.trialtext import actuator_table, bands_html, status_text, verdict_markdown
 from graspstudio.studio.trialview import VIEWS, TrialView, camera_framing, force_scale_m_per_n, root_pose
@@ -48,7 +48,6 @@ GHOST_OPACITY = 0.35
 TEXT_INTERVAL_S = 0.1
 IDLE_TEXT = "No trial loaded: select a candidate, then **Play**."
 NONE = "none"
-SHARED = "shared"
 
 CandidateList = Callable[[], list[tuple[Candidate, TrialResult | None]]]
 
@@ -85,7 +84,6 @@ class PlaybackPanel:
         self.force_scale = 0.0
         self.force_reference_n = 0.0
         self.frames_sent = 0
-        self.last_export: Path | None = None
         self._last_text = 0.0
         self._text_timer: threading.Timer | None = None
         self._scrubber_echo = False
@@ -170,14 +168,6 @@ class PlaybackPanel:
             )
             self.compare_choice.on_update(lambda _: self._on_compare_choice())
             self.compare_text = gui.add_markdown("")
-        with gui.add_folder("Share"):
-            self.export_button = gui.add_button(
-                "Export trial (HTML)",
-                icon=viser.Icon.SHARE,
-                hint="a folder that plays in any browser, as a zip download",
-            )
-            self.export_button.on_click(lambda event: self.export_async(client=event.client))
-            self.export_status = gui.add_markdown("")
         with gui.add_folder("What the outcomes mean", expand_by_default=False):
             self.definitions = gui.add_markdown("")
         selection.subscribe(lambda _: self._update_idle_title())
@@ -589,43 +579,8 @@ class PlaybackPanel:
 
     # ------------------------------------------------------------------ share
 
-    def export(self, folder: str | Path | None = None) -> Path:
-        """Write the loaded trial's share folder (default: shared/ in the run folder); returns it."""
+    def trial_to_share(self) -> SharedTrial | None:
+        """The trial loaded now, for the share panel (None when nothing is loaded)."""
         if self.timeline is None or self.source is None:
-            raise RuntimeError("load a trial first")
-        timeline, source = self.timeline, self.source
-        if folder is None:
-            suffix = (
-                "" if source.label == NOMINAL else "_" + "".join(ch if ch.isalnum() else "_" for ch in source.label)
-            )
-            folder = self.context.session.folder.path / SHARED / f"trial_{timeline.candidate.id}{suffix}"
-        session = self.context.session
-        verdict = explain(timeline.result, session.scene.config, timeline)
-        title = f"Trial of candidate {timeline.candidate.id}" + (
-            "" if source.label == NOMINAL else f" · {source.label}"
-        )
-        with self.context.lock:
-            self.last_export = export_trial(
-                timeline, session.scene, session.prepared.mesh, verdict, folder, title=title, view=str(self.view.value)
-            )
-        return self.last_export
-
-    def export_async(self, *, client: viser.ClientHandle | None = None) -> threading.Thread | None:
-        """Export on a background thread, then send the folder as a zip to the tab that asked."""
-        if self.timeline is None:
-            self.context.notify("Nothing to export", "load a trial first", client=client)
             return None
-        self.export_status.content = "Exporting…"
-
-        def work() -> None:
-            try:
-                path = self.export()
-                data = zip_folder(path)
-                self.export_status.content = f"Exported `{path}` ({len(data) / 1e6:.1f} MB zip): open index.html"
-                target = client if client is not None else self.context.server
-                target.send_file_download(f"{path.name}.zip", data)
-            except Exception as exc:
-                self.export_status.content = "Export failed."
-                self.context.error(exc, client=client, title="Export failed")
-
-        return self.context.run_in_thread(work, name="studio-export")
+        return SharedTrial(self.timeline, self.source.label, str(self.view.value))

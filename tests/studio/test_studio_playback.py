@@ -3,6 +3,7 @@ batch trial's state at that tick; forces, plots, the verdict, re-trials, compare
 
 from __future__ import annotations
 
+import html
 import time
 
 import numpy as np
@@ -166,4 +167,21 @@ def test_a_push_opens_as_a_playable_trial_with_its_perturbation_stated(studio):
     panel.trial_choice.value = "push +z"
     assert panel.source.push == "+z" and "disturbance push +z" in panel.perturbation_text.content
     assert panel.timeline.phases[panel.player.tick + 1] == "disturb"
+    panel.unload()
+
+
+def test_the_share_export_is_a_self_contained_folder(studio, tmp_path):
+    panel = studio.playback
+    studio.candidates.select_id(0)
+    panel.load_selected()
+    folder = studio.share.export(tmp_path / "trial_0")
+    names = {p.name for p in folder.iterdir()}
+    assert {"index.html", "trial.html", "verdict.txt", "trial.json", "timeline.npz"} <= names
+    player = (folder / "trial.html").read_text(encoding="utf-8")
+    assert "window.__VISER_EMBED_DATA__=" in player and "ws://" not in player  # the recording is inlined
+    index = (folder / "index.html").read_text(encoding="utf-8")
+    verdict = (folder / "verdict.txt").read_text(encoding="utf-8").splitlines()[0]
+    assert verdict.startswith("good: score") and html.escape(verdict) in index
+    arrays = np.load(folder / "timeline.npz")
+    assert np.array_equal(arrays["xpos"], panel.timeline.xpos)
     panel.unload()
