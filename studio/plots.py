@@ -20,8 +20,8 @@ def time_axis(timelines: list[Timeline]) -> np.ndarray:
 
 def padded(values: np.ndarray, n: int) -> np.ndarray:
     """`values` with nan as 0 (drift and speeds count from two-finger contact), extended to length n with
-    its last value (a trial that ended earlier stays as it ended). uPlot draws no scale at all for a
-    series with nan in it, so none is sent."""
+    its last value (a trial that ended earlier stays as it ended). uPlot finds no range for an auto
+    scale whose series hold nan, so the data series hold none (the cursor's scale is fixed)."""
     values = np.nan_to_num(np.asarray(values, float), nan=0.0, posinf=0.0, neginf=0.0)
     out = np.full(n, values[-1] if len(values) else 0.0)
     out[: min(n, len(values))] = values[:n]
@@ -30,14 +30,14 @@ def padded(values: np.ndarray, n: int) -> np.ndarray:
 
 def with_cursor(x: np.ndarray, ys: list[np.ndarray], t: float) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
     """x and ys with two samples inserted at time t, and a cursor series that is 0 and 1 there only (a
-    vertical line on its own 0..1 scale) and -1 (off the scale) elsewhere."""
+    vertical line on its own fixed 0..1 scale) and nan elsewhere."""
     i = int(np.searchsorted(x, t, side="right"))
     x_out = np.insert(x, [i, i], [t, t])
     ys_out = []
     for y in ys:
         value = y[max(0, i - 1)] if len(y) else np.nan
         ys_out.append(np.insert(y, [i, i], [value, value]))
-    cursor = np.full(len(x_out), -1.0)  # below its 0..1 scale: not drawn
+    cursor = np.full(len(x_out), np.nan)  # a gap everywhere but at the cursor
     cursor[i], cursor[i + 1] = 0.0, 1.0
     return x_out, ys_out, cursor
 
@@ -87,16 +87,27 @@ class TrialPlots:
         self.gui = gui
         self.handles: dict[str, viser.GuiUplotHandle] = {}
         self.compare = False
+        self.duration_s = 1.0
         for key in PLOTS:
             self.handles[key] = self._add(key, compare=False)
+
+    @staticmethod
+    def _scales(key: str, duration_s: float) -> dict[str, uplot.Scale]:
+        # The time axis is fixed to the trial: the client keeps a scale's range across data updates, so
+        # an automatic x range would stay at what the first (placeholder) data gave.
+        scales = {
+            "x": uplot.Scale(time=False, auto=False, range=(0.0, float(duration_s))),
+            "cursor": uplot.Scale(auto=False, range=(0.0, 1.0)),
+        }
+        for _, _, scale in PLOTS[key][1]:
+            scales[scale] = uplot.Scale(auto=True)
+        return scales
 
     def _add(self, key: str, *, compare: bool) -> viser.GuiUplotHandle:
         title, labels, (left, right) = PLOTS[key]
         series = _series(labels, compare)
-        scales = {"x": uplot.Scale(time=False), "cursor": uplot.Scale(auto=False, range=(0.0, 1.0))}
-        for _, _, scale in labels:
-            scales[scale] = uplot.Scale(auto=True)
-        empty = tuple(np.zeros(2) for _ in series)
+        scales = self._scales(key, 1.0)
+        empty = tuple(np.linspace(0.0, 1.0, 2) for _ in series)
         return self.gui.add_uplot(
             data=empty,
             series=series,
@@ -124,6 +135,11 @@ class TrialPlots:
         """Plot the timelines (one, or two to compare) with the cursor at `tick` of the first."""
         self.set_compare(len(timelines) > 1)
         x = time_axis(timelines)
+        duration = max(float(x[-1]), 1e-3)
+        if duration != self.duration_s:
+            self.duration_s = duration
+            for key, handle in self.handles.items():
+                handle.scales = self._scales(key, duration)
         t = float(timelines[0].times_s[tick])
         for key, handle in self.handles.items():
             ys = [padded(v, len(x)) for tl in timelines[:2] for v in _values(tl, key)]
