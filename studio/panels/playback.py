@@ -12,8 +12,9 @@ compared on the same timeline: its gripper drawn as a ghost, its plots overlaid 
 by side with the differences marked. The share panel (panels/share.py) exports the trial loaded here
 (`trial_to_share`).
 
-While playing, contact markers are hidden (they are drawn when paused), and the text, the plots and the
-scrubber update at most 10 times a second; each frame only sets body poses inside `server.atomic()`.
+While playing, contact markers are hidden (they are drawn when paused), the plots and the actuator table
+wait for a pause, and the status and the scrubber update at most 10 times a second; each frame only
+sets body poses inside `server.atomic()`.
 """
 
 from __future__ import annotations
@@ -552,9 +553,13 @@ class PlaybackPanel:
                 self.scrubber.value = tick
             finally:
                 self._scrubber_echo = False
-        timelines = [timeline] if self.compare_timeline is None else [timeline, self.compare_timeline]
-        self.plots.update(timelines, tick)
-        self.actuators.content = actuator_table(timeline, self.context.session.scene.model, tick)
+        player = self.player
+        if player is None or not player.playing or player.done:
+            # Plots and the actuator table follow the tick when paused or scrubbing; while playing, redrawing
+            # three plots ten times a second costs a software-rendered tab most of its frames.
+            timelines = [timeline] if self.compare_timeline is None else [timeline, self.compare_timeline]
+            self.plots.update(timelines, tick)
+            self.actuators.content = actuator_table(timeline, self.context.session.scene.model, tick)
         if self.follow.value and self.view.value == "world":
             self._follow(timeline, tick)
 
