@@ -33,6 +33,7 @@ from graspstudio.core.errors import InputError
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.grippers import DEFAULT_GRIPPER
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.studio.cli import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.guard import guard_port, release_port
@@ -41,6 +42,7 @@ from graspstudio.studio.panels.authoring import AuthoringPanel
 from graspstudio.studio.panels.candidates import CandidatesPanel
 from graspstudio.studio.panels.playback import PlaybackPanel
 from graspstudio.studio.panels.recording import RecordingPanel
+from graspstudio.studio.panels.share import SharePanel
 from graspstudio.studio.panels.sources import SourcesPanel
 from graspstudio.studio.player import TrialPlayer
 from graspstudio.studio.selection import Selection
@@ -135,7 +137,10 @@ class Studio:
             )
             self.sources = SourcesPanel(context, on_candidates=self._show_candidates, open_session=self.set_session)
         with self.tabs.add_tab("Play", icon=viser.Icon.PLAYER_PLAY):
-            self.playback = PlaybackPanel(context, selection, show_static=self.set_static_visible)
+            self.playback = PlaybackPanel(
+                context, selection, show_static=self.set_static_visible, candidates=self.candidate_list
+            )
+            self.share = SharePanel(context, trial=self.playback.trial_to_share)
         with self.tabs.add_tab("Author", icon=viser.Icon.HAND_GRAB):
             self.authoring = AuthoringPanel(
                 context,
@@ -159,6 +164,12 @@ class Studio:
     def play(self, candidate: Candidate) -> TrialPlayer:
         """Play `candidate`'s trial in the playback panel, from the start."""
         return self.playback.load(candidate, autoplay=True)
+
+    def candidate_list(self) -> list[tuple[Candidate, TrialResult | None]]:
+        """The candidates shown and their results (what playback offers to compare with)."""
+        candidate_set = self.candidates.set
+        results = list(candidate_set.results) + [None] * (len(candidate_set.candidates) - len(candidate_set.results))
+        return list(zip(candidate_set.candidates, results, strict=True))
 
     def trial_to_record(self) -> Candidate | None:
         """What the recording panel records: the selected candidate (it follows the selection), else
