@@ -332,8 +332,10 @@ class AuthoringPanel:
 
     def pose_from_fields(self) -> Pose:
         """The pose the numeric fields describe (mm and degrees, in the gripper convention)."""
-        position = np.asarray(self.position_mm.value, dtype=float) * 1e-3
-        return Pose.from_arrays(position, quat_from_rpy_deg(np.asarray(self.rpy_deg.value, dtype=float)))
+        # The browser may send anything: keep the TCP within a metre and the angles finite.
+        position = np.clip(np.nan_to_num(np.asarray(self.position_mm.value, dtype=float)), -1e3, 1e3) * 1e-3
+        rpy = np.clip(np.nan_to_num(np.asarray(self.rpy_deg.value, dtype=float)), -360.0, 360.0)
+        return Pose.from_arrays(position, quat_from_rpy_deg(rpy))
 
     def copy_selected(self) -> Pose | None:
         """Put the ghost at the selected candidate's pose (and its mode and opening); None when nothing is

@@ -23,7 +23,7 @@ from graspstudio.core.run.executors import available_cores, make_executor
 from graspstudio.core.run.pipeline import RunReport, validate_into_folder
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.vocabulary import Outcome
-from graspstudio.studio.bounds import bounded
+from graspstudio.studio.bounds import bounded, bounded_int
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
 from graspstudio.studio.markers import (
@@ -113,7 +113,9 @@ class CandidatesPanel:
         self.back_button.on_click(lambda _: self.back())
         # The selected candidate's details first, then how to pick another.
         self.details = gui.add_markdown("No candidate selected.")
-        self.id_field = gui.add_number("Candidate id", 0, step=1, hint="type an id to select that candidate")
+        self.id_field = gui.add_number(
+            "Candidate id", 0, min=0, max=2**63 - 1, step=1, hint="type an id to select that candidate"
+        )
         self.id_field.on_update(lambda event: self._on_id(event.client))
         self.index_slider = gui.add_slider(
             "Index", 0, 1, 1, 0, hint="position among the shown candidates (the id field shows which one)"
@@ -217,7 +219,7 @@ class CandidatesPanel:
         if mode == SHOW_SELECTED:
             return np.array([row], dtype=np.int64)
         where = int(np.flatnonzero(self.rows == row)[0])
-        nearest = most_similar(self.set.grasp_poses(self.rows), where, int(self.nearest.value))
+        nearest = most_similar(self.set.grasp_poses(self.rows), where, bounded_int(self.nearest))
         return np.sort(np.concatenate([[row], self.rows[nearest]])).astype(np.int64)
 
     def _render(self, *, force: bool = False) -> None:
@@ -238,7 +240,7 @@ class CandidatesPanel:
                 faces=self.marker_faces,
                 batched_wxyzs=self.set.wxyzs[drawn].astype(np.float32),
                 batched_positions=self.set.positions[drawn].astype(np.float32),
-                batched_scales=self.set.instance_scales(drawn, self.reference_opening_m) * float(self.size.value),
+                batched_scales=self.set.instance_scales(drawn, self.reference_opening_m) * bounded(self.size),
                 batched_colors=self.set.colours(drawn, by=self.colour_by.value),
                 lod="off",
                 material="toon3",
@@ -261,7 +263,7 @@ class CandidatesPanel:
 
     def marker_opacity(self) -> float:
         """The markers' material opacity: the Opacity control's, fainter while a trial is loaded."""
-        value = float(self.opacity.value)
+        value = bounded(self.opacity)
         return min(value, DIMMED_OPACITY) if self._trial is not None else value
 
     def set_visible(self, visible: bool) -> None:
@@ -347,7 +349,7 @@ class CandidatesPanel:
         self._syncing = True
         try:
             top = max(1, len(self.rows) - 1)
-            value = min(int(self.index_slider.value), top)
+            value = min(bounded_int(self.index_slider), top)
             if self.selected_row is not None:
                 where = np.flatnonzero(self.rows == self.selected_row)
                 if len(where):
@@ -362,14 +364,14 @@ class CandidatesPanel:
     def _on_index(self) -> None:
         if self._syncing or len(self.rows) == 0:
             return
-        index = int(np.clip(self.index_slider.value, 0, len(self.rows) - 1))
+        index = int(np.clip(bounded_int(self.index_slider), 0, len(self.rows) - 1))
         self.select_row(int(self.rows[index]))
 
     def _on_id(self, client: viser.ClientHandle | None = None) -> None:
         if self._syncing:
             return
         try:
-            self.select_id(int(self.id_field.value))
+            self.select_id(bounded_int(self.id_field))
         except KeyError as exc:
             self.context.notify("No such candidate", str(exc).strip("'\""), client=client, color="yellow")
 
@@ -439,7 +441,7 @@ class CandidatesPanel:
         scene = self.context.server.scene
         row = self.selected_row
         if row is not None and row not in set(self.rows.tolist()):
-            row = self.selected_row = int(self.rows[int(self.index_slider.value)]) if len(self.rows) else None
+            row = self.selected_row = int(self.rows[bounded_int(self.index_slider)]) if len(self.rows) else None
             if row is not None:
                 self._update_slider()
         if row is None:
@@ -454,7 +456,7 @@ class CandidatesPanel:
         self.selection.set(self.set.candidates[row], self.set.results[row])
         position = tuple(float(v) for v in self.set.positions[row])
         wxyz = tuple(float(v) for v in self.set.wxyzs[row])
-        scale = self.set.instance_scales(np.array([row]), self.reference_opening_m)[0] * float(self.size.value)
+        scale = self.set.instance_scales(np.array([row]), self.reference_opening_m)[0] * bounded(self.size)
         if self.selected_frame is None:
             size = self.context.object_size()
             self.selected_frame = scene.add_frame(SELECTED, axes_length=0.35 * size, axes_radius=0.008 * size)
