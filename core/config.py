@@ -33,6 +33,11 @@ class PhysicsConfig:
 class TrialConfig:
     """Phase schedule and pass/fail checks of one trial (docs/design.md §5)."""
 
+    protocol: str = "default"
+    """default | paper. `paper` reproduces PBSS-GPD as graspstudio ran it before protocol presets
+    (condim 3, contact friction max(pad, object), the score of §6 alone, pushes optional and never in
+    the label). `default` is the credible protocol: the pair friction rule, torsional friction, pushes
+    in the label and the outcome rules v2 of core/sim/rules.py ([rules]). docs/design.md §5-§6."""
     close_end_s: float = 0.5
     settle_end_s: float = 0.7
     lift_end_s: float = 1.7
@@ -67,6 +72,37 @@ class ScoreConfig:
 
 
 @dataclass(frozen=True)
+class RulesConfig:
+    """Outcome rules v2 of the `default` protocol (core/sim/rules.py; docs/design.md §6). Unused by `paper`."""
+
+    max_rotation_deg: float = 5.0
+    """`good`: total rotation of the object in the gripper from two-finger contact to the end of the hold."""
+    max_slip_m: float = 0.003
+    """`good`: centre-of-mass displacement in the gripper over the same span."""
+    rest_window_s: float = 0.2
+    """At rest at the end of the hold: mean speeds over this last stretch of the hold..."""
+    rest_speed_m_s: float = 0.001
+    rest_angular_speed_rad_s: float = 0.02
+    min_pad_margin_m: float = 0.0015
+    """Force-weighted contact centroid at least this far inside each pad's edges (end of the hold)."""
+    push_max_drift_m: float = 0.005
+    """A push (trial.disturb_force_mg · m·g, trial.disturb_duration_s) fails above this drift..."""
+    push_max_rotation_deg: float = 10.0
+    """...or above this rotation of the object in the gripper."""
+    fall_contact_loss_s: float = 0.1
+    """`fall`: after the lift starts, the object touches at most one finger for this long..."""
+    min_lift_fraction: float = 0.5
+    """...or has risen less than this fraction of trial.lift_height_m by the end of the lift..."""
+    runaway_drift_m: float = 0.08
+    """...or has moved more than max(this, the object's size) in the gripper (early exit)."""
+    max_penetration_m: float = 0.003
+    """`unstable`: gripper/object penetration above this at any tick..."""
+    sustained_penetration_m: float = 0.001
+    """...or above this for `sustained_penetration_s` in a row."""
+    sustained_penetration_s: float = 0.1
+
+
+@dataclass(frozen=True)
 class ObjectConfig:
     """Object preparation: units, physical properties, convex decomposition (docs/design.md §4)."""
 
@@ -75,8 +111,10 @@ class ObjectConfig:
     density_kg_m3: float = 1000.0
     mass_kg: float | None = None
     """Explicit mass; overrides the density when set."""
-    friction: float = 1.0
-    """Sliding friction coefficient of the object's surface."""
+    friction: float | None = None
+    """Sliding friction coefficient of the object's surface; None = the protocol's default (0.5, a rigid
+    plastic or metal part, under `default`; 1.0 under `paper`). Under `default` the contact uses
+    sqrt(pad · object) (core/sim/contact.py); under `paper` the larger of the two (MuJoCo's mix)."""
     coacd_threshold: float = 0.05
     coacd_max_parts: int = 16
     coacd_preprocess: str = "auto"
@@ -140,6 +178,7 @@ class Config:
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     trial: TrialConfig = field(default_factory=TrialConfig)
     score: ScoreConfig = field(default_factory=ScoreConfig)
+    rules: RulesConfig = field(default_factory=RulesConfig)
     object: ObjectConfig = field(default_factory=ObjectConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     robustness: RobustnessConfig = field(default_factory=RobustnessConfig)

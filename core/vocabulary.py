@@ -41,6 +41,15 @@ class SamplingMode(StrEnum):
     BOTH = "both"
 
 
+class Protocol(StrEnum):
+    """Trial protocol presets (docs/design.md §5): what physics and which rules make a label."""
+
+    DEFAULT = "default"
+    """The credible protocol: pair friction, torsional friction, pushes in the label, outcome rules v2."""
+    PAPER = "paper"
+    """PBSS-GPD as graspstudio first ran it (close, lift 10 cm, hold; the score of §6 alone), bit for bit."""
+
+
 class Phase(StrEnum):
     """The phases of a trial, in order."""
 
@@ -57,3 +66,4 @@ class Phase(StrEnum):
 OUTCOMES: tuple[str, ...] = tuple(o.value for o in Outcome)
 MODES: tuple[str, ...] = tuple(m.value for m in Mode)
 SAMPLING_MODES: tuple[str, ...] = tuple(m.value for m in SamplingMode)
+PROTOCOLS: tuple[str, ...] = tuple(p.value for p in Protocol)

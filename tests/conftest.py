@@ -5,10 +5,12 @@ from __future__ import annotations
 import pytest
 from helpers import bundled
 
-from graspstudio.core.config import Config, ObjectConfig
+from graspstudio.core.config import Config, ObjectConfig, TrialConfig
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.sim.scene import build_scene
+
+PAPER = Config().replace(trial=TrialConfig(protocol="paper"))
 
 
 @pytest.fixture(scope="session")
@@ -24,6 +26,12 @@ def ring_object():
 @pytest.fixture(scope="session")
 def bar_scene(bar_object):
     return build_scene(bar_object, ParallelJawGripper(), Config())
+
+
+@pytest.fixture(scope="session")
+def paper_bar_scene(bar_object):
+    """The bar under the `paper` protocol (for tests of paper-era labels and scores)."""
+    return build_scene(bar_object, ParallelJawGripper(), PAPER)
 
 
 @pytest.fixture(scope="session")

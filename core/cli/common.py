@@ -18,7 +18,7 @@ from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
 from graspstudio.core.run.executors import Executor, available_cores, make_executor
 from graspstudio.core.run.ray_executor import RayExecutor
 from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import OUTCOMES, SAMPLING_MODES, SamplingMode
+from graspstudio.core.vocabulary import OUTCOMES, PROTOCOLS, SAMPLING_MODES, SamplingMode
 
 DEFAULT_OBJECT = assets.object_path()
 
@@ -68,6 +68,13 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SECTION.KEY=VALUE",
         help="override one configuration value, e.g. --set trial.fall_distance_m=0.02 (repeatable)",
     )
+    parser.add_argument(
+        "--protocol",
+        choices=PROTOCOLS,
+        default=None,
+        help="trial protocol (trial.protocol): default = pair friction, torsional friction, pushes and the "
+        "outcome rules v2; paper = PBSS-GPD's close/lift/hold and score as graspstudio first ran it (default: default)",
+    )
 
 
 def config_from_args(args: argparse.Namespace, *, base: Config | None = None) -> Config:
@@ -75,6 +82,8 @@ def config_from_args(args: argparse.Namespace, *, base: Config | None = None) ->
     overrides = list(args.overrides) + sampler_overrides(args)
     if getattr(args, "units", None):
         overrides.append(f'object.units="{args.units}"')
+    if getattr(args, "protocol", None):
+        overrides.append(f'trial.protocol="{args.protocol}"')
     return load_config(args.config, overrides, base=base)
 
 

@@ -50,7 +50,9 @@ class Grasp:
     candidate_id: int | None = None
     opening_m: float | None = None
     settled_gripper_T_object: Pose | None = None
-    """The last recorded pose of the trial (for a discovered grasp, equal to gripper_T_object)."""
+    """The achieved pose: the object in g_ref after settling (for a discovered grasp, equal to gripper_T_object)."""
+    commanded_gripper_T_object: Pose | None = None
+    """The commanded pose: the candidate pose the trial started from."""
     extra: dict[str, str] = field(default_factory=dict)
     """Additional attributes (e.g. robustness), written as XML attributes and read back as strings."""
 
@@ -88,6 +90,8 @@ class GraspSet:
     quaternion_order: str = "wxyz"
     created: str = ""
     """ISO 8601 time the set was made (see now_iso()), or empty."""
+    protocol: str | None = None
+    """The trial protocol that labelled the grasps (trial.protocol); None for files from before presets."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "grasps", tuple(self.grasps))
@@ -168,6 +172,8 @@ def _build_tree(grasp_set: GraspSet) -> etree._Element:
     root.set("units", grasp_set.units)
     root.set("quaternion_order", grasp_set.quaternion_order)
     root.set("created", grasp_set.created)
+    if grasp_set.protocol is not None:
+        root.set("protocol", grasp_set.protocol)
 
     software = etree.SubElement(root, "software")
     for name, version in grasp_set.software.items():
@@ -203,6 +209,8 @@ def _build_tree(grasp_set: GraspSet) -> etree._Element:
         _pose_element(el, "object_T_gripper", g.object_T_gripper)
         if g.settled_gripper_T_object is not None:
             _pose_element(el, "settled_gripper_T_object", g.settled_gripper_T_object)
+        if g.commanded_gripper_T_object is not None:
+            _pose_element(el, "commanded_gripper_T_object", g.commanded_gripper_T_object)
     return root
 
 
@@ -294,6 +302,8 @@ def _read_grasp(el: etree._Element) -> Grasp:
         object_T_gripper = _read_pose(poses["object_T_gripper"])
         settled = poses.get("settled_gripper_T_object")
         settled_pose = None if settled is None else _read_pose(settled)
+        commanded = poses.get("commanded_gripper_T_object")
+        commanded_pose = None if commanded is None else _read_pose(commanded)
     except _Fail as fail:
         raise _Fail(fail.line, f"grasp {gid}: {fail.problem}") from None
     difference = float(
@@ -321,6 +331,7 @@ def _read_grasp(el: etree._Element) -> Grasp:
         candidate_id=_int(el, "candidate_id"),
         opening_m=_float(el, "opening_m"),
         settled_gripper_T_object=settled_pose,
+        commanded_gripper_T_object=commanded_pose,
         extra=extra,
     )
 
@@ -361,6 +372,7 @@ def _parse(data: bytes, path: Path) -> GraspSet:
         frame=root.get("frame"),
         quaternion_order=root.get("quaternion_order"),
         created=root.get("created"),
+        protocol=root.get("protocol"),
     )
 
 

@@ -83,6 +83,10 @@ class Gripper(abc.ABC):
     def configure_options(self, spec: mujoco.MjSpec) -> None:
         """Solver options this gripper needs on the scene (attach does not copy a child's options)."""
 
+    def pad_geom_names(self, side: str, *, in_scene: bool = True) -> list[str]:
+        """Names of the pad geoms of `side` ("right" = finger_bodies[0], "left" = finger_bodies[1])."""
+        return []
+
     def build_spec(self) -> mujoco.MjSpec:
         """The gripper in standard form, ready for an object to be added."""
         spec = mujoco.MjSpec()

@@ -67,6 +67,10 @@ class ParallelJawGripper(Gripper):
             palm_breadth_m=self._palm_breadth(),
         )
 
+    def pad_geom_names(self, side: str, *, in_scene: bool = True) -> list[str]:
+        """The one box pad of each finger."""
+        return [f"{side}_pad"]
+
     def _palm_width(self) -> float:
         p = self.params
         return p.palm_width_m or p.max_opening_m + 2.0 * p.finger_thickness_m

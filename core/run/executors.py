@@ -8,7 +8,9 @@ other processes or on other machines compile the scene themselves, once each.
 
 `run` validates plain candidates; `run_requests` runs `TrialRequest`s (a candidate plus a perturbation
 of the scene and the disturbance test on or off: the robustness re-trials) through the same workers and
-the same `run_trial`, and yields `(request.key, result)` pairs.
+the same `run_trial`, and yields `(request.key, result)` pairs. Candidates are labelled with
+`label_candidate` (core/sim/label.py): under the `default` protocol a discovery is re-validated from its
+settled pose in the same worker, so every executor gives the same labels.
 """
 
 from __future__ import annotations
@@ -25,10 +27,10 @@ from graspstudio.core.config import Config
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import load_gripper
+from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.perturbation import TrialRequest, run_request
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene, build_scene
-from graspstudio.core.sim.trial import run_trial
 
 RequestResult = tuple[Hashable, TrialResult]
 """What `run_requests` yields: the request's key and its result."""
@@ -92,7 +94,7 @@ class SerialExecutor(Executor):
         scene = self._scene if self._scene is not None else spec.build()
         data = scene.new_data()
         for candidate in candidates:
-            yield run_trial(scene, candidate, data=data)
+            yield label_candidate(scene, candidate, data=data)
 
     def run_requests(self, spec: SceneSpec, requests: Sequence[TrialRequest]) -> Iterator[RequestResult]:
         """Run the requests one after the other in this process (on the scene passed in, if any)."""
@@ -125,7 +127,7 @@ def run_items(scene: Scene, items: Sequence[TrialItem]) -> list[TrialResult | Re
     """A chunk's trials on one scene: a result per candidate, a (key, result) pair per TrialRequest."""
     data = scene.new_data()
     return [
-        run_trial(scene, item, data=data)
+        label_candidate(scene, item, data=data)
         if isinstance(item, Candidate)
         else (item.key, run_request(scene, item, data=data))
         for item in items

@@ -127,6 +127,7 @@ def _run_info(spec: SceneSpec, prepared: PreparedObject) -> dict[str, Any]:
         "object_path": str(Path(spec.object_path).resolve()),
         "object_sha256": prepared.sha256,
         "gripper": spec.gripper,
+        "protocol": spec.config.trial.protocol,
         "config": spec.config.to_dict(),
     }
 
@@ -203,6 +204,7 @@ def grasps_from_results(
                 candidate_id=candidate.id,
                 opening_m=candidate.opening_m,
                 settled_gripper_T_object=result.settled_gripper_T_object,
+                commanded_gripper_T_object=candidate.gripper_T_object,
                 extra=grasp_attributes(result, figure),
             )
         )
@@ -221,6 +223,7 @@ def write_grasp_set(
         config=config.to_dict(),
         software=software_versions(),
         created=now_iso(),
+        protocol=config.trial.protocol,
     )
     write_grasps(path, grasp_set)
     return grasp_set

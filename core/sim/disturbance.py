@@ -4,8 +4,10 @@ Once a trial ends the hold as `good` or `discovery`, `step_trial` goes on with s
 `disturb_force_mg` × m·g on the object's centre of mass along +x, -x, +y, -y, +z, -z of g_ref,
 `disturb_duration_s` each, each push starting again from the state at the end of the hold. A push fails
 when the object's centre of mass moves more than `fall_distance_m` in the gripper (the push stops there).
-The trial's outcome, scores, settled pose, end time and lift stay those of the end of the hold, so
-turning the test on changes no outcome.
+Under the `paper` protocol the trial's outcome, scores, settled pose, end time and lift stay those of
+the end of the hold, so turning the test on changes no outcome. Under `default` the pushes are part
+of the label (rules.py): a push fails above rules.push_max_drift_m of drift or
+rules.push_max_rotation_deg of rotation, and a grasp failing any push is `bad`.
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.geometry.transforms import Pose, quat_angle
 from graspstudio.core.sim.scene import Scene
 
 if TYPE_CHECKING:  # schedule.py imports DISTURB_DIRECTIONS from here
@@ -47,14 +49,30 @@ class DisturbanceTest:
     world_R_gripper: np.ndarray
     push_warnings: int = 0
     """Bad-qacc warnings counted when the current push began."""
+    fail_drift_m: float = math.inf
+    """A push fails when the centre of mass moves more than this in the gripper..."""
+    fail_rotation_rad: float = math.inf
+    """...or the object turns more than this (inf: not judged)."""
+    quat: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
+    """Object orientation in g_ref at the end of the hold."""
     failed: list[str] = field(default_factory=list)
     """The directions whose push moved the object too far, in the order they ran."""
     drift_m: list[float] = field(default_factory=lambda: [0.0] * len(DISTURB_DIRECTIONS))
     """Largest centre-of-mass displacement in the gripper during each push (inf: it blew up)."""
 
 
-def begin_disturbance(scene: Scene, data: mujoco.MjData, outcome: str, reason: str) -> DisturbanceTest:
-    """Keep the result of the hold and the state to push from; the pushes follow tick by tick."""
+def begin_disturbance(
+    scene: Scene,
+    data: mujoco.MjData,
+    outcome: str,
+    reason: str,
+    *,
+    fail_drift_m: float | None = None,
+    fail_rotation_rad: float = math.inf,
+) -> DisturbanceTest:
+    """Keep the result of the hold and the state to push from; the pushes follow tick by tick.
+
+    A push fails above `fail_drift_m` (default: trial.fall_distance_m) or `fail_rotation_rad`."""
     saved = np.empty(mujoco.mj_stateSize(scene.model, _DISTURB_STATE))
     mujoco.mj_getState(scene.model, data, saved, _DISTURB_STATE)
     com, quat = np.empty(3), np.empty(4)
@@ -68,6 +86,9 @@ def begin_disturbance(scene: Scene, data: mujoco.MjData, outcome: str, reason: s
         saved=saved,
         com_m=com,
         world_R_gripper=data.xmat[scene.g_ref_body].reshape(3, 3).copy(),
+        fail_drift_m=scene.config.trial.fall_distance_m if fail_drift_m is None else fail_drift_m,
+        fail_rotation_rad=fail_rotation_rad,
+        quat=quat,
     )
 
 
@@ -98,7 +119,9 @@ def push_tick(
         scene.object_in_gripper(data, com, quat)
         drift = mujoco.mju_dist3(com, test.com_m)
         test.drift_m[direction] = max(test.drift_m[direction], drift)
-        failed = drift > scene.config.trial.fall_distance_m
+        failed = drift > test.fail_drift_m
+        if not failed and test.fail_rotation_rad < math.inf:
+            failed = quat_angle(quat, test.quat) > test.fail_rotation_rad
     if failed:
         test.failed.append(DISTURB_DIRECTIONS[direction])
         tick = schedule.push_end(direction)  # on to the next push

@@ -8,6 +8,7 @@ from typing import Any
 
 from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
+from graspstudio.core.sim.rules import Verdict
 from graspstudio.core.vocabulary import Outcome
 
 
@@ -39,6 +40,18 @@ class TrialResult:
     """The push directions (DISTURB_DIRECTIONS) that failed, e.g. ("+x", "-z")."""
     disturbance_drift_m: tuple[float, ...] | None = None
     """Largest centre-of-mass displacement in the gripper during each push, in DISTURB_DIRECTIONS order."""
+    max_penetration_m: float | None = None
+    """Deepest gripper/object penetration at any tick of the trial (None: results from before it was tracked)."""
+    verdict: Verdict | None = None
+    """`default` protocol: the rule that decided the outcome, its value and bound (rules.py)."""
+    rotation_rad: float | None = None
+    """`default` protocol: total rotation of the object in the gripper, two-finger contact -> end of hold."""
+    slip_m: float | None = None
+    """`default` protocol: centre-of-mass displacement in the gripper over the same span."""
+    pad_margin_m: float | None = None
+    """`default` protocol: the smaller pad engagement margin at the end of the hold (contact.py)."""
+    revalidation_outcome: str | None = None
+    """`default` protocol, discoveries: the outcome of the settled pose re-run as a candidate."""
 
     @property
     def is_grasp(self) -> bool:
@@ -67,6 +80,16 @@ class TrialResult:
         }
         if self.settled_gripper_T_object is not None:
             out["settled_gripper_T_object"] = self.settled_gripper_T_object.to_dict()
+        if self.max_penetration_m is not None:
+            out["max_penetration_m"] = self.max_penetration_m
+        for name in ("rotation_rad", "slip_m", "pad_margin_m"):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = value if math.isfinite(value) else None
+        if self.verdict is not None:
+            out["verdict"] = self.verdict.to_dict()
+        if self.revalidation_outcome is not None:
+            out["revalidation_outcome"] = self.revalidation_outcome
         if self.disturbance_passed is not None:  # only when the test ran: plain results stay as they were
             out["disturbance_passed"] = self.disturbance_passed
             out["disturbance_failed"] = list(self.disturbance_failed or ())
@@ -83,6 +106,12 @@ class TrialResult:
         """Inverse of `to_dict` (for resumed runs and loaded run folders)."""
         settled = record.get("settled_gripper_T_object")
         fields = {k: record[k] for k in _RESULT_FIELDS if k in record}
+        if record.get("pad_margin_m", 0.0) is None:  # a non-box pad (not judged) is stored as null
+            fields["pad_margin_m"] = math.inf
+        if record.get("verdict") is not None:
+            fields["verdict"] = Verdict.from_dict(record["verdict"])
+        if record.get("revalidation_outcome") is not None:
+            fields["revalidation_outcome"] = str(record["revalidation_outcome"])
         if record.get("disturbance_passed") is not None:
             fields["disturbance_passed"] = bool(record["disturbance_passed"])
             fields["disturbance_failed"] = tuple(str(d) for d in record.get("disturbance_failed") or ())
@@ -117,4 +146,8 @@ _RESULT_FIELDS = (
     "max_drift_m",
     "steps",
     "wall_time_s",
+    "max_penetration_m",
+    "rotation_rad",
+    "slip_m",
+    "pad_margin_m",
 )

@@ -30,6 +30,7 @@ from graspstudio.core.grippers.base import (
     WORLD_T_GRIPPER_REST,
     Gripper,
 )
+from graspstudio.core.sim.contact import ObjectContact, check_contact_options, object_contact
 from graspstudio.core.sim.export import export_scene_xml
 
 OBJECT_BODY = "object"
@@ -67,6 +68,10 @@ class Scene:
     qpos_open: np.ndarray
     qpos_closed: np.ndarray
     """Gripper joint values of the empty gripper settled at ctrl 0 and ctrl 255."""
+    pad_geoms: tuple[np.ndarray, np.ndarray] = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
+    """Geom ids of each finger's pads (finger_bodies order), for the pad engagement rule."""
+    contact: ObjectContact | None = None
+    """The object geoms' contact parameters (core/sim/contact.py)."""
 
     @property
     def object_weight_n(self) -> float:
@@ -131,8 +136,10 @@ def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
     spec.option.iterations = physics.solver_iterations
 
 
-def add_object(spec: mujoco.MjSpec, obj: PreparedObject) -> mujoco.MjsBody:
-    """Add the object as one free body: convex collision parts, one visual mesh, inertia from the mesh."""
+def add_object(spec: mujoco.MjSpec, obj: PreparedObject, contact: ObjectContact) -> mujoco.MjsBody:
+    """Add the object as one free body: convex collision parts, one visual mesh, inertia from the mesh.
+
+    Its collision geoms carry `contact` (contact.py) and the pads' solref/solimp."""
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=list(PARKED_POS))
     body.add_freejoint(name=OBJECT_JOINT)
     body.mass = float(obj.mass_kg)
@@ -153,8 +160,9 @@ def add_object(spec: mujoco.MjSpec, obj: PreparedObject) -> mujoco.MjsBody:
             name=f"object_collision_{index}",
             type=mujoco.mjtGeom.mjGEOM_MESH,
             meshname=f"object_part_{index}",
-            friction=[obj.friction, 0.005, 0.0001],
-            condim=3,
+            friction=list(contact.friction),
+            condim=contact.condim,
+            priority=contact.priority,
             solref=list(CONTACT_SOLREF),
             solimp=list(CONTACT_SOLIMP),
             contype=OBJECT_CONTYPE,
@@ -207,9 +215,13 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
     spec = gripper.build_spec()
     apply_physics_options(spec, config.physics)
     gripper.configure_options(spec)  # again, after the config: what the gripper needs must survive it
-    add_object(spec, obj)
+    contact = object_contact(
+        protocol=config.trial.protocol, pad_mu=gripper_pad_friction(spec, gripper), object_mu=obj.friction
+    )
+    add_object(spec, obj, contact)
     add_finger_contact_sensors(spec, gripper)
     model = spec.compile()
+    check_contact_options(model)
     object_body = model.body(OBJECT_BODY).id
     joint = model.joint(OBJECT_JOINT)
     qadr = int(joint.qposadr[0])
@@ -230,10 +242,21 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
         gripper_qpos=gripper_qpos,
         qpos_open=np.zeros(len(gripper_qpos)),
         qpos_closed=np.zeros(len(gripper_qpos)),
+        pad_geoms=tuple(
+            np.array([model.geom(n).id for n in gripper.pad_geom_names(side)], dtype=np.int64)
+            for side in ("right", "left")
+        ),
+        contact=contact,
     )
     scene.qpos_open = settle_empty_gripper(scene, CTRL_OPEN)
     scene.qpos_closed = settle_empty_gripper(scene, CTRL_CLOSED)
     return scene
+
+
+def gripper_pad_friction(spec: mujoco.MjSpec, gripper: Gripper) -> float:
+    """The pads' sliding friction (the largest over all pad geoms; 1.0 for a gripper naming no pads)."""
+    names = [n for side in ("right", "left") for n in gripper.pad_geom_names(side)]
+    return max((float(spec.geom(n).friction[0]) for n in names), default=1.0)
 
 
 def settle_empty_gripper(scene: Scene, ctrl: float, *, duration_s: float = 1.0) -> np.ndarray:

@@ -24,12 +24,14 @@ import numpy as np
 
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.transforms import Pose, quat_angle
+from graspstudio.core.sim import rules as R
+from graspstudio.core.sim.contact import check_protocol, pad_margins_m
 from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS, DisturbanceTest, begin_disturbance, push_tick
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.schedule import Schedule, TickControls
 from graspstudio.core.sim.score import MotionScore, classify, score_motion
-from graspstudio.core.vocabulary import Mode, Outcome, Phase
+from graspstudio.core.vocabulary import Mode, Outcome, Phase, Protocol
 
 _BAD_QPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
 _BAD_QVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
@@ -64,6 +66,18 @@ class TrialState:
     wall_time_s: float = 0.0
     disturbance: DisturbanceTest | None = None
     """Set when the hold ended as a grasp and the disturbance pushes follow: the result of the hold."""
+    v2: bool = False
+    """The `default` protocol: outcome rules v2 (rules.py) decide, pushes are part of the label."""
+    peak_penetration_m: float = 0.0
+    """Deepest gripper/object penetration seen at any tick so far."""
+    penetration_ticks: int = 0
+    """v2: ticks in a row with penetration above rules.sustained_penetration_m."""
+    contact_loss_ticks: int = 0
+    """v2: ticks in a row, after the lift started, with at most one finger on the object."""
+    verdict: R.Verdict | None = None
+    """v2: the structured reason of the outcome (rules.py)."""
+    motion: R.HoldMotion | None = None
+    pad_margins_m: tuple[float, float] | None = None
 
     @property
     def done(self) -> bool:
@@ -127,8 +141,9 @@ def start_trial(
     data = data if data is not None else scene.new_data()
     inner = candidate.mode == Mode.INNER
     scene.place_object(data, candidate.gripper_T_object, closed=inner)
-    schedule = Schedule.from_scene(scene, disturb=disturb)
-    state = TrialState(scene=scene, candidate=candidate, data=data, schedule=schedule)
+    v2 = check_protocol(scene.config.trial.protocol) == Protocol.DEFAULT
+    schedule = Schedule.from_scene(scene, disturb=True if v2 else disturb)  # v2: the pushes are in the label
+    state = TrialState(scene=scene, candidate=candidate, data=data, schedule=schedule, v2=v2)
     state.tick_table = schedule.ticks(inner=inner)
     state.weight_n = scene.object_weight_n
     state.records = np.zeros((schedule.hold_end + 2, 8))
@@ -139,6 +154,7 @@ def start_trial(
             state,
             Outcome.COLLISION,
             f"initial penetration {depth * 1e3:.1f} mm > {scene.config.trial.max_penetration_m * 1e3:.1f} mm",
+            R.Verdict(Outcome.COLLISION, R.COLLISION, depth, scene.config.trial.max_penetration_m, 0.0, Phase.PLACE),
         )
     state.wall_time_s += time.perf_counter() - begin
     return state
@@ -198,7 +214,16 @@ def step_trial(state: TrialState) -> TrialState:
 
     warnings = data.warning.number  # MuJoCo flags (and resets on) NaN/huge qpos, qvel and qacc itself
     if warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC]:
-        return _finish(state, Outcome.UNSTABLE, f"numerical instability at t={data.time:.3f} s ({state.phase})")
+        return _finish(
+            state,
+            Outcome.UNSTABLE,
+            f"numerical instability at t={data.time:.3f} s ({state.phase})",
+            R.Verdict(Outcome.UNSTABLE, R.NUMERICS, time_s=float(data.time), phase=state.phase),
+        )
+    depth = max_penetration_m(scene, data)
+    state.peak_penetration_m = max(state.peak_penetration_m, depth)
+    if state.v2:
+        return _step_checks_v2(state, depth)
     if state.record_start_tick is None:
         if tick >= schedule.close_end:
             return _finish(state, Outcome.NO_CONTACT, _no_contact_reason(touching_fingers(scene, data)))
@@ -213,6 +238,79 @@ def step_trial(state: TrialState) -> TrialState:
     if tick >= schedule.hold_end:
         _score(state)
     return state
+
+
+def _step_checks_v2(state: TrialState, depth: float) -> TrialState:
+    """The per-tick checks of the `default` protocol (rules.py): penetration, fall, end of the hold."""
+    scene, data, schedule, tick = state.scene, state.data, state.schedule, state.tick
+    rules = scene.config.rules
+    now = float(data.time)
+    if depth > rules.max_penetration_m:
+        verdict = R.Verdict(Outcome.UNSTABLE, R.PENETRATION, depth, rules.max_penetration_m, now, state.phase)
+        return _finish(state, verdict.outcome, verdict.reason, verdict)
+    state.penetration_ticks = state.penetration_ticks + 1 if depth > rules.sustained_penetration_m else 0
+    if state.penetration_ticks * schedule.tick_s >= rules.sustained_penetration_s - 1e-9:
+        verdict = R.Verdict(
+            Outcome.UNSTABLE,
+            R.SUSTAINED_PENETRATION,
+            depth,
+            rules.sustained_penetration_m,
+            now,
+            state.phase,
+            detail=f"for {rules.sustained_penetration_s:.2f} s",
+        )
+        return _finish(state, verdict.outcome, verdict.reason, verdict)
+    if state.record_start_tick is None:
+        if tick >= schedule.close_end:
+            reason = _no_contact_reason(touching_fingers(scene, data))
+            return _finish(state, Outcome.NO_CONTACT, reason, R.Verdict(Outcome.NO_CONTACT, R.NO_CONTACT, time_s=now))
+        return state
+    drift = _record(state)
+    runaway = max(rules.runaway_drift_m, scene.object.size_m)
+    if drift > runaway:
+        verdict = R.Verdict(Outcome.FALL, R.RUNAWAY, drift, runaway, now, state.phase)
+        return _finish(state, verdict.outcome, verdict.reason, verdict)
+    if tick > schedule.settle_end:  # after the lift started: motion before it (drawn into the palm) is no fall
+        first, second = touching_fingers(scene, data)
+        state.contact_loss_ticks = 0 if first and second else state.contact_loss_ticks + 1
+        lost_s = state.contact_loss_ticks * schedule.tick_s
+        if lost_s >= rules.fall_contact_loss_s - 1e-9:
+            verdict = R.Verdict(Outcome.FALL, R.CONTACT_LOSS, lost_s, rules.fall_contact_loss_s, now, state.phase)
+            return _finish(state, verdict.outcome, verdict.reason, verdict)
+    if tick == schedule.lift_end:
+        rise = float(data.qpos[scene.object_qpos.start + 2]) - state.start_object_z_m
+        needed = rules.min_lift_fraction * schedule.lift_height_m
+        if rise < needed:
+            verdict = R.Verdict(Outcome.FALL, R.LIFT, rise, needed, now, state.phase)
+            return _finish(state, verdict.outcome, verdict.reason, verdict)
+    if tick >= schedule.hold_end:
+        _judge_hold_v2(state)
+    return state
+
+
+def _judge_hold_v2(state: TrialState) -> None:
+    """End of the hold under v2: score (reported), motion, pad engagement, then the pushes."""
+    scene, data, rules = state.scene, state.data, state.scene.config.rules
+    config = scene.config.score
+    times, positions, quats = state.times_s, state.positions_m, state.quats
+    state.full_score = score_motion(times, positions, quats, config)
+    half = len(positions) // 2
+    state.second_half_score = score_motion(times[half:], positions[half:], quats[half:], config)
+    state.motion = R.hold_motion(times, positions, quats, rules)
+    state.pad_margins_m = pad_margins_m(scene.model, data, scene.pad_geoms, scene.geom_is_object)
+    verdict = R.judge_hold(state.motion, state.pad_margins_m, rules, time_s=float(data.time), phase=Phase.HOLD)
+    if verdict.outcome in (Outcome.GOOD, Outcome.DISCOVERY):
+        state.verdict = verdict
+        state.disturbance = begin_disturbance(
+            scene,
+            data,
+            verdict.outcome,
+            verdict.reason,
+            fail_drift_m=rules.push_max_drift_m,
+            fail_rotation_rad=math.radians(rules.push_max_rotation_deg),
+        )
+        return
+    _finish(state, verdict.outcome, verdict.reason, verdict)
 
 
 def _record(state: TrialState) -> float:
@@ -257,16 +355,37 @@ def _step_push(state: TrialState) -> TrialState:
     state.phase = Phase.DISTURB
     state.tick = push_tick(state.scene, state.data, schedule, test, state.tick, inner=state.inner)
     state.steps += schedule.steps_per_tick
+    depth = max_penetration_m(state.scene, state.data)
+    state.peak_penetration_m = max(state.peak_penetration_m, depth)
     if state.tick >= schedule.disturb_end:
-        _finish(state, test.outcome, test.reason)  # the hold's outcome and reason, whatever the pushes did
+        if state.v2:
+            _judge_pushes_v2(state)
+        else:
+            _finish(state, test.outcome, test.reason)  # the hold's outcome and reason, whatever the pushes did
     state.wall_time_s += time.perf_counter() - begin
     return state
 
 
-def _finish(state: TrialState, outcome: str, reason: str) -> TrialState:
+def _judge_pushes_v2(state: TrialState) -> None:
+    """v2: after the six pushes, a grasp that failed any is `bad`; penetration during them counts too."""
+    test, rules = state.disturbance, state.scene.config.rules
+    now = float(state.data.time)
+    if state.peak_penetration_m > rules.max_penetration_m:
+        verdict = R.Verdict(
+            Outcome.UNSTABLE, R.PENETRATION, state.peak_penetration_m, rules.max_penetration_m, now, Phase.DISTURB
+        )
+    else:
+        failed = [d for d in DISTURB_DIRECTIONS if d in test.failed]
+        verdict = R.judge_pushes(state.verdict, failed, test.drift_m, rules, time_s=now, phase=Phase.DISTURB)
+    _finish(state, verdict.outcome, verdict.reason, verdict)
+
+
+def _finish(state: TrialState, outcome: str, reason: str, verdict: R.Verdict | None = None) -> TrialState:
     state.outcome = outcome
     state.reason = reason
     state.phase = Phase.DONE
+    if state.v2:
+        state.verdict = verdict
     return state
 
 
@@ -297,6 +416,11 @@ def trial_result(state: TrialState) -> TrialResult:
         max_drift_m=state.max_drift_m,
         steps=state.steps,
         wall_time_s=state.wall_time_s,
+        max_penetration_m=state.peak_penetration_m,
+        verdict=state.verdict,
+        rotation_rad=None if state.motion is None else state.motion.rotation_rad,
+        slip_m=None if state.motion is None else state.motion.slip_m,
+        pad_margin_m=None if state.pad_margins_m is None else min(state.pad_margins_m),
     )
     test = state.disturbance
     if test is None:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from helpers import bar_candidate, bundled
 
-from graspstudio.core.config import Config, ObjectConfig, RobustnessConfig
+from graspstudio.core.config import Config, ObjectConfig, RobustnessConfig, TrialConfig
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import ParallelJawGripper
@@ -56,7 +56,9 @@ def _journal_results(journal):
     return {key: {k: v for k, v in r.items() if k != "wall_time_s"} for key, r in lines.items()}
 
 
-def test_centred_grasp_is_robust_and_a_grasp_near_the_edge_is_not(tmp_path, bar_scene):
+def test_centred_grasp_is_robust_and_a_grasp_near_the_edge_is_not(tmp_path, paper_bar_scene):
+    # paper: NEAR_EDGE is a (marginal) grasp there; the default protocol's pad rule makes it bad.
+    bar_scene = paper_bar_scene
     config = RobustnessConfig(trials=20)  # default noise: 2 mm, 3 deg, ±30 % friction and mass
     candidates = [CENTRED, NEAR_EDGE, EDGE_2MM]
     stage = _stage(SerialExecutor(bar_scene), bar_scene, candidates, config, tmp_path / ROBUSTNESS_JSONL)
@@ -131,7 +133,9 @@ def test_same_seed_gives_identical_figures_with_one_and_two_workers(tmp_path, ba
 @pytest.fixture(scope="module")
 def dense_bar_scene():
     # A 1.6 kg bar: heavy enough that m·g matters against the default gripper's 2 x 20 N grip.
-    return build_scene(prepare_object(bundled("bar"), ObjectConfig(mass_kg=1.6)), ParallelJawGripper(), Config())
+    # paper protocol: the pushes are a separate figure there (under `default` they are in the label).
+    paper = Config().replace(trial=TrialConfig(protocol="paper"))
+    return build_scene(prepare_object(bundled("bar"), ObjectConfig(mass_kg=1.6)), ParallelJawGripper(), paper)
 
 
 def test_disturbance_fails_a_sliver_grasp_and_passes_a_centred_one(dense_bar_scene):
@@ -149,7 +153,9 @@ def test_disturbance_fails_a_sliver_grasp_and_passes_a_centred_one(dense_bar_sce
     assert failed == list(sliver.disturbance_failed)
 
 
-def test_disturbance_changes_no_outcome_or_score(dense_bar_scene, bar_scene):
+def test_disturbance_changes_no_outcome_or_score(dense_bar_scene, paper_bar_scene):
+    # paper protocol: the pushes are a figure beside the label (under `default` they are in it).
+    bar_scene = paper_bar_scene
     for scene, candidate in (
         (dense_bar_scene, bar_candidate([0.0, 0.0, 0.008])),
         (bar_scene, TILTED_25),
@@ -157,7 +163,7 @@ def test_disturbance_changes_no_outcome_or_score(dense_bar_scene, bar_scene):
     ):
         plain = _strip(run_trial(scene, candidate))
         pushed = _strip(run_trial(scene, candidate, disturb=True))
-        for key in ("steps", "disturbance_passed", "disturbance_failed", "disturbance_drift_m"):
+        for key in ("steps", "disturbance_passed", "disturbance_failed", "disturbance_drift_m", "max_penetration_m"):
             plain.pop(key, None), pushed.pop(key, None)
         assert pushed == plain
     # Not a grasp (the sliver at the bar's end is `bad`): no pushes, nothing added.

@@ -1,0 +1,43 @@
+"""A candidate's label: its trial, and under the `default` protocol the re-validation of a discovery.
+
+A `discovery` (the object moved, then settled) is kept only if its settled pose, re-run as a candidate
+through the same `run_trial`, is `good`; otherwise it is `bad` with the reason "did not settle into a
+stable grasp" (rules.judge_revalidation). Every executor (serial, process pool, Ray) labels through
+`label_candidate`, so batch, resume and Ray runs agree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.sim.rules import judge_revalidation
+from graspstudio.core.sim.scene import Scene
+from graspstudio.core.sim.trial import run_trial
+from graspstudio.core.vocabulary import Outcome
+
+
+def settled_candidate(candidate: Candidate, result: TrialResult) -> Candidate:
+    """The candidate re-placed at the trial's settled pose (what a discovery's re-validation runs)."""
+    return dataclasses.replace(candidate, gripper_T_object=result.settled_gripper_T_object)
+
+
+def label_candidate(scene: Scene, candidate: Candidate, *, data: mujoco.MjData | None = None) -> TrialResult:
+    """The trial of `candidate`, then (v2, discovery) the re-run of its settled pose and the final label."""
+    result = run_trial(scene, candidate, data=data)
+    if result.verdict is None or result.outcome != Outcome.DISCOVERY or result.settled_gripper_T_object is None:
+        return result
+    rerun = run_trial(scene, settled_candidate(candidate, result), data=data)
+    verdict = judge_revalidation(result.verdict, rerun.outcome, rerun.reason)
+    return dataclasses.replace(
+        result,
+        outcome=verdict.outcome,
+        reason=verdict.reason,
+        verdict=verdict,
+        revalidation_outcome=rerun.outcome,
+        steps=result.steps + rerun.steps,
+        wall_time_s=result.wall_time_s + rerun.wall_time_s,
+    )

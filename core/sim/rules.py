@@ -1,0 +1,227 @@
+"""Outcome rules v2 of the `default` protocol: the thresholds ([rules], RulesConfig) and the functions
+that apply them, each decision a structured `Verdict` (docs/design.md §6).
+
+A verdict names the rule that decided, the measured value, the bound it was held against, and when
+(simulated time, phase), so that a viewer can explain a label from core's data without restating rules.
+
+- `unstable`: penetration above `max_penetration_m` at any tick, or above `sustained_penetration_m`
+  for `sustained_penetration_s` in a row (a 1 mm corner impact while a part turns is not a failure of
+  the physics; a part sinking into a pad is).
+- `fall`: no longer held: after the lift starts the object touches at most one finger for
+  `fall_contact_loss_s`, or it rose less than `min_lift_fraction` of the lift by the end of the lift, or
+  it moved more than max(`runaway_drift_m`, its size) in the gripper. Motion before the lift (a part
+  drawn into the palm while the fingers close) is never `fall`.
+- `good`: held at the end of the hold, pads engaged (`min_pad_margin_m`), at rest over the last
+  `rest_window_s`, total rotation ≤ `max_rotation_deg` and slip ≤ `max_slip_m` from two-finger
+  contact to the end of the hold, and all six pushes passed (drift ≤ `push_max_drift_m`, rotation ≤
+  `push_max_rotation_deg`).
+- `discovery`: as `good` but it moved more than the rotation or slip bound before it came to rest; it
+  stays `discovery` only if its settled pose, re-run as a candidate, is `good` (label.py).
+- `bad`: the rest.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from graspstudio.core.config import RulesConfig
+from graspstudio.core.geometry.transforms import quat_angle
+from graspstudio.core.vocabulary import Outcome
+
+# Rule names (Verdict.rule).
+GOOD = "all_rules_passed"
+PENETRATION = "penetration"
+SUSTAINED_PENETRATION = "sustained_penetration"
+CONTACT_LOSS = "contact_loss"
+LIFT = "lift"
+RUNAWAY = "runaway_drift"
+PAD_ENGAGEMENT = "pad_engagement"
+AT_REST = "at_rest"
+ROTATION = "rotation"
+SLIP = "slip"
+PUSH = "push"
+SETTLED_POSE = "settled_pose"
+"""discovery re-validation: the settled pose re-run as a candidate was not `good`."""
+NO_CONTACT = "no_contact"
+COLLISION = "initial_penetration"
+NUMERICS = "numerical_instability"
+
+_UNITS = {
+    PENETRATION: "mm",
+    SUSTAINED_PENETRATION: "mm",
+    RUNAWAY: "mm",
+    PAD_ENGAGEMENT: "mm",
+    SLIP: "mm",
+    PUSH: "mm",
+    LIFT: "mm",
+    ROTATION: "deg",
+    AT_REST: "mm/s",
+    CONTACT_LOSS: "s",
+}
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """Why a trial got its outcome: the deciding rule, the measured value and its bound (SI units:
+    m, rad, m/s, s), when it was decided, and a detail (e.g. the failed push directions)."""
+
+    outcome: str
+    rule: str
+    value: float | None = None
+    bound: float | None = None
+    time_s: float | None = None
+    phase: str | None = None
+    detail: str = ""
+
+    @property
+    def reason(self) -> str:
+        """One line for people (the trial result's `reason`)."""
+        text = _RULE_TEXT.get(self.rule, self.rule)
+        if self.value is not None and self.bound is not None:
+            text += f" {_show(self.rule, self.value)} (bound {_show(self.rule, self.bound)})"
+        if self.detail:
+            text += f": {self.detail}"
+        if self.time_s is not None:
+            text += f" at t={self.time_s:.2f} s" + (f" ({self.phase})" if self.phase else "")
+        return text
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (candidates.jsonl `verdict`)."""
+        return {
+            "outcome": self.outcome,
+            "rule": self.rule,
+            "value": _finite(self.value),
+            "bound": _finite(self.bound),
+            "time_s": self.time_s,
+            "phase": self.phase,
+            "detail": self.detail,
+        }
+
+    @staticmethod
+    def from_dict(record: dict[str, Any]) -> Verdict:
+        """Inverse of `to_dict`."""
+        return Verdict(
+            outcome=str(record["outcome"]),
+            rule=str(record["rule"]),
+            value=None if record.get("value") is None else float(record["value"]),
+            bound=None if record.get("bound") is None else float(record["bound"]),
+            time_s=None if record.get("time_s") is None else float(record["time_s"]),
+            phase=record.get("phase"),
+            detail=str(record.get("detail", "")),
+        )
+
+
+_RULE_TEXT = {
+    GOOD: "held at rest through lift, hold and pushes",
+    PENETRATION: "penetration",
+    SUSTAINED_PENETRATION: "sustained penetration",
+    CONTACT_LOSS: "object left a finger for",
+    LIFT: "object rose only",
+    RUNAWAY: "object moved",
+    PAD_ENGAGEMENT: "contact too close to the pad edge:",
+    AT_REST: "still moving at the end of the hold:",
+    ROTATION: "moved then settled: rotation",
+    SLIP: "moved then settled: slip",
+    PUSH: "failed pushes, drift",
+    SETTLED_POSE: "did not settle into a stable grasp",
+}
+
+
+def _show(rule: str, value: float) -> str:
+    unit = _UNITS.get(rule, "")
+    if not math.isfinite(value):
+        return "inf"
+    if unit == "mm":
+        return f"{value * 1e3:.2f} mm"
+    if unit == "mm/s":
+        return f"{value * 1e3:.2f} mm/s"
+    if unit == "deg":
+        return f"{math.degrees(value):.1f}°"
+    if unit == "s":
+        return f"{value:.2f} s"
+    return f"{value:.3g}"
+
+
+def _finite(value: float | None) -> float | None:
+    return value if value is None or math.isfinite(value) else None
+
+
+@dataclass(frozen=True)
+class HoldMotion:
+    """The object's motion in the gripper from two-finger contact to the end of the hold."""
+
+    rotation_rad: float
+    """Angle between the first and the last recorded orientation."""
+    slip_m: float
+    """Centre-of-mass displacement between the first and the last record."""
+    rest_speed_m_s: float
+    """Mean speed over the last rest_window_s."""
+    rest_angular_speed_rad_s: float
+
+
+def hold_motion(times_s: np.ndarray, positions_m: np.ndarray, quats: np.ndarray, rules: RulesConfig) -> HoldMotion:
+    """Rotation, slip and end-of-hold speeds from the trial's records (object in g_ref)."""
+    last = len(times_s) - 1
+    start = int(np.searchsorted(times_s, times_s[last] - rules.rest_window_s - 1e-9))
+    start = min(start, max(0, last - 1))
+    span = float(times_s[last] - times_s[start]) or math.inf
+    return HoldMotion(
+        rotation_rad=float(quat_angle(quats[last], quats[0])),
+        slip_m=float(np.linalg.norm(positions_m[last] - positions_m[0])),
+        rest_speed_m_s=float(np.linalg.norm(positions_m[last] - positions_m[start])) / span,
+        rest_angular_speed_rad_s=float(quat_angle(quats[last], quats[start])) / span,
+    )
+
+
+def judge_hold(
+    motion: HoldMotion, pad_margins_m: tuple[float, float], rules: RulesConfig, *, time_s: float, phase: str
+) -> Verdict:
+    """The verdict at the end of the hold (before the pushes): good, discovery (moved, then settled) or bad."""
+    margin = min(pad_margins_m)
+    if margin < rules.min_pad_margin_m:
+        return Verdict(Outcome.BAD, PAD_ENGAGEMENT, margin, rules.min_pad_margin_m, time_s, phase)
+    if motion.rest_speed_m_s > rules.rest_speed_m_s:
+        return Verdict(Outcome.BAD, AT_REST, motion.rest_speed_m_s, rules.rest_speed_m_s, time_s, phase)
+    if motion.rest_angular_speed_rad_s > rules.rest_angular_speed_rad_s:
+        return Verdict(
+            Outcome.BAD,
+            AT_REST,
+            motion.rest_angular_speed_rad_s,
+            rules.rest_angular_speed_rad_s,
+            time_s,
+            phase,
+            detail=f"{motion.rest_angular_speed_rad_s:.3f} rad/s (bound {rules.rest_angular_speed_rad_s:g} rad/s)",
+        )
+    max_rotation = math.radians(rules.max_rotation_deg)
+    if motion.rotation_rad > max_rotation:
+        return Verdict(Outcome.DISCOVERY, ROTATION, motion.rotation_rad, max_rotation, time_s, phase)
+    if motion.slip_m > rules.max_slip_m:
+        return Verdict(Outcome.DISCOVERY, SLIP, motion.slip_m, rules.max_slip_m, time_s, phase)
+    return Verdict(Outcome.GOOD, GOOD, time_s=time_s, phase=phase)
+
+
+def judge_pushes(
+    hold: Verdict, failed: list[str], drift_m: list[float], rules: RulesConfig, *, time_s: float, phase: str
+) -> Verdict:
+    """The hold's verdict if every push passed; else `bad` naming the failed directions."""
+    if not failed:
+        return hold
+    worst = max(drift_m)
+    return Verdict(Outcome.BAD, PUSH, worst, rules.push_max_drift_m, time_s, phase, detail=", ".join(failed))
+
+
+def judge_revalidation(verdict: Verdict, rerun_outcome: str, rerun_reason: str) -> Verdict:
+    """A discovery stays one only if its settled pose re-ran as `good`."""
+    if rerun_outcome == Outcome.GOOD:
+        return verdict
+    return Verdict(
+        Outcome.BAD,
+        SETTLED_POSE,
+        time_s=verdict.time_s,
+        phase=verdict.phase,
+        detail=f"its settled pose re-ran as {rerun_outcome} ({rerun_reason})",
+    )
