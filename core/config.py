@@ -90,7 +90,7 @@ class RulesConfig:
     push_max_rotation_deg: float = 10.0
     """...or above this rotation of the object in the gripper."""
     fall_contact_loss_s: float = 0.1
-    """`fall`: after the lift starts, the object touches at most one finger for this long..."""
+    """`fall`: at the end of the lift or in the hold, the object has touched at most one finger this long..."""
     min_lift_fraction: float = 0.5
     """...or has risen less than this fraction of trial.lift_height_m by the end of the lift..."""
     runaway_drift_m: float = 0.08

@@ -8,7 +8,8 @@ from typing import Any
 from graspstudio.core.formats.fileio import atomic_write_text, write_json
 
 _LABELS = {
-    "time_per_validated_grasp_s": ("time per validated grasp, all workers", "≤ {} s"),
+    "time_per_validated_grasp_s": ("time per validated grasp, all workers (default protocol)", "≤ {} s"),
+    "timestep_agreement_min": ("label agreement timestep 2 ms vs 1 ms, worst bundled object", "≥ {}"),
     "overhead": ("overhead (validation wall × workers / engine floor)", "≤ {}"),
     "speedup": ("speed-up from 1 to all workers", "≥ {}×"),
     "scaling_10k_over_1k": ("10,000 candidates / 1,000 candidates", "≤ {}×"),
@@ -72,13 +73,29 @@ def markdown(results: dict[str, Any]) -> str:
             f"{_fmt(p['engine_floor_s'], 2)} | {_fmt(p['overhead']['1'], 2)} / {_fmt(p['overhead'][workers], 2)} | "
             f"{_fmt(p['speedup'], 2)} | {_fmt(p['time_per_validated_grasp_s'][workers], 4)} | {_fmt(p['peak_rss_mb'][workers], 0)} |"
         )
-    scaling = results["scaling"]
+    agreement = results.get("timestep_agreement")
+    if agreement is not None:
+        lines += [
+            "",
+            "## Label agreement, timestep 2 ms against 1 ms",
+            "",
+            "| object | candidates | agreement | changes |",
+            "|---|---|---|---|",
+        ]
+        for name, entry in agreement["objects"].items():
+            lines.append(
+                f"| {name} | {entry['candidates']} | {_fmt(entry['agreement'])} | {', '.join(entry['changes']) or '-'} |"
+            )
+    scaling = results.get("scaling")
+    if scaling is not None:
+        lines += [
+            "",
+            "## Scaling",
+            "",
+            f"{scaling['counts'][0]} candidates: {_fmt(scaling['wall_s'][0], 2)} s; {scaling['counts'][1]} candidates: "
+            f"{_fmt(scaling['wall_s'][1], 2)} s (ratio {_fmt(scaling['ratio'], 2)}), {scaling['object']}, {workers} workers, warm pool.",
+        ]
     lines += [
-        "",
-        "## Scaling",
-        "",
-        f"{scaling['counts'][0]} candidates: {_fmt(scaling['wall_s'][0], 2)} s; {scaling['counts'][1]} candidates: "
-        f"{_fmt(scaling['wall_s'][1], 2)} s (ratio {_fmt(scaling['ratio'], 2)}), {scaling['object']}, {workers} workers, warm pool.",
         "",
         "## Process workers against `mujoco.rollout` batches",
         "",
@@ -118,6 +135,8 @@ def markdown(results: dict[str, Any]) -> str:
             "scaling",
             "recording_s",
             "totals",
+            "timestep_agreement",
+            "protocol",
             "robotiq_2f85_skipped",
         }
     ]

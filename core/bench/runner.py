@@ -39,7 +39,9 @@ from graspstudio.core.vocabulary import Outcome
 BUNDLED = ("bar", "cylinder", "ring", "l_bracket", "hex_nut")
 REAL_GRIPPER_OBJECTS = ("bar", "cylinder")
 TARGETS = {
-    "time_per_validated_grasp_s": 0.05,
+    "time_per_validated_grasp_s": 0.06,
+    # default protocol (pushes and discovery re-validation included); the paper protocol's was 0.05.
+    "timestep_agreement_min": 0.97,
     "overhead": 1.15,
     "speedup": 1.8,
     "scaling_10k_over_1k": 10.5,
@@ -298,14 +300,64 @@ def bench_scaling(*, size: BenchSize, workers: int, log: Log, config: Config | N
     return {"object": "cylinder", "counts": [small, large], "wall_s": [times[small], times[large]], "ratio": ratio}
 
 
-def run_bench(*, quick: bool = False, log: Log = print) -> dict[str, Any]:
-    """The whole benchmark; returns the results (the CLI writes them to bench/results.json)."""
+def bench_timestep_agreement(
+    *, candidates: int, workers: int, log: Log, config: Config | None = None
+) -> dict[str, Any]:
+    """Label agreement between timestep 2 ms and 1 ms (same 20 ms tick) per bundled object, default
+    protocol: the fraction of candidates whose final label (discovery re-validation included) is the same."""
+    config = config or Config()
+    fine = config.replace(
+        physics=replace(config.physics, timestep_s=config.physics.timestep_s / 2),
+        trial=replace(config.trial, record_every_steps=2 * config.trial.record_every_steps),
+    )
+    fingers = load_gripper(DEFAULT_GRIPPER).finger_geometry
+    per_object: dict[str, Any] = {}
+    with ProcessExecutor(workers) as executor:
+        for name in BUNDLED:
+            path = assets.object_path(name)
+            prepared = prepare_object(path, config.object)
+            sampler = replace(
+                config.sampler, max_candidates=candidates, num_samples=max(config.sampler.num_samples, candidates)
+            )
+            pool = list(sample_candidates(prepared, fingers, sampler, mode="both").candidates)
+            labels = []
+            for cfg in (config, fine):
+                spec = SceneSpec(object_path=str(path), gripper=DEFAULT_GRIPPER, config=cfg)
+                labels.append({r.candidate_id: r.outcome for r in executor.run(spec, pool)})
+            differ = sorted(i for i in labels[0] if labels[0][i] != labels[1][i])
+            agreement = 1.0 - len(differ) / len(pool) if pool else None
+            per_object[name] = {
+                "candidates": len(pool),
+                "agreement": agreement,
+                "disagreeing_ids": differ,
+                "changes": sorted({f"{labels[0][i]}->{labels[1][i]}" for i in differ}),
+            }
+            log(
+                f"  timestep 2 ms vs 1 ms {name:>10}: {agreement:.3f} of {len(pool)} ({', '.join(per_object[name]['changes'])})"
+            )
+    return {"objects": per_object, "min_agreement": min(v["agreement"] for v in per_object.values())}
+
+
+WORKLOADS = ("pairs", "scaling", "recording", "agreement", "plugins")
+
+
+def run_bench(*, quick: bool = False, log: Log = print, only: Sequence[str] = ()) -> dict[str, Any]:
+    """The whole benchmark (or the `only` workloads); returns the results (the CLI writes them)."""
     size = BenchSize.for_mode(quick)
     workers = available_cores()
+    wanted = set(only or WORKLOADS)
     results: dict[str, Any] = {"machine": machine_info(), "quick": quick, "size": size.__dict__, "workers": workers}
+    results["protocol"] = Config().trial.protocol
     log(
-        f"graspstudio bench ({'quick' if quick else 'full'}): {workers} cores, {size.candidates} candidates per object, {size.repeats} repeats"
+        f"graspstudio bench ({'quick' if quick else 'full'}, protocol {results['protocol']}): {workers} cores, "
+        f"{size.candidates} candidates per object, {size.repeats} repeats"
     )
+    if "agreement" in wanted:
+        results["timestep_agreement"] = bench_timestep_agreement(
+            candidates=100 if quick else 200, workers=workers, log=log
+        )
+    if "pairs" not in wanted:
+        return results
     pairs = [(name, DEFAULT_GRIPPER) for name in BUNDLED]
     if "robotiq_2f85" in known_grippers():
         try:
@@ -315,14 +367,15 @@ def run_bench(*, quick: bool = False, log: Log = print) -> dict[str, Any]:
             results["robotiq_2f85_skipped"] = str(exc)
             log(f"  robotiq_2f85 skipped: {exc}")
     results["pairs"] = [bench_pair(o, g, size=size, workers=workers, log=log) for o, g in pairs]
-    results["scaling"] = bench_scaling(size=size, workers=workers, log=log)
-    from graspstudio.core.render.recording import bench_recording
+    if wanted >= set(WORKLOADS):
+        results["scaling"] = bench_scaling(size=size, workers=workers, log=log)
+        from graspstudio.core.render.recording import bench_recording
 
-    results["recording_s"] = bench_recording(repeats=size.repeats)
-    log(f"  recording a full trial (30 fps, 640x480): {results['recording_s']:.2f} s")
-    for entry_point in metadata.entry_points(group="graspstudio.benchmarks"):
-        results[entry_point.name] = entry_point.load()(quick=quick)
-        log(f"  {entry_point.name}: {results[entry_point.name]}")
+        results["recording_s"] = bench_recording(repeats=size.repeats)
+        log(f"  recording a full trial (30 fps, 640x480): {results['recording_s']:.2f} s")
+        for entry_point in metadata.entry_points(group="graspstudio.benchmarks"):
+            results[entry_point.name] = entry_point.load()(quick=quick)
+            log(f"  {entry_point.name}: {results[entry_point.name]}")
     results["totals"] = totals(results)
     return results
 
@@ -343,13 +396,17 @@ def totals(results: dict[str, Any]) -> dict[str, Any]:
         "overhead": wall_n * int(workers) / floor,
         "overhead_1_worker": wall_1 / floor,
         "speedup": wall_1 / wall_n,
-        "scaling_10k_over_1k": results["scaling"]["ratio"],
+        "scaling_10k_over_1k": results["scaling"]["ratio"] if "scaling" in results else None,
         "peak_rss_mb_per_worker": max(p["peak_rss_mb"][workers] for p in results["pairs"]),
         "sampler_s": max(p["sample_s"] for p in default),
-        "recording_s": results["recording_s"],
+        "recording_s": results.get("recording_s"),
+        "timestep_agreement_min": results["timestep_agreement"]["min_agreement"]
+        if "timestep_agreement" in results
+        else None,
     }
     met = {}
     for key, target in TARGETS.items():
         value = measured.get(key)
-        met[key] = value is not None and (value >= target if key == "speedup" else value <= target)
+        higher_is_better = key in ("speedup", "timestep_agreement_min")
+        met[key] = value is not None and (value >= target if higher_is_better else value <= target)
     return {"measured": measured, "targets": TARGETS, "met": met}

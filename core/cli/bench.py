@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 
 from graspstudio.core.bench.report import write_results
-from graspstudio.core.bench.runner import run_bench
+from graspstudio.core.bench.runner import WORKLOADS, run_bench
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -17,9 +17,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Benchmark every stage on the bundled objects (default gripper; bar and cylinder with the "
         "Robotiq 2F-85 when available): object preparation cold and cached, sampling, validation with 1 and all "
         "workers against the engine floor (mujoco.rollout, no Python per step), peak RSS per worker, scaling "
-        "from 1,000 to 10,000 candidates, recording. Medians of repeated runs.",
+        "from 1,000 to 10,000 candidates, recording, and label agreement between timestep 2 ms and 1 ms per bundled "
+        "object. The default protocol (pushes and discovery re-validation in the label). Medians of repeated runs.",
     )
     parser.add_argument("--quick", action="store_true", help="a small workload (one repeat) for a smoke check")
+    parser.add_argument(
+        "--only",
+        action="append",
+        choices=WORKLOADS,
+        default=[],
+        metavar="W",
+        help=f"run only these workloads (repeatable; {', '.join(WORKLOADS)}); totals need pairs",
+    )
     parser.add_argument(
         "--out", metavar="DIR", default=".", help="where bench/results.json and BENCHMARKS.md go (default: .)"
     )
@@ -28,7 +37,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run and write the results."""
-    results = run_bench(quick=args.quick)
+    results = run_bench(quick=args.quick, only=args.only)
     json_path, markdown_path = write_results(results, Path(args.out))
     print(f"wrote {json_path} and {markdown_path}")
     return 0

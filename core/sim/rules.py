@@ -7,10 +7,11 @@ A verdict names the rule that decided, the measured value, the bound it was held
 - `unstable`: penetration above `max_penetration_m` at any tick, or above `sustained_penetration_m`
   for `sustained_penetration_s` in a row (a 1 mm corner impact while a part turns is not a failure of
   the physics; a part sinking into a pad is).
-- `fall`: no longer held: after the lift starts the object touches at most one finger for
-  `fall_contact_loss_s`, or it rose less than `min_lift_fraction` of the lift by the end of the lift, or
-  it moved more than max(`runaway_drift_m`, its size) in the gripper. Motion before the lift (a part
-  drawn into the palm while the fingers close) is never `fall`.
+- `fall`: no longer held: at the end of the lift or in the hold the object has touched at most one
+  finger for `fall_contact_loss_s`, or it rose less than `min_lift_fraction` of the lift by the end of
+  the lift, or it moved more than max(`runaway_drift_m`, its size) in the gripper (at any time; the
+  early exit). Motion before or while the lift starts (a part drawn into the palm by an adaptive
+  linkage, losing one finger for a moment, then held) is never `fall`.
 - `good`: held at the end of the hold, pads engaged (`min_pad_margin_m`), at rest over the last
   `rest_window_s`, total rotation ≤ `max_rotation_deg` and slip ≤ `max_slip_m` from two-finger
   contact to the end of the hold, and all six pushes passed (drift ≤ `push_max_drift_m`, rotation ≤

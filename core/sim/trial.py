@@ -270,11 +270,14 @@ def _step_checks_v2(state: TrialState, depth: float) -> TrialState:
     if drift > runaway:
         verdict = R.Verdict(Outcome.FALL, R.RUNAWAY, drift, runaway, now, state.phase)
         return _finish(state, verdict.outcome, verdict.reason, verdict)
-    if tick > schedule.settle_end:  # after the lift started: motion before it (drawn into the palm) is no fall
+    if tick > schedule.settle_end:
+        # Contact lost while the lift starts and regained (a part drawn into the palm, re-seating) is no
+        # fall; contact still lost at the end of the lift or in the hold is. A part dropped during the
+        # lift is caught by the runaway drift or the lift rule.
         first, second = touching_fingers(scene, data)
         state.contact_loss_ticks = 0 if first and second else state.contact_loss_ticks + 1
         lost_s = state.contact_loss_ticks * schedule.tick_s
-        if lost_s >= rules.fall_contact_loss_s - 1e-9:
+        if tick >= schedule.lift_end and lost_s >= rules.fall_contact_loss_s - 1e-9:
             verdict = R.Verdict(Outcome.FALL, R.CONTACT_LOSS, lost_s, rules.fall_contact_loss_s, now, state.phase)
             return _finish(state, verdict.outcome, verdict.reason, verdict)
     if tick == schedule.lift_end:

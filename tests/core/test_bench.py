@@ -11,7 +11,10 @@ from graspstudio.core.bench.runner import engine_floor_s, trial_controls
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
 
 
-def test_rollout_with_the_trial_controls_reproduces_the_trial(bar_scene):
+def test_rollout_with_the_trial_controls_reproduces_the_trial(paper_bar_scene):
+    # paper protocol: the floor replays the schedule's controls; the default protocol's pushes restore
+    # the end-of-hold state six times, which a rollout does not (its floor is the same number of steps).
+    bar_scene = paper_bar_scene
     candidate = bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0)
     state = start_trial(bar_scene, candidate)
     model, data = bar_scene.model, bar_scene.new_data()

@@ -1,0 +1,65 @@
+"""`--protocol paper` reproduces the labels graspstudio gave before protocol presets, bit for bit, and
+the default protocol's discoveries re-validate from their stored settled pose (docs/design.md §5-§6)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from helpers import bundled
+
+from graspstudio.core.config import load_config
+from graspstudio.core.formats.candidates import Candidate
+from graspstudio.core.geometry.objects import prepare_object
+from graspstudio.core.grippers import ParallelJawGripper
+from graspstudio.core.run.executors import SceneSpec, SerialExecutor
+from graspstudio.core.run.pipeline import RunFolder, validate_into_folder
+from graspstudio.core.sampling.sampler import sample_candidates
+from graspstudio.core.sim.label import label_candidate
+from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.sim.trial import run_trial
+from graspstudio.core.vocabulary import Outcome
+
+# Candidates and their results from `graspstudio run OBJ --num 60 --seed 3 --mode both` made with the
+# code before protocol presets (commit 6f3f51a), a spread of outcomes per object.
+REFERENCE = json.loads((Path(__file__).resolve().parents[1] / "data" / "paper_reference.json").read_text())
+
+
+@pytest.mark.parametrize("name", sorted(REFERENCE["objects"]))
+def test_paper_protocol_reproduces_the_labels_from_before_presets(name):
+    config = load_config(None, ["trial.protocol=paper"])
+    scene = build_scene(prepare_object(bundled(name), config.object), ParallelJawGripper(), config)
+    data = scene.new_data()
+    for record in REFERENCE["objects"][name]:
+        result = label_candidate(scene, Candidate.from_record(record), data=data).to_dict()
+        for key in ("outcome", "score", "score_second_half", "settled_gripper_T_object", "steps"):
+            assert result.get(key) == record.get(key), (name, record["id"], key)
+
+
+def test_every_discovery_of_a_bundled_run_revalidates_as_good_from_its_stored_pose(tmp_path):
+    config = load_config(None, ["sampler.max_candidates=40", "sampler.seed=3"])
+    spec = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", config=config)
+    scene = spec.build()
+    candidates = sample_candidates(scene.object, scene.gripper.finger_geometry, config.sampler, mode="both").candidates
+    folder = RunFolder(tmp_path / "run")
+    validate_into_folder(
+        spec=spec, prepared=scene.object, candidates=candidates, folder=folder, executor=SerialExecutor(scene)
+    )
+    records = [json.loads(line) for line in folder.candidates_jsonl.read_text().splitlines()]
+    discoveries = [r for r in records if r["outcome"] == Outcome.DISCOVERY]
+    assert discoveries, "the tilted candidates of the bar should give discoveries"
+    for record in discoveries:
+        assert record["revalidation_outcome"] == Outcome.GOOD
+        settled = Candidate.from_dict(
+            {"id": record["id"], "mode": record["mode"], "gripper_T_object": record["settled_gripper_T_object"]}
+        )
+        rerun = run_trial(scene, settled)
+        assert rerun.outcome == Outcome.GOOD, (record["id"], rerun.reason)
+    # Rejected discoveries are bad with the reason, and grasps.xml keeps both poses of every grasp.
+    for record in records:
+        if record.get("revalidation_outcome") not in (None, Outcome.GOOD):
+            assert record["outcome"] == Outcome.BAD and "did not settle into a stable grasp" in record["reason"]
+    text = folder.grasps_xml.read_text()
+    assert 'protocol="default"' in text
+    assert text.count("<commanded_gripper_T_object") == text.count("<settled_gripper_T_object") == text.count("<grasp ")
