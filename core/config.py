@@ -23,7 +23,10 @@ class PhysicsConfig:
     timestep_s: float = 0.002
     integrator: str = "implicitfast"
     cone: str = "elliptic"
-    impratio: float = 10.0
+    impratio: float | None = None
+    """Ratio of friction to normal constraint impedance (elliptic cones); None = the protocol's default:
+    100 under `default` (harder friction: MuJoCo's soft friction otherwise creeps, a ring held at its rim
+    turns 6-11° in the hold under a torque of 3 % of its torsional capacity), 10 under `paper`."""
     noslip_iterations: int = 0
     solver_iterations: int = 50
     """Upper bound on constraint-solver iterations per step (MuJoCo's default is 100)."""

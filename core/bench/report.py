@@ -42,6 +42,10 @@ def markdown(results: dict[str, Any]) -> str:
         f"{size['candidates']} sampled candidates each (seed 0), {size['repeats']} repeats; medians reported. "
         "Raw numbers: `bench/results.json`.",
         "",
+    ]
+    if "totals" not in results:  # `--only` without the pairs: only the workloads that ran
+        return "\n".join(lines + _agreement_lines(results)) + "\n"
+    lines += [
         "## Targets",
         "",
         "| figure | target | measured | met |",
@@ -73,19 +77,7 @@ def markdown(results: dict[str, Any]) -> str:
             f"{_fmt(p['engine_floor_s'], 2)} | {_fmt(p['overhead']['1'], 2)} / {_fmt(p['overhead'][workers], 2)} | "
             f"{_fmt(p['speedup'], 2)} | {_fmt(p['time_per_validated_grasp_s'][workers], 4)} | {_fmt(p['peak_rss_mb'][workers], 0)} |"
         )
-    agreement = results.get("timestep_agreement")
-    if agreement is not None:
-        lines += [
-            "",
-            "## Label agreement, timestep 2 ms against 1 ms",
-            "",
-            "| object | candidates | agreement | changes |",
-            "|---|---|---|---|",
-        ]
-        for name, entry in agreement["objects"].items():
-            lines.append(
-                f"| {name} | {entry['candidates']} | {_fmt(entry['agreement'])} | {', '.join(entry['changes']) or '-'} |"
-            )
+    lines += _agreement_lines(results)
     scaling = results.get("scaling")
     if scaling is not None:
         lines += [
@@ -147,6 +139,19 @@ def markdown(results: dict[str, Any]) -> str:
     if "robotiq_2f85_skipped" in results:
         lines += ["", f"Robotiq 2F-85 skipped: {results['robotiq_2f85_skipped']}"]
     return "\n".join(lines) + "\n"
+
+
+def _agreement_lines(results: dict[str, Any]) -> list[str]:
+    agreement = results.get("timestep_agreement")
+    if agreement is None:
+        return []
+    lines = ["", "## Label agreement, timestep 2 ms against 1 ms", "", "| object | candidates | agreement | changes |"]
+    lines.append("|---|---|---|---|")
+    for name, entry in agreement["objects"].items():
+        lines.append(
+            f"| {name} | {entry['candidates']} | {_fmt(entry['agreement'])} | {', '.join(entry['changes']) or '-'} |"
+        )
+    return lines
 
 
 def write_results(results: dict[str, Any], root: Path) -> tuple[Path, Path]:

@@ -38,6 +38,11 @@ TORSIONAL_FRICTION_M = 0.002
 ROLLING_FRICTION_M = 0.0001
 PAPER_TORSIONAL_FRICTION_M = 0.005
 """MuJoCo's default, unused with condim 3 (kept so that `paper` models are unchanged)."""
+DEFAULT_IMPRATIO = 100.0
+"""`default` protocol, physics.impratio unset: friction 100× harder than the normal direction's
+impedance. At 10 MuJoCo's soft friction creeps well below the Coulomb limit (a 12.5 g ring held at its
+rim turns 6-11° during the hold, 0.5-1.2° at 100, 0.1° at 1000 or with noslip, which costs ~1.8×)."""
+PAPER_IMPRATIO = 10.0
 
 
 def pair_friction(pad_mu: float, object_mu: float) -> float:
@@ -53,6 +58,13 @@ def check_protocol(protocol: str) -> Protocol:
         return Protocol(protocol)
     except ValueError:
         raise ConfigError(f"trial.protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}") from None
+
+
+def impratio(value: float | None, protocol: str) -> float:
+    """physics.impratio, or the protocol's default when unset."""
+    if value is not None:
+        return float(value)
+    return PAPER_IMPRATIO if check_protocol(protocol) == Protocol.PAPER else DEFAULT_IMPRATIO
 
 
 def object_friction(friction: float | None, protocol: str) -> float:

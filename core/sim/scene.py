@@ -30,8 +30,9 @@ from graspstudio.core.grippers.base import (
     WORLD_T_GRIPPER_REST,
     Gripper,
 )
-from graspstudio.core.sim.contact import ObjectContact, check_contact_options, object_contact
+from graspstudio.core.sim.contact import ObjectContact, check_contact_options, impratio, object_contact
 from graspstudio.core.sim.export import export_scene_xml
+from graspstudio.core.vocabulary import Protocol
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_joint"
@@ -123,15 +124,16 @@ class Scene:
         return export_scene_xml(self, Path(path))
 
 
-def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
-    """Solver options of the trial (timestep, integrator, cone, impratio, noslip)."""
+def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig, *, protocol: str = Protocol.DEFAULT) -> None:
+    """Solver options of the trial (timestep, integrator, cone, impratio, noslip); an unset impratio is
+    the protocol's (contact.py)."""
     try:
         spec.option.integrator = _INTEGRATORS[physics.integrator]
         spec.option.cone = CONES[physics.cone]
     except KeyError as exc:
         raise ConfigError(f"physics: unknown value {exc.args[0]!r}") from None
     spec.option.timestep = physics.timestep_s
-    spec.option.impratio = physics.impratio
+    spec.option.impratio = impratio(physics.impratio, protocol)
     spec.option.noslip_iterations = physics.noslip_iterations
     spec.option.iterations = physics.solver_iterations
 
@@ -213,7 +215,7 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
     """Compile gripper + object once and measure the empty gripper's open and closed joint values."""
     config = config or Config()
     spec = gripper.build_spec()
-    apply_physics_options(spec, config.physics)
+    apply_physics_options(spec, config.physics, protocol=config.trial.protocol)
     gripper.configure_options(spec)  # again, after the config: what the gripper needs must survive it
     contact = object_contact(
         protocol=config.trial.protocol, pad_mu=gripper_pad_friction(spec, gripper), object_mu=obj.friction

@@ -10,7 +10,7 @@ from graspstudio.core.errors import ConfigError
 
 def test_defaults_match_the_design():
     config = Config()
-    assert config.physics.timestep_s == 0.002 and config.physics.impratio == 10.0
+    assert config.physics.timestep_s == 0.002 and config.physics.impratio is None  # protocol: 100 default, 10 paper
     assert (config.trial.close_end_s, config.trial.settle_end_s, config.trial.lift_end_s, config.trial.hold_end_s) == (
         0.5,
         0.7,

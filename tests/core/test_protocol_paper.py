@@ -63,3 +63,20 @@ def test_every_discovery_of_a_bundled_run_revalidates_as_good_from_its_stored_po
     text = folder.grasps_xml.read_text()
     assert 'protocol="default"' in text
     assert text.count("<commanded_gripper_T_object") == text.count("<settled_gripper_T_object") == text.count("<grasp ")
+
+
+def test_protocol_flag_is_recorded_in_run_json_and_grasps_xml(tmp_path):
+    from cli_helpers import assert_one_line_error, graspstudio
+
+    from graspstudio.core.formats.grasp_file import read_grasps
+
+    out = tmp_path / "paper"
+    proc = graspstudio("run", bundled("bar"), "--num", "6", "--workers", "1", "--protocol", "paper", "--out", out)
+    assert proc.returncode == 0, proc.stderr
+    info = json.loads((out / "run.json").read_text())
+    assert info["protocol"] == "paper" and info["config"]["trial"]["protocol"] == "paper"
+    grasp_set = read_grasps(out / "grasps.xml")
+    assert grasp_set.protocol == "paper"
+    assert all(g.commanded_gripper_T_object is not None for g in grasp_set.grasps)
+    bad = graspstudio("run", bundled("bar"), "--num", "6", "--set", "trial.protocol=papr", "--out", tmp_path / "x")
+    assert_one_line_error(bad, "trial.protocol")

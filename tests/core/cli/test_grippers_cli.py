@@ -87,7 +87,8 @@ def test_export_scene_with_the_2f85_reloads_in_mujoco(tmp_path):
     assert proc.returncode == 0, proc.stderr
     model = mujoco.MjModel.from_xml_path(str(out))
     assert model.actuator("finger_actuator").id >= 0 and model.body("g_ref").id > 0
-    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and model.opt.impratio == 10.0
+    # The 2F-85's own impratio 10 is a minimum: the default protocol's 100 (contact.py) wins.
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and model.opt.impratio == 100.0
 
 
 def test_a_users_own_mjcf_with_a_toml_description(tmp_path):
