@@ -145,11 +145,13 @@ def _agreement_lines(results: dict[str, Any]) -> list[str]:
     agreement = results.get("timestep_agreement")
     if agreement is None:
         return []
-    lines = ["", "## Label agreement, timestep 2 ms against 1 ms", "", "| object | candidates | agreement | changes |"]
-    lines.append("|---|---|---|---|")
+    lines = ["", "## Label agreement, timestep 2 ms against 1 ms", ""]
+    lines.append("| object | candidates | same outcome | same grasp / not grasp | changes |")
+    lines.append("|---|---|---|---|---|")
     for name, entry in agreement["objects"].items():
         lines.append(
-            f"| {name} | {entry['candidates']} | {_fmt(entry['agreement'])} | {', '.join(entry['changes']) or '-'} |"
+            f"| {name} | {entry['candidates']} | {_fmt(entry['agreement'])} | {_fmt(entry.get('grasp_agreement'))} "
+            f"| {', '.join(entry['changes']) or '-'} |"
         )
     return lines
 

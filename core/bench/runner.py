@@ -325,17 +325,24 @@ def bench_timestep_agreement(
                 spec = SceneSpec(object_path=str(path), gripper=DEFAULT_GRIPPER, config=cfg)
                 labels.append({r.candidate_id: r.outcome for r in executor.run(spec, pool)})
             differ = sorted(i for i in labels[0] if labels[0][i] != labels[1][i])
+            # good <-> discovery is a grasp either way (a tilted part that stays or turns flat)
+            grasp_differ = [i for i in differ if Outcome(labels[0][i]).is_grasp != Outcome(labels[1][i]).is_grasp]
             agreement = 1.0 - len(differ) / len(pool) if pool else None
             per_object[name] = {
                 "candidates": len(pool),
                 "agreement": agreement,
+                "grasp_agreement": 1.0 - len(grasp_differ) / len(pool) if pool else None,
                 "disagreeing_ids": differ,
                 "changes": sorted({f"{labels[0][i]}->{labels[1][i]}" for i in differ}),
             }
             log(
                 f"  timestep 2 ms vs 1 ms {name:>10}: {agreement:.3f} of {len(pool)} ({', '.join(per_object[name]['changes'])})"
             )
-    return {"objects": per_object, "min_agreement": min(v["agreement"] for v in per_object.values())}
+    return {
+        "objects": per_object,
+        "min_agreement": min(v["agreement"] for v in per_object.values()),
+        "min_grasp_agreement": min(v["grasp_agreement"] for v in per_object.values()),
+    }
 
 
 WORKLOADS = ("pairs", "scaling", "recording", "agreement", "plugins")

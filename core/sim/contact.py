@@ -101,14 +101,23 @@ def check_contact_options(model: mujoco.MjModel) -> None:
 
 
 def pad_margins_m(
-    model: mujoco.MjModel, data: mujoco.MjData, pad_geoms: tuple[np.ndarray, np.ndarray], object_geom: np.ndarray
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    pad_geoms: tuple[np.ndarray, np.ndarray],
+    object_geom: np.ndarray,
+    *,
+    approach_world: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """Per finger: how far the pad contacts' normal-force-weighted centroid lies inside the pad's edges.
 
     For each box pad, the centroid of its contacts with the object in the pad geom's frame; the margin
     is min(half-size − |centroid|) over the pad's two in-plane axes (the normal is its thinnest axis).
     A finger with several pads uses the pad carrying the most force; no pad contact gives 0. A strip of
-    contact w wide along a pad edge has margin w/2. Non-box pads are not judged (inf)."""
+    contact w wide along a pad edge has margin w/2. Non-box pads are not judged (inf).
+
+    With `approach_world` (inner grasps) only the in-plane axis nearest the approach direction is
+    judged: a flat pad pressed into a concave hole wall meets it at the pad's side edges by geometry,
+    what matters is how deep the wall is engaged along the finger."""
     force = np.zeros(6)
     margins = []
     for pads in pad_geoms:
@@ -133,6 +142,8 @@ def pad_margins_m(
             local = rotation.T @ (centroid_world - data.geom_xpos[geom])
             size = model.geom_size[geom]
             in_plane = [a for a in range(3) if a != int(np.argmin(size))]
+            if approach_world is not None:
+                in_plane = [max(in_plane, key=lambda a: abs(float(rotation[:, a] @ approach_world)))]
             best_margin = float(min(size[a] - abs(local[a]) for a in in_plane))
             best_force = total
         margins.append(best_margin)

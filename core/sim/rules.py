@@ -12,7 +12,8 @@ A verdict names the rule that decided, the measured value, the bound it was held
   the lift, or it moved more than max(`runaway_drift_m`, its size) in the gripper (at any time; the
   early exit). Motion before or while the lift starts (a part drawn into the palm by an adaptive
   linkage, losing one finger for a moment, then held) is never `fall`.
-- `good`: held at the end of the hold, pads engaged (`min_pad_margin_m`), at rest over the last
+- `good`: held at the end of the hold, pads engaged (`min_pad_margin_m`; inner grasps: along the
+  finger only, contact.pad_margins_m), at rest over the last
   `rest_window_s`, total rotation ≤ `max_rotation_deg` and slip ≤ `max_slip_m` from two-finger
   contact to the end of the hold, and all six pushes passed (drift ≤ `push_max_drift_m`, rotation ≤
   `push_max_rotation_deg`).

@@ -300,7 +300,10 @@ def _judge_hold_v2(state: TrialState) -> None:
     half = len(positions) // 2
     state.second_half_score = score_motion(times[half:], positions[half:], quats[half:], config)
     state.motion = R.hold_motion(times, positions, quats, rules)
-    state.pad_margins_m = pad_margins_m(scene.model, data, scene.pad_geoms, scene.geom_is_object)
+    approach = data.xmat[scene.g_ref_body].reshape(3, 3)[:, 2] if state.inner else None
+    state.pad_margins_m = pad_margins_m(
+        scene.model, data, scene.pad_geoms, scene.geom_is_object, approach_world=approach
+    )
     verdict = R.judge_hold(state.motion, state.pad_margins_m, rules, time_s=float(data.time), phase=Phase.HOLD)
     if verdict.outcome in (Outcome.GOOD, Outcome.DISCOVERY):
         state.verdict = verdict
