@@ -77,7 +77,7 @@ def _centred_bar_grasp(cid: int = 0, yaw_deg: float = 0.0) -> Candidate:
 
 
 def bench_playback(*, speed: float = 1.0, repeats: int = 1) -> dict[str, Any]:
-    """Play the centred bar grasp (2.7 s of simulated time) `repeats` times; the worst real-time factor
+    """Play the centred bar grasp (4.5 s of simulated time: the hold and the pushes) `repeats` times; the worst real-time factor
     (farthest from 1.0) and the lowest update rate, plus whether the result matched the batch."""
     with tempfile.TemporaryDirectory() as tmp:
         studio = _studio(Path(tmp))

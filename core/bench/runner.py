@@ -336,7 +336,8 @@ def bench_timestep_agreement(
                 "changes": sorted({f"{labels[0][i]}->{labels[1][i]}" for i in differ}),
             }
             log(
-                f"  timestep 2 ms vs 1 ms {name:>10}: {agreement:.3f} of {len(pool)} ({', '.join(per_object[name]['changes'])})"
+                f"  timestep 2 ms vs 1 ms {name:>10}: {agreement:.3f} of {len(pool)} (grasp or not "
+                f"{per_object[name]['grasp_agreement']:.3f}; {', '.join(per_object[name]['changes'])})"
             )
     return {
         "objects": per_object,

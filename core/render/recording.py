@@ -35,9 +35,10 @@ from graspstudio.core.render.options import RecordOptions
 from graspstudio.core.render.renderer import TrialRenderer
 from graspstudio.core.render.video import write_mp4
 from graspstudio.core.run.executors import Executor, SceneSpec
+from graspstudio.core.sim.label import label_candidate, revalidate
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene, build_scene
-from graspstudio.core.sim.trial import TrialState, run_trial, start_trial, step_trial, trial_result
+from graspstudio.core.sim.trial import TrialState, start_trial, step_trial, trial_result
 from graspstudio.core.vocabulary import Mode, Outcome
 
 DEFAULT_RECORDINGS_DIR = Path("recordings")
@@ -186,7 +187,7 @@ class RecordingExecutor(Executor):
             for candidate in candidates:
                 plain = None
                 if self.which == "failures":
-                    plain = run_trial(scene, candidate, data=data)
+                    plain = label_candidate(scene, candidate, data=data)
                     if plain.outcome == Outcome.GOOD:
                         yield plain
                         continue
@@ -194,9 +195,12 @@ class RecordingExecutor(Executor):
                     self._renderer = TrialRenderer(scene, self.options)
                 recording = record_trial(scene, candidate, renderer=self._renderer, data=data, out_dir=self.out_dir)
                 self.recordings.append(recording)
-                if plain is not None and not same_result(plain, recording.result):
+                # Under the default protocol a discovery is labelled only after its settled pose re-ran
+                # (label.py); the re-run is not recorded.
+                labelled = revalidate(scene, candidate, recording.result, data=data)
+                if plain is not None and not same_result(plain, labelled):
                     self.mismatches.append(candidate.id)
-                yield recording.result
+                yield labelled
         finally:
             self.close()
 

@@ -27,7 +27,13 @@ def settled_candidate(candidate: Candidate, result: TrialResult) -> Candidate:
 
 def label_candidate(scene: Scene, candidate: Candidate, *, data: mujoco.MjData | None = None) -> TrialResult:
     """The trial of `candidate`, then (v2, discovery) the re-run of its settled pose and the final label."""
-    result = run_trial(scene, candidate, data=data)
+    return revalidate(scene, candidate, run_trial(scene, candidate, data=data), data=data)
+
+
+def revalidate(
+    scene: Scene, candidate: Candidate, result: TrialResult, *, data: mujoco.MjData | None = None
+) -> TrialResult:
+    """`result` (the trial of `candidate`) as labelled: a v2 discovery re-run from its settled pose."""
     if result.verdict is None or result.outcome != Outcome.DISCOVERY or result.settled_gripper_T_object is None:
         return result
     rerun = run_trial(scene, settled_candidate(candidate, result), data=data)

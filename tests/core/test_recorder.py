@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from helpers import bar_candidate
 
-from graspstudio.core.config import Config
+from graspstudio.core.config import Config, TrialConfig
 from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.render.backend import command_renders
 from graspstudio.core.render.options import RecordOptions
@@ -55,12 +55,19 @@ def object_pixels(frame: np.ndarray, band: int) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
+def bar_scene(paper_bar_scene):
+    # The recorder under the paper protocol: videos end at the end of the hold (2.7 s). Under the
+    # default protocol they also show the six pushes (tests/core/cli/test_record.py).
+    return paper_bar_scene
+
+
+@pytest.fixture(scope="module")
 def heavy_bar_scene(bar_object):
     # 5 kg against 2 x 20 N of grip at friction 1: it slides out once gravity comes on (test_trial).
     heavy = dataclasses.replace(
         bar_object, mass_kg=5.0, inertia_kg_m2=bar_object.inertia_kg_m2 * (5.0 / bar_object.mass_kg)
     )
-    return build_scene(heavy, ParallelJawGripper(), Config())
+    return build_scene(heavy, ParallelJawGripper(), Config().replace(trial=TrialConfig(protocol="paper")))
 
 
 def test_good_trial_video_lasts_the_trial_and_shows_the_lift(bar_scene, tmp_path):

@@ -25,5 +25,6 @@ def test_the_browser_benchmark_measures_what_the_page_receives():
         "browser_batches_per_s",
         "browser_frames_per_s",
     }, numbers
-    assert numbers["sim_s"] == pytest.approx(2.7, abs=1e-6)  # the whole trial played
+    # The whole trial played: the hold ends at 2.7 s, the default protocol's six 0.3 s pushes follow.
+    assert numbers["sim_s"] == pytest.approx(2.7 + 6 * 0.3, abs=1e-6)
     assert numbers["browser_batches_per_s"] > 0 and numbers["browser_frames_per_s"] > 0

@@ -26,8 +26,11 @@ def test_real_time_playback_matches_the_batch(bar_scene):
         assert player.wait_done(timeout=15.0)
         time.sleep(0.05)
         assert _same(player.result, run_trial(bar_scene, candidate))
-        assert frames == sorted(frames) and frames[-1] == pytest.approx(2.7, abs=1e-6)
-        assert player.stats.frames == len(frames) and player.stats.sim_s == pytest.approx(2.7, abs=1e-6)
+        # The whole trial: to the end of the hold (2.7 s), then the default protocol's six 0.3 s pushes.
+        schedule = player.state.schedule
+        end_s = schedule.disturb_end * schedule.tick_s
+        assert frames == sorted(frames) and frames[-1] == pytest.approx(end_s, abs=1e-6)
+        assert player.stats.frames == len(frames) and player.stats.sim_s == pytest.approx(end_s, abs=1e-6)
     finally:
         player.close()
 
