@@ -114,10 +114,10 @@ class ObjectConfig:
     density_kg_m3: float = 1000.0
     mass_kg: float | None = None
     """Explicit mass; overrides the density when set."""
-    friction: float | None = None
-    """Sliding friction coefficient of the object's surface; None = the protocol's default (0.5, a rigid
-    plastic or metal part, under `default`; 1.0 under `paper`). Under `default` the contact uses
-    sqrt(pad · object) (core/sim/contact.py); under `paper` the larger of the two (MuJoCo's mix)."""
+    friction: float = 0.5
+    """Sliding friction coefficient of the object's surface (0.5: a rigid plastic or metal part). Under the
+    `default` protocol the contact uses sqrt(pad · object) (core/sim/contact.py); under `paper` MuJoCo's
+    larger-of-the-two rule, so against the 1.0 pad any value up to 1.0 gives 1.0, as before presets."""
     coacd_threshold: float = 0.05
     coacd_max_parts: int = 16
     coacd_preprocess: str = "auto"

@@ -34,8 +34,7 @@ class PreparedObject:
     units: str
     scale: float
     report: tuple[str, ...]
-    friction: float | None
-    """The object's sliding friction; None = the protocol's default (core/sim/contact.py)."""
+    friction: float
 
     @property
     def size_m(self) -> float:
@@ -47,7 +46,7 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
     """Load, repair, weigh and decompose a mesh file into a PreparedObject."""
     config = config or ObjectConfig()
     path = Path(path)
-    if config.friction is not None and not config.friction >= 0:
+    if not config.friction >= 0:
         raise ConfigError(f"object friction must be >= 0, got {config.friction!r}")
     mesh, scale, units, report = load_mesh(path, config.units)
     mesh, lines = repair_mesh(mesh, path=path)
@@ -79,5 +78,5 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
         units=units,
         scale=scale,
         report=tuple(report),
-        friction=None if config.friction is None else float(config.friction),
+        friction=float(config.friction),
     )

@@ -15,7 +15,8 @@
 - Stiffness: the time-constant solref of the gripper pads (CONTACT_SOLREF); never a negative (direct)
   solref, which also makes the friction rows damping-only and lets a 1 kg bar slide out.
 
-`paper` protocol: condim 3, the object's own friction, MuJoCo's max rule: exactly as before presets.
+`paper` protocol: condim 3, the object's own friction, MuJoCo's max rule (against the 1.0 pad any
+object friction up to 1.0 gives 1.0): exactly as before presets.
 """
 
 from __future__ import annotations
@@ -29,10 +30,6 @@ import numpy as np
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.vocabulary import PROTOCOLS, Protocol
 
-DEFAULT_OBJECT_FRICTION = 0.5
-"""`default` protocol, object.friction unset: a generic rigid plastic or metal part."""
-PAPER_OBJECT_FRICTION = 1.0
-"""`paper` protocol, object.friction unset: what graspstudio used before protocol presets."""
 TORSIONAL_FRICTION_M = 0.002
 """condim 4 torsional coefficient: (3π/16)·μ·a with a ≈ 3.7 mm, μ ≈ 0.9."""
 ROLLING_FRICTION_M = 0.0001
@@ -67,13 +64,6 @@ def impratio(value: float | None, protocol: str) -> float:
     return PAPER_IMPRATIO if check_protocol(protocol) == Protocol.PAPER else DEFAULT_IMPRATIO
 
 
-def object_friction(friction: float | None, protocol: str) -> float:
-    """The object's sliding friction: `object.friction`, or the protocol's default when unset."""
-    if friction is not None:
-        return float(friction)
-    return PAPER_OBJECT_FRICTION if check_protocol(protocol) == Protocol.PAPER else DEFAULT_OBJECT_FRICTION
-
-
 @dataclass(frozen=True)
 class ObjectContact:
     """What the object's collision geoms carry (the contact parameters of every gripper/object contact
@@ -84,9 +74,9 @@ class ObjectContact:
     priority: int
 
 
-def object_contact(*, protocol: str, pad_mu: float, object_mu: float | None) -> ObjectContact:
+def object_contact(*, protocol: str, pad_mu: float, object_mu: float) -> ObjectContact:
     """The object geoms' contact parameters for a protocol, a gripper pad friction and object friction."""
-    mu = object_friction(object_mu, protocol)
+    mu = float(object_mu)
     if check_protocol(protocol) == Protocol.PAPER:
         return ObjectContact(friction=(mu, PAPER_TORSIONAL_FRICTION_M, ROLLING_FRICTION_M), condim=3, priority=0)
     return ObjectContact(

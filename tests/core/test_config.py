@@ -24,8 +24,7 @@ def test_defaults_match_the_design():
         config.score.tau_good,
         config.score.tau_discovery,
     ) == (0.01, 0.2, 0.8, 0.9)
-    # object.friction unset = the protocol's default: 0.5 under `default`, 1.0 under `paper`.
-    assert config.object.density_kg_m3 == 1000.0 and config.object.friction is None
+    assert config.object.density_kg_m3 == 1000.0 and config.object.friction == 0.5
     assert config.trial.protocol == "default"
     assert (config.rules.max_rotation_deg, config.rules.max_slip_m, config.rules.min_pad_margin_m) == (
         5.0,
@@ -34,13 +33,12 @@ def test_defaults_match_the_design():
     )
 
 
-def test_protocol_resolves_the_object_friction_and_rejects_unknown_names():
-    from graspstudio.core.sim.contact import object_friction
+def test_protocol_names_are_checked():
+    from graspstudio.core.sim.contact import check_protocol
 
-    assert object_friction(None, "default") == 0.5 and object_friction(None, "paper") == 1.0
-    assert object_friction(0.3, "paper") == 0.3
+    assert check_protocol("paper") == "paper" and check_protocol("default") == "default"
     with pytest.raises(ConfigError, match="trial.protocol"):
-        object_friction(None, "papr")
+        check_protocol("papr")
 
 
 def test_toml_file_then_overrides(tmp_path):

@@ -22,7 +22,8 @@ from graspstudio.core.sim.trial import run_trial
 from graspstudio.core.vocabulary import Outcome
 
 # Candidates and their results from `graspstudio run OBJ --num 60 --seed 3 --mode both` made with the
-# code before protocol presets (commit 6f3f51a), a spread of outcomes per object.
+# code before protocol presets (commit 6f3f51a), a spread of outcomes per object; both objects are single
+# convex parts, so the reference does not depend on the decomposition settings.
 REFERENCE = json.loads((Path(__file__).resolve().parents[1] / "data" / "paper_reference.json").read_text())
 
 
