@@ -118,10 +118,15 @@ class ObjectConfig:
     """Sliding friction coefficient of the object's surface (0.5: a rigid plastic or metal part). Under the
     `default` protocol the contact uses sqrt(pad · object) (core/sim/contact.py); under `paper` MuJoCo's
     larger-of-the-two rule, so against the 1.0 pad any value up to 1.0 gives 1.0, as before presets."""
-    coacd_threshold: float = 0.05
+    coacd_threshold: float = 0.03
+    """CoACD concavity threshold; 0.03 (with PCA) keeps the bundled objects' hulls within 0.7 mm of the mesh."""
     coacd_max_parts: int = 16
     coacd_preprocess: str = "auto"
     """auto | on | off (CoACD's manifold preprocessing)."""
+    coacd_pca: bool = True
+    """Align the mesh to its principal axes before cutting (CoACD's pca): cuts follow an L-bracket's plates."""
+    max_hull_distance_m: float = 0.001
+    """Preparation warns when a collision part reaches farther than this outside the mesh surface."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 
@@ -149,11 +154,19 @@ class SamplerConfig:
     clearance_m: float = 0.001
     """Free margin kept around the fingers and the palm (the trial flags > 1 mm initial penetration)."""
     min_bite_m: float = 0.01
-    """Each jaw's contact (outer: the part, inner: the wall) must lie at least this far behind the fingertips."""
+    """Min-bite rule: each jaw's pad contact (the points within contact_band_m of its extreme material; outer:
+    the part, inner: the wall) must reach at least this far behind the fingertips. 10 mm is 22 % of the
+    default 45 mm finger (pad) length: the contact stays on the pad after the outcome rules' few mm of
+    slip, a 2 mm pose error and the 1.5 mm pad-edge margin, with the 5 mm deepening step rounding down."""
+    contact_band_m: float = 0.001
+    """Points within this distance of a jaw's extreme material are the ones its pad touches (the trial's
+    1 mm penetration bound); the min-bite and corner-pinch rules look only at them."""
     antipodal_band_m: float = 0.003
     """Points within this distance of a jaw's extreme contact count as that jaw's contacts."""
     max_contact_angle_deg: float = 40.0
     """Each jaw needs a contact whose surface normal is within this angle of the closing axis (no edge pinches)."""
+    # Corner-pinch rule (no field): each jaw needs 3 pad-contact points whose surface normals lie inside the
+    # pair's friction cone, atan(√(μ_pad·μ_object)) about the closing axis (core/sim/contact.py).
 
 
 @dataclass(frozen=True)
@@ -175,6 +188,21 @@ class RobustnessConfig:
 
 
 @dataclass(frozen=True)
+class AuditConfig:
+    """The label audit of a run (core/evaluation/audit.py): `graspstudio audit`, `run` and `run --audit`."""
+
+    sample: int = 50
+    """Candidates re-run at half the timestep and perturbed by `graspstudio audit` and `run --audit`."""
+    run_sample: int = 10
+    """The same for a plain `run`, at most 10 % of its candidates (its summary.json always carries an audit;
+    kept small so runs stay fast)."""
+    seed: int = 0
+    """Seed of the sample and of the perturbations."""
+    grip_force_n: float = 20.0
+    """Squeeze force per pad for the analytic check when the gripper declares none (the parallel jaw does)."""
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole configuration of a run."""
 
@@ -185,6 +213,7 @@ class Config:
     object: ObjectConfig = field(default_factory=ObjectConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
+    audit: AuditConfig = field(default_factory=AuditConfig)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (what TOML and the grasp file carry)."""
@@ -196,10 +225,11 @@ class Config:
 
 
 def without_robustness(config: Config) -> dict[str, Any]:
-    """The configuration that shapes a trial, as a plain dict: everything but the robustness section and
-    trial.disturb (what the robustness stage may change in a finished run)."""
+    """The configuration that shapes a trial, as a plain dict: everything but the robustness and audit
+    sections and trial.disturb (what the robustness stage may change in a finished run)."""
     data = config.to_dict()
     data.pop("robustness", None)
+    data.pop("audit", None)
     data["trial"] = {k: v for k, v in data["trial"].items() if k != "disturb"}
     return data
 
