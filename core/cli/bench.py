@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     if args.write and args.out is not None:
         raise InputError("--write replaces the committed files in the current folder; give --write or --out, not both")
     root = Path(args.out) if args.out is not None else Path("." if args.write else SCRATCH)
-    results = run_bench(quick=args.quick, only=args.only)
+    results = run_bench(quick=args.quick, only=getattr(args, "only", ()))
     json_path, markdown_path = write_results(results, root)
     print(f"wrote {json_path} and {markdown_path}")
     return 0

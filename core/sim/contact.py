@@ -98,43 +98,52 @@ def pad_margins_m(
     *,
     approach_world: np.ndarray | None = None,
 ) -> tuple[float, float]:
-    """Per finger: how far the pad contacts' normal-force-weighted centroid lies inside the pad's edges.
+    """Per finger: how far its pad contacts' normal-force-weighted centroid lies inside the pad's edges.
 
-    For each box pad, the centroid of its contacts with the object in the pad geom's frame; the margin
-    is min(half-size − |centroid|) over the pad's two in-plane axes (the normal is its thinnest axis).
-    A finger with several pads uses the pad carrying the most force; no pad contact gives 0. A strip of
-    contact w wide along a pad edge has margin w/2. Non-box pads are not judged (inf).
+    The centroid of the finger's pad/object contacts is taken in the frame of the pad box carrying the
+    most force; the pad face is the bounding box of all that finger's pad boxes in that frame (the 2F-85
+    pad is two stacked boxes), and the margin is the centroid's least distance to its edges along the
+    two in-plane axes (the normal is the box's thinnest axis). A strip of contact w wide along a pad edge
+    has margin w/2; no pad contact gives 0; a finger with a non-box pad is not judged (inf).
 
     With `approach_world` (inner grasps) only the in-plane axis nearest the approach direction is
     judged: a flat pad pressed into a concave hole wall meets it at the pad's side edges by geometry,
     what matters is how deep the wall is engaged along the finger."""
     force = np.zeros(6)
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
     margins = []
     for pads in pad_geoms:
-        best_margin, best_force = 0.0, 0.0
-        for geom in pads:
-            if model.geom_type[geom] != mujoco.mjtGeom.mjGEOM_BOX:
-                best_margin, best_force = math.inf, math.inf
+        if any(model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX for g in pads):
+            margins.append(math.inf)
+            continue
+        weighted, total, force_by_pad = np.zeros(3), 0.0, {}
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            g1, g2 = contact.geom
+            pad = g1 if object_geom[g2] else g2 if object_geom[g1] else -1
+            if pad not in pads:
                 continue
-            weighted, total = np.zeros(3), 0.0
-            for i in range(data.ncon):
-                contact = data.contact[i]
-                g1, g2 = contact.geom
-                if not ((g1 == geom and object_geom[g2]) or (g2 == geom and object_geom[g1])):
-                    continue
-                mujoco.mj_contactForce(model, data, i, force)
-                weighted += abs(force[0]) * contact.pos
-                total += abs(force[0])
-            if total <= 0 or total <= best_force:
-                continue
-            centroid_world = weighted / total
-            rotation = data.geom_xmat[geom].reshape(3, 3)
-            local = rotation.T @ (centroid_world - data.geom_xpos[geom])
-            size = model.geom_size[geom]
-            in_plane = [a for a in range(3) if a != int(np.argmin(size))]
-            if approach_world is not None:
-                in_plane = [max(in_plane, key=lambda a: abs(float(rotation[:, a] @ approach_world)))]
-            best_margin = float(min(size[a] - abs(local[a]) for a in in_plane))
-            best_force = total
-        margins.append(best_margin)
+            mujoco.mj_contactForce(model, data, i, force)
+            weighted += abs(force[0]) * contact.pos
+            total += abs(force[0])
+            force_by_pad[pad] = force_by_pad.get(pad, 0.0) + abs(force[0])
+        if total <= 0:
+            margins.append(0.0)
+            continue
+        ref = max(force_by_pad, key=force_by_pad.get)
+        rotation, origin = data.geom_xmat[ref].reshape(3, 3), data.geom_xpos[ref]
+        local = rotation.T @ (weighted / total - origin)
+        # Every pad box of this finger in the reference pad's frame: their corners bound the pad face.
+        points = np.concatenate(
+            [
+                (rotation.T @ data.geom_xmat[g].reshape(3, 3) @ (corners * model.geom_size[g]).T).T
+                + rotation.T @ (data.geom_xpos[g] - origin)
+                for g in pads
+            ]
+        )
+        low, high = points.min(axis=0), points.max(axis=0)
+        in_plane = [a for a in range(3) if a != int(np.argmin(model.geom_size[ref]))]
+        if approach_world is not None:
+            in_plane = [max(in_plane, key=lambda a: abs(float(rotation[:, a] @ approach_world)))]
+        margins.append(float(min(min(local[a] - low[a], high[a] - local[a]) for a in in_plane)))
     return margins[0], margins[1]

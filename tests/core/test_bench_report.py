@@ -69,7 +69,7 @@ def test_bench_without_write_never_touches_the_committed_files(tmp_path, monkeyp
     from graspstudio.core.cli import bench as bench_cli
 
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(bench_cli, "run_bench", lambda quick: {"quick": quick})
+    monkeypatch.setattr(bench_cli, "run_bench", lambda quick, **_: {"quick": quick})
     written = []
     monkeypatch.setattr(
         bench_cli, "write_results", lambda results, root: written.append(root) or (root / "a", root / "b")
