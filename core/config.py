@@ -30,7 +30,10 @@ class PhysicsConfig(Checked):
     timestep_s: float = bounded(0.002, gt=0.0, le=0.01)
     integrator: str = bounded("implicitfast", choices=("euler", "implicit", "implicitfast", "rk4"))
     cone: str = bounded("elliptic", choices=("elliptic", "pyramidal"))
-    impratio: float = bounded(10.0, gt=0.0, le=1000.0)
+    impratio: float | None = bounded(None, gt=0.0, le=1000.0)
+    """Ratio of friction to normal constraint impedance (elliptic cones); None = the protocol's default:
+    100 under `default` (harder friction: MuJoCo's soft friction otherwise creeps, a ring held at its rim
+    turns 6-11° in the hold under a torque of 3 % of its torsional capacity), 10 under `paper`."""
     noslip_iterations: int = bounded(0, ge=0, le=1000)
     solver_iterations: int = bounded(50, ge=1, le=10000)
     """Upper bound on constraint-solver iterations per step (MuJoCo's default is 100)."""
@@ -43,6 +46,11 @@ class TrialConfig(Checked):
     SECTION: ClassVar[str] = "trial"
     RULES: ClassVar[tuple[tuple[str, ...], ...]] = (("close_end_s", "settle_end_s", "lift_end_s", "hold_end_s"),)
 
+    protocol: str = bounded("default", choices=("default", "paper"), flag="--protocol")
+    """default | paper. `paper` reproduces PBSS-GPD as graspstudio ran it before protocol presets
+    (condim 3, contact friction max(pad, object), the score of §6 alone, pushes optional and never in
+    the label). `default` is the credible protocol: the pair friction rule, torsional friction, pushes
+    in the label and the outcome rules v2 of core/sim/rules.py ([rules]). docs/design.md §5-§6."""
     close_end_s: float = bounded(0.5, gt=0.0, le=60.0)
     settle_end_s: float = bounded(0.7, gt=0.0, le=60.0)
     lift_end_s: float = bounded(1.7, gt=0.0, le=60.0)
@@ -54,9 +62,10 @@ class TrialConfig(Checked):
     max_penetration_m: float = bounded(0.001, ge=0.0, le=0.1)
     """Initial gripper/object penetration above this is outcome `collision` (no simulation)."""
     disturb: bool = False
-    """Disturbance test after the hold (good and discovery trials only): push the object along ±x, ±y, ±z
-    of g_ref in turn, each push from the state at the end of the hold. Off by default; it never changes
-    a trial's outcome or score (those are computed over close -> end of hold)."""
+    """Under `paper`: the disturbance test after the hold (good and discovery trials only), pushing the object
+    along ±x, ±y, ±z of g_ref in turn, each push from the state at the end of the hold; off by default, and it
+    never changes a paper trial's outcome or score. Under `default` the pushes always run and count in the
+    label (rules.push_max_drift_m / push_max_rotation_deg)."""
     disturb_force_mg: float = bounded(1.0, ge=0.0, le=100.0)
     """Push force in units of the object's weight m·g (k in k·m·g), applied at its centre of mass."""
     disturb_duration_s: float = bounded(0.3, gt=0.0, le=10.0)
@@ -79,6 +88,39 @@ class ScoreConfig(Checked):
 
 
 @dataclass(frozen=True)
+class RulesConfig(Checked):
+    """Outcome rules v2 of the `default` protocol (core/sim/rules.py; docs/design.md §6). Unused by `paper`."""
+
+    SECTION: ClassVar[str] = "rules"
+
+    max_rotation_deg: float = bounded(5.0, ge=0.0, le=180.0)
+    """`good`: total rotation of the object in the gripper from two-finger contact to the end of the hold."""
+    max_slip_m: float = bounded(0.003, ge=0.0, le=0.1)
+    """`good`: centre-of-mass displacement in the gripper over the same span."""
+    rest_window_s: float = bounded(0.2, gt=0.0, le=10.0)
+    """At rest at the end of the hold: mean speeds over this last stretch of the hold..."""
+    rest_speed_m_s: float = bounded(0.001, ge=0.0, le=1.0)
+    rest_angular_speed_rad_s: float = bounded(0.02, ge=0.0, le=10.0)
+    min_pad_margin_m: float = bounded(0.0015, ge=0.0, le=0.05)
+    """Force-weighted contact centroid at least this far inside each pad's edges (end of the hold)."""
+    push_max_drift_m: float = bounded(0.005, gt=0.0, le=0.1)
+    """A push (trial.disturb_force_mg · m·g, trial.disturb_duration_s) fails above this drift..."""
+    push_max_rotation_deg: float = bounded(10.0, gt=0.0, le=180.0)
+    """...or above this rotation of the object in the gripper."""
+    fall_contact_loss_s: float = bounded(0.1, gt=0.0, le=10.0)
+    """`fall`: at the end of the lift or in the hold, the object has touched at most one finger this long..."""
+    min_lift_fraction: float = bounded(0.5, ge=0.0, le=1.0)
+    """...or has risen less than this fraction of trial.lift_height_m by the end of the lift..."""
+    runaway_drift_m: float = bounded(0.08, gt=0.0, le=10.0)
+    """...or has moved more than max(this, the object's size) in the gripper (early exit)."""
+    max_penetration_m: float = bounded(0.003, gt=0.0, le=0.1)
+    """`unstable`: gripper/object penetration above this at any tick..."""
+    sustained_penetration_m: float = bounded(0.001, gt=0.0, le=0.1)
+    """...or above this for `sustained_penetration_s` in a row."""
+    sustained_penetration_s: float = bounded(0.1, gt=0.0, le=10.0)
+
+
+@dataclass(frozen=True)
 class ObjectConfig(Checked):
     """Object preparation: units, physical properties, convex decomposition (docs/design.md §4)."""
 
@@ -89,8 +131,10 @@ class ObjectConfig(Checked):
     density_kg_m3: float = bounded(1000.0, gt=0.0, le=100000.0)
     mass_kg: float | None = bounded(None, gt=0.0, le=1000.0)
     """Explicit mass; overrides the density when set."""
-    friction: float = bounded(1.0, gt=0.0, le=10.0)
-    """Sliding friction coefficient of the object's surface."""
+    friction: float = bounded(0.5, gt=0.0, le=10.0)
+    """Sliding friction coefficient of the object's surface (0.5: a rigid plastic or metal part). Under the
+    `default` protocol the contact uses sqrt(pad · object) (core/sim/contact.py); under `paper` MuJoCo's
+    larger-of-the-two rule, so against the 1.0 pad any value up to 1.0 gives 1.0, as before presets."""
     coacd_threshold: float = bounded(0.03, gt=0.0, le=1.0)
     """CoACD concavity threshold; 0.03 (with PCA) keeps the bundled objects' hulls within 0.7 mm of the mesh."""
     coacd_max_parts: int = bounded(16, ge=1, le=256)
@@ -169,9 +213,9 @@ class RobustnessConfig(Checked):
     adaptive: bool = False
     """`--robustness auto`: re-trials of a grasp stop once the Wilson interval of its robustness lies wholly
     above or below `min_robustness`; `trials` is then the most re-trials a grasp gets (core/run/adaptive.py)."""
-    batch_trials: int = 4
+    batch_trials: int = bounded(4, ge=1, le=10000)
     """Adaptive: re-trials are run and judged in fixed batches of this many per grasp (scheduling-independent)."""
-    confidence: float = 0.95
+    confidence: float = bounded(0.95, gt=0.0, lt=1.0)
     """Adaptive: the confidence level of the Wilson score interval."""
 
 
@@ -199,6 +243,7 @@ class Config:
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     trial: TrialConfig = field(default_factory=TrialConfig)
     score: ScoreConfig = field(default_factory=ScoreConfig)
+    rules: RulesConfig = field(default_factory=RulesConfig)
     object: ObjectConfig = field(default_factory=ObjectConfig)
     sampler: SamplerConfig = field(default_factory=SamplerConfig)
     robustness: RobustnessConfig = field(default_factory=RobustnessConfig)

@@ -9,7 +9,8 @@ from graspstudio.core.config import SamplerConfig
 from graspstudio.core.formats.fileio import atomic_write_text, write_json
 
 _LABELS = {
-    "time_per_validated_grasp_s": ("time per validated grasp, all workers", "≤ {} s"),
+    "time_per_validated_grasp_s": ("time per validated grasp, all workers (default protocol)", "≤ {} s"),
+    "timestep_agreement_min": ("label agreement timestep 2 ms vs 1 ms, worst bundled object", "≥ {}"),
     "overhead": ("overhead (validation wall × workers / engine floor)", "≤ {}"),
     "speedup": ("speed-up from 1 to all workers", "≥ {}×"),
     "scaling_10k_over_1k": ("10,000 candidates / 1,000 candidates", "≤ {}×"),
@@ -134,6 +135,10 @@ def markdown(results: dict[str, Any]) -> str:
         f"{size['candidates']} sampled candidates each (seed 0), {size['repeats']} repeats; medians reported. "
         "Raw numbers: `bench/results.json`.",
         "",
+    ]
+    if "totals" not in results:  # `--only` without the pairs: only the workloads that ran
+        return "\n".join(lines + _agreement_lines(results)) + "\n"
+    lines += [
         "## Targets",
         "",
         "| figure | target | measured | met |",
@@ -172,13 +177,17 @@ def markdown(results: dict[str, Any]) -> str:
             f"{_fmt(p['engine_floor_s'], 2)} | {_fmt(p['overhead']['1'], 2)} / {_fmt(p['overhead'][workers], 2)} | "
             f"{_fmt(p['speedup'], 2)} | {_fmt(p['time_per_validated_grasp_s'][workers], 4)} | {_fmt(p['peak_rss_mb'][workers], 0)} |"
         )
-    scaling = results["scaling"]
+    lines += _agreement_lines(results)
+    scaling = results.get("scaling")
+    if scaling is not None:
+        lines += [
+            "",
+            "## Scaling",
+            "",
+            f"{scaling['counts'][0]} candidates: {_fmt(scaling['wall_s'][0], 2)} s; {scaling['counts'][1]} candidates: "
+            f"{_fmt(scaling['wall_s'][1], 2)} s (ratio {_fmt(scaling['ratio'], 2)}), {scaling['object']}, {workers} workers, warm pool.",
+        ]
     lines += [
-        "",
-        "## Scaling",
-        "",
-        f"{scaling['counts'][0]} candidates: {_fmt(scaling['wall_s'][0], 2)} s; {scaling['counts'][1]} candidates: "
-        f"{_fmt(scaling['wall_s'][1], 2)} s (ratio {_fmt(scaling['ratio'], 2)}), {scaling['object']}, {workers} workers, warm pool.",
         "",
         "## Process workers against `mujoco.rollout` batches",
         "",
@@ -219,6 +228,8 @@ def markdown(results: dict[str, Any]) -> str:
             "scaling",
             "recording_s",
             "totals",
+            "timestep_agreement",
+            "protocol",
             "robotiq_2f85_skipped",
             "whole_run",
             "certified",
@@ -232,6 +243,21 @@ def markdown(results: dict[str, Any]) -> str:
     if "robotiq_2f85_skipped" in results:
         lines += ["", f"Robotiq 2F-85 skipped: {results['robotiq_2f85_skipped']}"]
     return "\n".join(lines) + "\n"
+
+
+def _agreement_lines(results: dict[str, Any]) -> list[str]:
+    agreement = results.get("timestep_agreement")
+    if agreement is None:
+        return []
+    lines = ["", "## Label agreement, timestep 2 ms against 1 ms", ""]
+    lines.append("| object | candidates | same outcome | same grasp / not grasp | changes |")
+    lines.append("|---|---|---|---|---|")
+    for name, entry in agreement["objects"].items():
+        lines.append(
+            f"| {name} | {entry['candidates']} | {_fmt(entry['agreement'])} | {_fmt(entry.get('grasp_agreement'))} "
+            f"| {', '.join(entry['changes']) or '-'} |"
+        )
+    return lines
 
 
 def write_results(results: dict[str, Any], root: Path) -> tuple[Path, Path]:

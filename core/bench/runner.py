@@ -29,6 +29,7 @@ from graspstudio.core.config import Config
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
+from graspstudio.core.render.recording import bench_recording
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, available_cores
 from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.sim.result import TrialResult
@@ -39,7 +40,9 @@ from graspstudio.core.vocabulary import Outcome
 BUNDLED = ("bar", "cylinder", "ring", "l_bracket", "hex_nut")
 REAL_GRIPPER_OBJECTS = ("bar", "cylinder")
 TARGETS = {
-    "time_per_validated_grasp_s": 0.05,
+    "time_per_validated_grasp_s": 0.06,
+    # default protocol (pushes and discovery re-validation included); the paper protocol's was 0.05.
+    "timestep_agreement_min": 0.97,
     "overhead": 1.15,
     "speedup": 1.8,
     "scaling_10k_over_1k": 10.2,
@@ -53,7 +56,7 @@ TARGETS = {
     "pushes_overhead": 1.10,
     "time_per_certified_grasp_0.5_s": 0.10,
 }
-HIGHER_IS_BETTER = ("speedup", "run_speedup")
+HIGHER_IS_BETTER = ("speedup", "run_speedup", "timestep_agreement_min")
 
 Log = Callable[[str], None]
 
@@ -335,14 +338,72 @@ def bench_scaling(*, size: BenchSize, workers: int, log: Log, config: Config | N
     return {"object": "cylinder", "counts": [small, large], "wall_s": [times[small], times[large]], "ratio": ratio}
 
 
-def run_bench(*, quick: bool = False, log: Log = print) -> dict[str, Any]:
-    """The whole benchmark; returns the results (the CLI writes them to bench/results.json)."""
+def bench_timestep_agreement(
+    *, candidates: int, workers: int, log: Log, config: Config | None = None
+) -> dict[str, Any]:
+    """Label agreement between timestep 2 ms and 1 ms (same 20 ms tick) per bundled object, default
+    protocol: the fraction of candidates whose final label (discovery re-validation included) is the same."""
+    config = config or Config()
+    fine = config.replace(
+        physics=replace(config.physics, timestep_s=config.physics.timestep_s / 2),
+        trial=replace(config.trial, record_every_steps=2 * config.trial.record_every_steps),
+    )
+    fingers = load_gripper(DEFAULT_GRIPPER).finger_geometry
+    per_object: dict[str, Any] = {}
+    with ProcessExecutor(workers) as executor:
+        for name in BUNDLED:
+            path = assets.object_path(name)
+            prepared = prepare_object(path, config.object)
+            sampler = replace(
+                config.sampler, max_candidates=candidates, num_samples=max(config.sampler.num_samples, candidates)
+            )
+            pool = list(sample_candidates(prepared, fingers, sampler, mode="both").candidates)
+            labels = []
+            for cfg in (config, fine):
+                spec = SceneSpec(object_path=str(path), gripper=DEFAULT_GRIPPER, config=cfg)
+                labels.append({r.candidate_id: r.outcome for r in executor.run(spec, pool)})
+            differ = sorted(i for i in labels[0] if labels[0][i] != labels[1][i])
+            # good <-> discovery is a grasp either way (a tilted part that stays or turns flat)
+            grasp_differ = [i for i in differ if Outcome(labels[0][i]).is_grasp != Outcome(labels[1][i]).is_grasp]
+            agreement = 1.0 - len(differ) / len(pool) if pool else None
+            per_object[name] = {
+                "candidates": len(pool),
+                "agreement": agreement,
+                "grasp_agreement": 1.0 - len(grasp_differ) / len(pool) if pool else None,
+                "disagreeing_ids": differ,
+                "changes": sorted({f"{labels[0][i]}->{labels[1][i]}" for i in differ}),
+            }
+            log(
+                f"  timestep 2 ms vs 1 ms {name:>10}: {agreement:.3f} of {len(pool)} (grasp or not "
+                f"{per_object[name]['grasp_agreement']:.3f}; {', '.join(per_object[name]['changes'])})"
+            )
+    return {
+        "objects": per_object,
+        "min_agreement": min(v["agreement"] for v in per_object.values()),
+        "min_grasp_agreement": min(v["grasp_agreement"] for v in per_object.values()),
+    }
+
+
+WORKLOADS = ("pairs", "scaling", "whole_run", "certified", "geometry", "recording", "agreement", "plugins")
+
+
+def run_bench(*, quick: bool = False, log: Log = print, only: Sequence[str] = ()) -> dict[str, Any]:
+    """The whole benchmark (or the `only` workloads); returns the results (the CLI writes them)."""
     size = BenchSize.for_mode(quick)
     workers = available_cores()
+    wanted = set(only or WORKLOADS)
     results: dict[str, Any] = {"machine": machine_info(), "quick": quick, "size": size.__dict__, "workers": workers}
+    results["protocol"] = Config().trial.protocol
     log(
-        f"graspstudio bench ({'quick' if quick else 'full'}): {workers} cores, {size.candidates} candidates per object, {size.repeats} repeats"
+        f"graspstudio bench ({'quick' if quick else 'full'}, protocol {results['protocol']}): {workers} cores, "
+        f"{size.candidates} candidates per object, {size.repeats} repeats"
     )
+    if "agreement" in wanted:
+        results["timestep_agreement"] = bench_timestep_agreement(
+            candidates=100 if quick else 200, workers=workers, log=log
+        )
+    if "pairs" not in wanted:
+        return results
     pairs = [(name, DEFAULT_GRIPPER) for name in BUNDLED]
     if "robotiq_2f85" in known_grippers():
         try:
@@ -352,24 +413,29 @@ def run_bench(*, quick: bool = False, log: Log = print) -> dict[str, Any]:
             results["robotiq_2f85_skipped"] = str(exc)
             log(f"  robotiq_2f85 skipped: {exc}")
     results["pairs"] = [bench_pair(o, g, size=size, workers=workers, log=log) for o, g in pairs]
-    results["scaling"] = bench_scaling(size=size, workers=workers, log=log)
+    if "scaling" in wanted:
+        results["scaling"] = bench_scaling(size=size, workers=workers, log=log)
+    # lazy: these workload modules build on this one's helpers (engine_floor_s, ...)
     from graspstudio.core.bench.geometry import bench_geometry
     from graspstudio.core.bench.wholerun import bench_certified, bench_whole_runs
 
-    results["whole_run"] = bench_whole_runs(
-        BUNDLED, candidates=size.candidates, workers=workers, repeats=size.repeats, log=log
-    )
-    results["certified"] = bench_certified(
-        BUNDLED, candidates=size.certified_candidates, workers=workers, repeats=size.repeats, log=log
-    )
-    results["geometry"] = bench_geometry(BUNDLED, candidates=size.geometry_candidates, log=log)
-    from graspstudio.core.render.recording import bench_recording
-
-    results["recording_s"] = bench_recording(repeats=size.repeats)
-    log(f"  recording a full trial (30 fps, 640x480): {results['recording_s']:.2f} s")
-    for entry_point in metadata.entry_points(group="graspstudio.benchmarks"):
-        results[entry_point.name] = entry_point.load()(quick=quick)
-        log(f"  {entry_point.name}: {results[entry_point.name]}")
+    if "whole_run" in wanted:
+        results["whole_run"] = bench_whole_runs(
+            BUNDLED, candidates=size.candidates, workers=workers, repeats=size.repeats, log=log
+        )
+    if "certified" in wanted:
+        results["certified"] = bench_certified(
+            BUNDLED, candidates=size.certified_candidates, workers=workers, repeats=size.repeats, log=log
+        )
+    if "geometry" in wanted:
+        results["geometry"] = bench_geometry(BUNDLED, candidates=size.geometry_candidates, log=log)
+    if "recording" in wanted:
+        results["recording_s"] = bench_recording(repeats=size.repeats)
+        log(f"  recording a full trial (30 fps, 640x480): {results['recording_s']:.2f} s")
+    if "plugins" in wanted:
+        for entry_point in metadata.entry_points(group="graspstudio.benchmarks"):
+            results[entry_point.name] = entry_point.load()(quick=quick)
+            log(f"  {entry_point.name}: {results[entry_point.name]}")
     results["totals"] = totals(results)
     return results
 
@@ -390,10 +456,13 @@ def totals(results: dict[str, Any]) -> dict[str, Any]:
         "overhead": wall_n * int(workers) / floor,
         "overhead_1_worker": wall_1 / floor,
         "speedup": wall_1 / wall_n,
-        "scaling_10k_over_1k": results["scaling"]["ratio"],
+        "scaling_10k_over_1k": results["scaling"]["ratio"] if "scaling" in results else None,
         "peak_rss_mb_per_worker": max(p["peak_rss_mb"][workers] for p in results["pairs"]),
         "sampler_s": max(p["sample_s"] for p in default),
-        "recording_s": results["recording_s"],
+        "recording_s": results.get("recording_s"),
+        "timestep_agreement_min": results["timestep_agreement"]["min_agreement"]
+        if "timestep_agreement" in results
+        else None,
         **_issue17_figures(results, default),
     }
     met = {}

@@ -81,7 +81,6 @@ def sample_inner(
         add_count(stats, "min_bite", rest & ~second["bite"])
         rest &= second["bite"]
         add_count(stats, "steep_contact", rest & ~second["facing"])
-        add_count(stats, "corner_pinch", rest & second["facing"] & ~second["pinch_free"])
         rows = rows[ok]
         rr = r[rows]
         tcp = o[rows] + rr[:, :, 0] * shift[rows, None] + rr[:, :, 2] * second["depth"][ok][:, None]
@@ -132,13 +131,14 @@ def inner_eval(xs: np.ndarray, y: np.ndarray, z: np.ndarray, nx: np.ndarray, h: 
     # The fingers must reach past the wall contacts, not just graze the rim with their tips.
     deep = zr <= -h.min_bite
     bite = (touch_r & deep).any(axis=-1) & (touch_l & deep).any(axis=-1)
-    with np.errstate(invalid="ignore"):
-        # Corner pinch: each finger must touch wall facing it within the pair's friction cone.
-        pinch_free = ((touch_r & (-nx >= h.cos_pair)).sum(axis=-1) >= MIN_JAW_POINTS) & (
-            (touch_l & (nx >= h.cos_pair)).sum(axis=-1) >= MIN_JAW_POINTS
-        )
+    # No corner-pinch rule inside a hole: the wall is concave and wraps round the finger, so a flat
+    # finger meets it at its two side edges with normals symmetric about the closing axis (41.8° off it
+    # in the ring's 30 mm hole with a 20 mm finger). Their sum pushes along the closing axis and the part
+    # cannot pivot out between them, whatever each normal's angle to the friction cone: the outer rule
+    # (a pad on a convex corner, which can roll off it) does not apply.
+    pinch_free = np.ones_like(bite)
     walls &= support
-    accept = walls & fits & roomy & bite & facing & pinch_free
+    accept = walls & fits & roomy & bite & facing
     return {
         "start_free": start_free,
         "walls": walls,

@@ -1,13 +1,149 @@
-"""Contact model of the trial scene (docs/design.md §4): the friction pair rule."""
+"""The gripper/object contact model of each protocol, in one place (docs/design.md §4).
+
+`default` protocol:
+- Friction is a pair rule, μ_pair = √(μ_pad · μ_object) (`pair_friction`): both surfaces count, a
+  rubber pad (1.0) on a rigid part (0.5) gives 0.71, inside the published 0.6-0.8 for rubber on steel
+  or plastic. MuJoCo itself mixes two geoms by taking the larger coefficient, so the object's collision
+  geoms get `priority` 1 and carry the pre-combined μ: with unequal priorities MuJoCo takes friction,
+  condim, solref and solimp all from the higher-priority geom, hence the object geoms carry those too.
+- condim 4: torsional friction about the contact normal, coefficient (3π/16)·μ·a for a Hertz patch
+  of radius a ≈ 4 mm (a 20 N squeeze of a rubber pad on a curved part): 0.002 m. Without it a part
+  held through its centre spins freely about the grasp line (the contact has 1-4 points per pad).
+  MuJoCo's default 5 mm would let a 2 mm corner sliver hold a bar; 2 mm does not.
+- multiccd (several contact points per convex pair) must stay on; in MuJoCo 4.0.1 it is on unless
+  disabled (`check_contact_options`).
+- Stiffness: the time-constant solref of the gripper pads (CONTACT_SOLREF); never a negative (direct)
+  solref, which also makes the friction rows damping-only and lets a 1 kg bar slide out.
+
+`paper` protocol: condim 3, the object's own friction, MuJoCo's max rule (against the 1.0 pad any
+object friction up to 1.0 gives 1.0): exactly as before presets.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from graspstudio.core.errors import ConfigError
+from graspstudio.core.vocabulary import PROTOCOLS, Protocol
+
+TORSIONAL_FRICTION_M = 0.002
+"""condim 4 torsional coefficient: (3π/16)·μ·a with a ≈ 3.7 mm, μ ≈ 0.9."""
+ROLLING_FRICTION_M = 0.0001
+PAPER_TORSIONAL_FRICTION_M = 0.005
+"""MuJoCo's default, unused with condim 3 (kept so that `paper` models are unchanged)."""
+DEFAULT_IMPRATIO = 100.0
+"""`default` protocol, physics.impratio unset: friction 100× harder than the normal direction's
+impedance. At 10 MuJoCo's soft friction creeps well below the Coulomb limit (a 12.5 g ring held at its
+rim turns 6-11° during the hold, 0.5-1.2° at 100, 0.1° at 1000 or with noslip, which costs ~1.8×)."""
+PAPER_IMPRATIO = 10.0
 
 
 def pair_friction(pad_mu: float, object_mu: float) -> float:
-    """Sliding friction coefficient of a pad/object contact: the geometric mean √(μ_pad·μ_object).
-
-    Both surfaces count (MuJoCo's own rule takes the larger of the two, so a 1.0 pad hid any object
-    value); the geometric mean is the usual rule for a pair of materials given one coefficient each."""
+    """Sliding friction of a pad/object contact: the geometric mean √(μ_pad · μ_object)."""
+    if not (pad_mu >= 0 and object_mu >= 0):
+        raise ValueError(f"friction coefficients must be >= 0, got pad {pad_mu!r}, object {object_mu!r}")
     return math.sqrt(pad_mu * object_mu)
+
+
+def check_protocol(protocol: str) -> Protocol:
+    """The Protocol named by `trial.protocol` (a one-line ConfigError otherwise)."""
+    try:
+        return Protocol(protocol)
+    except ValueError:
+        raise ConfigError(f"trial.protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}") from None
+
+
+def impratio(value: float | None, protocol: str) -> float:
+    """physics.impratio, or the protocol's default when unset."""
+    if value is not None:
+        return float(value)
+    return PAPER_IMPRATIO if check_protocol(protocol) == Protocol.PAPER else DEFAULT_IMPRATIO
+
+
+@dataclass(frozen=True)
+class ObjectContact:
+    """What the object's collision geoms carry (the contact parameters of every gripper/object contact
+    under `default`, the object's side of MuJoCo's mix under `paper`)."""
+
+    friction: tuple[float, float, float]
+    condim: int
+    priority: int
+
+
+def object_contact(*, protocol: str, pad_mu: float, object_mu: float) -> ObjectContact:
+    """The object geoms' contact parameters for a protocol, a gripper pad friction and object friction."""
+    mu = float(object_mu)
+    if check_protocol(protocol) == Protocol.PAPER:
+        return ObjectContact(friction=(mu, PAPER_TORSIONAL_FRICTION_M, ROLLING_FRICTION_M), condim=3, priority=0)
+    return ObjectContact(
+        friction=(pair_friction(pad_mu, mu), TORSIONAL_FRICTION_M, ROLLING_FRICTION_M), condim=4, priority=1
+    )
+
+
+def check_contact_options(model: mujoco.MjModel) -> None:
+    """multiccd must be on: without it flat faces get one contact point and a centred bar spins out."""
+    if model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_MULTICCD):
+        raise ConfigError("the scene disables multiccd (mjDSBL_MULTICCD); the contact model needs it on")
+
+
+def pad_margins_m(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    pad_geoms: tuple[np.ndarray, np.ndarray],
+    object_geom: np.ndarray,
+    *,
+    approach_world: np.ndarray | None = None,
+) -> tuple[float, float]:
+    """Per finger: how far its pad contacts' normal-force-weighted centroid lies inside the pad's edges.
+
+    The centroid of the finger's pad/object contacts is taken in the frame of the pad box carrying the
+    most force; the pad face is the bounding box of all that finger's pad boxes in that frame (the 2F-85
+    pad is two stacked boxes), and the margin is the centroid's least distance to its edges along the
+    two in-plane axes (the normal is the box's thinnest axis). A strip of contact w wide along a pad edge
+    has margin w/2; no pad contact gives 0; a finger with a non-box pad is not judged (inf).
+
+    With `approach_world` (inner grasps) only the in-plane axis nearest the approach direction is
+    judged: a flat pad pressed into a concave hole wall meets it at the pad's side edges by geometry,
+    what matters is how deep the wall is engaged along the finger."""
+    force = np.zeros(6)
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    margins = []
+    for pads in pad_geoms:
+        if any(model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX for g in pads):
+            margins.append(math.inf)
+            continue
+        weighted, total, force_by_pad = np.zeros(3), 0.0, {}
+        for i in range(data.ncon):
+            contact = data.contact[i]
+            g1, g2 = contact.geom
+            pad = g1 if object_geom[g2] else g2 if object_geom[g1] else -1
+            if pad not in pads:
+                continue
+            mujoco.mj_contactForce(model, data, i, force)
+            weighted += abs(force[0]) * contact.pos
+            total += abs(force[0])
+            force_by_pad[pad] = force_by_pad.get(pad, 0.0) + abs(force[0])
+        if total <= 0:
+            margins.append(0.0)
+            continue
+        ref = max(force_by_pad, key=force_by_pad.get)
+        rotation, origin = data.geom_xmat[ref].reshape(3, 3), data.geom_xpos[ref]
+        local = rotation.T @ (weighted / total - origin)
+        # Every pad box of this finger in the reference pad's frame: their corners bound the pad face.
+        points = np.concatenate(
+            [
+                (rotation.T @ data.geom_xmat[g].reshape(3, 3) @ (corners * model.geom_size[g]).T).T
+                + rotation.T @ (data.geom_xpos[g] - origin)
+                for g in pads
+            ]
+        )
+        low, high = points.min(axis=0), points.max(axis=0)
+        in_plane = [a for a in range(3) if a != int(np.argmin(model.geom_size[ref]))]
+        if approach_world is not None:
+            in_plane = [max(in_plane, key=lambda a: abs(float(rotation[:, a] @ approach_world)))]
+        margins.append(float(min(min(local[a] - low[a], high[a] - local[a]) for a in in_plane)))
+    return margins[0], margins[1]

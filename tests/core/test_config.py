@@ -10,7 +10,7 @@ from graspstudio.core.errors import ConfigError
 
 def test_defaults_match_the_design():
     config = Config()
-    assert config.physics.timestep_s == 0.002 and config.physics.impratio == 10.0
+    assert config.physics.timestep_s == 0.002 and config.physics.impratio is None  # protocol: 100 default, 10 paper
     assert (config.trial.close_end_s, config.trial.settle_end_s, config.trial.lift_end_s, config.trial.hold_end_s) == (
         0.5,
         0.7,
@@ -24,7 +24,21 @@ def test_defaults_match_the_design():
         config.score.tau_good,
         config.score.tau_discovery,
     ) == (0.01, 0.2, 0.8, 0.9)
-    assert config.object.density_kg_m3 == 1000.0 and config.object.friction == 1.0
+    assert config.object.density_kg_m3 == 1000.0 and config.object.friction == 0.5
+    assert config.trial.protocol == "default"
+    assert (config.rules.max_rotation_deg, config.rules.max_slip_m, config.rules.min_pad_margin_m) == (
+        5.0,
+        0.003,
+        0.0015,
+    )
+
+
+def test_protocol_names_are_checked():
+    from graspstudio.core.sim.contact import check_protocol
+
+    assert check_protocol("paper") == "paper" and check_protocol("default") == "default"
+    with pytest.raises(ConfigError, match="trial.protocol"):
+        check_protocol("papr")
 
 
 def test_toml_file_then_overrides(tmp_path):

@@ -28,8 +28,10 @@ def test_playback_matches_the_batch(bar_scene):
         player.play()
         assert player.wait_done(timeout=15.0)
         assert player.result is not None and _same(player.result, run_trial(bar_scene, candidate))
-        assert frames[-1] == player.end_tick == 135 and frames == sorted(frames)
-        assert player.stats.frames == len(frames) and player.stats.sim_s == pytest.approx(2.7, abs=1e-6)
+        # The whole trial: to the end of the hold (2.7 s), then (default protocol) the six 0.3 s pushes.
+        end_s = float(player.timeline.times_s[player.end_tick])
+        assert frames[-1] == player.end_tick and frames == sorted(frames) and end_s > 2.7
+        assert player.stats.frames == len(frames) and player.stats.sim_s == pytest.approx(end_s, abs=1e-6)
     finally:
         player.close()
 
