@@ -52,7 +52,7 @@ _API = {
     "write_candidates": "graspstudio.core.formats.candidates",
     # validation into a run folder
     "validate_into_folder": "graspstudio.core.run.pipeline",
-    "open_run_folder": "graspstudio.core.run.pipeline",
+    "open_run_folder": "graspstudio.core.run.folder",
     # grasp files
     "Grasp": "graspstudio.core.formats.grasp_file",
     "GraspSet": "graspstudio.core.formats.grasp_file",
@@ -92,7 +92,8 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from graspstudio.core.geometry.transforms import Pose
     from graspstudio.core.grippers import known_grippers, load_gripper
     from graspstudio.core.grippers.base import Gripper
-    from graspstudio.core.run.pipeline import open_run_folder, validate_into_folder
+    from graspstudio.core.run.folder import open_run_folder
+    from graspstudio.core.run.pipeline import validate_into_folder
     from graspstudio.core.sampling.sampler import sample_candidates
     from graspstudio.core.sim.result import TrialResult
     from graspstudio.core.sim.scene import Scene, build_scene

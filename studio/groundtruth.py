@@ -10,7 +10,7 @@ from graspstudio.core.config import Config
 from graspstudio.core.formats.grasp_file import Grasp, read_grasps
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.geometry.transforms import Pose
-from graspstudio.core.run.pipeline import write_grasp_set
+from graspstudio.core.run.summary import write_grasp_set
 from graspstudio.core.vocabulary import Mode
 
 DEFAULT_FILE = "ground_truth.xml"

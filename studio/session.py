@@ -15,7 +15,7 @@ from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import Gripper, load_gripper
 from graspstudio.core.run.claim import lock_run_folder
 from graspstudio.core.run.executors import SceneSpec
-from graspstudio.core.run.pipeline import RunFolder, default_run_dir
+from graspstudio.core.run.folder import RunFolder, default_run_dir
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene, build_scene
 

@@ -10,7 +10,7 @@ from typing import Any
 from graspstudio.core.cli.common import executor_from_args
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.evaluation.audit import CHECKS, audit_dir, audit_run
-from graspstudio.core.run.pipeline import RunFolder
+from graspstudio.core.run.folder import RunFolder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

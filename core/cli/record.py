@@ -20,7 +20,7 @@ from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_grip
 from graspstudio.core.render.backend import require_rendering
 from graspstudio.core.render.options import RecordOptions
 from graspstudio.core.render.recording import DEFAULT_RECORDINGS_DIR, record_trial, same_result
-from graspstudio.core.run.pipeline import RunFolder
+from graspstudio.core.run.folder import RunFolder
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import build_scene
 

@@ -12,7 +12,8 @@ from graspstudio.core.cli.common import Progress, executor_from_args
 from graspstudio.core.config import Config
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.run.adaptive import AUTO_MAX_TRIALS
-from graspstudio.core.run.pipeline import RunFolder, add_robustness
+from graspstudio.core.run.folder import RunFolder
+from graspstudio.core.run.pipeline import add_robustness
 from graspstudio.core.run.retrials import parse_pose_noise
 from graspstudio.core.run.robustness import DEFAULT_TRIALS, check_robustness_config
 

@@ -22,7 +22,8 @@ from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.claim import check_output_folder, claim_run_folder, clear_run_outputs, precheck_run_folder
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, available_cores
-from graspstudio.core.run.pipeline import RunFolder, default_run_dir, validate_into_folder
+from graspstudio.core.run.folder import RunFolder, default_run_dir
+from graspstudio.core.run.pipeline import validate_into_folder
 from graspstudio.core.sim.scene import build_scene
 
 

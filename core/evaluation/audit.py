@@ -33,7 +33,7 @@ from graspstudio.core.formats.fileio import atomic_write_text, read_jsonl, write
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.executors import Executor, SceneSpec, SerialExecutor
-from graspstudio.core.run.pipeline import RunFolder
+from graspstudio.core.run.folder import RunFolder
 from graspstudio.core.run.retrials import draw_retrial, retrial_base
 from graspstudio.core.sim.contact import pair_friction
 from graspstudio.core.sim.result import TrialResult

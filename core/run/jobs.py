@@ -30,7 +30,8 @@ from graspstudio.core.run.claim import (
     precheck_run_folder,
 )
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
-from graspstudio.core.run.pipeline import RunFolder, RunReport, check_resume, default_run_dir, validate_into_folder
+from graspstudio.core.run.folder import RunFolder, check_resume, default_run_dir
+from graspstudio.core.run.pipeline import RunReport, validate_into_folder
 from graspstudio.core.sampling.sampler import rules_line, sample_candidates
 from graspstudio.core.vocabulary import SAMPLING_MODES, SamplingMode
 

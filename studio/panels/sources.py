@@ -24,7 +24,7 @@ from graspstudio.core.formats.fileio import fsync_directory
 from graspstudio.core.geometry.mesh import CAD_EXTENSIONS, MESH_EXTENSIONS
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.run.claim import holds_run
-from graspstudio.core.run.pipeline import default_run_dir
+from graspstudio.core.run.folder import default_run_dir
 from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.vocabulary import SAMPLING_MODES, SamplingMode
 from graspstudio.studio.bounds import bounded_int

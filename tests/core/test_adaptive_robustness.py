@@ -12,14 +12,8 @@ from graspstudio.core.config import Config, RobustnessConfig
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.run import adaptive
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
-from graspstudio.core.run.robustness import (
-    ROBUST_OUTCOMES,
-    check_robustness_config,
-    grasp_attributes,
-    journal_retrials,
-    robustness_stage,
-    robustness_summary,
-)
+from graspstudio.core.run.robustness import check_robustness_config, journal_retrials, robustness_stage
+from graspstudio.core.run.robustness_figures import ROBUST_OUTCOMES, grasp_attributes, robustness_summary
 from graspstudio.core.sim.trial import run_trial
 
 CENTRED = bar_candidate([0.0, 0.0, -0.015], id=0)  # robust: certified after the first clean batches

@@ -120,11 +120,11 @@ def _lines_without_wall_times(path):
 
 def test_prefetched_batch_on_two_workers_writes_what_the_staged_serial_batch_writes(tmp_path, monkeypatch):
     from graspstudio.core.config import Config, SamplerConfig
-    from graspstudio.core.run import pipeline
+    from graspstudio.core.run import summary
     from graspstudio.core.run.executors import ProcessExecutor, SerialExecutor
     from graspstudio.core.run.jobs import Job, run_batch
 
-    monkeypatch.setattr(pipeline, "now_iso", lambda: "2026-01-01T00:00:00+00:00")  # the one line that may differ
+    monkeypatch.setattr(summary, "now_iso", lambda: "2026-01-01T00:00:00+00:00")  # the one line that may differ
     config = Config().replace(sampler=SamplerConfig(max_candidates=10, num_samples=60, seed=4))
     jobs = [Job(object_path=bundled(name), gripper="parallel_jaw", config=config) for name in ("bar", "l_bracket")]
     log = lambda line: None  # noqa: E731

@@ -14,7 +14,8 @@ from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.run.executors import SceneSpec, SerialExecutor
-from graspstudio.core.run.pipeline import RunFolder, validate_into_folder
+from graspstudio.core.run.folder import RunFolder
+from graspstudio.core.run.pipeline import validate_into_folder
 from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.scene import build_scene

@@ -26,7 +26,8 @@ from graspstudio.core.render.recording import (
 )
 from graspstudio.core.render.video import write_mp4
 from graspstudio.core.run.executors import SceneSpec, SerialExecutor
-from graspstudio.core.run.pipeline import RunFolder, validate_into_folder
+from graspstudio.core.run.folder import RunFolder
+from graspstudio.core.run.pipeline import validate_into_folder
 from graspstudio.core.sim.scene import build_scene
 from graspstudio.core.sim.trial import run_trial
 
