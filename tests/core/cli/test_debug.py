@@ -11,7 +11,9 @@ from graspstudio.core import cli
 
 @pytest.fixture(autouse=True)
 def _no_debug_env(monkeypatch):
-    monkeypatch.delenv(cli.DEBUG_ENV, raising=False)
+    # setenv records the variable's absence, so the "1" that `main(["--debug", ...])` sets is undone after
+    # the test (later tests and their subprocesses must not inherit debug mode).
+    monkeypatch.setenv(cli.DEBUG_ENV, "0")
     yield
     logging.getLogger("graspstudio").handlers.clear()
 
