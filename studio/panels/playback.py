@@ -15,12 +15,15 @@ by side with the differences marked. The share panel (panels/share.py) exports t
 While playing, contact markers are hidden (they are drawn when paused), the plots and the actuator table
 wait for a pause, and the status and the scrubber update at most 10 times a second; each frame only
 sets body poses inside `server.atomic()`.
+
+This module holds the panel's widgets, the loading of a trial and the transport (play, pause, step,
+seek, the scrubber); the drawing of a tick is panels/playback_drawing.py, the re-trials and the
+comparison panels/playback_compare.py.
 """
 
 from __future__ import annotations
 
 import threading
-import time
 from pathlib import Path
 from typing import Callable
 
@@ -33,28 +36,29 @@ from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.timeline import Timeline
 from graspstudio.core.sim.verdict import explain
 from graspstudio.studio.bounds import bounded
-from graspstudio.studio.compare import compare_table
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
+from graspstudio.studio.panels.playback_compare import NONE, TrialCompare
+from graspstudio.studio.panels.playback_drawing import TEXT_INTERVAL_S, TrialDrawing
 from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
 from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.selection import Selection
 from graspstudio.studio.share import SharedTrial
 from graspstudio.studio.trials import NOMINAL, TrialSource, trial_sources
-from graspstudio.studio.trialtext import actuator_table, bands_html, status_text, verdict_markdown
-from graspstudio.studio.trialview import VIEWS, TrialView, camera_framing, force_scale_m_per_n, root_pose
+from graspstudio.studio.trialtext import bands_html
+from graspstudio.studio.trialview import VIEWS, TrialView, force_scale_m_per_n
 
 SIM = "/sim"
 GHOST = "/sim_b"
 GHOST_OPACITY = 0.35
-TEXT_INTERVAL_S = 0.1
 IDLE_TEXT = "No trial loaded: select a candidate, then **Play**."
-NONE = "none"
+
+__all__ = ["GHOST", "GHOST_OPACITY", "IDLE_TEXT", "NONE", "SIM", "TEXT_INTERVAL_S", "PlaybackPanel"]
 
 CandidateList = Callable[[], list[tuple[Candidate, TrialResult | None]]]
 
 
-class PlaybackPanel:
+class PlaybackPanel(TrialDrawing, TrialCompare):
     """Plays one trial at a time; `player` is the current TrialPlayer (None when nothing is loaded).
 
     `show_static(visible)` is the app's: it hides what inspection and authoring draw while a trial plays;
@@ -281,26 +285,6 @@ class PlaybackPanel:
             return None
         return self.load(candidate, batch_result=batch_result, autoplay=autoplay)
 
-    def open_trial(self, label: str, *, autoplay: bool = False) -> TrialPlayer | None:
-        """Open one of the loaded candidate's trials (its own, a re-trial, a push) by label."""
-        if self.candidate is None:
-            return None
-        source = next((s for s in self.sources if s.label == label), None)
-        if source is None:
-            return None
-        candidate, batch = self.candidate, self.batch_result
-        sources = self.sources
-        player = self.load(
-            candidate, batch_result=batch if label == NOMINAL else None, autoplay=autoplay, source=source
-        )
-        self.sources = sources
-        return player
-
-    def _on_trial_choice(self) -> None:
-        label = str(self.trial_choice.value)
-        if self.source is not None and label != self.source.label:
-            self.open_trial(label)
-
     def close(self) -> None:
         """Stop the current player's thread (the view stays)."""
         if self.player is not None:
@@ -329,79 +313,6 @@ class PlaybackPanel:
             IDLE_TEXT if selected is None else f"Candidate {selected} selected: **Play** to watch its trial."
         )
 
-    @staticmethod
-    def _set_options(handle: viser.GuiDropdownHandle, options: list[str], value: str) -> None:
-        handle.options = tuple(options)
-        handle.value = value
-
-    # ------------------------------------------------------------------ compare
-
-    def _refresh_compare_options(self) -> None:
-        own = [f"this candidate: {s.label}" for s in self.sources if s.label != NOMINAL]
-        others = [
-            f"candidate {c.id}"
-            for c, _ in self.list_candidates()
-            if self.candidate is None or c.id != self.candidate.id
-        ]
-        self._set_options(self.compare_choice, [NONE, *own, *others], NONE)
-
-    def _on_compare_choice(self) -> None:
-        choice = str(self.compare_choice.value)
-        if choice == NONE:
-            self.clear_compare()
-        elif self.compare_source is None or self.compare_source.label != choice:
-            self.compare_with(choice)
-
-    def compare_with(self, choice: str | Candidate) -> Timeline | None:
-        """Show a second trial beside the loaded one: a Candidate, "candidate N", or "this candidate: <trial>"."""
-        if self.timeline is None:
-            return None
-        if isinstance(choice, Candidate):
-            source = TrialSource(f"candidate {choice.id}", choice)
-        elif choice.startswith("this candidate: "):
-            label = choice.removeprefix("this candidate: ")
-            found = next((s for s in self.sources if s.label == label), None)
-            if found is None:
-                return None
-            source = TrialSource(
-                choice, found.candidate, found.perturbation, found.disturb, found.push, found.offset_m, found.offset_deg
-            )
-        else:
-            wanted = int(choice.split()[-1])
-            candidate = next((c for c, _ in self.list_candidates() if c.id == wanted), None)
-            if candidate is None:
-                return None
-            source = TrialSource(choice, candidate)
-        with self.context.lock:
-            self.compare_timeline = source.record(self.context.session.scene)
-            self.compare_source = source
-        assert self.view_b is not None and self.source is not None
-        self.view_b.visible = True
-        self._update_compare_text()
-        self._redraw(frame=True)
-        return self.compare_timeline
-
-    def _update_compare_text(self) -> None:
-        a, b, source_a, source_b = self.timeline, self.compare_timeline, self.source, self.compare_source
-        if a is None or b is None or source_a is None or source_b is None:
-            return
-        self.compare_text.content = compare_table(
-            a,
-            b,
-            labels=(f"candidate {a.candidate.id} {source_a.label}", source_b.label),
-            descriptions=(source_a.description, source_b.description),
-        )
-
-    def clear_compare(self) -> None:
-        """Back to one trial."""
-        self.compare_timeline = None
-        self.compare_source = None
-        self.compare_text.content = ""
-        if self.view_b is not None:
-            self.view_b.visible = False
-        if self.timeline is not None:
-            self._redraw(frame=True)
-
     # ------------------------------------------------------------------ controls
 
     def _needs_loading(self) -> bool:
@@ -420,18 +331,6 @@ class PlaybackPanel:
         self._set_fast(bool(self.fast_rendering.value))
         self.player.play()
         return self.player
-
-    def _set_fast(self, fast: bool) -> None:
-        """Light rendering (no shadows, no environment map) while playing; the full look when paused."""
-        if fast == self._fast:
-            return
-        self._fast = fast
-        scene = self.context.server.scene
-        scene.configure_default_lights(True, cast_shadow=not fast)
-        if fast:
-            scene.configure_environment_map(hdri=None)
-        else:
-            scene.configure_environment_map()
 
     def pause(self) -> None:
         """Pause the trial (the markers of the tick shown are drawn)."""
@@ -472,116 +371,6 @@ class PlaybackPanel:
             return
         if self.player is not None and int(self.scrubber.value) != self.player.tick:
             self.player.seek(int(self.scrubber.value))
-
-    # ------------------------------------------------------------------ drawing
-
-    def root_pose(self, timeline: Timeline, tick: int) -> np.ndarray:
-        """viser_T_world, the pose of a trial's root node for the view at `tick` (4x4)."""
-        scene = self.context.session.scene
-        return root_pose(timeline, tick, str(self.view.value), self.context.object_bounds(), scene.g_ref_body)
-
-    def frame_camera(self) -> None:
-        """Point every tab's camera at the trial (the gripper and the object at the tick shown)."""
-        if self.timeline is None or self.player is None:
-            return
-        tick = self.player.tick
-        viser_T_world = self.root_pose(self.timeline, tick)
-        points = self.timeline.xpos[tick, self.body_ids] @ viser_T_world[:3, :3].T + viser_T_world[:3, 3]
-        camera = camera_framing(points, self.context.object_size())
-        for client in self.context.server.get_clients().values():
-            with client.atomic():
-                client.camera.position = camera["position"]
-                client.camera.look_at = camera["look_at"]
-                client.camera.up_direction = camera["up"]
-
-    def _redraw(self, *, frame: bool = False) -> None:
-        if self.player is not None:
-            self._on_frame(self.player.tick, force_text=True)
-            if frame:
-                self.frame_camera()
-
-    def _on_frame(self, tick: int, *, force_text: bool = False) -> None:
-        """Show one stored tick: every body's pose (atomically), the markers when paused, and at most 10 Hz
-        the text, the scrubber and the plots."""
-        timeline, player = self.timeline, self.player
-        if timeline is None or self.view_a is None:
-            return
-        playing = player is not None and player.playing and not player.done
-        markers = not playing or bool(self.markers_while_playing.value)
-        with self._frame_lock:
-            server = self.context.server
-            with server.atomic():
-                self.view_a.show(
-                    timeline,
-                    tick,
-                    self.root_pose(timeline, tick),
-                    contacts=markers and bool(self.show_contacts.value),
-                    forces=markers and bool(self.show_forces.value),
-                    normals=markers and bool(self.show_normals.value),
-                    force_scale=self.force_scale,
-                )
-                other = self.compare_timeline
-                if other is not None and self.view_b is not None:
-                    k = min(tick, other.num_ticks)
-                    self.view_b.show(other, k, self.root_pose(other, k), contacts=False, forces=False, normals=False)
-            self.frames_sent += 1
-            now = time.monotonic()
-            if force_text or tick in (0, timeline.num_ticks) or now - self._last_text >= TEXT_INTERVAL_S:
-                self._last_text = now
-                self._update_text(timeline, tick)
-            elif self._text_timer is None:
-                # Rapid seeks (scrubbing, playing): the text and plots follow at most 10 times a second,
-                # and the last tick shown always gets them.
-                delay = TEXT_INTERVAL_S - (now - self._last_text)
-                self._text_timer = threading.Timer(delay, self._trailing_text)
-                self._text_timer.daemon = True
-                self._text_timer.start()
-
-    def _trailing_text(self) -> None:
-        with self._frame_lock:
-            self._text_timer = None
-            timeline, player = self.timeline, self.player
-            if timeline is None or player is None or player.timeline is not timeline:
-                return
-            self._last_text = time.monotonic()
-            self._update_text(timeline, player.tick)
-
-    def _update_text(self, timeline: Timeline, tick: int) -> None:
-        self.status.content = status_text(timeline, tick)
-        if int(self.scrubber.value) != tick:
-            self._scrubber_echo = True
-            try:
-                self.scrubber.value = tick
-            finally:
-                self._scrubber_echo = False
-        player = self.player
-        if player is None or not player.playing or player.done:
-            # Plots and the actuator table follow the tick when paused or scrubbing; while playing, redrawing
-            # three plots ten times a second costs a software-rendered tab most of its frames.
-            timelines = [timeline] if self.compare_timeline is None else [timeline, self.compare_timeline]
-            self.plots.update(timelines, tick)
-            self.actuators.content = actuator_table(timeline, self.context.session.scene.model, tick)
-        if self.follow.value and self.view.value == "world":
-            self._follow(timeline, tick)
-
-    def _follow(self, timeline: Timeline, tick: int) -> None:
-        viser_T_world = self.root_pose(timeline, tick)
-        target = (
-            viser_T_world[:3, :3] @ timeline.xpos[tick, self.context.session.scene.object_body] + viser_T_world[:3, 3]
-        )
-        for client in self.context.server.get_clients().values():
-            offset = np.asarray(client.camera.position) - np.asarray(client.camera.look_at)
-            with client.atomic():
-                client.camera.look_at = tuple(map(float, target))
-                client.camera.position = tuple(map(float, target + offset))
-
-    def _on_done(self, result: TrialResult) -> None:
-        self.last_result = result
-        self._set_fast(False)
-        timeline = self.timeline
-        verdict = explain(result, self.context.session.scene.config, timeline)
-        text = verdict_markdown(result, verdict, self.batch_result)
-        self.verdict.content = text
 
     # ------------------------------------------------------------------ share
 
