@@ -66,7 +66,7 @@ class TrialConfig(Checked):
     along ±x, ±y, ±z of g_ref in turn, each push from the state at the end of the hold; off by default, and it
     never changes a paper trial's outcome or score. Under `default` the pushes always run and count in the
     label (rules.push_max_drift_m / push_max_rotation_deg)."""
-    disturb_force_mg: float = bounded(1.0, ge=0.0, le=100.0)
+    disturb_force_mg: float = bounded(1.0, ge=0.0, le=1000.0)
     """Push force in units of the object's weight m·g (k in k·m·g), applied at its centre of mass."""
     disturb_duration_s: float = bounded(0.3, gt=0.0, le=10.0)
     """Duration of each of the six pushes; a push fails when the object moves more than fall_distance_m
@@ -144,10 +144,11 @@ class ObjectConfig(Checked):
     """Align the mesh to its principal axes before cutting (CoACD's pca): cuts follow an L-bracket's plates."""
     max_hull_distance_m: float = bounded(0.001, gt=0.0, le=0.1)
     """Preparation warns when a collision part reaches farther than this outside the mesh surface."""
-    max_hull_vertices: int = bounded(32, ge=0, le=100_000)
-    """Each collision part keeps at most this many hull vertices (0 = all; see
-    decomposition.limit_hull_vertices): fewer make contacts cheaper. 32 is the cheapest limit whose labels agree
-    with all vertices on >= 99% of the bundled set's candidates (`graspstudio bench`, geometry section)."""
+    max_hull_vertices: int = bounded(0, ge=0, le=100_000)
+    """Each collision part keeps at most this many hull vertices (0 = all, the default; see
+    decomposition.limit_hull_vertices): fewer make contacts cheaper. Under the paper protocol and the earlier
+    decomposition 32 agreed with all vertices on 100% of 750 bundled candidates (the cylinder 23% faster);
+    it stays opt-in until `graspstudio bench`'s geometry section confirms it under the default protocol."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 

@@ -1,15 +1,19 @@
 """The stages after validation: re-trials and pushes through the process workers are the stepping function's
-bit for bit; their engine floor, the rollout comparison and the whole-run and geometry benchmarks run."""
+bit for bit; their engine floor, the rollout comparison and the whole-run and geometry benchmarks run.
+
+Under the paper protocol: these test the re-trial machinery, not the label rules.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 import trimesh
+from conftest import PAPER
 from helpers import bar_candidate, bundled
 
 from graspstudio.core.bench.stages import bench_stages, request_floor_s
 from graspstudio.core.bench.wholerun import timed_run
-from graspstudio.core.config import Config, RobustnessConfig
+from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.geometry.decomposition import limit_hull_vertices
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec
@@ -19,7 +23,7 @@ from graspstudio.core.sim.trial import run_trial
 
 CENTRED = bar_candidate([0.0, 0.0, -0.015], id=0)
 TILTED_25 = bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0, id=2)
-SPEC = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", config=Config())
+SPEC = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", config=PAPER)
 
 
 def _requests():
@@ -29,25 +33,27 @@ def _requests():
     return retrials + pushes
 
 
-def test_retrials_and_pushes_through_the_workers_equal_the_stepping_function_bit_for_bit(bar_scene):
+def test_retrials_and_pushes_through_the_workers_equal_the_stepping_function_bit_for_bit(paper_bar_scene):
     requests = _requests()
     with ProcessExecutor(2, chunk_size=1) as executor:
         pooled = dict(executor.run_requests(SPEC, requests))
     for request in requests:
-        direct = run_request(bar_scene, request).to_dict()
+        direct = run_request(paper_bar_scene, request).to_dict()
         through = pooled[request.key].to_dict()
         direct.pop("wall_time_s"), through.pop("wall_time_s")
         assert through == direct, request.key  # floats compared exactly
     assert any(pooled[r.key].disturbance_passed is not None for r in requests if r.disturb)
 
 
-def test_stage_floors_count_every_step_and_the_stage_bench_runs(bar_scene):
+def test_stage_floors_count_every_step_and_the_stage_bench_runs(paper_bar_scene):
     requests = _requests()
-    results = [run_request(bar_scene, r) for r in requests]
-    assert request_floor_s(bar_scene, requests, results) > 0.0
+    results = [run_request(paper_bar_scene, r) for r in requests]
+    assert request_floor_s(paper_bar_scene, requests, results) > 0.0
     candidates = [CENTRED, TILTED_25]
-    nominal = [run_trial(bar_scene, c) for c in candidates]
-    out = bench_stages(SPEC, bar_scene, candidates, nominal, workers=1, repeats=1, trials=2, log=lambda line: None)
+    nominal = [run_trial(paper_bar_scene, c) for c in candidates]
+    out = bench_stages(
+        SPEC, paper_bar_scene, candidates, nominal, workers=1, repeats=1, trials=2, log=lambda line: None
+    )
     assert out["grasps"] == 2
     assert out["retrials"]["requests"] == 4 and out["pushes"]["requests"] == 2
     for stage in ("retrials", "pushes"):

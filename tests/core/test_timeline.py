@@ -30,8 +30,10 @@ def test_each_row_is_the_trials_state_after_that_many_ticks(bar_scene):
         if state.done:
             break
         step_trial(state)
-    assert state.tick == timeline.num_ticks == 135
-    assert [b[0] for b in timeline.phase_bands()] == ["place", "close", "settle", "lift", "hold"]
+    # The default protocol's trial: 2.7 s (135 ticks) to the end of the hold, then six 0.3 s pushes.
+    assert state.tick == timeline.num_ticks == 135 + 6 * 15
+    bands = [b[0] for b in timeline.phase_bands()]
+    assert bands[:5] == ["place", "close", "settle", "lift", "hold"] and len(bands) == 5 + 6
 
 
 def test_contacts_carry_forces_and_the_fingers_grip(bar_scene):

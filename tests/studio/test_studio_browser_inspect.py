@@ -241,7 +241,7 @@ def test_the_gui_isaac_grasp_export_equals_graspstudio_export(tab, studio, tmp_p
     proc = graspstudio("export", saved, "--format", "isaac_grasp", "--out", exported)
     assert proc.returncode == 0, proc.stderr
     assert downloaded.read_bytes() == exported.read_bytes()
-    assert "grasp_1" in exported.read_text()
+    assert "manual_0" in exported.read_text() and "manual_1" in exported.read_text()  # authored: no candidate id
 
 
 def test_validate_all_asks_before_replacing_results(tab, studio):

@@ -57,7 +57,7 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     _shown_equals(panel, state.data.xpos, state.data.xquat)  # the last frame shown is the trial's final state
     x, translation, rotation = panel.plot.data[:3]
     assert len(x) > 50 and np.nanmax(rotation) > 5.0  # the rotation drift, in degrees
-    assert "phase **hold**" in panel.status.content
+    assert "phase **disturb -z**" in panel.status.content  # the default protocol ends with the sixth push
 
 
 def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):

@@ -115,4 +115,4 @@ def test_validate_with_two_workers_gives_the_one_process_results(tmp_path, bar_c
     proc = graspstudio(
         "validate", bundled("bar"), "--candidates", bar_candidates, "--out", tmp_path / "x", "--workers", "0"
     )
-    assert_one_line_error(proc, "--workers must be at least 1")
+    assert_one_line_error(proc, "--workers = 0 is out of range")
