@@ -7,6 +7,8 @@ from pathlib import Path
 
 DEFAULT_OBJECT_NAME = "bar"
 """The object of `graspstudio run` (and `make demo`) when none is given."""
+BUNDLED_OBJECTS = ("bar", "cylinder", "ring", "l_bracket", "hex_nut")
+"""The bundled meshes, in the order benchmarks and reports list them."""
 
 
 def _resource_path(*parts: str) -> Path:

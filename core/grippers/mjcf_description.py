@@ -111,6 +111,19 @@ class TomlFields:
         self.data = data
         self.path = path
 
+    def check_keys(self, *, kind: str, required: tuple[str, ...], optional: tuple[str, ...]) -> None:
+        """Every required key present and no unknown one, for a `type = kind` description."""
+        missing = [k for k in required if k not in self.data]
+        if missing:
+            raise GripperError(
+                f'missing key(s) {", ".join(missing)} (type = "{kind}" needs {", ".join(required)})', path=self.path
+            )
+        unknown = sorted(set(self.data) - set(required) - set(optional))
+        if unknown:
+            raise GripperError(
+                f"unknown key(s) {', '.join(unknown)} (known: {', '.join(required + optional)})", path=self.path
+            )
+
     def text(self, key: str, value: Any) -> str:
         if not isinstance(value, str) or not value:
             raise GripperError(f"{key} must be a non-empty string, got {value!r}", path=self.path)
@@ -199,18 +212,8 @@ def description_from_toml(data: dict[str, Any], path: Path, name: str) -> MjcfGr
         friction = [1.0, 0.005, 0.0001]
     """
     path = Path(path)
-    missing = [k for k in _TOML_REQUIRED if k not in data]
-    if missing:
-        raise GripperError(
-            f'missing key(s) {", ".join(missing)} (type = "mjcf" needs {", ".join(_TOML_REQUIRED)})', path=path
-        )
-    unknown = sorted(set(data) - set(_TOML_REQUIRED) - set(_TOML_OPTIONAL))
-    if unknown:
-        raise GripperError(
-            f"unknown key(s) {', '.join(unknown)} (known: {', '.join(_TOML_REQUIRED + _TOML_OPTIONAL)})", path=path
-        )
-
     f = TomlFields(data, path)
+    f.check_keys(kind="mjcf", required=_TOML_REQUIRED, optional=_TOML_OPTIONAL)
     options = f.options()
     pad_contact = f.pad_contact()
     mjcf = Path(f.text("mjcf", data["mjcf"]))

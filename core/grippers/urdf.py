@@ -229,17 +229,8 @@ def urdf_description_from_toml(data: dict[str, Any], path: Path, name: str) -> U
         friction = [1.0, 0.005, 0.0001]
     """
     path = Path(path)
-    missing = [k for k in _REQUIRED if k not in data]
-    if missing:
-        raise GripperError(
-            f'missing key(s) {", ".join(missing)} (type = "urdf" needs {", ".join(_REQUIRED)})', path=path
-        )
-    unknown = sorted(set(data) - set(_REQUIRED) - set(_OPTIONAL))
-    if unknown:
-        raise GripperError(
-            f"unknown key(s) {', '.join(unknown)} (known: {', '.join(_REQUIRED + _OPTIONAL)})", path=path
-        )
     f = TomlFields(data, path)
+    f.check_keys(kind="urdf", required=_REQUIRED, optional=_OPTIONAL)
     joints = f.strings("finger_joints", data["finger_joints"])
     urdf = Path(f.text("urdf", data["urdf"]))
     if not urdf.is_absolute():

@@ -11,6 +11,7 @@ import trimesh
 from scipy.spatial import Delaunay
 
 import graspstudio.core.geometry.mesh as mesh_loading
+from graspstudio import assets
 from graspstudio.core.config import ObjectConfig
 from graspstudio.core.errors import ObjectError
 from graspstudio.core.geometry import decomposition
@@ -19,7 +20,7 @@ from graspstudio.core.geometry.mesh import content_sha256, load_mesh
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets" / "objects"
-BUNDLED = ["bar", "cylinder", "ring", "l_bracket", "hex_nut"]
+BUNDLED = list(assets.BUNDLED_OBJECTS)
 
 
 def _write(mesh: trimesh.Trimesh, path: Path) -> Path:

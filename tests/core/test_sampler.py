@@ -10,6 +10,7 @@ import pytest
 import trimesh
 from helpers import bundled
 
+from graspstudio import assets
 from graspstudio.core.config import Config, ObjectConfig, SamplerConfig
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.geometry.objects import prepare_object
@@ -20,7 +21,7 @@ from graspstudio.core.sampling.sampler import SampleResult, sample_candidates
 from graspstudio.core.sim.scene import build_scene
 from graspstudio.core.sim.trial import run_trial, start_trial
 
-BUNDLED = ("bar", "cylinder", "ring", "l_bracket", "hex_nut")
+BUNDLED = assets.BUNDLED_OBJECTS
 FINGERS = ParallelJawGripper().finger_geometry
 # Fingers thin enough (10 x 10 mm closed) for the hex nut's 18 mm hole; the default 20 mm wide fingers
 # cannot enter it at all.

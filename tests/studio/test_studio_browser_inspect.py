@@ -104,8 +104,7 @@ def test_selected_only_leaves_one_marker_drawn(tab, studio):
     panel.select_id(2)
     assert len(panel.drawn) == 6
     choose(tab, "Draw", SHOW_SELECTED)
-    wait_for(lambda: panel.show_mode.value == SHOW_SELECTED, timeout=20)
-    assert list(panel.drawn) == [panel.set.row_of_id[2]]
+    wait_for(lambda: list(panel.drawn) == [panel.set.row_of_id[2]], timeout=20)
     assert len(panel.markers.batched_positions) == 1
     assert np.allclose(panel.markers.batched_positions[0], panel.set.positions[panel.set.row_of_id[2]], atol=1e-6)
     tab.page.get_by_text("1 drawn").first.wait_for(timeout=20_000)

@@ -110,7 +110,9 @@ def test_upload_limits_and_bad_meshes(studio, tmp_path):
     with pytest.raises(ObjectError):
         panel.accept_upload("../../garbage.stl", b"solid nothing\nendsolid\n")
     assert not (studio.out_root / "garbage__parallel_jaw" / "garbage.stl").exists()
-    assert not any(p.name == "garbage.stl" for p in studio.out_root.parent.rglob("garbage.stl"))
+    # "../../" must not have escaped the studio's output root (other tests' folders are not looked at)
+    escaped = [studio.out_root / "garbage.stl", studio.out_root.parent / "garbage.stl"]
+    assert not any(p.exists() for p in escaped) and not list(studio.out_root.rglob("garbage.stl"))
 
 
 def test_upload_of_a_good_mesh_switches_the_session(tmp_path):

@@ -160,22 +160,23 @@ def test_scrub_to_a_tick_shows_the_batch_state_forward_and_backward(page, studio
     player = _load(studio, 0)
     thumb = _slider(page, "Tick")
     thumb.wait_for(timeout=20_000)
-    states = _states(studio.session.scene, player.candidate, set(range(0, 136)))
+    states = _states(studio.session.scene, player.candidate, set(range(0, player.end_tick + 1)))
     for fraction in (0.3, 0.75, 0.45, 0.1):  # forward, then backward
         tick = _scrub(page, player, fraction)
         _assert_shown(panel, tick, states)
     page.keyboard.press("End")
-    wait_for(lambda: player.tick == player.end_tick == 135, timeout=20)
-    _assert_shown(panel, 135, states)
+    end = player.end_tick  # 135 ticks to the end of the hold, then the default protocol's six pushes
+    wait_for(lambda: player.tick == end, timeout=20)
+    _assert_shown(panel, end, states)
     _shot(page, "scrub_end")
     # Stepping back from the end reaches tick 0: Step back a few times, then the slider's Home key.
     _button(page, "Jump to end").click()
-    wait_for(lambda: player.tick == 135, timeout=20)
+    wait_for(lambda: player.tick == end, timeout=20)
     back = _button(page, "Step back")
     for k in range(5):
         back.click()
-        wait_for(lambda k=k: player.tick == 134 - k, timeout=20)
-        _assert_shown(panel, 134 - k, states)
+        wait_for(lambda k=k: player.tick == end - 1 - k, timeout=20)
+        _assert_shown(panel, end - 1 - k, states)
     thumb.focus()
     page.keyboard.press("Home")
     wait_for(lambda: player.tick == 0, timeout=20)
@@ -183,7 +184,7 @@ def test_scrub_to_a_tick_shows_the_batch_state_forward_and_backward(page, studio
     time.sleep(0.5)
     assert player.tick == 0
     _assert_shown(panel, 0, states)
-    page.get_by_text("tick 0/135").first.wait_for(timeout=20_000)
+    page.get_by_text(f"tick 0/{end}").first.wait_for(timeout=20_000)
 
 
 def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(page, studio):
