@@ -190,11 +190,13 @@ def test_scrub_to_a_tick_shows_the_batch_state_forward_and_backward(page, studio
 def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(page, studio):
     panel = studio.playback
     player = _load(studio, 0)
-    tick = _scrub(page, player, 0.75)  # lifting: both fingers squeeze the bar
     timeline = panel.timeline
+    lift = [b for b in timeline.phase_bands() if b[0] == "lift"][0]
+    tick = _scrub(page, player, (lift[1] + lift[2]) / 2 / player.end_tick)  # lifting: both fingers squeeze
     forces = np.linalg.norm(timeline.contact_force_n[timeline.contacts(tick)], axis=1)
+    wait_for(lambda: len(panel.view_a.force_points) == len(forces) > 0, timeout=30)  # drawn a moment later
     arrows = panel.view_a.force_points
-    assert len(arrows) == len(forces) > 0 and panel.view_a.forces.visible
+    assert panel.view_a.forces.visible
     lengths = np.linalg.norm(arrows[:, 1] - arrows[:, 0], axis=1)
     assert np.allclose(lengths, forces * panel.force_scale, rtol=1e-6)
     assert np.corrcoef(lengths, forces)[0, 1] > 0.999
