@@ -17,7 +17,7 @@ import secrets
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, BinaryIO, Callable, Iterable
 
 from graspstudio.core.errors import InputError
 
@@ -48,6 +48,11 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
 
 
 def _atomic_write(path: Path, data: bytes) -> None:
+    _atomic_replace(path, lambda f: f.write(data))
+
+
+def _atomic_replace(path: Path, write: Callable[[BinaryIO], object]) -> None:
+    """The one atomic replacement: `write` fills a temp file beside `path`; fsync, os.replace, fsync the folder."""
     directory = path.parent
     if path.is_dir():
         raise IsADirectoryError(errno.EISDIR, "is a directory, a file is needed", str(path))
@@ -63,7 +68,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
             continue
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(data)
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -74,24 +79,10 @@ def _atomic_write(path: Path, data: bytes) -> None:
     fsync_directory(directory)
 
 
-_fsync_directory = fsync_directory  # the old private name
-
-
 def atomic_copy(source: str | Path, target: str | Path) -> None:
     """Copy a file to `target` atomically (temp name in the target's folder, fsync, rename, fsync the folder)."""
-    target = Path(target)
-    tmp = target.parent / f".{target.name}.{secrets.token_hex(4)}.tmp"
-    try:
-        with open(source, "rb") as src, open(tmp, "xb") as dst:
-            shutil.copyfileobj(src, dst, 1 << 20)
-            dst.flush()
-            os.fsync(dst.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    fsync_directory(target.parent)
+    with open(source, "rb") as src:
+        _atomic_replace(Path(target), lambda dst: shutil.copyfileobj(src, dst, 1 << 20))
 
 
 def atomic_write_text(path: str | Path, text: str, *, encoding: str = "utf-8") -> None:
