@@ -94,7 +94,7 @@ class RulesConfig(Checked):
     SECTION: ClassVar[str] = "rules"
 
     max_rotation_deg: float = bounded(5.0, ge=0.0, le=180.0)
-    """`good`: total rotation of the object in the gripper from two-finger contact to the end of the hold."""
+    """`good`: total rotation of the object in the gripper over lift and hold (from the start of the lift)."""
     max_slip_m: float = bounded(0.003, ge=0.0, le=0.1)
     """`good`: centre-of-mass displacement in the gripper over the same span."""
     rest_window_s: float = bounded(0.2, gt=0.0, le=10.0)
@@ -102,7 +102,11 @@ class RulesConfig(Checked):
     rest_speed_m_s: float = bounded(0.001, ge=0.0, le=1.0)
     rest_angular_speed_rad_s: float = bounded(0.02, ge=0.0, le=10.0)
     min_pad_margin_m: float = bounded(0.0015, ge=0.0, le=0.05)
-    """Force-weighted contact centroid at least this far inside each pad's edges (end of the hold)."""
+    """Each pad engaged at least this far inside its edges at the end of the hold: by the force-weighted
+    contact centroid, or by the part's surface near the pad face (contact.pad_margins_m)."""
+    pad_engagement_depth_m: float = bounded(0.001, gt=0.0, le=0.01)
+    """The part's surface within this distance of a pad face counts as engaging it (about a rubber
+    pad's compliance under the grip: a face tilted 1° over a 20 mm pad is 0.35 mm off at its far edge)."""
     push_max_drift_m: float = bounded(0.005, gt=0.0, le=0.1)
     """A push (trial.disturb_force_mg · m·g, trial.disturb_duration_s) fails above this drift..."""
     push_max_rotation_deg: float = bounded(10.0, gt=0.0, le=180.0)

@@ -30,6 +30,8 @@ CTRL_CLOSED = 255.0
 CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
 """MuJoCo's friction cones by name: `physics.cone` of the config and a gripper's `options.cone`."""
 LIFT_RANGE_M = (0.0, 0.10)
+LIFT_KP_N_PER_M = 20000.0
+"""Stiffness of the lift's position servo."""
 
 # Collision filter bits: the gripper collides with the object only, never with itself.
 GRIPPER_CONTYPE, GRIPPER_CONAFFINITY = 1, 2
@@ -116,7 +118,7 @@ class Gripper(abc.ABC):
             ctrlrange=list(LIFT_RANGE_M),
             ctrllimited=mujoco.mjtLimited.mjLIMITED_TRUE,
         )
-        lift_actuator.set_to_position(kp=20000.0, dampratio=1.0)
+        lift_actuator.set_to_position(kp=LIFT_KP_N_PER_M, dampratio=1.0)
         # A robot arm holds the hand: its own weight must not pull on the lift servo.
         for body in lift.find_all(mujoco.mjtObj.mjOBJ_BODY):
             body.gravcomp = 1.0

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+import trimesh
 
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.vocabulary import PROTOCOLS, Protocol
@@ -35,10 +36,13 @@ TORSIONAL_FRICTION_M = 0.002
 ROLLING_FRICTION_M = 0.0001
 PAPER_TORSIONAL_FRICTION_M = 0.005
 """MuJoCo's default, unused with condim 3 (kept so that `paper` models are unchanged)."""
-DEFAULT_IMPRATIO = 100.0
-"""`default` protocol, physics.impratio unset: friction 100× harder than the normal direction's
-impedance. At 10 MuJoCo's soft friction creeps well below the Coulomb limit (a 12.5 g ring held at its
-rim turns 6-11° during the hold, 0.5-1.2° at 100, 0.1° at 1000 or with noslip, which costs ~1.8×)."""
+DEFAULT_IMPRATIO = 1000.0
+"""`default` protocol, physics.impratio unset: friction 1000× harder than the normal direction's
+impedance. MuJoCo's soft friction creeps well below the Coulomb limit: a 12.5 g ring held at its rim
+turns 6-11° during the hold at 10, 0.5-1.2° at 100, 0.1° at 1000; a bar held off its centre keeps
+turning at ~1°/s at 100, at a rate that depends on the timestep (the at-rest rule then flipped 3-5%
+of the bar's labels between 2 ms and 1 ms; 1% at 1000). noslip stops creep too but costs 1.2-2.2×
+per trial; 1000 costs ~7%."""
 PAPER_IMPRATIO = 10.0
 
 
@@ -90,6 +94,14 @@ def check_contact_options(model: mujoco.MjModel) -> None:
         raise ConfigError("the scene disables multiccd (mjDSBL_MULTICCD); the contact model needs it on")
 
 
+def surface_samples_m(mesh, *, spacing_m: float = 1e-3, max_points: int = 20000) -> np.ndarray:
+    """Object-frame points on the mesh surface about `spacing_m` apart (at most `max_points`; seeded):
+    what the pad engagement rule tests against the pad faces."""
+    count = int(min(max_points, max(1000, math.ceil(float(mesh.area) / spacing_m**2))))
+    points, _ = trimesh.sample.sample_surface(mesh, count, seed=np.random.default_rng(0))
+    return np.ascontiguousarray(np.concatenate([np.asarray(mesh.vertices), points]), dtype=np.float64)
+
+
 def pad_margins_m(
     model: mujoco.MjModel,
     data: mujoco.MjData,
@@ -97,20 +109,32 @@ def pad_margins_m(
     object_geom: np.ndarray,
     *,
     approach_world: np.ndarray | None = None,
+    surface: tuple[int, np.ndarray, float] | None = None,
 ) -> tuple[float, float]:
-    """Per finger: how far its pad contacts' normal-force-weighted centroid lies inside the pad's edges.
+    """Per finger: how far inside the pad's edges the part engages it (m).
 
-    The centroid of the finger's pad/object contacts is taken in the frame of the pad box carrying the
-    most force; the pad face is the bounding box of all that finger's pad boxes in that frame (the 2F-85
-    pad is two stacked boxes), and the margin is the centroid's least distance to its edges along the
-    two in-plane axes (the normal is the box's thinnest axis). A strip of contact w wide along a pad edge
-    has margin w/2; no pad contact gives 0; a finger with a non-box pad is not judged (inf).
+    Two measures, the larger counts:
+    - contacts: the finger's pad/object contacts' normal-force-weighted centroid, taken in the frame of
+      the pad box carrying the most force; its least distance to the pad face's edges along the two
+      in-plane axes (the pad face is the bounding box of all that finger's pad boxes in that frame: the
+      2F-85 pad is two stacked boxes; the normal is the box's thinnest axis);
+    - surface (with `surface` = (object body id, object-frame surface points, depth m)): the part's
+      surface points within `depth` of the pad face (inside the face's outline), per in-plane axis the
+      larger of their centroid's distance to the edges and half their extent.
+    The surface measure makes the rule independent of which contact points MuJoCo keeps: a flat face
+    pressed on the whole pad but tilted by a degree may get a single contact at the pad's edge. A strip
+    of part w wide along a pad edge has margin ≤ w under both; no pad contact gives 0; a finger with a
+    non-box pad is not judged (inf).
 
     With `approach_world` (inner grasps) only the in-plane axis nearest the approach direction is
     judged: a flat pad pressed into a concave hole wall meets it at the pad's side edges by geometry,
     what matters is how deep the wall is engaged along the finger."""
     force = np.zeros(6)
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    surface_world = None
+    if surface is not None:
+        body, points, depth_m = surface
+        surface_world = points @ data.xmat[body].reshape(3, 3).T + data.xpos[body]
     margins = []
     for pads in pad_geoms:
         if any(model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX for g in pads):
@@ -142,8 +166,48 @@ def pad_margins_m(
             ]
         )
         low, high = points.min(axis=0), points.max(axis=0)
-        in_plane = [a for a in range(3) if a != int(np.argmin(model.geom_size[ref]))]
+        normal = int(np.argmin(model.geom_size[ref]))
+        in_plane = [a for a in range(3) if a != normal]
         if approach_world is not None:
             in_plane = [max(in_plane, key=lambda a: abs(float(rotation[:, a] @ approach_world)))]
-        margins.append(float(min(min(local[a] - low[a], high[a] - local[a]) for a in in_plane)))
+        margin = min(_edge_distance(local[a], low[a], high[a]) for a in in_plane)
+        if surface_world is not None:
+            margin = max(
+                margin, _surface_margin(surface_world, rotation, origin, low, high, normal, in_plane, local, depth_m)
+            )
+        margins.append(float(margin))
     return margins[0], margins[1]
+
+
+def _edge_distance(value: float, low: float, high: float) -> float:
+    return min(value - low, high - value)
+
+
+def _surface_margin(
+    surface_world: np.ndarray,
+    rotation: np.ndarray,
+    origin: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    normal: int,
+    in_plane: list[int],
+    contact_local: np.ndarray,
+    depth_m: float,
+) -> float:
+    """The surface measure of `pad_margins_m` for one finger (pad frame given by rotation, origin)."""
+    local = (surface_world - origin) @ rotation
+    # The face the contacts press on: the side of the pad box their centroid lies on.
+    side = 1.0 if contact_local[normal] >= 0.5 * (low[normal] + high[normal]) else -1.0
+    face = high[normal] if side > 0 else low[normal]
+    gap = side * (local[:, normal] - face)
+    near = (gap <= depth_m) & (gap >= -(high[normal] - low[normal]))
+    for a in in_plane:
+        near &= (local[:, a] >= low[a]) & (local[:, a] <= high[a])
+    engaged = local[near]
+    if len(engaged) == 0:
+        return 0.0
+    centre = engaged.mean(axis=0)
+    return min(
+        max(_edge_distance(centre[a], low[a], high[a]), 0.5 * float(engaged[:, a].max() - engaged[:, a].min()))
+        for a in in_plane
+    )

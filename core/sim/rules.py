@@ -14,8 +14,10 @@ A verdict names the rule that decided, the measured value, the bound it was held
   linkage, losing one finger for a moment, then held) is never `fall`.
 - `good`: held at the end of the hold, pads engaged (`min_pad_margin_m`; inner grasps: along the
   finger only, contact.pad_margins_m), at rest over the last
-  `rest_window_s`, total rotation ≤ `max_rotation_deg` and slip ≤ `max_slip_m` from two-finger
-  contact to the end of the hold, and all six pushes passed (drift ≤ `push_max_drift_m`, rotation ≤
+  `rest_window_s`, total rotation ≤ `max_rotation_deg` and slip ≤ `max_slip_m` over lift and hold
+  (from the start of the lift: a part that seats itself while the jaws close and squeeze, then holds
+  still, is `good`, its achieved pose stored beside the commanded one; that seating is where a
+  halved timestep changed labels), and all six pushes passed (drift ≤ `push_max_drift_m`, rotation ≤
   `push_max_rotation_deg`).
 - `discovery`: as `good` but it moved more than the rotation or slip bound before it came to rest; it
   stays `discovery` only if its settled pose, re-run as a candidate, is `good` (label.py).
@@ -154,7 +156,7 @@ def _finite(value: float | None) -> float | None:
 
 @dataclass(frozen=True)
 class HoldMotion:
-    """The object's motion in the gripper from two-finger contact to the end of the hold."""
+    """The object's motion in the gripper over lift and hold."""
 
     rotation_rad: float
     """Angle between the first and the last recorded orientation."""
@@ -165,15 +167,19 @@ class HoldMotion:
     rest_angular_speed_rad_s: float
 
 
-def hold_motion(times_s: np.ndarray, positions_m: np.ndarray, quats: np.ndarray, rules: RulesConfig) -> HoldMotion:
-    """Rotation, slip and end-of-hold speeds from the trial's records (object in g_ref)."""
+def hold_motion(
+    times_s: np.ndarray, positions_m: np.ndarray, quats: np.ndarray, rules: RulesConfig, *, lift_start_s: float = 0.0
+) -> HoldMotion:
+    """Rotation and slip over lift and hold (from the last record at or before `lift_start_s`) and the
+    end-of-hold speeds, from the trial's records (object in g_ref)."""
     last = len(times_s) - 1
+    first = min(max(0, int(np.searchsorted(times_s, lift_start_s + 1e-9)) - 1), last)
     start = int(np.searchsorted(times_s, times_s[last] - rules.rest_window_s - 1e-9))
     start = min(start, max(0, last - 1))
     span = float(times_s[last] - times_s[start]) or math.inf
     return HoldMotion(
-        rotation_rad=float(quat_angle(quats[last], quats[0])),
-        slip_m=float(np.linalg.norm(positions_m[last] - positions_m[0])),
+        rotation_rad=float(quat_angle(quats[last], quats[first])),
+        slip_m=float(np.linalg.norm(positions_m[last] - positions_m[first])),
         rest_speed_m_s=float(np.linalg.norm(positions_m[last] - positions_m[start])) / span,
         rest_angular_speed_rad_s=float(quat_angle(quats[last], quats[start])) / span,
     )

@@ -26,12 +26,20 @@ from graspstudio.core.grippers.base import (
     FINGER_ACTUATOR,
     G_REF,
     LIFT_ACTUATOR,
+    LIFT_KP_N_PER_M,
     OBJECT_CONAFFINITY,
     OBJECT_CONTYPE,
     WORLD_T_GRIPPER_REST,
     Gripper,
 )
-from graspstudio.core.sim.contact import ObjectContact, check_contact_options, impratio, object_contact
+from graspstudio.core.sim.contact import (
+    ObjectContact,
+    check_contact_options,
+    check_protocol,
+    impratio,
+    object_contact,
+    surface_samples_m,
+)
 from graspstudio.core.sim.export import export_scene_xml
 from graspstudio.core.vocabulary import Protocol
 
@@ -77,6 +85,8 @@ class Scene:
     """Geom ids of each finger's pads (finger_bodies order), for the pad engagement rule."""
     contact: ObjectContact | None = None
     """The object geoms' contact parameters (core/sim/contact.py)."""
+    surface_points_m: np.ndarray | None = None
+    """Object-frame points on the mesh surface, about 1 mm apart (the pad engagement rule)."""
 
     @property
     def object_weight_n(self) -> float:
@@ -226,6 +236,8 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
         protocol=config.trial.protocol, pad_mu=gripper_pad_friction(spec, gripper), object_mu=obj.friction
     )
     add_object(spec, obj, contact)
+    if check_protocol(config.trial.protocol) == Protocol.DEFAULT:
+        smooth_lift(spec, tick_s=config.physics.timestep_s * config.trial.record_every_steps)
     add_finger_contact_sensors(spec, gripper)
     model = spec.compile()
     check_contact_options(model)
@@ -254,10 +266,19 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
             for side in ("right", "left")
         ),
         contact=contact,
+        surface_points_m=surface_samples_m(obj.mesh),
     )
     scene.qpos_open = settle_empty_gripper(scene, CTRL_OPEN)
     scene.qpos_closed = settle_empty_gripper(scene, CTRL_CLOSED)
     return scene
+
+
+def smooth_lift(spec: mujoco.MjSpec, *, tick_s: float) -> None:
+    """`default` protocol: the lift servo follows its per-tick target through a first-order filter of
+    one tick. A stiff servo on a staircase target jerks the hand 3 mm at every tick of the lift; a
+    1 kg bar held at 0.71 friction then slips 6.7 mm at a 2 ms timestep and 2.2 mm at 1 ms, with the
+    filter 0.03 mm at both (the jerk, not the grip, decided the label)."""
+    spec.actuator(LIFT_ACTUATOR).set_to_position(kp=LIFT_KP_N_PER_M, dampratio=1.0, timeconst=tick_s)
 
 
 def gripper_pad_friction(spec: mujoco.MjSpec, gripper: Gripper) -> float:

@@ -140,7 +140,10 @@ def test_light_plate_pinched_at_its_corners_does_not_sink(tmp_path):
 
 def test_heavy_bar_centred_survives_the_pushes_and_held_by_its_top_2mm_fails(heavy_bar):
     centred = label_candidate(heavy_bar, CENTRED)
-    assert centred.disturbance_passed is True, centred.reason
+    assert centred.outcome == Outcome.GOOD and centred.disturbance_passed is True, centred.reason
+    # 9.8 N against 2 · 20 N · 0.71 of friction: held without slipping through the lift (the smoothed
+    # lift servo; a per-tick jerk made it slip 6.7 mm).
+    assert centred.slip_m < 0.001
     top = label_candidate(heavy_bar, TOP_2MM)
     assert top.outcome != Outcome.GOOD and top.disturbance_passed is not True, top.reason
 

@@ -40,7 +40,9 @@ def test_paper_protocol_reproduces_the_labels_from_before_presets(name):
 
 
 def test_every_discovery_of_a_bundled_run_revalidates_as_good_from_its_stored_pose(tmp_path):
-    config = load_config(None, ["sampler.max_candidates=40", "sampler.seed=3"])
+    # A 0.6 kg bar: the bundled 24 g one is held still by nearly every sampled pose (no discoveries);
+    # at 0.6 kg the diagonal grips turn during the lift and settle.
+    config = load_config(None, ["sampler.max_candidates=40", "sampler.seed=3", "object.mass_kg=0.6"])
     spec = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", config=config)
     scene = spec.build()
     candidates = sample_candidates(scene.object, scene.gripper.finger_geometry, config.sampler, mode="both").candidates
@@ -50,7 +52,7 @@ def test_every_discovery_of_a_bundled_run_revalidates_as_good_from_its_stored_po
     )
     records = [json.loads(line) for line in folder.candidates_jsonl.read_text().splitlines()]
     discoveries = [r for r in records if r["outcome"] == Outcome.DISCOVERY]
-    assert discoveries, "the tilted candidates of the bar should give discoveries"
+    assert discoveries, "the diagonal grips of the 0.6 kg bar should give discoveries"
     for record in discoveries:
         assert record["revalidation_outcome"] == Outcome.GOOD
         settled = Candidate.from_dict(

@@ -36,14 +36,27 @@ def test_edge_sliver_grasp_is_not_good(bar_scene):
     assert result.outcome in ("fall", "bad"), result.reason
 
 
-def test_tilted_bar_turns_parallel_to_the_pads_and_is_discovered(bar_scene):
-    result = run_trial(bar_scene, TILTED_25)
-    assert result.outcome == "discovery", result.reason
+def _flat_against_the_pads_deg(result) -> float:
     rotation = result.settled_gripper_T_object.matrix[:3, :3]
     # The bar's side-face normals (object y and z) in g_ref: one of them must lie along the closing axis.
     closing = np.array([1.0, 0.0, 0.0])
     best = max(abs(rotation[:, 1] @ closing), abs(rotation[:, 2] @ closing))
-    assert np.degrees(np.arccos(min(1.0, best))) <= 5.0
+    return float(np.degrees(np.arccos(min(1.0, best))))
+
+
+def test_tilted_bar_turns_parallel_to_the_pads_and_is_discovered_under_paper(paper_bar_scene):
+    result = run_trial(paper_bar_scene, TILTED_25)
+    assert result.outcome == "discovery", result.reason
+    assert _flat_against_the_pads_deg(result) <= 5.0
+
+
+def test_tilted_bar_seated_by_the_closing_jaws_then_held_still_is_good(bar_scene):
+    # default: rotation and slip count over lift and hold; the 25° seating happens while the jaws
+    # close, and the achieved pose (flat against the pads) is what the result stores.
+    result = run_trial(bar_scene, TILTED_25)
+    assert result.outcome == "good", result.reason
+    assert _flat_against_the_pads_deg(result) <= 5.0
+    assert np.degrees(result.rotation_rad) <= bar_scene.config.rules.max_rotation_deg
 
 
 def test_finger_through_the_bar_is_collision_without_stepping(bar_scene):
