@@ -21,7 +21,7 @@ def _fmt(value: object, unit: str = "", scale: float = 1.0, digits: int = 3) -> 
 
 def detail_rows(timeline: Timeline, description: str = "") -> list[tuple[str, str]]:
     """(name, value) of the details compared."""
-    r = timeline.result
+    r = timeline.labelled_result
     p = timeline.perturbation
     return [
         ("candidate", str(r.candidate_id)),

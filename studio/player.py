@@ -101,8 +101,9 @@ class TrialPlayer:
 
     @property
     def result(self) -> TrialResult | None:
-        """The trial's result once the cursor is at the end (None before)."""
-        return self.timeline.result if self.done else None
+        """The trial's label once the cursor is at the end (None before): the result of the trial played, or
+        when the timeline was labelled, the label a batch gives it (a v2 discovery re-validated)."""
+        return self.timeline.labelled_result if self.done else None
 
     @property
     def playing(self) -> bool:
@@ -199,7 +200,7 @@ class TrialPlayer:
         if self.done and not was_done:
             self._playing = False
             if self.on_done is not None:
-                self.on_done(self.timeline.result)
+                self.on_done(self.timeline.labelled_result)
 
     def _run(self) -> None:
         times = self.timeline.times_s

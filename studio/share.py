@@ -5,7 +5,7 @@ shown to anyone) gets the scene nodes of the trial, then every tick's stored pos
 a sleep of one tick between them, through viser's scene serializer; `StateSerializer.as_html()` writes
 its client build (one HTML file) with that recording inlined, so `trial.html` opens from `file://`.
 Beside it: `index.html` (the verdict, drift and grip-force plots as inline SVG, and the player in a
-frame), `verdict.txt`, `trial.json` (candidate, result, perturbation) and `timeline.npz` (the arrays).
+frame), `verdict.txt`, `trial.json` (candidate, result = the label, the played trial's result, perturbation) and `timeline.npz` (the arrays).
 """
 
 from __future__ import annotations
@@ -175,7 +175,7 @@ def export_trial(
 ) -> Path:
     """Write the share folder for one trial (replacing an old one); returns the folder."""
     folder = Path(folder)
-    title = title or f"Trial of candidate {timeline.candidate.id} ({timeline.result.outcome})"
+    title = title or f"Trial of candidate {timeline.candidate.id} ({timeline.labelled_result.outcome})"
     page, camera = record_scene_html(timeline, scene, object_mesh, view=view)
     partial = folder.with_name(folder.name + ".partial")
     shutil.rmtree(partial, ignore_errors=True)
@@ -185,7 +185,8 @@ def export_trial(
     (partial / "verdict.txt").write_text(verdict.text() + "\n", encoding="utf-8")
     info = {
         "candidate": timeline.candidate.to_dict(),
-        "result": timeline.result.to_dict(),
+        "result": timeline.labelled_result.to_dict(),
+        "played_result": timeline.result.to_dict(),
         "perturbation": timeline.perturbation.to_dict(),
         "tick_s": timeline.tick_s,
         "camera": camera,

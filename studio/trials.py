@@ -32,6 +32,9 @@ class TrialSource:
     """Open at the start of this push (a DISTURB_DIRECTIONS entry)."""
     offset_m: float = 0.0
     offset_deg: float = 0.0
+    revalidate: bool = True
+    """Also label it as a batch does (a v2 discovery re-validated, core.sim.label); robustness re-trials
+    are not re-validated in a batch (core/run/robustness.py), so not here either."""
 
     @property
     def description(self) -> str:
@@ -47,7 +50,9 @@ class TrialSource:
 
     def record(self, scene: Scene) -> Timeline:
         """Its timeline (computed once through the one stepping function)."""
-        return record_timeline(scene, self.candidate, disturb=self.disturb, perturbation=self.perturbation)
+        return record_timeline(
+            scene, self.candidate, disturb=self.disturb, perturbation=self.perturbation, label=self.revalidate
+        )
 
     def start_tick(self, timeline: Timeline) -> int:
         """Where to open it: the first tick of its push, else the start."""
@@ -75,6 +80,7 @@ def trial_sources(candidate: Candidate, *, journal: Path | None = None, grasp: b
                     disturb=False,
                     offset_m=float(record.get("offset_m", 0.0)),
                     offset_deg=float(record.get("offset_deg", 0.0)),
+                    revalidate=False,
                 )
             )
     if grasp:

@@ -66,11 +66,19 @@ def bands_html(timeline: Timeline) -> str:
     return '<div style="display:flex;height:16px;border-radius:3px;overflow:hidden">' + "".join(cells) + "</div>"
 
 
-def verdict_markdown(result: TrialResult, verdict: Verdict, batch: TrialResult | None = None) -> str:
-    """The outcome, the verdict's headline and details, and whether the batch result is the same."""
+def verdict_markdown(
+    result: TrialResult, verdict: Verdict, batch: TrialResult | None = None, *, played: TrialResult | None = None
+) -> str:
+    """The outcome (the label), the verdict's headline and details, the outcome of the trial played when the
+    label differs (a re-validated discovery), and whether the batch result is the same."""
     text = f"**Outcome: {result.outcome}** · score {result.score:.3f}  \n**{verdict.headline}**  \n" + "  \n".join(
         verdict.lines
     )
+    if played is not None and played.outcome != result.outcome:
+        text += (
+            f"  \nthe trial shown ended as **{played.outcome}** ({played.reason}); its label follows the re-run of "
+            "its settled pose"
+        )
     if batch is not None:
         same = batch.outcome == result.outcome and abs(batch.score - result.score) < 1e-9
         text += f"  \nbatch result: {batch.outcome}, score {batch.score:.3f} ({'the same' if same else 'DIFFERENT'})"

@@ -27,6 +27,12 @@ if TYPE_CHECKING:  # schedule.py imports DISTURB_DIRECTIONS from here
 
 DISTURB_DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
 """The six push directions of the disturbance test, in g_ref axes, in the order they are applied."""
+PUSH_RULE = (
+    "a push of {trial_disturb_force_mg:g} × m·g fails when the object moves more than "
+    "{trial_fall_distance_mm:.0f} mm in the gripper (trial.fall_distance_m)"
+)
+"""The load test's rule under the `paper` protocol (`begin_disturbance`'s default bound; rules.PUSH_RULE
+is the `default` protocol's), written against score.score_values."""
 _DISTURB_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
 # What a push restores before it starts: everything that integrates, but not the clock (time runs on).
 _DISTURB_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION) & ~int(mujoco.mjtState.mjSTATE_TIME)

@@ -4,33 +4,28 @@ that apply them, each decision a structured `Verdict` (docs/design.md §6).
 A verdict names the rule that decided, the measured value, the bound it was held against, and when
 (simulated time, phase), so that a viewer can explain a label from core's data without restating rules.
 
-- `unstable`: penetration above `max_penetration_m` at any tick, or above `sustained_penetration_m`
-  for `sustained_penetration_s` in a row (a 1 mm corner impact while a part turns is not a failure of
-  the physics; a part sinking into a pad is).
-- `fall`: no longer held: at the end of the lift or in the hold the object has touched at most one
-  finger for `fall_contact_loss_s`, or it rose less than `min_lift_fraction` of the lift by the end of
-  the lift, or it moved more than max(`runaway_drift_m`, its size) in the gripper (at any time; the
-  early exit). Motion before or while the lift starts (a part drawn into the palm by an adaptive
-  linkage, losing one finger for a moment, then held) is never `fall`.
-- `good`: held at the end of the hold, pads engaged (`min_pad_margin_m`; inner grasps: along the
-  finger only, contact.pad_margins_m), at rest over the last
-  `rest_window_s`, total rotation ≤ `max_rotation_deg` and slip ≤ `max_slip_m` from two-finger
-  contact to the end of the hold, and all six pushes passed (drift ≤ `push_max_drift_m`, rotation ≤
-  `push_max_rotation_deg`).
-- `discovery`: as `good` but it moved more than the rotation or slip bound before it came to rest; it
-  stays `discovery` only if its settled pose, re-run as a candidate, is `good` (label.py).
-- `bad`: the rest.
+The outcomes are defined once, in `OUTCOME_RULES` below (one line each, written against the config's
+field names; `definitions` fills in the values): what `verdict.explain` and the studio show. Why a few
+rules are as they are:
+
+- `unstable`: a 1 mm corner impact while a part turns is not a failure of the physics; a part sinking
+  into a pad is (hence the sustained bound beside the instantaneous one).
+- `fall`: motion before or while the lift starts (a part drawn into the palm by an adaptive linkage,
+  losing one finger for a moment, then held) is never `fall`.
+- `good`: inner grasps measure the pad engagement along the finger only (contact.pad_margins_m).
+- `discovery`: it stays `discovery` only if its settled pose, re-run as a candidate, is `good` (label.py).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from graspstudio.core.config import RulesConfig
+from graspstudio.core.config import RulesConfig, TrialConfig
 from graspstudio.core.geometry.transforms import quat_angle
 from graspstudio.core.vocabulary import Outcome
 
@@ -84,7 +79,7 @@ class Verdict:
         """One line for people (the trial result's `reason`)."""
         text = _RULE_TEXT.get(self.rule, self.rule)
         if self.value is not None and self.bound is not None:
-            text += f" {_show(self.rule, self.value)} (bound {_show(self.rule, self.bound)})"
+            text += f" {show(self.rule, self.value)} (bound {show(self.rule, self.bound)})"
         if self.detail:
             text += f": {self.detail}"
         if self.time_s is not None:
@@ -133,7 +128,93 @@ _RULE_TEXT = {
 }
 
 
-def _show(rule: str, value: float) -> str:
+RULE_FIELDS: dict[str, tuple[str, ...]] = {
+    PENETRATION: ("rules.max_penetration_m",),
+    SUSTAINED_PENETRATION: ("rules.sustained_penetration_m", "rules.sustained_penetration_s"),
+    CONTACT_LOSS: ("rules.fall_contact_loss_s",),
+    LIFT: ("rules.min_lift_fraction", "trial.lift_height_m"),
+    RUNAWAY: ("rules.runaway_drift_m",),
+    PAD_ENGAGEMENT: ("rules.min_pad_margin_m",),
+    AT_REST: ("rules.rest_speed_m_s", "rules.rest_angular_speed_rad_s", "rules.rest_window_s"),
+    ROTATION: ("rules.max_rotation_deg",),
+    SLIP: ("rules.max_slip_m",),
+    PUSH: ("rules.push_max_drift_m", "rules.push_max_rotation_deg"),
+    SETTLED_POSE: (),
+    NO_CONTACT: ("trial.close_end_s",),
+    COLLISION: ("trial.max_penetration_m",),
+    NUMERICS: (),
+}
+"""The config fields (section.key) that bound each rule."""
+
+OUTCOME_RULES: dict[str, str] = {
+    Outcome.GOOD: (
+        "held at the end of the hold with both pads engaged (contact centroid ≥ {min_pad_margin_mm:.1f} mm inside "
+        "each pad's edges), at rest over its last {rest_window_s:g} s (≤ {rest_speed_mm_s:g} mm/s, "
+        "≤ {rest_angular_speed_rad_s:g} rad/s), turned ≤ {max_rotation_deg:g}° and slipped ≤ {max_slip_mm:g} mm "
+        "in the gripper from two-finger contact to the end of the hold, and all six pushes held"
+    ),
+    Outcome.DISCOVERY: (
+        "as good, but it turned more than {max_rotation_deg:g}° or slipped more than {max_slip_mm:g} mm before it "
+        "came to rest; kept only if its settled pose, re-run as a candidate, is good (else bad)"
+    ),
+    Outcome.BAD: (
+        "held, but a pad not engaged, still moving at the end of the hold, a failed push, or a discovery whose "
+        "settled pose did not re-run as good"
+    ),
+    Outcome.FALL: (
+        "no longer held: at most one finger on the object for {fall_contact_loss_s:g} s at the end of the lift or "
+        "in the hold, risen less than {min_lift_fraction:.0%} of the {trial_lift_height_mm:.0f} mm lift, or moved "
+        "more than max({runaway_drift_mm:.0f} mm, the object's size) in the gripper"
+    ),
+    Outcome.NO_CONTACT: "both fingers were not touching the object by the end of closing ({trial_close_end_s:g} s)",
+    Outcome.COLLISION: (
+        "the gripper penetrates the object by more than {trial_max_penetration_mm:.1f} mm at placement "
+        "(trial.max_penetration_m)"
+    ),
+    Outcome.UNSTABLE: (
+        "gripper/object penetration above {max_penetration_mm:.1f} mm at any tick, or above "
+        "{sustained_penetration_mm:.1f} mm for {sustained_penetration_s:g} s in a row, or a bad qpos/qvel/qacc "
+        "flagged by MuJoCo (numerical instability)"
+    ),
+}
+"""The `default` protocol's outcomes, one line each, against RulesConfig fields (trial fields prefixed
+`trial_`; a field in metres is also offered in mm, `..._mm`, and in m/s as `..._mm_s`)."""
+
+PUSH_RULE = (
+    "a push of {trial_disturb_force_mg:g} × m·g for {trial_disturb_duration_s:g} s fails above "
+    "{push_max_drift_mm:g} mm of drift or {push_max_rotation_deg:g}° of rotation in the gripper"
+)
+"""The load test's rule under the `default` protocol (disturbance.push_tick applies the bounds)."""
+
+
+def display_values(section: Any, *, prefix: str = "") -> dict[str, Any]:
+    """A config section's fields by name (with `prefix`), fields in metres also in mm (`_mm`), m/s in mm/s."""
+    values: dict[str, Any] = {}
+    for f in dataclasses.fields(section):
+        name = f.name
+        value = getattr(section, name)
+        values[prefix + name] = value
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            if name.endswith("_m"):
+                values[prefix + name[:-2] + "_mm"] = 1e3 * value
+            if name.endswith("_m_s"):
+                values[prefix + name[:-4] + "_mm_s"] = 1e3 * value
+    return values
+
+
+def rule_values(rules: RulesConfig, trial: TrialConfig) -> dict[str, Any]:
+    """What OUTCOME_RULES and PUSH_RULE are written against."""
+    return {**display_values(trial, prefix="trial_"), **display_values(rules)}
+
+
+def definitions(rules: RulesConfig, trial: TrialConfig) -> tuple[tuple[str, str], ...]:
+    """(outcome, one line defining it with the config's thresholds) for every outcome."""
+    values = rule_values(rules, trial)
+    return tuple((str(o), OUTCOME_RULES[o].format_map(values)) for o in Outcome)
+
+
+def show(rule: str, value: float) -> str:
+    """`value` of `rule` in the unit people read (mm, mm/s, °, s)."""
     unit = _UNITS.get(rule, "")
     if not math.isfinite(value):
         return "inf"

@@ -1,14 +1,55 @@
-"""Score of a trial from the recorded object poses in the gripper frame, and the outcome (docs/design.md §6)."""
+"""Score of a trial from the recorded object poses in the gripper frame, and the outcome (docs/design.md §6).
+
+This is the `paper` protocol's rule: the score decides good / discovery / bad (`classify`). Its outcomes
+are defined once, in `OUTCOME_RULES` (what `verdict.explain` shows under `paper`); the pre-checks shared
+with the `default` protocol (no contact, collision) are rules.OUTCOME_RULES'.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from graspstudio.core.config import ScoreConfig
+from graspstudio.core.config import ScoreConfig, TrialConfig
 from graspstudio.core.geometry.transforms import quat_angle
+from graspstudio.core.sim import rules as R
 from graspstudio.core.vocabulary import Outcome
+
+OUTCOME_RULES: dict[str, str] = {
+    Outcome.GOOD: "score ≥ τ_good {tau_good:.2f} over the record (two-finger contact to the end of the hold)",
+    Outcome.DISCOVERY: (
+        "score < τ_good {tau_good:.2f}, but the second half alone scores ≥ τ_discovery {tau_discovery:.2f}: "
+        "the object moved, then settled (its settled pose is the grasp)"
+    ),
+    Outcome.BAD: "score < τ_good {tau_good:.2f} and second half < τ_discovery {tau_discovery:.2f}: it kept moving",
+    Outcome.FALL: (
+        "the object moved more than {trial_fall_distance_mm:.0f} mm in the gripper (trial.fall_distance_m, "
+        "checked every tick by trial.step_trial)"
+    ),
+    Outcome.NO_CONTACT: R.OUTCOME_RULES[Outcome.NO_CONTACT],
+    Outcome.COLLISION: R.OUTCOME_RULES[Outcome.COLLISION],
+    Outcome.UNSTABLE: "MuJoCo flagged a bad qpos/qvel/qacc (numerical instability)",
+}
+"""The `paper` protocol's outcomes, one line each, against ScoreConfig fields (trial fields prefixed
+`trial_`, metres also in mm; rules.display_values)."""
+SCORE_RULE = (
+    "score = w_t·max(0, 1 − v/v_max) + (1 − w_t)·max(0, 1 − ω/ω_max), "
+    "w_t {weight_translation:.2f}, v_max {v_max_mm_s:.1f} mm/s, ω_max {omega_max_rad_s:.3f} rad/s"
+)
+"""What `score_motion` computes, with the config's weights and limits."""
+
+
+def score_values(score: ScoreConfig, trial: TrialConfig) -> dict[str, Any]:
+    """What OUTCOME_RULES, SCORE_RULE and disturbance.PUSH_RULE are written against."""
+    return {**R.display_values(trial, prefix="trial_"), **R.display_values(score)}
+
+
+def definitions(score: ScoreConfig, trial: TrialConfig) -> tuple[tuple[str, str], ...]:
+    """(outcome, one line defining it with the config's thresholds) for every outcome under `paper`."""
+    values = score_values(score, trial)
+    return tuple((str(o), OUTCOME_RULES[o].format_map(values)) for o in Outcome)
 
 
 @dataclass(frozen=True)

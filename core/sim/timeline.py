@@ -9,10 +9,15 @@ object's drift, speed and angular speed in the gripper, the running score and th
 
 Row k is the state after k ticks (row 0: placed, before any step). A viewer seeks by showing a row;
 nothing is simulated again.
+
+With `label=True` the timeline also holds the candidate's label as a batch gives it: `label.revalidate`
+(the same code the executors run) re-runs a `default`-protocol discovery from its settled pose; the
+re-run itself is not kept. `Timeline.result` stays the result of the trial played.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import mujoco
@@ -21,6 +26,7 @@ import numpy as np
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.transforms import quat_angle
 from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
+from graspstudio.core.sim.label import revalidate
 from graspstudio.core.sim.perturbation import IDENTITY, Perturbation, perturbed
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
@@ -80,6 +86,13 @@ class Timeline:
     """(n,) the trial's score of the records so far (nan until there are two)."""
     actuator_names: tuple[str, ...]
     joint_names: tuple[str, ...]
+    label: TrialResult | None = None
+    """The candidate's label (record_timeline(label=True)): `result` re-validated as a batch labels it."""
+
+    @property
+    def labelled_result(self) -> TrialResult:
+        """The label when it was asked for, else the result of the trial played."""
+        return self.result if self.label is None else self.label
 
     @property
     def num_ticks(self) -> int:
@@ -148,10 +161,15 @@ def record_timeline(
     *,
     disturb: bool | None = None,
     perturbation: Perturbation = IDENTITY,
+    label: bool = False,
 ) -> Timeline:
-    """Run the trial once (start_trial / step_trial, under `perturbation`) and keep every tick's state."""
+    """Run the trial once (start_trial / step_trial, under `perturbation`) and keep every tick's state;
+    with `label`, also the candidate's label (label.revalidate, as a batch labels it)."""
     with perturbed(scene, perturbation):
-        return _record(scene, candidate, disturb=disturb, perturbation=perturbation)
+        timeline = _record(scene, candidate, disturb=disturb, perturbation=perturbation)
+        if label:
+            timeline = dataclasses.replace(timeline, label=revalidate(scene, candidate, timeline.result))
+    return timeline
 
 
 def _record(scene: Scene, candidate: Candidate, *, disturb: bool | None, perturbation: Perturbation) -> Timeline:

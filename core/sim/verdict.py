@@ -1,15 +1,16 @@
 """A trial's verdict in words: the outcome, the rule that decided it and the numbers against its thresholds.
 
-Every threshold comes from the trial's config (`ScoreConfig`, `TrialConfig`); the rules are the table
-`RULES` below, one line per outcome, written against those config fields (placeholders are the field
-names; a field ending `_m` is also offered in mm as `..._mm`). When core's outcome rules change (see
-`score.classify` and `trial.step_trial`), this table and `_decisive` are what follow them; the studio
-and the share export only print what `explain` returns.
+Nothing here restates a rule; the texts live next to the code that applies them. Under the `default`
+protocol every result carries core's structured `rules.Verdict` (the rule, its value and bound, when,
+and a detail such as the failed push directions; a discovery's re-validation is `rules.SETTLED_POSE`):
+the headline is the result's reason (the verdict's `reason`) with the config fields that bound the rule (`rules.RULE_FIELDS`),
+and the outcomes are defined by `rules.OUTCOME_RULES`. Under `paper` the score decides
+(`score.classify`): the headline compares the scores with τ_good / τ_discovery and the outcomes are
+defined by `score.OUTCOME_RULES`. The studio and the share export only print what `explain` returns.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -17,33 +18,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from graspstudio.core.config import Config
+from graspstudio.core.sim import disturbance
+from graspstudio.core.sim import rules as R
+from graspstudio.core.sim import score as S
 from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
 from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import Outcome
+from graspstudio.core.vocabulary import Outcome, Protocol
 
 if TYPE_CHECKING:
     from graspstudio.core.sim.timeline import Timeline
 
-RULES: dict[str, str] = {
-    Outcome.GOOD: "score ≥ τ_good {tau_good:.2f} over the record (two-finger contact to the end of the hold)",
-    Outcome.DISCOVERY: (
-        "score < τ_good {tau_good:.2f}, but the second half alone scores ≥ τ_discovery {tau_discovery:.2f}: "
-        "the object moved, then settled (its settled pose is the grasp)"
-    ),
-    Outcome.BAD: "score < τ_good {tau_good:.2f} and second half < τ_discovery {tau_discovery:.2f}: it kept moving",
-    Outcome.FALL: "the object moved more than {fall_distance_mm:.0f} mm in the gripper (fall_distance_m)",
-    Outcome.NO_CONTACT: "both fingers were not touching the object by the end of closing ({close_end_s:.2f} s)",
-    Outcome.COLLISION: "the gripper penetrates the object by more than {max_penetration_mm:.1f} mm at placement",
-    Outcome.UNSTABLE: "MuJoCo flagged a bad qpos/qvel/qacc (numerical instability)",
-}
-"""One line per outcome: what it means, against the config's thresholds."""
-SCORE_RULE = (
-    "score = w_t·max(0, 1 − v/v_max) + (1 − w_t)·max(0, 1 − ω/ω_max), "
-    "w_t {weight_translation:.2f}, v_max {v_max_mm_s:.1f} mm/s, ω_max {omega_max_rad_s:.3f} rad/s"
-)
-LOAD_RULE = (
-    "load test: a push of {disturb_force_mg:g} × m·g fails when the object moves more than {fall_distance_mm:.0f} mm"
-)
 EVENT_WINDOW_S = 0.1
 """The largest event is the largest change of the object's rotation in the gripper over this long."""
 
@@ -56,7 +40,7 @@ class Verdict:
     headline: str
     """The outcome and why, with the number and the threshold that decided it."""
     lines: tuple[str, ...]
-    """Details: the score's parts against their limits, the largest event, the pushes."""
+    """Details: the measures against their bounds (or the score's parts), the largest event, the pushes, the rule."""
     definitions: tuple[tuple[str, str], ...]
     """(outcome, one line defining it) for every outcome."""
 
@@ -65,25 +49,15 @@ class Verdict:
         return "\n".join((self.headline, *self.lines))
 
 
-def thresholds(config: Config) -> dict[str, Any]:
-    """The score and trial config fields by name (fields in metres also in mm, m/s also in mm/s)."""
-    values: dict[str, Any] = {}
-    for section in (config.score, config.trial):
-        for f in dataclasses.fields(section):
-            value = getattr(section, f.name)
-            values[f.name] = value
-            if isinstance(value, (int, float)) and not isinstance(value, bool):
-                if f.name.endswith("_m"):
-                    values[f.name[:-2] + "_mm"] = 1e3 * value
-                if f.name.endswith("_m_s"):
-                    values[f.name[:-4] + "_mm_s"] = 1e3 * value
-    return values
+def _v2(config: Config) -> bool:
+    return config.trial.protocol == Protocol.DEFAULT
 
 
 def definitions(config: Config) -> tuple[tuple[str, str], ...]:
-    """One line defining each outcome, with the config's thresholds."""
-    values = thresholds(config)
-    return tuple((str(o), RULES[o].format_map(values)) for o in Outcome)
+    """One line defining each outcome under the config's protocol, with its thresholds."""
+    if _v2(config):
+        return R.definitions(config.rules, config.trial)
+    return S.definitions(config.score, config.trial)
 
 
 def _decisive(result: TrialResult, values: dict[str, Any]) -> tuple[str, list[str]]:
@@ -117,8 +91,36 @@ def _decisive(result: TrialResult, values: dict[str, Any]) -> tuple[str, list[st
             parts.sort(key=lambda p: p[0])
             why += f"; mostly {'translation' if parts[0][1].startswith('translation') else 'rotation'}"
         lines.extend(text for _, text in parts)
-    lines.append(SCORE_RULE.format_map(values))
+    lines.append(S.SCORE_RULE.format_map(values))
     return why, lines
+
+
+def _v2_details(result: TrialResult, config: Config) -> list[str]:
+    """The measures the `default` protocol's rules judge, each beside the config field that bounds it."""
+    rules = config.rules
+    lines = []
+    if result.rotation_rad is not None:
+        lines.append(
+            f"rotation in the gripper {R.show(R.ROTATION, result.rotation_rad)} "
+            f"(rules.max_rotation_deg {R.show(R.ROTATION, math.radians(rules.max_rotation_deg))})"
+        )
+    if result.slip_m is not None:
+        lines.append(
+            f"slip in the gripper {R.show(R.SLIP, result.slip_m)} (rules.max_slip_m {R.show(R.SLIP, rules.max_slip_m)})"
+        )
+    if result.pad_margin_m is not None:
+        lines.append(
+            f"pad engagement margin {R.show(R.PAD_ENGAGEMENT, result.pad_margin_m)} "
+            f"(rules.min_pad_margin_m {R.show(R.PAD_ENGAGEMENT, rules.min_pad_margin_m)})"
+        )
+    if result.revalidation_outcome is not None:
+        lines.append(f"its settled pose, re-run as a candidate: {result.revalidation_outcome}")
+    if result.speed_m_s is not None:
+        lines.append(
+            f"score {result.score:.3f}, second half {result.score_second_half:.3f} "
+            "(reported; the default protocol's rules decide)"
+        )
+    return lines
 
 
 def largest_event(timeline: Timeline) -> tuple[float, float, str] | None:
@@ -142,41 +144,61 @@ def largest_event(timeline: Timeline) -> tuple[float, float, str] | None:
     return change, float(timeline.times_s[centre]), timeline.phases[centre]
 
 
+def _headline_v2(result: TrialResult, verdict: R.Verdict) -> str:
+    """The result's reason (the verdict's, or the pre-check's own words) and the rule with its config fields."""
+    fields = R.RULE_FIELDS.get(verdict.rule, ())
+    return f"{result.outcome}: {result.reason} [rule {verdict.rule}{''.join(', ' + f for f in fields)}]"
+
+
+def _pushes(result: TrialResult, values: dict[str, Any], rule: str) -> list[str]:
+    drifts = result.disturbance_drift_m or ()
+    if result.disturbance_passed:
+        lines = [f"load test passed: all {len(DISTURB_DIRECTIONS)} pushes held"]
+    else:
+        failed = ", ".join(
+            f"{d} ({'blew up' if not math.isfinite(drifts[i]) else f'{1e3 * drifts[i]:.0f} mm'})"
+            for i, d in enumerate(DISTURB_DIRECTIONS)
+            if d in (result.disturbance_failed or ()) and i < len(drifts)
+        )
+        lines = [f"load test failed: pushes {failed}"]
+    return [*lines, "load test: " + rule.format_map(values)]
+
+
 def explain(result: TrialResult, config: Config, timeline: Timeline | None = None) -> Verdict:
     """The verdict of `result` (trial config `config`); with its timeline, also the largest event."""
-    values = thresholds(config)
     outcome = result.outcome
     lines: list[str] = []
-    if outcome in (Outcome.GOOD, Outcome.DISCOVERY, Outcome.BAD):
-        why, details = _decisive(result, values)
-        lines.extend(details)
-    elif outcome == Outcome.FALL:
-        why = f"{result.reason}; allowed {values['fall_distance_mm']:.0f} mm (fall_distance_m)"
-    elif outcome == Outcome.COLLISION:
-        why = f"{result.reason} (max_penetration_m)"
+    v2 = result.verdict is not None or _v2(config)
+    values = R.rule_values(config.rules, config.trial) if v2 else S.score_values(config.score, config.trial)
+    push_rule, rule_texts = (R.PUSH_RULE, R.OUTCOME_RULES) if v2 else (disturbance.PUSH_RULE, S.OUTCOME_RULES)
+    if v2 and result.verdict is not None:  # core's structured verdict decided
+        headline = _headline_v2(result, result.verdict)
+        lines.extend(_v2_details(result, config))
+    elif v2:  # a result without a verdict (from before verdicts were stored): its reason
+        headline = f"{outcome}: {result.reason}"
     else:
-        why = result.reason
-    headline = f"{outcome}: {why}"
+        if outcome in (Outcome.GOOD, Outcome.DISCOVERY, Outcome.BAD):
+            why, details = _decisive(result, values)
+            lines.extend(details)
+        elif outcome == Outcome.FALL:
+            why = f"{result.reason}; allowed {values['trial_fall_distance_mm']:.0f} mm (trial.fall_distance_m)"
+        elif outcome == Outcome.COLLISION:
+            why = f"{result.reason} (trial.max_penetration_m)"
+        else:
+            why = result.reason
+        headline = f"{outcome}: {why}"
     if result.max_drift_m:
         lines.append(f"largest drift in the gripper {1e3 * result.max_drift_m:.1f} mm")
     if timeline is not None:
         event = largest_event(timeline)
         if event is not None:
             change, time_s, phase = event
+            headline += f"; largest event {change:+.1f}° at {time_s:.2f} s ({phase})"
             lines.append(
                 f"largest event: rotation {change:+.1f}° within {EVENT_WINDOW_S:g} s at {time_s:.2f} s ({phase})"
             )
     if result.disturbance_passed is not None:
-        drifts = result.disturbance_drift_m or ()
-        if result.disturbance_passed:
-            lines.append(f"load test passed: all {len(DISTURB_DIRECTIONS)} pushes held")
-        else:
-            failed = ", ".join(
-                f"{d} ({'blew up' if not math.isfinite(drifts[i]) else f'{1e3 * drifts[i]:.0f} mm'})"
-                for i, d in enumerate(DISTURB_DIRECTIONS)
-                if d in (result.disturbance_failed or ()) and i < len(drifts)
-            )
-            lines.append(f"load test failed: pushes {failed}")
-        lines.append(LOAD_RULE.format_map(values))
-    lines.append(f"rule: {RULES[outcome].format_map(values)}" if outcome in RULES else f"rule: {outcome}")
+        lines.extend(_pushes(result, values, push_rule))
+    if outcome in rule_texts:
+        lines.append(f"rule: {rule_texts[outcome].format_map(values)}")
     return Verdict(outcome=outcome, headline=headline, lines=tuple(lines), definitions=definitions(config))

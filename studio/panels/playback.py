@@ -34,7 +34,7 @@ from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.timeline import Timeline
-from graspstudio.core.sim.verdict import explain
+from graspstudio.core.sim.verdict import definitions
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
@@ -190,9 +190,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self.view_b = TrialView(
             server, session.scene, session.prepared.mesh, name=GHOST, object_size_m=size, opacity=GHOST_OPACITY
         )
-        self.definitions.content = "\n".join(
-            f"- **{o}**: {d}" for o, d in explain(TrialResult(0, "outer", "good", ""), session.scene.config).definitions
-        )
+        self.definitions.content = "\n".join(f"- **{o}**: {d}" for o, d in definitions(session.scene.config))
 
     @property
     def root(self) -> viser.FrameHandle | None:
@@ -244,7 +242,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
                 timeline, on_frame=self._on_frame, on_done=self._on_done, speed=bounded(self.speed)
             )
             if source.label == NOMINAL:
-                grasp = timeline.result.is_grasp
+                grasp = timeline.labelled_result.is_grasp
                 self.sources = trial_sources(candidate, journal=self._journal(), grasp=grasp)
                 self._set_options(self.trial_choice, [s.label for s in self.sources], NOMINAL)
                 self._refresh_compare_options()
@@ -270,7 +268,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             start = source.start_tick(timeline)
             self.player.seek(start)
             if self.player.done:  # decided before any step (collision)
-                self._on_done(timeline.result)
+                self._on_done(timeline.labelled_result)
         self.frame_camera()
         if autoplay:
             self._set_fast(bool(self.fast_rendering.value))

@@ -8,6 +8,7 @@ it reads."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Callable
 
 import viser
@@ -99,9 +100,7 @@ class TrialCompare:
             found = next((s for s in self.sources if s.label == label), None)
             if found is None:
                 return None
-            source = TrialSource(
-                choice, found.candidate, found.perturbation, found.disturb, found.push, found.offset_m, found.offset_deg
-            )
+            source = dataclasses.replace(found, label=choice)
         else:
             wanted = int(choice.split()[-1])
             candidate = next((c for c, _ in self.list_candidates() if c.id == wanted), None)

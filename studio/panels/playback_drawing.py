@@ -164,7 +164,8 @@ class TrialDrawing:
         self._set_fast(False)
         timeline = self.timeline
         verdict = explain(result, self.context.session.scene.config, timeline)
-        text = verdict_markdown(result, verdict, self.batch_result)
+        played = timeline.result if timeline is not None else None
+        text = verdict_markdown(result, verdict, self.batch_result, played=played)
         self.verdict.content = text
 
     def _set_fast(self, fast: bool) -> None:

@@ -46,7 +46,7 @@ class SharePanel:
             suffix = "" if label == NOMINAL else "_" + "".join(ch if ch.isalnum() else "_" for ch in label)
             folder = self.context.session.folder.path / SHARED / f"trial_{timeline.candidate.id}{suffix}"
         session = self.context.session
-        verdict = explain(timeline.result, session.scene.config, timeline)
+        verdict = explain(timeline.labelled_result, session.scene.config, timeline)
         title = f"Trial of candidate {timeline.candidate.id}" + ("" if label == NOMINAL else f" · {label}")
         with self.context.lock:
             self.last_export = export_trial(

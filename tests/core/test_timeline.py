@@ -5,8 +5,9 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-from helpers import bar_candidate
+from helpers import UNSETTLED_DISCOVERY, bar_candidate
 
+from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.perturbation import Perturbation, perturbed
 from graspstudio.core.sim.timeline import record_timeline
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
@@ -68,3 +69,13 @@ def test_the_disturbance_pushes_are_rows_named_by_direction(bar_scene):
     labels = [b[0] for b in timeline.phase_bands()]
     assert labels[-6:] == [f"disturb {d}" for d in ("+x", "-x", "+y", "-y", "+z", "-z")]
     assert timeline.result.disturbance_passed is not None
+
+
+def test_a_labelled_timeline_holds_the_batch_label_of_a_discovery(bar_scene):
+    timeline = record_timeline(bar_scene, UNSETTLED_DISCOVERY, label=True)
+    batch = label_candidate(bar_scene, UNSETTLED_DISCOVERY)
+    assert timeline.result.outcome == "discovery"  # the trial played
+    assert batch.outcome == "bad" and batch.revalidation_outcome is not None
+    assert dataclasses.replace(timeline.labelled_result, wall_time_s=0.0) == dataclasses.replace(batch, wall_time_s=0.0)
+    plain = record_timeline(bar_scene, CENTRED, label=True)
+    assert plain.label == plain.result and record_timeline(bar_scene, CENTRED).label is None

@@ -213,10 +213,12 @@ def test_the_verdict_of_a_bad_trial_names_the_rule_and_the_number(page, studio):
     _button(page, "Jump to end").click()
     wait_for(lambda: player.done and panel.last_result is not None, timeout=30)
     result = panel.last_result
-    assert result.outcome == "bad"
-    tau = studio.session.scene.config.score.tau_good
-    expected = f"bad: score {result.score:.3f} < τ_good {tau:.2f}"
+    assert result.outcome == "bad" and result.verdict is not None  # the default protocol's rules decided
+    # The v2 rule and the number that failed it: the pad margin against rules.min_pad_margin_m.
+    value, bound = 1e3 * result.verdict.value, 1e3 * result.verdict.bound
+    expected = f"bad: contact too close to the pad edge: {value:.2f} mm (bound {bound:.2f} mm)"
     page.get_by_text(expected).first.wait_for(timeout=20_000)
+    page.get_by_text("rule pad_engagement, rules.min_pad_margin_m").first.wait_for(timeout=20_000)
     page.get_by_text("largest event: rotation").first.wait_for(timeout=20_000)
     _shot(page, "verdict_bad")
 

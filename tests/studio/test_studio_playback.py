@@ -11,16 +11,19 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
+from helpers import UNSETTLED_DISCOVERY
 from studio_fixtures import make_studio, small_candidates, wait_for
 
 from graspstudio.core.geometry.transforms import quat_to_matrix
+from graspstudio.core.sim import rules
+from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
 
 
 @pytest.fixture(scope="module")
 def studio(tmp_path_factory):
     studio = make_studio(tmp_path_factory.mktemp("out"))
-    studio.candidates.set_candidates(small_candidates())
+    studio.candidates.set_candidates([*small_candidates(), UNSETTLED_DISCOVERY])
     studio.candidates.validate_all().join()
     yield studio
     studio.stop()
@@ -48,7 +51,7 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     batch = studio.selection.result
     assert panel.last_result.outcome == batch.outcome == "discovery"
     assert panel.last_result.score == batch.score
-    assert "the same" in panel.result.content and "discovery: score" in panel.result.content
+    assert "the same" in panel.result.content and "discovery: moved then settled: rotation" in panel.result.content
     assert panel.frames_sent > 0
     state = start_trial(studio.session.scene, player.candidate)
     while not state.done:
@@ -140,6 +143,23 @@ def test_a_collision_candidate_shows_its_outcome_at_once(studio):
     panel.unload()
 
 
+def test_a_discovery_relabelled_by_its_re_validation_shows_the_batch_label(studio):
+    panel = studio.playback
+    studio.candidates.select_id(UNSETTLED_DISCOVERY.id)
+    batch = studio.selection.result
+    assert batch.outcome == "bad" and batch.verdict.rule == rules.SETTLED_POSE
+    assert batch.reason == label_candidate(studio.session.scene, UNSETTLED_DISCOVERY).reason
+    panel.load_selected()
+    assert panel.timeline.result.outcome == "discovery"  # the trial shown moved, then settled
+    panel.jump_to_end()
+    wait_for(lambda: panel.last_result is not None, timeout=15)
+    assert panel.last_result.outcome == batch.outcome and panel.last_result.reason == batch.reason
+    text = panel.verdict.content
+    assert "**bad: did not settle into a stable grasp: its settled pose re-ran as " in text
+    assert "the trial shown ended as **discovery**" in text and "(the same)" in text
+    panel.unload()
+
+
 def test_compare_two_candidates_on_one_timeline(studio):
     panel = studio.playback
     studio.candidates.select_id(0)
@@ -181,7 +201,7 @@ def test_the_share_export_is_a_self_contained_folder(studio, tmp_path):
     assert "window.__VISER_EMBED_DATA__=" in player and "ws://" not in player  # the recording is inlined
     index = (folder / "index.html").read_text(encoding="utf-8")
     verdict = (folder / "verdict.txt").read_text(encoding="utf-8").splitlines()[0]
-    assert verdict.startswith("good: score") and html.escape(verdict) in index
+    assert verdict.startswith("good: held at rest through lift, hold and pushes") and html.escape(verdict) in index
     arrays = np.load(folder / "timeline.npz")
     assert np.array_equal(arrays["xpos"], panel.timeline.xpos)
     panel.unload()
