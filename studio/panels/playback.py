@@ -4,7 +4,8 @@ scrubbed: a tick slider over the whole trial with the phases as bands, play/paus
 forward and back, jump to the end. Each tick shows its stored state: body poses, contacts with force
 arrows (scaled, the scale stated) and normals, plots of drift, grip force per finger, finger opening and
 object speeds with a time cursor, the actuators and joints, and the verdict in words from core
-(`core.sim.verdict.explain`).
+(`core.sim.verdict.explain`). "Seek to largest event" pauses at the moment the verdict names (viser's
+plots send no clicks, so a click on a plot cannot seek).
 
 Any robustness re-trial of the candidate (robustness.jsonl) or disturbance push opens as a playable
 trial with its perturbation stated; a second trial (another candidate, a re-trial or a push) can be
@@ -34,7 +35,7 @@ from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.timeline import Timeline
-from graspstudio.core.sim.verdict import definitions
+from graspstudio.core.sim.verdict import definitions, largest_event
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
@@ -132,6 +133,15 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self.verdict = gui.add_markdown("")
         self.result = self.verdict
         """The outcome and the verdict in words (kept under this name too: what older code read)."""
+        # viser 1.1.1's uPlot and Plotly elements send no clicks to the server, so a plot cannot seek;
+        # this button seeks to the moment the verdict names (and the tick slider seeks anywhere).
+        self.event_button = gui.add_button(
+            "Seek to largest event",
+            icon=viser.Icon.TARGET,
+            hint="pause at the largest change of the object's rotation in the gripper (the verdict's largest event)",
+            disabled=True,
+        )
+        self.event_button.on_click(lambda _: self.seek_largest_event())
         self.plots = TrialPlots(gui)
         self.plot = self.plots.handles["drift"]
         with gui.add_folder("View"):
@@ -256,6 +266,13 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             )
             self.verdict.content = ""
             self.scrubber.max = max(1, timeline.num_ticks)
+            event = largest_event(timeline)
+            self.event_button.disabled = event is None
+            self.event_button.label = (
+                "Seek to largest event"
+                if event is None
+                else f"Seek to largest event ({event[0]:+.1f}° at {event[1]:.2f} s, {event[2]})"
+            )
             self.bands.content = bands_html(timeline)
             self.force_text.content = (
                 f"force arrows: {1e3 * self.force_reference_n * self.force_scale:.0f} mm = {self.force_reference_n:g} N "
@@ -348,6 +365,19 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         """Show tick `tick` of the loaded trial."""
         if self.player is not None:
             self.player.seek(tick)
+
+    def seek_largest_event(self) -> int | None:
+        """Pause at the loaded trial's largest event (core.sim.verdict.largest_event); its tick (None: none)."""
+        if self.timeline is None or self.player is None:
+            return None
+        event = largest_event(self.timeline)
+        if event is None:
+            self.context.notify("No event", "the object never touched both fingers")
+            return None
+        tick = self.timeline.tick_at(event[1])
+        self.pause()
+        self.player.seek(tick)
+        return tick
 
     def restart(self) -> None:
         """Back to the placement, paused."""

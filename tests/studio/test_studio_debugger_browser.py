@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import io
 import os
+import re
 import shutil
 import time
 import zipfile
@@ -27,6 +28,7 @@ from graspstudio.core.run.retrials import draw_retrial
 from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
 from graspstudio.core.sim.perturbation import perturbed
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
+from graspstudio.core.sim.verdict import largest_event
 from graspstudio.studio.bench import CHROMIUM, CHROMIUM_ARGS
 
 VIEWPORT = {"width": 1280, "height": 800}
@@ -221,6 +223,12 @@ def test_the_verdict_of_a_bad_trial_names_the_rule_and_the_number(page, studio):
     page.get_by_text("rule pad_engagement, rules.min_pad_margin_m").first.wait_for(timeout=20_000)
     page.get_by_text("largest event: rotation").first.wait_for(timeout=20_000)
     _shot(page, "verdict_bad")
+    # Beside the plots (which send no clicks in viser 1.1.1): seek to the moment the verdict names.
+    change, time_s, _ = largest_event(panel.timeline)
+    button = page.get_by_role("button", name=re.compile(r"^Seek to largest event"))
+    assert f"{change:+.1f}° at {time_s:.2f} s" in button.inner_text()
+    button.click()
+    wait_for(lambda: player.tick == panel.timeline.tick_at(time_s) == panel.view_a.shown_tick, timeout=20)
 
 
 def test_compare_two_candidates_and_open_a_retrial(page, studio):
@@ -274,7 +282,7 @@ def test_the_exported_trial_plays_from_file_with_the_studio_stopped(browser, tmp
     try:
         index = (folder / "index.html").as_uri()
         page.goto(index)
-        page.get_by_text("good: score").first.wait_for(timeout=20_000)
+        page.get_by_text("good: held at rest through lift, hold and pushes").first.wait_for(timeout=20_000)
         player = page.locator("iframe").first.get_attribute("src")
         page.goto(f"{(folder / 'trial.html').as_uri()}?{player.split('?', 1)[1]}")
         canvas = page.locator("canvas").first

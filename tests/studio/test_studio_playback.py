@@ -18,6 +18,7 @@ from graspstudio.core.geometry.transforms import quat_to_matrix
 from graspstudio.core.sim import rules
 from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
+from graspstudio.core.sim.verdict import EVENT_WINDOW_S, largest_event
 
 
 @pytest.fixture(scope="module")
@@ -116,6 +117,27 @@ def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(studi
     assert f"= {panel.force_reference_n:g} N" in panel.force_text.content
     grip = panel.plots.handles["grip"].data
     assert np.nanmax(grip[1]) > 1.0 and np.nanmax(grip[2]) > 1.0  # both fingers' grip force, in N
+    panel.unload()
+
+
+def test_seek_to_the_largest_event_shows_the_turn_the_verdict_names(studio):
+    panel = studio.playback
+    studio.candidates.select_id(1)  # discovery: the bar turns in the fingers
+    panel.load_selected()
+    timeline = panel.timeline
+    change, time_s, phase = largest_event(timeline)
+    assert abs(change) > 1.0 and f"{change:+.1f}° at {time_s:.2f} s" in panel.event_button.label
+    panel.event_button.value = True  # a click
+    tick = timeline.tick_at(time_s)
+    assert panel.player.tick == panel.view_a.shown_tick == tick and not panel.player.playing
+    # The shown tick sits inside the window of the largest change of rotation.
+    window = round(EVENT_WINDOW_S / timeline.tick_s)
+    rotation = np.degrees(timeline.drift_rad)
+    first = int(np.flatnonzero(np.isfinite(rotation))[0])  # two-finger contact
+    turned = [abs(rotation[k] - rotation[max(first, k - window)]) for k in range(tick, tick + window + 1)]
+    assert np.nanmax(turned) == pytest.approx(abs(change), abs=1e-9)
+    wait_for(lambda: f"tick **{tick}**/" in panel.status.content, timeout=5)  # the text follows at 10 Hz
+    assert f"phase **{phase}**" in panel.status.content
     panel.unload()
 
 
