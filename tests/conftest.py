@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from helpers import bundled
+from helpers import HEAVY_BAR, bundled
 
-from graspstudio.core.config import Config, ObjectConfig, TrialConfig
+from graspstudio.core.config import Config, ObjectConfig, TrialConfig, load_config
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.sim.scene import build_scene
@@ -26,6 +26,13 @@ def ring_object():
 @pytest.fixture(scope="session")
 def bar_scene(bar_object):
     return build_scene(bar_object, ParallelJawGripper(), Config())
+
+
+@pytest.fixture(scope="session")
+def heavy_bar_scene():
+    """The bar made 1 kg (helpers.HEAVY_BAR): where UNSETTLED_DISCOVERY is a discovery that fails re-validation."""
+    config = load_config(None, list(HEAVY_BAR))
+    return build_scene(prepare_object(bundled("bar"), config.object), ParallelJawGripper(), config)
 
 
 @pytest.fixture(scope="session")

@@ -24,3 +24,18 @@ def bar_candidate(pos, yaw_deg: float = 0.0, *, id: int = 0, mode: str = Mode.OU
     then turned `yaw_deg` more about the approach axis, its centre at `pos` in g_ref."""
     quat = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), np.radians(90.0 + yaw_deg))
     return Candidate(id=id, mode=mode, gripper_T_object=Pose.from_arrays(pos, quat))
+
+
+UNSETTLED_DISCOVERY = Candidate(
+    id=47,
+    mode=Mode.OUTER,
+    gripper_T_object=Pose.from_arrays(
+        [-1.98747567188573e-09, -0.01813628997800236, -0.027924521287498474],
+        [0.13794968964147156, 0.6935199226610738, -0.6935199226610738, -0.13794968964147156],
+    ),
+)
+"""A candidate on the bar made 1 kg (HEAVY_BAR; the sampler's, seed 3, id 47) that the default protocol
+first finds a discovery (it turns in the lift and settles) whose settled pose, re-run, fails a push:
+labelled bad. The bundled 24 g bar is held still by nearly every sampled pose."""
+HEAVY_BAR = ("object.mass_kg=1.0",)
+"""Config overrides of the bar that UNSETTLED_DISCOVERY belongs to."""

@@ -137,7 +137,7 @@ def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
     fingers = studio.session.gripper.finger_geometry
-    row = 1  # the discovery candidate: its marker stands apart from the others
+    row = 1  # the bad candidate (0.5 mm of the bar's end): its marker stands apart from the others
     rotation = quat_to_matrix(panel.set.wxyzs[row])
     scale = panel.set.instance_scales(np.array([row]), fingers.max_opening_m)[0]
     on_finger = np.array([0.5 * fingers.max_opening_m * scale[0] + 0.001, 0.0, -0.8 * fingers.finger_length_m])
@@ -152,13 +152,13 @@ def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
     result = wait_for(lambda: studio.playback.last_result, timeout=20)
     player = studio.playback.player
     batch = panel.set.results[row]
-    assert result.outcome == batch.outcome == "discovery" and result.score == batch.score
+    assert result.outcome == batch.outcome == "bad" and result.score == batch.score
     # The poses streamed while it played reached the page, and the last one drawn is the final state.
     wait_for(lambda: tab.batches_since(begin) > 0, timeout=10)
     timeline = player.timeline
     for body, handle in zip(studio.playback.body_ids, studio.playback.body_handles, strict=True):
         assert np.allclose(handle.wxyz, timeline.xquat[-1, body], atol=1e-6)
-    tab.page.get_by_text("Outcome: discovery").first.wait_for(timeout=10_000)
+    tab.page.get_by_text("Outcome: bad").first.wait_for(timeout=10_000)
     tab.button("Stop").click()
     wait_for(lambda: studio.playback.player is None, timeout=10)
 

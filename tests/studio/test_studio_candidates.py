@@ -46,7 +46,7 @@ def test_validate_all_recolours_and_matches_the_run(studio):
     assert panel.set.outcome_counts() == summary["outcomes"]
     assert tuple(panel.markers.batched_colors[0]) == COLOURS["good"]
     assert tuple(panel.markers.batched_colors[2]) == COLOURS["collision"]
-    assert len(read_grasps(studio.session.folder.grasps_xml).grasps) == 4  # 3 good + 1 discovery
+    assert len(read_grasps(studio.session.folder.grasps_xml).grasps) == 3  # 3 good
     assert "good 3" in panel.status.content and not panel.progress.visible
 
 
@@ -55,11 +55,12 @@ def test_filters_from_the_gui(studio):
     if panel.last_report is None:
         test_validate_all_recolours_and_matches_the_run(studio)
     panel.outcome_boxes["good"].value = False
-    assert [panel.set.results[r].outcome for r in panel.rows] == ["discovery", "collision", "no_contact"]
+    assert [panel.set.results[r].outcome for r in panel.rows] == ["bad", "collision", "no_contact"]
     assert len(panel.markers.batched_positions) == 3
     panel.outcome_boxes["good"].value = True
     panel.min_score.value = 0.9
-    assert [int(r) for r in panel.rows] == [0, 4, 5]
+    expected = [i for i, r in enumerate(panel.set.results) if r.score >= 0.9]
+    assert [int(r) for r in panel.rows] == expected and 0 in expected and not {2, 3} & set(expected)
     panel.min_score.value = 0.0
     panel.mode_filter.value = "inner"
     assert len(panel.rows) == 0 and panel.markers is None and panel.index_slider.disabled

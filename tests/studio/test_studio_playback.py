@@ -11,16 +11,31 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
+from helpers import HEAVY_BAR, UNSETTLED_DISCOVERY
 from studio_fixtures import make_studio, small_candidates, wait_for
 
+from graspstudio.core.config import load_config
 from graspstudio.core.geometry.transforms import quat_to_matrix
+from graspstudio.core.sim import rules
+from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
+from graspstudio.core.sim.verdict import EVENT_WINDOW_S, largest_event
 
 
 @pytest.fixture(scope="module")
 def studio(tmp_path_factory):
     studio = make_studio(tmp_path_factory.mktemp("out"))
     studio.candidates.set_candidates(small_candidates())
+    studio.candidates.validate_all().join()
+    yield studio
+    studio.stop()
+
+
+@pytest.fixture(scope="module")
+def heavy_studio(tmp_path_factory):
+    """A studio on the bar made 1 kg, with the candidate whose discovery fails its re-validation."""
+    studio = make_studio(tmp_path_factory.mktemp("heavy"), config=load_config(None, list(HEAVY_BAR)))
+    studio.candidates.set_candidates([UNSETTLED_DISCOVERY])
     studio.candidates.validate_all().join()
     yield studio
     studio.stop()
@@ -38,7 +53,7 @@ def _shown_equals(panel, xpos, xquat) -> None:
 
 def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     panel = studio.playback
-    studio.candidates.select_id(1)  # discovery: the bar turns in the fingers
+    studio.candidates.select_id(1)  # bad: the pads engage only 0.5 mm of the bar's end
     panel.speed.value = 5.0
     panel.play_button.value = True
     player = panel.player
@@ -46,9 +61,9 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     assert not studio.object_handle.visible and panel.root.visible  # the trial replaces the static view
     wait_for(lambda: panel.last_result is not None, timeout=15)
     batch = studio.selection.result
-    assert panel.last_result.outcome == batch.outcome == "discovery"
+    assert panel.last_result.outcome == batch.outcome == "bad"
     assert panel.last_result.score == batch.score
-    assert "the same" in panel.result.content and "discovery: score" in panel.result.content
+    assert "the same" in panel.result.content and "bad: contact too close to the pad edge" in panel.result.content
     assert panel.frames_sent > 0
     state = start_trial(studio.session.scene, player.candidate)
     while not state.done:
@@ -56,8 +71,8 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     assert panel.view_a.shown_tick == state.tick
     _shown_equals(panel, state.data.xpos, state.data.xquat)  # the last frame shown is the trial's final state
     x, translation, rotation = panel.plot.data[:3]
-    assert len(x) > 50 and np.nanmax(rotation) > 5.0  # the rotation drift, in degrees
-    assert "phase **disturb -z**" in panel.status.content  # the default protocol ends with the sixth push
+    assert np.isfinite(rotation).sum() > 50  # the rotation drift, in degrees, from two-finger contact on
+    assert "phase **hold**" in panel.status.content  # judged at the end of the hold: not a grasp, no pushes
 
 
 def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):
@@ -116,6 +131,27 @@ def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(studi
     panel.unload()
 
 
+def test_seek_to_the_largest_event_shows_the_turn_the_verdict_names(heavy_studio):
+    panel = heavy_studio.playback
+    heavy_studio.candidates.select_id(UNSETTLED_DISCOVERY.id)  # the 1 kg bar turns in the lift
+    panel.load_selected()
+    timeline = panel.timeline
+    change, time_s, phase = largest_event(timeline)
+    assert abs(change) > 1.0 and f"{change:+.1f}° at {time_s:.2f} s" in panel.event_button.label
+    panel.event_button.value = True  # a click
+    tick = timeline.tick_at(time_s)
+    assert panel.player.tick == panel.view_a.shown_tick == tick and not panel.player.playing
+    # The shown tick sits inside the window of the largest change of rotation.
+    window = round(EVENT_WINDOW_S / timeline.tick_s)
+    rotation = np.degrees(timeline.drift_rad)
+    first = int(np.flatnonzero(np.isfinite(rotation))[0])  # two-finger contact
+    turned = [abs(rotation[k] - rotation[max(first, k - window)]) for k in range(tick, tick + window + 1)]
+    assert np.nanmax(turned) == pytest.approx(abs(change), abs=1e-9)
+    wait_for(lambda: f"tick **{tick}**/" in panel.status.content, timeout=5)  # the text follows at 10 Hz
+    assert f"phase **{phase}**" in panel.status.content
+    panel.unload()
+
+
 def test_pause_and_speed(studio):
     panel = studio.playback
     studio.candidates.select_id(0)
@@ -140,6 +176,23 @@ def test_a_collision_candidate_shows_its_outcome_at_once(studio):
     panel.unload()
 
 
+def test_a_discovery_relabelled_by_its_re_validation_shows_the_batch_label(heavy_studio):
+    panel = heavy_studio.playback
+    heavy_studio.candidates.select_id(UNSETTLED_DISCOVERY.id)
+    batch = heavy_studio.selection.result
+    assert batch.outcome == "bad" and batch.verdict.rule == rules.SETTLED_POSE
+    assert batch.reason == label_candidate(heavy_studio.session.scene, UNSETTLED_DISCOVERY).reason
+    panel.load_selected()
+    assert panel.timeline.result.outcome == "discovery"  # the trial shown moved, then settled
+    panel.jump_to_end()
+    wait_for(lambda: panel.last_result is not None, timeout=15)
+    assert panel.last_result.outcome == batch.outcome and panel.last_result.reason == batch.reason
+    text = panel.verdict.content
+    assert "**bad: did not settle into a stable grasp: its settled pose re-ran as " in text
+    assert "the trial shown ended as **discovery**" in text and "(the same)" in text
+    panel.unload()
+
+
 def test_compare_two_candidates_on_one_timeline(studio):
     panel = studio.playback
     studio.candidates.select_id(0)
@@ -149,7 +202,7 @@ def test_compare_two_candidates_on_one_timeline(studio):
     assert panel.compare_timeline is not None and panel.view_b.visible
     drift = panel.plot.data
     assert len(drift) == 1 + 4 + 1  # t, A's two series, B's two series, the cursor
-    assert "≠" in panel.compare_text.content and "| outcome | good | discovery | ≠ |" in panel.compare_text.content
+    assert "≠" in panel.compare_text.content and "| outcome | good | bad | ≠ |" in panel.compare_text.content
     panel.seek(60)
     b = panel.compare_timeline
     for body, handle in zip(panel.view_b.body_ids, panel.view_b.body_handles, strict=True):
@@ -181,7 +234,7 @@ def test_the_share_export_is_a_self_contained_folder(studio, tmp_path):
     assert "window.__VISER_EMBED_DATA__=" in player and "ws://" not in player  # the recording is inlined
     index = (folder / "index.html").read_text(encoding="utf-8")
     verdict = (folder / "verdict.txt").read_text(encoding="utf-8").splitlines()[0]
-    assert verdict.startswith("good: score") and html.escape(verdict) in index
+    assert verdict.startswith("good: held at rest through lift, hold and pushes") and html.escape(verdict) in index
     arrays = np.load(folder / "timeline.npz")
     assert np.array_equal(arrays["xpos"], panel.timeline.xpos)
     panel.unload()
