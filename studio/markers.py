@@ -40,11 +40,14 @@ _CODE = {name: code for code, name in enumerate(CATEGORIES)}
 _PALETTE = np.array([COLOURS[name] for name in CATEGORIES], dtype=np.uint8)
 MODE_FILTERS: tuple[str, ...] = ("all", *MODES)
 COLOUR_BY = ("outcome", "robustness", "similarity")
-"""Marker colouring: by outcome, by robustness or by similarity S to the ground truth (red 0 → green 1;
-grey where not measured or when there is no ground truth)."""
-SELECTED_COLOUR = (0, 225, 255)
-"""The selection highlight: a cyan that no outcome uses (nor the object's light blue, nor the ghost)."""
+"""Marker colouring: by outcome, by robustness or by similarity S to the ground truth (red 0 → green 1 in
+steps of 1/RAMP_STEPS; grey where not measured or when there is no ground truth)."""
+SELECTED_COLOUR = (0, 200, 230)
+"""The selection highlight: a cyan that no outcome uses (nor the object's light blue, nor the ghost),
+within what the viewer's tone mapping can show exactly (studio/unlit.py)."""
 assert SELECTED_COLOUR not in COLOURS.values()
+RAMP_STEPS = 20
+"""The robustness/similarity ramp in steps of 1/20: markers are drawn one batch per colour."""
 _ROBUST_LOW, _ROBUST_HIGH = np.array(COLOURS[Outcome.FALL], dtype=float), np.array(COLOURS[Outcome.GOOD], dtype=float)
 
 
@@ -170,7 +173,7 @@ class CandidateSet:
             values = getattr(self, by)
             values = values if rows is None else values[rows]
             known = np.isfinite(values)
-            t = np.clip(np.nan_to_num(values), 0.0, 1.0)[:, None]
+            t = np.round(RAMP_STEPS * np.clip(np.nan_to_num(values), 0.0, 1.0))[:, None] / RAMP_STEPS
             blend = (_ROBUST_LOW + t * (_ROBUST_HIGH - _ROBUST_LOW)).astype(np.uint8)
             return np.where(known[:, None], blend, _PALETTE[category_code(NOT_VALIDATED)])
         codes = self.codes if rows is None else self.codes[rows]

@@ -50,6 +50,7 @@ from graspstudio.studio.panels.candidates_validation import (
 )
 from graspstudio.studio.selection import Selection
 from graspstudio.studio.session import load_robustness
+from graspstudio.studio.unlit import UnlitBatches
 
 __all__ = [
     "DEFAULT_OPACITY",
@@ -94,8 +95,8 @@ class CandidatesPanel(CandidateMarkers, CandidateSelection, GroundTruthSimilarit
         self.drawn = np.zeros(0, dtype=np.int64)
         """Candidate rows drawn, in instance order (instance i is candidate row drawn[i])."""
         self.selected_row: int | None = None
-        self.markers: viser.BatchedMeshHandle | None = None
-        self.selected_handle: viser.MeshHandle | None = None
+        self.markers: UnlitBatches | None = None
+        self.selected_handle: viser.GlbHandle | None = None
         self.selected_frame: viser.FrameHandle | None = None
         self.validating = False
         self.validate_thread: threading.Thread | None = None

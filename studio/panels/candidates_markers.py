@@ -1,4 +1,4 @@
-"""The candidates panel's markers: the candidate set drawn as one batched gripper mesh through the
+"""The candidates panel's markers: the candidate set drawn as unlit batched gripper markers through the
 filter (outcomes, mode, minimum score), coloured by outcome, robustness or similarity; which of the
 filtered rows are drawn (all, the selected one, or it and its nearest by S); their visibility and
 opacity (dimmed while a trial is loaded, hidden while authoring); and the counts line.
@@ -19,6 +19,7 @@ from graspstudio.studio.bounds import bounded, bounded_int
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
 from graspstudio.studio.markers import CATEGORIES, LABELS, CandidateSet, Filter, swatch
+from graspstudio.studio.unlit import UnlitBatches
 
 MARKERS = "/candidates/markers"
 DEFAULT_OPACITY = 0.35
@@ -45,8 +46,8 @@ class CandidateMarkers:
     rows: np.ndarray
     drawn: np.ndarray
     selected_row: int | None
-    markers: viser.BatchedMeshHandle | None
-    selected_handle: viser.MeshHandle | None
+    markers: UnlitBatches | None
+    selected_handle: viser.GlbHandle | None
     selected_frame: viser.FrameHandle | None
     truth: GraspPoses
     truth_comparison: SetSimilarity | None
@@ -119,34 +120,37 @@ class CandidateMarkers:
         return np.sort(np.concatenate([[row], self.rows[nearest]])).astype(np.int64)
 
     def _render(self, *, force: bool = False) -> None:
-        """Draw `set` through `filter`: one batched mesh; only colours are sent when the rows are unchanged."""
+        """Draw `set` through `filter` (unlit, one batch per colour); when the rows are unchanged only the
+        batches whose members changed colour are sent."""
         self.rows = self.set.rows(self.filter)
         drawn = self.drawn_rows()
-        scene = self.context.server.scene
+        colours = self.set.colours(drawn, by=self.colour_by.value)
         if not force and self.markers is not None and np.array_equal(drawn, self.drawn) and len(drawn):
-            self.markers.batched_colors = self.set.colours(drawn, by=self.colour_by.value)
+            self.markers.set_colours(colours)
         elif len(drawn) == 0:
             if self.markers is not None:
                 self.markers.remove()
                 self.markers = None
         else:
-            self.markers = scene.add_batched_meshes_simple(
-                MARKERS,
-                vertices=self.marker_vertices,
-                faces=self.marker_faces,
-                batched_wxyzs=self.set.wxyzs[drawn].astype(np.float32),
-                batched_positions=self.set.positions[drawn].astype(np.float32),
-                batched_scales=self.set.instance_scales(drawn, self.reference_opening_m) * bounded(self.size),
-                batched_colors=self.set.colours(drawn, by=self.colour_by.value),
-                lod="off",
-                material="toon3",
-                opacity=self.marker_opacity(),
-                flat_shading=True,
-                cast_shadow=False,
-                receive_shadow=False,
-                visible=self._shown(),
+            if self.markers is not None and not self.markers.draws(self.marker_vertices, self.marker_faces):
+                self.markers.remove()
+                self.markers = None
+            if self.markers is None:
+                self.markers = UnlitBatches(
+                    self.context.server,
+                    MARKERS,
+                    vertices=self.marker_vertices,
+                    faces=self.marker_faces,
+                    opacity=self.marker_opacity(),
+                    visible=self._shown(),
+                )
+                self.markers.on_click(self._on_marker_click)
+            self.markers.set_instances(
+                positions=self.set.positions[drawn],
+                wxyzs=self.set.wxyzs[drawn],
+                scales=self.set.instance_scales(drawn, self.reference_opening_m) * bounded(self.size),
+                colours=colours,
             )
-            self.markers.on_click(self._on_marker_click)
         self.drawn = drawn
         self._update_slider()
         self._update_status()

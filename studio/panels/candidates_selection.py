@@ -16,6 +16,7 @@ from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import SELECTED_COLOUR, CandidateSet, describe_candidate
 from graspstudio.studio.panels.candidates_markers import SHOW_ALL, assign
 from graspstudio.studio.selection import Selection
+from graspstudio.studio.unlit import unlit_glb
 
 SELECTED = "/candidates/selected"
 
@@ -29,7 +30,7 @@ class CandidateSelection:
     rows: np.ndarray
     drawn: np.ndarray
     selected_row: int | None
-    selected_handle: viser.MeshHandle | None
+    selected_handle: viser.GlbHandle | None
     selected_frame: viser.FrameHandle | None
     marker_vertices: np.ndarray
     marker_faces: np.ndarray
@@ -163,13 +164,9 @@ class CandidateSelection:
         if self.selected_frame is None:
             size = self.context.object_size()
             self.selected_frame = scene.add_frame(SELECTED, axes_length=0.35 * size, axes_radius=0.008 * size)
-            self.selected_handle = scene.add_mesh_simple(
+            self.selected_handle = scene.add_glb(  # unlit: exactly its colour, like the markers
                 SELECTED + "/marker",
-                vertices=self.marker_vertices,
-                faces=self.marker_faces,
-                color=SELECTED_COLOUR,
-                material="toon3",
-                flat_shading=True,
+                glb_data=unlit_glb(self.marker_vertices, self.marker_faces, rgb=SELECTED_COLOUR),
                 cast_shadow=False,
                 receive_shadow=False,
             )

@@ -9,8 +9,11 @@ Every wait is for a condition (generous timeouts: the machine may be loaded); no
 
 from __future__ import annotations
 
+import io
+import re
 import time
 
+import imageio.v3 as iio
 import numpy as np
 import pytest
 
@@ -22,7 +25,7 @@ from test_studio_browser import Tab, browser, pytestmark  # noqa: F401  # the sa
 
 from graspstudio.core.formats.candidates import Candidate, write_candidates
 from graspstudio.core.formats.fileio import read_jsonl
-from graspstudio.core.geometry.transforms import Pose, quat_from_rpy_deg, quat_to_rpy_deg
+from graspstudio.core.geometry.transforms import Pose, quat_from_rpy_deg, quat_to_matrix, quat_to_rpy_deg
 from graspstudio.studio.panels.candidates import SHOW_ALL, SHOW_SELECTED
 
 
@@ -118,6 +121,65 @@ def test_the_opacity_control_changes_the_markers_material(tab, studio):
     assert panel.markers.opacity == pytest.approx(0.35)
     type_into(tab, "Opacity", [0.8])
     wait_for(lambda: panel.markers.opacity == pytest.approx(0.8), timeout=20)
+    type_into(tab, "Opacity", [0.35])
+    wait_for(lambda: panel.markers.opacity == pytest.approx(0.35), timeout=20)
+
+
+def legend_colours(tab: Tab) -> dict[str, tuple[int, int, int]]:
+    """The legend of the counts line as the page shows it: category label -> its swatch's colour."""
+    found = tab.page.evaluate(
+        """() => Array.from(document.querySelectorAll('span[style*="rgb("]')).map(s => [
+            getComputedStyle(s).color, (s.nextSibling && s.nextSibling.textContent) || ''])"""
+    )
+    legend = {}
+    for colour, text in found:
+        label = re.match(r"\s*([a-z ]*?)\s+\d+", text)  # "<swatch> discovery 1 · "
+        if label:
+            legend[label.group(1)] = tuple(int(v) for v in colour[colour.index("(") + 1 : colour.index(")")].split(","))
+    return legend
+
+
+def canvas_pixels(tab: Tab) -> np.ndarray:
+    png = tab.page.locator("canvas").first.screenshot()
+    return iio.imread(io.BytesIO(png))[..., :3].astype(int)
+
+
+def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
+    """Unlit markers: a marker's rendered pixels are its legend swatch's colour (within 3 of 255)."""
+    panel = studio.candidates
+    tab.tab("Candidates")
+    choose(tab, "Draw", SHOW_ALL)
+    panel.select_id(0)  # a good candidate: the discovery marker below is not the highlighted one
+    type_into(tab, "Opacity", [1.0])
+    wait_for(lambda: panel.markers.opacity == pytest.approx(1.0), timeout=20)
+    wait_for(lambda: "discovery" in legend_colours(tab), timeout=20)
+    legend = legend_colours(tab)
+    row = panel.set.row_of_id[1]  # the discovery candidate: its marker stands apart from the others
+    fingers = studio.session.gripper.finger_geometry
+    rotation = quat_to_matrix(panel.set.wxyzs[row])
+    scale = panel.set.instance_scales(np.array([row]), fingers.max_opening_m)[0]
+    t = max(0.002, 0.5 * fingers.finger_thickness_m)
+    on_finger = np.array([0.5 * fingers.max_opening_m * scale[0] + 0.5 * t, 0.0, -0.6 * fingers.finger_length_m])
+    u, v = tab.project(rotation @ on_finger + panel.set.positions[row])
+    box = tab.page.locator("canvas").first.bounding_box()
+    x, y = int(round(u - box["x"])), int(round(v - box["y"]))
+
+    wanted = np.array(legend["discovery"])
+
+    def matching():  # the screenshot, once the marker's pixel there (median of 3x3) is its legend colour
+        pixels = canvas_pixels(tab)
+        colour = np.median(pixels[y - 1 : y + 2, x - 1 : x + 2].reshape(-1, 3), axis=0)
+        return pixels if np.abs(colour - wanted).max() <= 3 else None
+
+    try:
+        pixels = wait_for(matching, timeout=20)
+    finally:
+        iio.imwrite(tmp_path / "markers.png", canvas_pixels(tab).astype(np.uint8))
+        print(f"\nscreenshot: {tmp_path / 'markers.png'}; discovery marker pixel at ({x}, {y})")
+    # Every category drawn shows its legend colour on many pixels (not only where lighting happens to agree).
+    for label in ("good", "discovery", "collision"):
+        close = np.abs(pixels - np.array(legend[label])).max(axis=-1) <= 3
+        assert close.sum() >= 20, (label, legend[label], int(close.sum()))
     type_into(tab, "Opacity", [0.35])
     wait_for(lambda: panel.markers.opacity == pytest.approx(0.35), timeout=20)
 
