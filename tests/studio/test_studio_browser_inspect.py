@@ -169,10 +169,10 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
     def matching():  # the screenshot, once the marker's pixel there (median of 3x3) is its legend colour
         pixels = canvas_pixels(tab)
         colour = np.median(pixels[y - 1 : y + 2, x - 1 : x + 2].reshape(-1, 3), axis=0)
-        return pixels if np.abs(colour - wanted).max() <= 3 else None
+        return [pixels] if np.abs(colour - wanted).max() <= 3 else None
 
     try:
-        pixels = wait_for(matching, timeout=20)
+        (pixels,) = wait_for(matching, timeout=20)
     finally:
         iio.imwrite(tmp_path / "markers.png", canvas_pixels(tab).astype(np.uint8))
         print(f"\nscreenshot: {tmp_path / 'markers.png'}; discovery marker pixel at ({x}, {y})")
