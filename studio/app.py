@@ -130,12 +130,14 @@ class Studio:
         self._add_object()
         context, selection = self.context, self.selection
         self.tabs = server.gui.add_tab_group()
-        with self.tabs.add_tab("Candidates", icon=viser.Icon.LIST):
+        with self.tabs.add_tab("Candidates", icon=viser.Icon.LIST) as candidates_tab:
             # The selection's details first; where candidates come from below (collapsed).
             self.candidates = CandidatesPanel(
                 context, selection, back=self._back_to_candidates, reset_view=lambda: self.frame_camera(clients=True)
             )
-            self.sources = SourcesPanel(context, on_candidates=self._show_candidates, open_session=self.set_session)
+            self.sources = SourcesPanel(
+                context, on_candidates=self._show_candidates, open_session=self.set_session, container=candidates_tab
+            )
         with self.tabs.add_tab("Play", icon=viser.Icon.PLAYER_PLAY):
             self.playback = PlaybackPanel(
                 context, selection, show_static=self.set_static_visible, candidates=self.candidate_list

@@ -60,8 +60,11 @@ class SourcesPanel:
         *,
         on_candidates: Callable[[list[Candidate]], None],
         open_session: Callable[[Session], None],
+        container: viser.GuiTabHandle | None = None,
     ) -> None:
         self.context = context
+        self.container = container
+        """Where the panel is (its folders are built there again when they fold away)."""
         self.on_candidates = on_candidates
         self.open_session = open_session
         self.generating = False
@@ -70,8 +73,21 @@ class SourcesPanel:
         self.info = gui.add_markdown("")
         with gui.add_folder("Run settings", expand_by_default=False):
             self.settings = gui.add_markdown("")
-        with gui.add_folder("Generate", expand_by_default=False):
-            sampler = context.session.spec.config.sampler
+        self.refused_uploads: list[tuple[str, int]] = []
+        """(file name, declared size) of uploads refused at their start for their size."""
+        self._build_generate()
+        self._build_open()
+        limit_uploads(context.server, max_bytes=lambda: self.context.max_upload_bytes, refused=self._refused_upload)
+        # A tab that goes away mid-upload must not leave the button disabled for the others.
+        context.server.on_client_disconnect(lambda _client: setattr(self.upload, "disabled", False))
+        self.on_session()
+
+    # ------------------------------------------------------------------ the Generate and Open folders
+
+    def _build_generate(self, order: float | None = None) -> None:
+        gui = self.context.server.gui
+        with gui.add_folder("Generate", expand_by_default=False, order=order) as self.generate_folder:
+            sampler = self.context.session.spec.config.sampler
             self.mode = gui.add_dropdown("Mode", SAMPLING_MODES, initial_value=SamplingMode.OUTER)
             self.num_samples = gui.add_number("Surface samples", sampler.num_samples, min=1, max=100000, step=1)
             self.num_orientations = gui.add_number("Orientations", sampler.num_orientations, min=1, max=64, step=1)
@@ -80,29 +96,36 @@ class SourcesPanel:
             self.seed = gui.add_number("Seed", sampler.seed, min=0, max=2**31 - 1, step=1)
             self.generate_button = gui.add_button("Generate candidates", icon=viser.Icon.WAND)
             self.generate_button.on_click(lambda event: self.generate_async(client=event.client))
-        with gui.add_folder("Open", expand_by_default=False):
+
+    def _build_open(self, order: float | None = None) -> None:
+        gui = self.context.server.gui
+        with gui.add_folder("Open", expand_by_default=False, order=order) as self.open_folder:
             self.run_folders = gui.add_dropdown("Run folder", self._run_folder_options())
             self.refresh_button = gui.add_button("Refresh list", icon=viser.Icon.REFRESH)
             self.refresh_button.on_click(lambda _: self.refresh_run_folders())
             self.load_button = gui.add_button("Load run folder", icon=viser.Icon.FOLDER_OPEN)
             self.load_button.on_click(lambda event: self.load_run_async(self.run_folders.value, client=event.client))
-            limit_mb = context.max_upload_bytes / 1e6
-            self.refused_uploads: list[tuple[str, int]] = []
-            """(file name, declared size) of uploads refused at their start for their size."""
             self.upload = gui.add_upload_button(
                 "Upload mesh",
                 icon=viser.Icon.UPLOAD,
-                hint=f"STL, OBJ, PLY, GLB/GLTF, OFF or STEP, at most {limit_mb:.0f} MB",
+                hint=f"STL, OBJ, PLY, GLB/GLTF, OFF or STEP, at most {self.context.max_upload_bytes / 1e6:.0f} MB",
             )
             self.upload.on_upload(
                 lambda event: self.upload_async(
                     event.target.value.name, event.target.value.content, client=event.client
                 )
             )
-            limit_uploads(context.server, max_bytes=lambda: self.context.max_upload_bytes, refused=self._refused_upload)
-            # A tab that goes away mid-upload must not leave the button disabled for the others.
-            context.server.on_client_disconnect(lambda _client: setattr(self.upload, "disabled", False))
-        self.on_session()
+
+    def collapse_folders(self) -> None:
+        """Fold Generate and Open away (once a run is loaded). viser 1.1.1 folds a folder only when it
+        is created (`expand_by_default`; the open state lives in each browser), so both are built
+        again, in the same places, with the loaded run's sampler settings."""
+        generate_order, open_order = self.generate_folder.order, self.open_folder.order
+        self.generate_folder.remove()
+        self.open_folder.remove()
+        with self.container if self.container is not None else contextlib.nullcontext():
+            self._build_generate(order=generate_order)
+            self._build_open(order=open_order)
 
     # ------------------------------------------------------------------ session
 
@@ -183,6 +206,7 @@ class SourcesPanel:
             raise InputError("not a run folder under the studio's output root", path=path)
         session = Session.for_run(path)
         self.open_session(session)
+        self.collapse_folders()
         return session
 
     def load_run_async(self, name: str, *, client: viser.ClientHandle | None = None) -> threading.Thread:

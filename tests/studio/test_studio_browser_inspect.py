@@ -337,3 +337,20 @@ def test_cancel_during_validate_all_keeps_the_finished_results(tab, studio):
     outcomes = {r["id"]: r["outcome"] for r in records}
     assert all(panel.set.results[panel.set.row_of_id[i]].outcome == outcomes[i] for i in kept)
     tab.page.get_by_text("Validation cancelled").first.wait_for(timeout=20_000)
+
+
+def test_open_folds_away_once_a_run_is_loaded(tab, studio):
+    tab.tab("Candidates")
+    load = tab.button("Load run folder")
+    if not load.is_visible():
+        tab.page.get_by_text("Open", exact=True).first.click()  # the folder's header
+    load.wait_for(state="visible", timeout=20_000)
+    studio.sources.refresh_run_folders()  # the studio's run folder exists now (validated above)
+    studio.sources.run_folders.value = studio.session.folder.path.name
+    before = studio.sources.open_folder
+    press(tab, "Load run folder", until=lambda: studio.sources.open_folder is not before, timeout=120)
+    tab.page.get_by_text("Run folder loaded").first.wait_for(timeout=60_000)
+    tab.button("Load run folder").wait_for(state="hidden", timeout=20_000)  # folded: its buttons are out of sight
+    assert tab.button("Generate candidates").is_hidden()
+    tab.page.get_by_text("Open", exact=True).first.click()  # and it opens again on a click
+    tab.button("Load run folder").wait_for(state="visible", timeout=20_000)
