@@ -149,12 +149,12 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
     panel = studio.candidates
     tab.tab("Candidates")
     choose(tab, "Draw", SHOW_ALL)
-    panel.select_id(0)  # a good candidate: the discovery marker below is not the highlighted one
+    panel.select_id(0)  # a good candidate: the bad marker below is not the highlighted one
     type_into(tab, "Opacity", [1.0])
     wait_for(lambda: panel.markers.opacity == pytest.approx(1.0), timeout=20)
-    wait_for(lambda: "discovery" in legend_colours(tab), timeout=20)
+    wait_for(lambda: "bad" in legend_colours(tab), timeout=20)
     legend = legend_colours(tab)
-    row = panel.set.row_of_id[1]  # the discovery candidate: its marker stands apart from the others
+    row = panel.set.row_of_id[1]  # the bad candidate: its marker stands apart from the others
     fingers = studio.session.gripper.finger_geometry
     rotation = quat_to_matrix(panel.set.wxyzs[row])
     scale = panel.set.instance_scales(np.array([row]), fingers.max_opening_m)[0]
@@ -164,7 +164,7 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
     box = tab.page.locator("canvas").first.bounding_box()
     x, y = int(round(u - box["x"])), int(round(v - box["y"]))
 
-    wanted = np.array(legend["discovery"])
+    wanted = np.array(legend["bad"])
 
     def matching():  # the screenshot, once the marker's pixel there (median of 3x3) is its legend colour
         pixels = canvas_pixels(tab)
@@ -175,9 +175,9 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
         (pixels,) = wait_for(matching, timeout=20)
     finally:
         iio.imwrite(tmp_path / "markers.png", canvas_pixels(tab).astype(np.uint8))
-        print(f"\nscreenshot: {tmp_path / 'markers.png'}; discovery marker pixel at ({x}, {y})")
+        print(f"\nscreenshot: {tmp_path / 'markers.png'}; bad marker pixel at ({x}, {y})")
     # Every category drawn shows its legend colour on many pixels (not only where lighting happens to agree).
-    for label in ("good", "discovery", "collision"):
+    for label in ("good", "bad", "collision"):
         close = np.abs(pixels - np.array(legend[label])).max(axis=-1) <= 3
         assert close.sum() >= 20, (label, legend[label], int(close.sum()))
     type_into(tab, "Opacity", [0.35])
