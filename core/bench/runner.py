@@ -342,9 +342,14 @@ def bench_scaling(*, size: BenchSize, workers: int, log: Log, config: Config | N
 WORKLOADS = ("pairs", "scaling", "whole_run", "certified", "geometry", "recording", "agreement", "plugins")
 
 
-def run_bench(*, quick: bool = False, log: Log = print, only: Sequence[str] = ()) -> dict[str, Any]:
-    """The whole benchmark (or the `only` workloads); returns the results (the CLI writes them)."""
+def run_bench(
+    *, quick: bool = False, log: Log = print, only: Sequence[str] = (), repeats: int | None = None
+) -> dict[str, Any]:
+    """The whole benchmark (or the `only` workloads; `repeats` overrides the size's); returns the results
+    (the CLI writes them)."""
     size = BenchSize.for_mode(quick)
+    if repeats is not None:
+        size = replace(size, repeats=repeats)
     workers = available_cores()
     wanted = set(only or WORKLOADS)
     results: dict[str, Any] = {"machine": machine_info(), "quick": quick, "size": size.__dict__, "workers": workers}

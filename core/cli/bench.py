@@ -33,6 +33,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"run only these workloads (repeatable; {', '.join(WORKLOADS)}); totals need pairs",
     )
     parser.add_argument(
+        "--repeats",
+        type=int,
+        default=None,
+        metavar="N",
+        help="repeats per timed figure (medians; default 3, --quick 1): fewer is faster and noisier",
+    )
+    parser.add_argument(
         "--write",
         action="store_true",
         help="replace the committed bench/results.json and BENCHMARKS.md in the current folder (the repository)",
@@ -55,7 +62,9 @@ def run(args: argparse.Namespace) -> int:
     if args.write and args.out is not None:
         raise InputError("--write replaces the committed files in the current folder; give --write or --out, not both")
     root = Path(args.out) if args.out is not None else Path("." if args.write else SCRATCH)
-    results = run_bench(quick=args.quick, only=getattr(args, "only", ()))
+    if args.repeats is not None and args.repeats < 1:
+        raise InputError(f"--repeats must be at least 1, got {args.repeats}")
+    results = run_bench(quick=args.quick, only=getattr(args, "only", ()), repeats=args.repeats)
     json_path, markdown_path = write_results(results, root)
     print(f"wrote {json_path} and {markdown_path}")
     return 0

@@ -254,6 +254,7 @@ CASES = [
     ("export-bigid", "export {ws}/run_bigid --format npz --out {ws}/new.npz", "2**63"),
     ("robustness-negid", "robustness {ws}/run_negid --robustness 1 --workers 1", "2**63"),
     ("record-candidate", "record {ws}/run --candidate 999 --out {ws}/new.mp4", "999"),
+    ("bench-repeats", "bench --repeats 0 --out {ws}/new", "--repeats must be at least 1"),
     ("resume-other-object", "run {ws}/box2.stl --resume --out {ws}/run", "different object"),
     (
         "resume-other-config",

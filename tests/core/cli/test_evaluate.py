@@ -16,13 +16,13 @@ from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.formats.grasp_file import Grasp, GraspSet, write_grasps
 from graspstudio.core.formats.imported import BASE_TO_TCP
 
-OUTCOMES = ["good", "discovery", "collision"]
+OUTCOMES = ["good", "bad", "collision"]
 
 
 def bar_candidates():
     return [
         bar_candidate([0.0, 0.0, -0.015], id=0),
-        bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0, id=1),
+        bar_candidate([0.0, 0.0395, -0.015], id=1),  # 0.5 mm of the bar's end between the pads: bad
         bar_candidate([0.0425, 0.0, -0.015], id=2),
     ]
 
@@ -77,13 +77,13 @@ def test_mgg_json_imports_validates_and_evaluates_end_to_end(mgg_run):
     out = run / "evaluation"
     data = json.loads((out / "evaluation.json").read_text())
     assert data["object"]["found_by"] == "run.json"
-    assert data["counts"]["good"] == 1 and data["counts"]["discovery"] == 1 and data["counts"]["collision"] == 1
-    assert data["grasps"] == 2
+    assert data["counts"]["good"] == 1 and data["counts"]["bad"] == 1 and data["counts"]["collision"] == 1
+    assert data["grasps"] == 1
     # The ground truth is the good candidate itself: found exactly (to float error through the Franka offset).
     assert data["similarity"]["coverage"] == pytest.approx(1.0, abs=1e-9)
     assert data["similarity"]["best_matches"][0]["system_id"] == 0
     assert 0.0 < data["similarity"]["precision"] <= 1.0
-    assert data["centering"]["count"] == 2
+    assert data["centering"]["count"] == 1
     assert data["centering"]["mean_mm"] == pytest.approx(15.0, abs=1.0)  # the bar's centre is 15 mm behind the TCP
     report = (out / "report.md").read_text()
     assert "Best-matching pairs" in report

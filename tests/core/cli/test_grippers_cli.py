@@ -16,6 +16,7 @@ from cli_helpers import assert_one_line_error, graspstudio
 from helpers import REPO, bundled
 
 from graspstudio.core.formats.candidates import read_candidates
+from graspstudio.core.sim.contact import DEFAULT_IMPRATIO
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "grippers"))
 from mjcf_fixtures import write_toml_hand  # noqa: E402  (the test hand shared with tests/core/grippers)
@@ -121,8 +122,8 @@ def test_export_scene_with_the_2f85_reloads_in_mujoco(tmp_path):
     assert proc.returncode == 0, proc.stderr
     model = mujoco.MjModel.from_xml_path(str(out))
     assert model.actuator("finger_actuator").id >= 0 and model.body("g_ref").id > 0
-    # The 2F-85's own impratio 10 is a minimum: the default protocol's 100 (contact.py) wins.
-    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and model.opt.impratio == 100.0
+    # The 2F-85's own impratio 10 is a minimum: the default protocol's (contact.py) wins.
+    assert model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC and model.opt.impratio == DEFAULT_IMPRATIO
 
 
 def test_a_users_own_mjcf_with_a_toml_description(tmp_path):

@@ -22,7 +22,7 @@ def bar_candidates(tmp_path):
         path,
         [
             bar_candidate([0.0, 0.0, -0.015], id=0),
-            bar_candidate([0.0, 0.0, -0.015], yaw_deg=25.0, id=1),
+            bar_candidate([0.0, 0.0395, -0.015], id=1),  # 0.5 mm of the bar's end between the pads: bad
             bar_candidate([0.0425, 0.0, -0.015], id=2),
         ],
     )
@@ -34,12 +34,12 @@ def test_validate_writes_the_run_folder(tmp_path, bar_candidates):
     proc = graspstudio("validate", bundled("bar"), "--candidates", bar_candidates, "--out", out)
     assert proc.returncode == 0, proc.stderr
     records = read_jsonl(out / "candidates.jsonl")
-    assert [r["outcome"] for r in records] == ["good", "discovery", "collision"]
+    assert [r["outcome"] for r in records] == ["good", "bad", "collision"]
     grasps = read_grasps(out / "grasps.xml")
-    assert [g.kind for g in grasps.grasps] == ["validated", "discovered"]
+    assert [g.kind for g in grasps.grasps] == ["validated"]
     assert grasps.object_file == "bar.stl" and grasps.frame == "g_ref"
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["candidates"] == 3 and summary["validated"] == 1 and summary["discovered"] == 1
+    assert summary["candidates"] == 3 and summary["validated"] == 1 and summary["discovered"] == 0
     assert "time per validated grasp" in proc.stdout
     from lxml import etree
 
