@@ -255,8 +255,14 @@ def test_a_click_on_the_object_in_snap_mode_never_moves_the_camera(tab, studio):
         tab.page.locator("label", has_text="Show ghost gripper").click()
         wait_for(lambda: not panel.show.value, timeout=20)
     before = camera()
-    _jittery_press(tab, tab.project(on_top))
-    wait_for(lambda: not np.allclose(camera(), before, atol=1e-6), timeout=20)
+    for _ in range(3):  # the page may still be applying the ghost's removal: press again
+        _jittery_press(tab, tab.project(on_top))
+        try:
+            wait_for(lambda: not np.allclose(camera(), before, atol=1e-6), timeout=5)
+            break
+        except AssertionError:
+            continue
+    assert not np.allclose(camera(), before, atol=1e-6), "outside snap mode a sloppy press should orbit"
 
     tab.page.locator("label", has_text="Snap mode").click()
     wait_for(lambda: panel.snap_mode.value and panel.show.value, timeout=20)
@@ -339,7 +345,21 @@ def test_cancel_during_validate_all_keeps_the_finished_results(tab, studio):
     tab.page.get_by_text("Validation cancelled").first.wait_for(timeout=20_000)
 
 
-def test_open_folds_away_once_a_run_is_loaded(tab, studio):
+@pytest.fixture(scope="module")
+def fresh_tab(browser, tmp_path_factory):  # noqa: F811
+    """A studio and page of their own: the tests above leave the run folder mid-validation."""
+    studio = make_studio(tmp_path_factory.mktemp("fold"), workers=1)
+    studio.candidates.set_candidates(small_candidates())
+    studio.candidates.validate_all().join(timeout=180)
+    tab = Tab(browser, studio)
+    tab.page.get_by_text("6 candidates").first.wait_for(timeout=30_000)
+    yield tab, studio
+    tab.page.close()
+    studio.stop()
+
+
+def test_open_folds_away_once_a_run_is_loaded(fresh_tab):
+    tab, studio = fresh_tab
     tab.tab("Candidates")
     load = tab.button("Load run folder")
     if not load.is_visible():
