@@ -62,9 +62,10 @@ def run(args: argparse.Namespace) -> int:
     if args.write and args.out is not None:
         raise InputError("--write replaces the committed files in the current folder; give --write or --out, not both")
     root = Path(args.out) if args.out is not None else Path("." if args.write else SCRATCH)
-    if args.repeats is not None and args.repeats < 1:
-        raise InputError(f"--repeats must be at least 1, got {args.repeats}")
-    results = run_bench(quick=args.quick, only=getattr(args, "only", ()), repeats=args.repeats)
+    repeats = getattr(args, "repeats", None)
+    if repeats is not None and repeats < 1:
+        raise InputError(f"--repeats must be at least 1, got {repeats}")
+    results = run_bench(quick=args.quick, only=getattr(args, "only", ()), repeats=repeats)
     json_path, markdown_path = write_results(results, root)
     print(f"wrote {json_path} and {markdown_path}")
     return 0

@@ -238,7 +238,8 @@ def test_compare_two_candidates_and_open_a_retrial(page, studio):
     _choose(page, "Compare with", "candidate 1")
     wait_for(lambda: panel.compare_timeline is not None and panel.view_b.visible, timeout=30)
     assert panel.compare_timeline.candidate.id == 1
-    assert len(panel.plot.data) == 6  # both trials' drift on one time axis, and the cursor
+    # both trials' drift on one time axis, and the cursor (the plot follows the compare a moment later)
+    wait_for(lambda: len(panel.plot.data) == 6, timeout=30)
     page.get_by_text("≠").first.wait_for(timeout=20_000)
     player.seek(80)
     panel.frame_camera()
