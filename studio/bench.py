@@ -315,6 +315,16 @@ def browser_problem() -> str | None:
     return None
 
 
+BROWSER_FIGURES = (
+    "sim_s",
+    "server_updates_per_s",
+    "real_time_factor",
+    "browser_batches_per_s",
+    "browser_frames_per_s",
+)
+"""What `bench_browser` reports (the rates are `graspstudio bench`'s figures, never a test's)."""
+
+
 def bench_browser(*, timeout_s: float = 60.0) -> dict[str, Any]:
     """Play the centred bar grasp at 1x with one chromium tab attached: the update batches per second
     the page received and the frames per second it drew while the trial played, beside the server's
@@ -351,13 +361,14 @@ def bench_browser(*, timeout_s: float = 60.0) -> dict[str, Any]:
                 [begin_ms, end_ms],
             )
             seconds = (end_ms - begin_ms) / 1000.0
-            return {
+            figures = {
                 "sim_s": float(player.stats.sim_s),
                 "server_updates_per_s": float(player.stats.updates_per_s),
                 "real_time_factor": float(player.stats.real_time_factor),
                 "browser_batches_per_s": batches / seconds,
                 "browser_frames_per_s": frames / seconds,
             }
+            return figures
         finally:
             browser.close()
             studio.stop()

@@ -94,7 +94,7 @@ def check_contact_options(model: mujoco.MjModel) -> None:
         raise ConfigError("the scene disables multiccd (mjDSBL_MULTICCD); the contact model needs it on")
 
 
-def surface_samples_m(mesh, *, spacing_m: float = 1e-3, max_points: int = 20000) -> np.ndarray:
+def surface_samples_m(mesh: trimesh.Trimesh, *, spacing_m: float = 1e-3, max_points: int = 20000) -> np.ndarray:
     """Object-frame points on the mesh surface about `spacing_m` apart (at most `max_points`; seeded):
     what the pad engagement rule tests against the pad faces."""
     count = int(min(max_points, max(1000, math.ceil(float(mesh.area) / spacing_m**2))))
@@ -109,7 +109,9 @@ def pad_margins_m(
     object_geom: np.ndarray,
     *,
     approach_world: np.ndarray | None = None,
-    surface: tuple[int, np.ndarray, float] | None = None,
+    surface_points_m: np.ndarray | None = None,
+    object_body: int = -1,
+    engagement_depth_m: float = 0.001,
 ) -> tuple[float, float]:
     """Per finger: how far inside the pad's edges the part engages it (m).
 
@@ -118,8 +120,8 @@ def pad_margins_m(
       the pad box carrying the most force; its least distance to the pad face's edges along the two
       in-plane axes (the pad face is the bounding box of all that finger's pad boxes in that frame: the
       2F-85 pad is two stacked boxes; the normal is the box's thinnest axis);
-    - surface (with `surface` = (object body id, object-frame surface points, depth m)): the part's
-      surface points within `depth` of the pad face (inside the face's outline), per in-plane axis the
+    - surface (with `surface_points_m`, object-frame points of the body `object_body`): the part's
+      surface points within `engagement_depth_m` of the pad face (inside the face's outline), per in-plane axis the
       larger of their centroid's distance to the edges and half their extent.
     The surface measure makes the rule independent of which contact points MuJoCo keeps: a flat face
     pressed on the whole pad but tilted by a degree may get a single contact at the pad's edge. A strip
@@ -132,9 +134,9 @@ def pad_margins_m(
     force = np.zeros(6)
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
     surface_world = None
-    if surface is not None:
-        body, points, depth_m = surface
-        surface_world = points @ data.xmat[body].reshape(3, 3).T + data.xpos[body]
+    if surface_points_m is not None:
+        body_rotation = data.xmat[object_body].reshape(3, 3)
+        surface_world = surface_points_m @ body_rotation.T + data.xpos[object_body]
     margins = []
     for pads in pad_geoms:
         if any(model.geom_type[g] != mujoco.mjtGeom.mjGEOM_BOX for g in pads):
@@ -173,7 +175,10 @@ def pad_margins_m(
         margin = min(_edge_distance(local[a], low[a], high[a]) for a in in_plane)
         if surface_world is not None:
             margin = max(
-                margin, _surface_margin(surface_world, rotation, origin, low, high, normal, in_plane, local, depth_m)
+                margin,
+                _surface_margin(
+                    surface_world, rotation, origin, low, high, normal, in_plane, local, engagement_depth_m
+                ),
             )
         margins.append(float(margin))
     return margins[0], margins[1]

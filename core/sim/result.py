@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from graspstudio.core.geometry.transforms import Pose
@@ -33,7 +33,8 @@ class TrialResult:
     """Rise of the object in the world frame from placement to the end of the trial."""
     max_drift_m: float = 0.0
     steps: int = 0
-    wall_time_s: float = 0.0
+    wall_time_s: float = field(default=0.0, compare=False)
+    """Seconds the stepping function took: a figure of the machine, not of the trial (not compared)."""
     disturbance_passed: bool | None = None
     """Disturbance test: True when no push moved the object more than fall_distance_m; None = not run."""
     disturbance_failed: tuple[str, ...] | None = None

@@ -301,11 +301,15 @@ def _judge_hold_v2(state: TrialState) -> None:
     state.second_half_score = score_motion(times[half:], positions[half:], quats[half:], config)
     state.motion = R.hold_motion(times, positions, quats, rules, lift_start_s=scene.config.trial.settle_end_s)
     approach = data.xmat[scene.g_ref_body].reshape(3, 3)[:, 2] if state.inner else None
-    surface = None
-    if scene.surface_points_m is not None:
-        surface = (scene.object_body, scene.surface_points_m, rules.pad_engagement_depth_m)
     state.pad_margins_m = pad_margins_m(
-        scene.model, data, scene.pad_geoms, scene.geom_is_object, approach_world=approach, surface=surface
+        scene.model,
+        data,
+        scene.pad_geoms,
+        scene.geom_is_object,
+        approach_world=approach,
+        surface_points_m=scene.surface_points_m,
+        object_body=scene.object_body,
+        engagement_depth_m=rules.pad_engagement_depth_m,
     )
     verdict = R.judge_hold(state.motion, state.pad_margins_m, rules, time_s=float(data.time), phase=Phase.HOLD)
     if verdict.outcome in (Outcome.GOOD, Outcome.DISCOVERY):

@@ -95,6 +95,27 @@ def test_half_millimetre_edge_overlap_is_not_good(bar):
     assert result.verdict.value < 0.001 and result.verdict.bound == bar.config.rules.min_pad_margin_m
 
 
+# A hex-nut face pressed on the whole pad, tilted about a degree (the sampler's, seed 0, id 12): MuJoCo
+# keeps a single contact at the pad's edge, so the contact centroid alone reads ~0.05 mm of engagement.
+HEX_FACE_ON_THE_PAD = Candidate(
+    id=12,
+    mode="outer",
+    gripper_T_object=Pose.from_arrays(
+        [0.012707819539531165, -0.0033097267908393144, -0.028556705852473142],
+        [0.1445819902979915, 0.6584909334153206, 0.7268627496752486, 0.1309819904636822],
+    ),
+)
+
+
+def test_a_face_on_the_whole_pad_is_engaged_whatever_contact_mujoco_keeps():
+    scene = scene_for(bundled("hex_nut"))
+    held = label_candidate(scene, HEX_FACE_ON_THE_PAD)
+    assert held.outcome == Outcome.GOOD, held.reason
+    # Without the surface measure the rule reads MuJoCo's one edge contact and fails the grasp.
+    contacts_only = label_candidate(dataclasses.replace(scene, surface_points_m=None), HEX_FACE_ON_THE_PAD)
+    assert contacts_only.verdict.rule == rules.PAD_ENGAGEMENT, contacts_only.reason
+
+
 def test_two_millimetre_corner_sliver_is_not_good(bar):
     result = label_candidate(bar, CORNER_SLIVER_2MM)
     assert result.outcome != Outcome.GOOD, result.reason

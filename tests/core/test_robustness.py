@@ -133,7 +133,7 @@ def test_same_seed_gives_identical_figures_with_one_and_two_workers(tmp_path, ba
 @pytest.fixture(scope="module")
 def dense_bar_scene():
     # A 1.6 kg bar: heavy enough that m·g matters against the default gripper's 2 x 20 N grip.
-    # paper protocol: the pushes are a separate figure there (under `default` they are in the label).
+    # paper protocol: the pushes are a figure of their own there (under `default` they are in the label).
     paper = Config().replace(trial=TrialConfig(protocol="paper"))
     return build_scene(prepare_object(bundled("bar"), ObjectConfig(mass_kg=1.6)), ParallelJawGripper(), paper)
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 from helpers import UNSETTLED_DISCOVERY, bar_candidate
 
@@ -18,7 +16,7 @@ CENTRED = bar_candidate([0.0, 0.0, -0.015])
 def test_each_row_is_the_trials_state_after_that_many_ticks(bar_scene):
     timeline = record_timeline(bar_scene, CENTRED)
     batch = run_trial(bar_scene, CENTRED)
-    assert dataclasses.replace(timeline.result, wall_time_s=0.0) == dataclasses.replace(batch, wall_time_s=0.0)
+    assert timeline.result == batch  # the machine's seconds are not part of a result's equality
     chosen = {0, 1, 26, 60, 100, timeline.num_ticks}
     state = start_trial(bar_scene, CENTRED)
     while True:
@@ -76,6 +74,6 @@ def test_a_labelled_timeline_holds_the_batch_label_of_a_discovery(heavy_bar_scen
     batch = label_candidate(heavy_bar_scene, UNSETTLED_DISCOVERY)
     assert timeline.result.outcome == "discovery"  # the trial played
     assert batch.outcome == "bad" and batch.revalidation_outcome is not None
-    assert dataclasses.replace(timeline.labelled_result, wall_time_s=0.0) == dataclasses.replace(batch, wall_time_s=0.0)
+    assert timeline.labelled_result == batch
     plain = record_timeline(bar_scene, CENTRED, label=True)
     assert plain.label == plain.result and record_timeline(bar_scene, CENTRED).label is None

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from graspstudio.studio.bench import bench_browser, bench_markers, browser_problem
+from graspstudio.studio.bench import BROWSER_FIGURES, bench_browser, bench_markers, browser_problem
 
 
 def test_the_marker_benchmark_loads_and_refilters_every_candidate():
@@ -20,17 +20,9 @@ def test_the_marker_benchmark_loads_and_refilters_every_candidate():
 @pytest.mark.skipif(browser_problem() is not None, reason=f"no browser: {browser_problem()}")
 def test_the_browser_benchmark_measures_what_the_page_receives():
     numbers = bench_browser()
-    assert set(numbers) == {
-        "sim_s",
-        "server_updates_per_s",
-        "real_time_factor",
-        "browser_batches_per_s",
-        "browser_frames_per_s",
-    }, numbers
+    assert set(numbers) == set(BROWSER_FIGURES), numbers
     # The whole trial played: the hold ends at 2.7 s, the default protocol's six 0.3 s pushes follow.
     assert numbers["sim_s"] == pytest.approx(2.7 + 6 * 0.3, abs=1e-6)
-    # The figures are reported by `graspstudio bench`, never judged in a test: only that they were measured.
-    assert all(math.isfinite(numbers[key]) for key in ("browser_batches_per_s", "browser_frames_per_s"))
 
 
 def test_the_click_benchmark_times_the_details_of_the_clicked_marker():

@@ -49,7 +49,7 @@ def test_validate_records_failures_then_record_replays_a_run_folder_candidate(tm
     proc = graspstudio("record", run, "--candidate", "0", "--out", out, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "same outcome and score as in the run folder (good" in proc.stdout
-    # 4.5 s at 30 fps, both ends: the hold (2.7 s) and the default protocol's six 0.3 s pushes.
+    # 4.5 s at 30 frames a second, both ends: the hold (2.7 s) and the default protocol's six 0.3 s pushes.
     assert out.exists() and frame_count(out) == 136
     assert not (tmp_path / "recordings").exists()
 
