@@ -124,6 +124,7 @@ class Studio:
         """The selected candidate: the candidates panel sets it, playback and recording read it."""
         server.gui.configure_theme(control_width="large", show_share_button=False)
         server.scene.set_up_direction("+z")
+        self.context.configure_lighting(full=False)
         self.object_handle: viser.MeshHandle | None = None
         self.grid_handle: viser.GridHandle | None = None
         self.object_frame_handle: viser.FrameHandle | None = None

@@ -54,6 +54,17 @@ class StudioContext:
     lock: threading.RLock = field(default_factory=threading.RLock)
     """Guards the session and the candidate set against the GUI, validation and playback threads."""
 
+    def configure_lighting(self, *, full: bool) -> None:
+        """Shadows and the environment map (`full`), or one shadowless light: the studio starts plain,
+        because software WebGL draws several times fewer frames with shadows, and a change of lighting
+        recompiles every shader (seconds with no frame there), so it is never switched while a trial plays."""
+        scene = self.server.scene
+        scene.configure_default_lights(True, cast_shadow=full)
+        if full:
+            scene.configure_environment_map()
+        else:
+            scene.configure_environment_map(hdri=None)
+
     @property
     def prepared(self) -> PreparedObject:
         """The current prepared object."""

@@ -136,6 +136,11 @@ def markdown(results: dict[str, Any]) -> str:
         "Raw numbers: `bench/results.json`.",
         "",
     ]
+    for rerun in results.get("reruns", []):
+        lines[-1:-1] = [
+            f"Re-measured on {rerun['date']} with `--only {' --only '.join(rerun['workloads'])}` "
+            f"({rerun['repeats']} repeats): those workloads' figures below are from that run.",
+        ]
     if "totals" not in results:  # `--only` without the pairs: only the workloads that ran
         return "\n".join(lines + _agreement_lines(results)) + "\n"
     lines += [

@@ -27,6 +27,7 @@ from mujoco import rollout
 from graspstudio import assets
 from graspstudio.core.bench.agreement import bench_timestep_agreement
 from graspstudio.core.config import Config
+from graspstudio.core.errors import InputError
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
@@ -362,17 +363,8 @@ def run_bench(
         results["timestep_agreement"] = bench_timestep_agreement(
             candidates=100 if quick else 200, workers=workers, log=log
         )
-    if "pairs" not in wanted:
-        return results
-    pairs = [(name, DEFAULT_GRIPPER) for name in BUNDLED]
-    if "robotiq_2f85" in known_grippers():
-        try:
-            load_gripper("robotiq_2f85")
-            pairs += [(name, "robotiq_2f85") for name in REAL_GRIPPER_OBJECTS]
-        except Exception as exc:  # noqa: BLE001 - not available offline: say so, bench the rest
-            results["robotiq_2f85_skipped"] = str(exc)
-            log(f"  robotiq_2f85 skipped: {exc}")
-    results["pairs"] = [bench_pair(o, g, size=size, workers=workers, log=log) for o, g in pairs]
+    if "pairs" in wanted:
+        results["pairs"] = bench_pairs(size=size, workers=workers, log=log, results=results)
     if "scaling" in wanted:
         results["scaling"] = bench_scaling(size=size, workers=workers, log=log)
     # lazy: these workload modules build on this one's helpers (engine_floor_s, ...)
@@ -396,8 +388,45 @@ def run_bench(
         for entry_point in metadata.entry_points(group="graspstudio.benchmarks"):
             results[entry_point.name] = entry_point.load()(quick=quick)
             log(f"  {entry_point.name}: {results[entry_point.name]}")
-    results["totals"] = totals(results)
+    if "pairs" in results:
+        results["totals"] = totals(results)
     return results
+
+
+_RUN_KEYS = ("machine", "quick", "size", "workers", "protocol", "totals", "reruns")
+"""What describes a whole bench run rather than one workload's figures."""
+
+
+def merge_results(previous: dict[str, Any], rerun: dict[str, Any], *, only: Sequence[str]) -> dict[str, Any]:
+    """`previous` with the workloads of an `--only` run replaced by `rerun`'s (the re-run's date, size and
+    workloads listed under "reruns"); the totals are recomputed."""
+    for key in ("quick", "protocol", "workers"):
+        if previous.get(key) != rerun.get(key):
+            raise InputError(
+                f"cannot merge: the committed results have {key} {previous.get(key)!r}, this run {rerun.get(key)!r}; "
+                "run the whole benchmark"
+            )
+    merged = dict(previous)
+    merged.update({key: value for key, value in rerun.items() if key not in _RUN_KEYS})
+    entry = {"date": rerun["machine"]["date"], "workloads": sorted(only), "repeats": rerun["size"]["repeats"]}
+    merged["reruns"] = [*previous.get("reruns", []), entry]
+    if "pairs" in merged:
+        merged["totals"] = totals(merged)
+    return merged
+
+
+def bench_pairs(*, size: BenchSize, workers: int, log: Log, results: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every bundled object with the default gripper, and the 2F-85 pairs when its files load (else
+    `results["robotiq_2f85_skipped"]` says why)."""
+    pairs = [(name, DEFAULT_GRIPPER) for name in BUNDLED]
+    if "robotiq_2f85" in known_grippers():
+        try:
+            load_gripper("robotiq_2f85")
+            pairs += [(name, "robotiq_2f85") for name in REAL_GRIPPER_OBJECTS]
+        except Exception as exc:  # noqa: BLE001 - not available offline: say so, bench the rest
+            results["robotiq_2f85_skipped"] = str(exc)
+            log(f"  robotiq_2f85 skipped: {exc}")
+    return [bench_pair(o, g, size=size, workers=workers, log=log) for o, g in pairs]
 
 
 def totals(results: dict[str, Any]) -> dict[str, Any]:

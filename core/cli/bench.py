@@ -4,10 +4,11 @@ under a scratch folder (out/bench/), or over the committed ones with --write (or
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 
 from graspstudio.core.bench.report import write_results
-from graspstudio.core.bench.runner import WORKLOADS, run_bench
+from graspstudio.core.bench.runner import WORKLOADS, merge_results, run_bench
 from graspstudio.core.errors import InputError
 
 
@@ -30,7 +31,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=WORKLOADS,
         default=[],
         metavar="W",
-        help=f"run only these workloads (repeatable; {', '.join(WORKLOADS)}); totals need pairs",
+        help=f"run only these workloads (repeatable; {', '.join(WORKLOADS)}); their figures replace those in an "
+        "existing bench/results.json, the others stay (listed under reruns)",
     )
     parser.add_argument(
         "--repeats",
@@ -53,6 +55,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+def _previous_results(path: Path) -> dict | None:
+    """The results an `--only` run updates (None: none there yet)."""
+    if not path.exists():
+        return None
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"cannot read the results to update: {exc}", path=path) from None
+
+
 SCRATCH = "out/bench"
 """Where a run without --write goes: never over the committed figures by accident."""
 
@@ -65,7 +77,16 @@ def run(args: argparse.Namespace) -> int:
     repeats = getattr(args, "repeats", None)
     if repeats is not None and repeats < 1:
         raise InputError(f"--repeats must be at least 1, got {repeats}")
-    results = run_bench(quick=args.quick, only=getattr(args, "only", ()), repeats=repeats)
+    only = getattr(args, "only", ())
+    previous = _previous_results(root / "bench" / "results.json") if only else None
+    if previous is not None and previous.get("quick") != args.quick:
+        raise InputError(
+            f"{root / 'bench' / 'results.json'}: cannot merge a {'quick' if args.quick else 'full'} run into "
+            f"{'quick' if previous.get('quick') else 'full'} results; give --out DIR"
+        )
+    results = run_bench(quick=args.quick, only=only, repeats=repeats)
+    if previous is not None:  # a partial run replaces its workloads' figures, the rest stays
+        results = merge_results(previous, results, only=only)
     json_path, markdown_path = write_results(results, root)
     print(f"wrote {json_path} and {markdown_path}")
     return 0

@@ -7,6 +7,7 @@ on disk). Everything stays in the file's own CAD frame (scaled to metres, never 
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,9 +47,9 @@ class PreparedObject:
     hull_distance_m: float = 0.0
     """Largest distance by which the convex collision parts reach outside the mesh surface."""
 
-    @property
+    @functools.cached_property
     def size_m(self) -> float:
-        """Largest bounding-box extent in metres."""
+        """Largest bounding-box extent in metres (kept: the trial reads it every tick)."""
         return float(np.max(self.mesh.extents))
 
 

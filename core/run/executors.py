@@ -141,8 +141,10 @@ def run_items(scene: Scene, items: Sequence[TrialItem]) -> list[TrialResult | Re
 _WORKER_PREPARED: dict[SceneSpec, PreparedObject] = {}
 
 
-def _install_prepared(spec: SceneSpec, prepared: PreparedObject) -> None:
-    _WORKER_PREPARED[spec] = prepared
+def _warm_worker(spec: SceneSpec, prepared: PreparedObject | None) -> None:
+    if prepared is not None and spec not in _WORKER_SCENES:
+        _WORKER_PREPARED[spec] = prepared
+    _worker_scene(spec)
 
 
 def _worker_scene(spec: SceneSpec) -> Scene:
@@ -179,16 +181,16 @@ class ProcessExecutor(Executor):
 
     def start(self, spec: SceneSpec | None = None, *, prepared: PreparedObject | None = None) -> None:
         """Spawn the workers (they import the engine) and, given `spec`, have them compile its scene
-        (from `prepared` when the pool starts here: the mesh is prepared once, in this process)."""
+        (from `prepared`, this process's prepared object, so that the mesh is not prepared again).
+
+        `run_job` calls it twice: with nothing before it prepares and samples (the workers start while
+        this process samples), then with the spec."""
         if self._pool is None:
             context = multiprocessing.get_context("spawn")  # fork would copy MuJoCo/GL state; spawn is clean
-            if spec is not None and prepared is not None:
-                self._pool = context.Pool(self.workers, initializer=_install_prepared, initargs=(spec, prepared))
-            else:
-                self._pool = context.Pool(self.workers)
+            self._pool = context.Pool(self.workers)
         if spec is not None:
-            for _ in range(self.workers):
-                self._pool.apply_async(_worker_scene, (spec,))
+            for _ in range(self.workers):  # a worker that gets none compiles on its first chunk
+                self._pool.apply_async(_warm_worker, (spec, prepared))
 
     def _fan_out(self, spec: SceneSpec, items: Sequence[TrialItem]) -> Iterator:
         if not items:

@@ -185,7 +185,9 @@ def run_job(
     The folder is locked for the whole job; one that holds a run is refused unless `resume` (which
     checks, before writing anything, that the folder is this job's run) or `overwrite`. The workers
     compile the scene (from this process's prepared object) while the candidates are written.
-    With `config.robustness.trials` > 0 the robustness stage follows validation (see core/run/robustness.py)."""
+    With `config.robustness.trials` > 0 the robustness stage follows validation (see core/run/robustness.py).
+    The workers start before the object is prepared, so their start-up overlaps preparation and sampling."""
+    executor.start()  # the workers start (spawn, imports) while this process prepares and samples
     staged = stage_job(job, folder=folder, resume=resume, overwrite=overwrite)
     executor.start(staged.spec, prepared=staged.prepared)
     return validate_job(

@@ -65,6 +65,8 @@ class DisturbanceTest:
     """The directions whose push moved the object too far, in the order they ran."""
     drift_m: list[float] = field(default_factory=lambda: [0.0] * len(DISTURB_DIRECTIONS))
     """Largest centre-of-mass displacement in the gripper during each push (inf: it blew up)."""
+    push_world_n: np.ndarray | None = None
+    """(6, 3) world force of each push direction, N (set by the first push tick)."""
 
 
 def begin_disturbance(
@@ -111,8 +113,10 @@ def push_tick(
         test.push_warnings = badqacc.number
     data.ctrl[scene.finger_actuator] = schedule.finger_ctrl(tick, inner=inner)
     data.ctrl[scene.lift_actuator] = schedule.lift_target_m(tick)
-    force_n = schedule.disturb_force_mg * scene.object_weight_n
-    data.xfrc_applied[scene.object_body, :3] = force_n * (test.world_R_gripper @ _DISTURB_AXES[direction])
+    if test.push_world_n is None:  # once per test: the world force of each push direction
+        force_n = schedule.disturb_force_mg * scene.object_weight_n
+        test.push_world_n = np.array([force_n * (test.world_R_gripper @ axis) for axis in _DISTURB_AXES])
+    data.xfrc_applied[scene.object_body, :3] = test.push_world_n[direction]
     data.xfrc_applied[scene.object_body, 3:] = 0.0
     mujoco.mj_step(model, data, nstep=schedule.steps_per_tick)
     tick += 1

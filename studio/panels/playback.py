@@ -94,7 +94,6 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self._last_text = 0.0
         self._text_timer: threading.Timer | None = None
         self._scrubber_echo = False
-        self._fast = False
         self._frame_lock = threading.Lock()
         self.view_a: TrialView | None = None
         self.view_b: TrialView | None = None
@@ -161,11 +160,13 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             self.markers_while_playing = gui.add_checkbox(
                 "Markers while playing", False, hint="off: contact markers are drawn only when paused (faster)"
             )
-            self.fast_rendering = gui.add_checkbox(
-                "Fast rendering while playing",
-                True,
-                hint="no shadows and no environment lighting while a trial plays (software WebGL draws far more frames)",
+            self.full_lighting = gui.add_checkbox(
+                "Shadows and environment light",
+                False,
+                hint="off: one shadowless light (software WebGL draws several times more frames); a change takes "
+                "seconds there",
             )
+            self.full_lighting.on_update(lambda _: self.context.configure_lighting(full=self.full_lighting.value))
             for handle in (self.show_contacts, self.show_forces, self.show_normals):
                 handle.on_update(lambda _: self._redraw())
             self.force_text = gui.add_markdown("")
@@ -288,7 +289,6 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
                 self._on_done(timeline.labelled_result)
         self.frame_camera()
         if autoplay:
-            self._set_fast(bool(self.fast_rendering.value))
             self.player.play()
         return self.player
 
@@ -309,7 +309,6 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
     def unload(self) -> None:
         """Stop the trial and go back to the candidates view."""
         self.close()
-        self._set_fast(False)
         self.candidate = None
         self.timeline = None
         self.clear_compare()
@@ -343,7 +342,6 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         if self._needs_loading():
             return self.load_selected(autoplay=True)
         assert self.player is not None
-        self._set_fast(bool(self.fast_rendering.value))
         self.player.play()
         return self.player
 
@@ -351,7 +349,6 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         """Pause the trial (the markers of the tick shown are drawn)."""
         if self.player is not None:
             self.player.pause()
-            self._set_fast(False)
             self._redraw()
 
     def step(self, ticks: int = 1) -> None:

@@ -54,7 +54,6 @@ class TrialDrawing:
     _last_text: float
     _text_timer: threading.Timer | None
     _scrubber_echo: bool
-    _fast: bool
     _frame_lock: threading.Lock
     body_ids: np.ndarray
     """PlaybackPanel.body_ids."""
@@ -161,21 +160,8 @@ class TrialDrawing:
 
     def _on_done(self, result: TrialResult) -> None:
         self.last_result = result
-        self._set_fast(False)
         timeline = self.timeline
         verdict = explain(result, self.context.session.scene.config, timeline)
         played = timeline.result if timeline is not None else None
         text = verdict_markdown(result, verdict, self.batch_result, played=played)
         self.verdict.content = text
-
-    def _set_fast(self, fast: bool) -> None:
-        """Light rendering (no shadows, no environment map) while playing; the full look when paused."""
-        if fast == self._fast:
-            return
-        self._fast = fast
-        scene = self.context.server.scene
-        scene.configure_default_lights(True, cast_shadow=not fast)
-        if fast:
-            scene.configure_environment_map(hdri=None)
-        else:
-            scene.configure_environment_map()

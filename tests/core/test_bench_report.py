@@ -121,3 +121,48 @@ def test_report_has_the_whole_run_stage_certified_and_geometry_figures():
     for label in ("Whole `graspstudio run`", "against their floor", "Certified grasps", "Collision geometry"):
         assert label in text
     assert "parts16_v32" in text
+
+
+def test_an_only_run_replaces_its_workloads_and_keeps_the_others(tmp_path, monkeypatch):
+    """`bench --only W --out DIR` over existing results: W's figures are the new ones, the rest stay,
+    the totals follow, and the re-run is listed (the benchmark run itself is a stub here)."""
+    import argparse
+    import json
+
+    from graspstudio.core.bench.report import write_results
+    from graspstudio.core.cli import bench as bench_cli
+
+    previous = _results(_pair())
+    previous["quick"] = False
+    previous["totals"] = totals(previous)
+    write_results(previous, tmp_path)
+    rerun = {**_results(_pair()), "quick": False, "recording_s": 7.0, "machine": {**previous["machine"], "date": "e"}}
+    del rerun["pairs"], rerun["scaling"]
+    monkeypatch.setattr(bench_cli, "run_bench", lambda **_: rerun)
+    args = argparse.Namespace(quick=False, write=False, out=str(tmp_path), only=["recording"], repeats=1)
+    assert bench_cli.run(args) == 0
+    merged = json.loads((tmp_path / "bench" / "results.json").read_text())
+    assert merged["recording_s"] == 7.0 and merged["pairs"] == previous["pairs"]
+    assert merged["scaling"] == previous["scaling"] and merged["machine"]["date"] == "d"
+    assert merged["totals"]["measured"]["recording_s"] == 7.0
+    assert merged["reruns"] == [{"date": "e", "workloads": ["recording"], "repeats": 1}]
+    assert "Re-measured on e with `--only recording`" in (tmp_path / "BENCHMARKS.md").read_text()
+
+
+def test_a_quick_only_run_is_never_merged_into_full_results(tmp_path):
+    import argparse
+
+    import pytest
+
+    from graspstudio.core.bench.report import write_results
+    from graspstudio.core.cli import bench as bench_cli
+    from graspstudio.core.errors import InputError
+
+    previous = {**_results(_pair()), "quick": False}
+    previous["totals"] = totals(previous)
+    write_results(previous, tmp_path)
+    before = (tmp_path / "bench" / "results.json").read_text()
+    args = argparse.Namespace(quick=True, write=False, out=str(tmp_path), only=["recording"], repeats=None)
+    with pytest.raises(InputError, match="cannot merge a quick run into full results"):
+        bench_cli.run(args)
+    assert (tmp_path / "bench" / "results.json").read_text() == before
