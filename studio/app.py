@@ -141,7 +141,11 @@ class Studio:
             )
         with self.tabs.add_tab("Play", icon=viser.Icon.PLAYER_PLAY):
             self.playback = PlaybackPanel(
-                context, selection, show_static=self.set_static_visible, candidates=self.candidate_list
+                context,
+                selection,
+                show_static=self.set_static_visible,
+                show_grid=self.set_grid_visible,
+                candidates=self.candidate_list,
             )
             self.share = SharePanel(context, trial=self.playback.trial_to_share)
         with self.tabs.add_tab("Author", icon=viser.Icon.HAND_GRAB):
@@ -306,6 +310,11 @@ class Studio:
         self.candidates.set_trial(None if visible else self.playback.candidate)
         self.authoring.set_visible(visible)
         self.recording.refresh()
+
+    def set_grid_visible(self, visible: bool) -> None:
+        """Show or hide the floor grid (playback hides it while a trial plays)."""
+        if self.grid_handle is not None:
+            self.grid_handle.visible = visible
 
 
 def _nice_cell(size: float) -> float:

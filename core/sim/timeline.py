@@ -122,6 +122,10 @@ class Timeline:
                 start = k
         return bands
 
+    def nearest_tick(self, time_s: float) -> int:
+        """The row whose time is nearest `time_s` (a time read off a slider, rounded by the page)."""
+        return int(np.abs(self.times_s - time_s).argmin())
+
     def tick_at(self, time_s: float) -> int:
         """The last row at or before `time_s`."""
         return int(np.clip(np.searchsorted(self.times_s, time_s + 1e-9, side="right") - 1, 0, self.num_ticks))

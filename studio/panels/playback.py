@@ -63,6 +63,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
     """Plays one trial at a time; `player` is the current TrialPlayer (None when nothing is loaded).
 
     `show_static(visible)` is the app's: it hides what inspection and authoring draw while a trial plays;
+    `show_grid(visible)` shows or hides the app's floor grid (hidden while a trial plays, unless asked for);
     `candidates()` lists the session's candidates and results (what Compare offers).
     """
 
@@ -72,11 +73,14 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         selection: Selection,
         *,
         show_static: Callable[[bool], None],
+        show_grid: Callable[[bool], None] = lambda _: None,
         candidates: CandidateList | None = None,
     ) -> None:
         self.context = context
         self.selection = selection
         self.show_static = show_static
+        self.show_grid = show_grid
+        self._grid_shown = True
         self.list_candidates = candidates or (lambda: [])
         gui = context.server.gui
         self.player: TrialPlayer | None = None
@@ -133,7 +137,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self.result = self.verdict
         """The outcome and the verdict in words (kept under this name too: what older code read)."""
         # viser 1.1.1's uPlot and Plotly elements send no clicks to the server, so a plot cannot seek;
-        # this button seeks to the moment the verdict names (and the tick slider seeks anywhere).
+        # this button seeks to the moment the verdict names, the plot time slider to any moment.
         self.event_button = gui.add_button(
             "Seek to largest event",
             icon=viser.Icon.TARGET,
@@ -143,6 +147,11 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self.event_button.on_click(lambda _: self.seek_largest_event())
         self.plots = TrialPlots(gui)
         self.plot = self.plots.handles["drift"]
+        # The plots' time axis as a slider under them: a click on it seeks (the plots themselves cannot).
+        self.plot_time = gui.add_slider(
+            "Plot time (s)", 0.0, 1.0, 0.02, 0.0, hint="the plots' time axis: click or drag to seek to that moment"
+        )
+        self.plot_time.on_update(lambda _: self._on_plot_time())
         with gui.add_folder("View"):
             self.view = gui.add_dropdown(
                 "View",
@@ -159,6 +168,12 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             self.show_normals = gui.add_checkbox("Contact normals", True)
             self.markers_while_playing = gui.add_checkbox(
                 "Markers while playing", False, hint="off: contact markers are drawn only when paused (faster)"
+            )
+            self.grid_while_playing = gui.add_checkbox(
+                "Grid while playing",
+                False,
+                hint="off: the floor grid is hidden while a trial plays (its shader costs software WebGL a third "
+                "of its frames)",
             )
             self.full_lighting = gui.add_checkbox(
                 "Shadows and environment light",
@@ -267,6 +282,8 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             )
             self.verdict.content = ""
             self.scrubber.max = max(1, timeline.num_ticks)
+            self.plot_time.step = timeline.tick_s
+            self.plot_time.max = max(float(timeline.times_s[-1]), timeline.tick_s)
             event = largest_event(timeline)
             self.event_button.disabled = event is None
             self.event_button.label = (
@@ -309,6 +326,9 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
     def unload(self) -> None:
         """Stop the trial and go back to the candidates view."""
         self.close()
+        if not self._grid_shown:  # stopped while playing
+            self._grid_shown = True
+            self.show_grid(True)
         self.candidate = None
         self.timeline = None
         self.clear_compare()
@@ -396,6 +416,13 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             return
         if self.player is not None and int(self.scrubber.value) != self.player.tick:
             self.player.seek(int(self.scrubber.value))
+
+    def _on_plot_time(self) -> None:
+        if self._scrubber_echo or self.player is None or self.timeline is None:
+            return
+        tick = self.timeline.nearest_tick(float(self.plot_time.value))
+        if tick != self.player.tick:
+            self.player.seek(tick)
 
     # ------------------------------------------------------------------ share
 

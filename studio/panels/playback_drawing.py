@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
+from typing import Callable
 
 import numpy as np
 import viser
@@ -45,12 +46,16 @@ class TrialDrawing:
     verdict: viser.GuiMarkdownHandle
     actuators: viser.GuiMarkdownHandle
     scrubber: viser.GuiSliderHandle
+    plot_time: viser.GuiSliderHandle
     view: viser.GuiDropdownHandle
     follow: viser.GuiCheckboxHandle
     show_contacts: viser.GuiCheckboxHandle
     show_forces: viser.GuiCheckboxHandle
     show_normals: viser.GuiCheckboxHandle
     markers_while_playing: viser.GuiCheckboxHandle
+    grid_while_playing: viser.GuiCheckboxHandle
+    show_grid: Callable[[bool], None]
+    _grid_shown: bool
     _last_text: float
     _text_timer: threading.Timer | None
     _scrubber_echo: bool
@@ -91,6 +96,10 @@ class TrialDrawing:
             return
         playing = player is not None and player.playing and not player.done
         markers = not playing or bool(self.markers_while_playing.value)
+        grid = not playing or bool(self.grid_while_playing.value)
+        if grid != self._grid_shown:  # a visibility change: no shader is recompiled
+            self._grid_shown = grid
+            self.show_grid(grid)
         with self._frame_lock:
             server = self.context.server
             with server.atomic():
@@ -129,20 +138,27 @@ class TrialDrawing:
             self._last_text = time.monotonic()
             self._update_text(timeline, player.tick)
 
+    def _set_slider(self, slider: viser.GuiSliderHandle, value: float) -> None:
+        """Move a slider to the tick shown (the panel moving it, not the user: no seek)."""
+        self._scrubber_echo = True
+        try:
+            slider.value = value
+        finally:
+            self._scrubber_echo = False
+
     def _update_text(self, timeline: Timeline, tick: int) -> None:
         self.status.content = status_text(timeline, tick)
         if int(self.scrubber.value) != tick:
-            self._scrubber_echo = True
-            try:
-                self.scrubber.value = tick
-            finally:
-                self._scrubber_echo = False
+            self._set_slider(self.scrubber, tick)
         player = self.player
         if player is None or not player.playing or player.done:
             # Plots and the actuator table follow the tick when paused or scrubbing; while playing, redrawing
             # three plots ten times a second costs a software-rendered tab most of its frames.
             timelines = [timeline] if self.compare_timeline is None else [timeline, self.compare_timeline]
             self.plots.update(timelines, tick)
+            time_s = float(timeline.times_s[tick])
+            if abs(float(self.plot_time.value) - time_s) > 0.5 * timeline.tick_s:  # the plots' time slider too
+                self._set_slider(self.plot_time, time_s)
             self.actuators.content = actuator_table(timeline, self.context.session.scene.model, tick)
         if self.follow.value and self.view.value == "world":
             self._follow(timeline, tick)

@@ -109,14 +109,16 @@ def _slider(page, label: str):
     return row.get_by_role("slider").first
 
 
-def _scrub(page, player, fraction: float) -> int:
-    """Click the tick slider's track at `fraction` of its width; the tick the server then shows."""
-    row = page.locator("div.mantine-Flex-root", has=page.locator("label", has_text="Tick")).last
+def _scrub(page, player, fraction: float, *, label: str = "Tick", wanted: float | None = None) -> int:
+    """Click the track of the slider labelled `label` at `fraction` of its width; the tick the server
+    then shows (near `wanted`, by default that fraction of the trial's ticks)."""
+    row = page.locator("div.mantine-Flex-root", has=page.locator("label", has_text=label)).last
     track = row.locator(".mantine-Slider-track").first
+    track.scroll_into_view_if_needed()
     box = track.bounding_box()
     before = player.tick
     page.mouse.click(box["x"] + fraction * box["width"], box["y"] + 0.5 * box["height"])
-    wanted = fraction * player.end_tick
+    wanted = fraction * player.end_tick if wanted is None else wanted
     return wait_for(
         lambda: player.tick if player.tick != before and abs(player.tick - wanted) <= 4 else None, timeout=30
     )
@@ -187,6 +189,18 @@ def test_scrub_to_a_tick_shows_the_batch_state_forward_and_backward(page, studio
     assert player.tick == 0
     _assert_shown(panel, 0, states)
     page.get_by_text(f"tick 0/{end}").first.wait_for(timeout=20_000)
+
+
+def test_a_click_on_the_plots_time_axis_seeks_there(page, studio):
+    panel = studio.playback
+    player = _load(studio, 0)
+    _slider(page, "Plot time (s)").wait_for(timeout=20_000)
+    states = _states(studio.session.scene, player.candidate, set(range(0, player.end_tick + 1)))
+    for fraction in (0.6, 0.2):
+        wanted = panel.timeline.nearest_tick(fraction * panel.plot_time.max)
+        tick = _scrub(page, player, fraction, label="Plot time (s)", wanted=wanted)
+        _assert_shown(panel, tick, states)
+    _shot(page, "plot_time_seek")
 
 
 def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(page, studio):

@@ -114,6 +114,23 @@ def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):
     assert panel.player is None and studio.object_handle.visible and not panel.root.visible
 
 
+def test_the_plot_time_slider_seeks_to_the_moment_and_follows_the_tick(studio):
+    """The plots' time axis as a slider (viser's plots send no clicks): a time seeks to the nearest tick,
+    and seeking by any other control moves it to the tick's time."""
+    panel = studio.playback
+    studio.candidates.select_id(0)
+    player = panel.load_selected()
+    timeline = panel.timeline
+    assert panel.plot_time.max == pytest.approx(timeline.times_s[-1])
+    for tick in (40, 12, 90):
+        panel.plot_time.value = float(timeline.times_s[tick]) + 0.3 * timeline.tick_s  # the page rounds
+        assert player.tick == panel.view_a.shown_tick == tick
+    panel.seek(55)
+    wait_for(lambda: panel.plot_time.value == pytest.approx(timeline.times_s[55]), timeout=5)
+    assert player.tick == 55
+    panel.unload()
+
+
 def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(studio):
     panel = studio.playback
     studio.candidates.select_id(0)
@@ -165,6 +182,45 @@ def test_pause_and_speed(studio):
     time.sleep(0.1)
     assert not player.playing and player.time_s == t
     panel.unload()
+
+
+def test_playing_never_switches_the_lighting_and_the_checkbox_does(studio, monkeypatch):
+    """A switch of lighting recompiles every shader in the page: play, pause and the end leave it as the
+    user set it; only the checkbox changes it."""
+    panel = studio.playback
+    calls = []
+    monkeypatch.setattr(studio.context, "configure_lighting", lambda *, full: calls.append(full))
+    studio.candidates.select_id(0)
+    panel.speed.value = 5.0
+    panel.play()
+    wait_for(lambda: panel.player.time_s > 0.2, timeout=5)
+    panel.pause()
+    panel.play()
+    panel.player.wait_done(timeout=30)
+    panel.unload()
+    assert calls == []
+    panel.full_lighting.value = True
+    panel.full_lighting.value = False
+    assert calls == [True, False]
+
+
+def test_the_grid_is_hidden_while_playing_unless_asked_for(studio):
+    panel, grid = studio.playback, studio.grid_handle
+    studio.candidates.select_id(0)
+    panel.speed.value = 0.5
+    panel.play()
+    wait_for(lambda: panel.player.time_s > 0.1 and not grid.visible, timeout=5)
+    panel.pause()
+    assert grid.visible
+    panel.grid_while_playing.value = True
+    panel.play()
+    wait_for(lambda: panel.player.time_s > 0.3, timeout=5)
+    assert grid.visible
+    panel.grid_while_playing.value = False
+    wait_for(lambda: not grid.visible, timeout=5)
+    panel.unload()  # stopped while playing: the grid comes back
+    assert grid.visible
+    panel.speed.value = 1.0
 
 
 def test_a_collision_candidate_shows_its_outcome_at_once(studio):
