@@ -5,7 +5,9 @@ The candidates are sampled once per object on its true mesh and validated under 
 in this process; steps/s is the engine's (the trials' steps replayed by `mujoco.rollout`) in CPU seconds,
 which a machine shared with other work does not disturb much. The finest setting is the default CoACD
 decomposition with every hull vertex kept; a setting is acceptable when its labels (trial outcomes)
-agree with the finest on at least `AGREEMENT` of the candidates over all objects.
+agree with the finest on at least `AGREEMENT` of the candidates over all objects, and its hulls reach no
+farther outside any mesh than `object.max_hull_distance_m`. Candidates are sampled in both modes: fewer
+parts fill a hole (a ring's, a nut's), which outer grasps never touch and inner grasps do.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from graspstudio.core.grippers import DEFAULT_GRIPPER, load_gripper
 from graspstudio.core.run.executors import SceneSpec, SerialExecutor
 from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.vocabulary import SamplingMode
 
 Log = Callable[[str], None]
 AGREEMENT = 0.99
@@ -65,13 +68,14 @@ def bench_geometry(
     outcomes: dict[str, dict[str, list[str]]] = {s.name: {} for s in settings}
     rates: dict[str, dict[str, float]] = {s.name: {} for s in settings}
     parts: dict[str, dict[str, list[int]]] = {s.name: {} for s in settings}
+    outside: dict[str, dict[str, float]] = {s.name: {} for s in settings}
     for name in objects:
         path = assets.object_path(name)
         finest = prepare_object(path, dataclasses.replace(config.object, max_hull_vertices=0))
         sampler = dataclasses.replace(
             config.sampler, max_candidates=candidates, num_samples=max(config.sampler.num_samples, candidates)
         )
-        cands = list(sample_candidates(finest, gripper.finger_geometry, sampler).candidates)
+        cands = list(sample_candidates(finest, gripper.finger_geometry, sampler, mode=SamplingMode.BOTH).candidates)
         for setting in settings:
             object_config = dataclasses.replace(
                 config.object, coacd_max_parts=setting.max_parts, max_hull_vertices=setting.max_hull_vertices
@@ -84,6 +88,7 @@ def bench_geometry(
             outcomes[setting.name][name] = [str(r.outcome) for r in results]
             rates[setting.name][name] = sum(r.steps for r in results) / cpu_s if cpu_s else 0.0
             parts[setting.name][name] = [len(v) for v, _ in prepared.parts]
+            outside[setting.name][name] = prepared.hull_distance_m
     table = {}
     for setting in settings:
         agree = {name: _agreement(outcomes[setting.name][name], outcomes[FINEST.name][name]) for name in objects}
@@ -94,6 +99,7 @@ def bench_geometry(
             "max_parts": setting.max_parts,
             "max_hull_vertices": setting.max_hull_vertices,
             "hull_vertices": parts[setting.name],
+            "hull_distance_m": outside[setting.name],
             "steps_per_s": rates[setting.name],
             "speed_vs_finest": speed,
             "mean_speed_vs_finest": sum(speed.values()) / len(speed) if speed else None,
@@ -104,13 +110,19 @@ def bench_geometry(
             f"  geometry {setting.name:>14}: agreement {100 * overall:6.2f}%, speed x{table[setting.name]['mean_speed_vs_finest']:.2f}, "
             + " ".join(f"{n} {rates[setting.name][n]:.0f}/s" for n in objects)
         )
-    acceptable = [s for s in settings if table[s.name]["overall_agreement"] >= AGREEMENT]
+    limit_m = config.object.max_hull_distance_m
+    acceptable = [
+        s
+        for s in settings
+        if table[s.name]["overall_agreement"] >= AGREEMENT and max(outside[s.name].values(), default=0.0) <= limit_m
+    ]
     cheapest = max(acceptable, key=lambda s: table[s.name]["mean_speed_vs_finest"] or 0.0)
     return {
         "candidates_per_object": candidates,
         "finest": FINEST.name,
         "settings": table,
         "agreement_needed": AGREEMENT,
+        "max_hull_distance_m": limit_m,
         "cheapest_acceptable": cheapest.name,
     }
 

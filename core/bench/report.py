@@ -99,15 +99,20 @@ def _issue17_sections(results: dict[str, Any], workers: str) -> list[str]:
             "",
             f"## Collision geometry (labels against {geometry['finest']}, {geometry['candidates_per_object']} candidates per object)",
             "",
-            "| setting | agreement | mean speed vs finest |",
-            "|---|---|---|",
+            "| setting | agreement | mean speed vs finest | hulls outside the mesh, worst object |",
+            "|---|---|---|---|",
         ]
         for name, e in geometry["settings"].items():
+            worst = max((e.get("hull_distance_m") or {}).values(), default=None)
             lines.append(
-                f"| {name} | {_fmt(100 * e['overall_agreement'], 2)}% | {_fmt(e['mean_speed_vs_finest'], 2)}× |"
+                f"| {name} | {_fmt(100 * e['overall_agreement'], 2)}% | {_fmt(e['mean_speed_vs_finest'], 2)}× "
+                f"| {_fmt(None if worst is None else 1e3 * worst, 2)} mm |"
             )
+        limit = geometry.get("max_hull_distance_m")
+        within = f" and hulls within {1e3 * limit:g} mm of the mesh" if limit is not None else ""
         lines.append(
-            f"\nCheapest with ≥ {100 * geometry['agreement_needed']:g}% agreement: {geometry['cheapest_acceptable']}."
+            f"\nCheapest with ≥ {100 * geometry['agreement_needed']:g}% agreement{within}: "
+            f"{geometry['cheapest_acceptable']}."
         )
     return lines
 

@@ -82,3 +82,16 @@ def test_hull_vertex_limit_keeps_a_hull_of_that_many_original_vertices():
 def test_whole_run_timing_reads_the_runs_summary():
     run = timed_run("bar", candidates=4, workers=1)
     assert math.isfinite(run["wall_s"]) and run["summary"]["candidates"] == 4
+
+
+def test_a_decomposition_that_fills_the_rings_hole_is_never_the_cheapest_acceptable():
+    """Four CoACD parts bridge the ring's hole (hulls mm outside the mesh): however its labels agree on
+    a few candidates, the geometry sweep does not accept it; the finest stays acceptable."""
+    from graspstudio.core.bench.geometry import FINEST, GeometrySetting, bench_geometry
+
+    coarse = GeometrySetting(max_parts=4)
+    figures = bench_geometry(["ring"], candidates=4, log=lambda _: None, settings=(FINEST, coarse))
+    limit = figures["max_hull_distance_m"]
+    assert figures["settings"][coarse.name]["hull_distance_m"]["ring"] > limit
+    assert figures["settings"][FINEST.name]["hull_distance_m"]["ring"] <= limit
+    assert figures["cheapest_acceptable"] == FINEST.name
