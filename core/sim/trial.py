@@ -164,11 +164,12 @@ def max_penetration_m(scene: Scene, data: mujoco.MjData) -> float:
     """Deepest gripper/object penetration in the current contacts (0 if none)."""
     if data.ncon == 0:
         return 0.0
-    geoms = data.contact.geom
-    between = scene.geom_is_object[geoms[:, 0]] ^ scene.geom_is_object[geoms[:, 1]]
-    if not between.any():
-        return 0.0
-    return float(max(0.0, -data.contact.dist[between].min()))
+    contact, pair = data.contact, scene.object_pair
+    deepest = 0.0
+    for (first, second), dist in zip(contact.geom.tolist(), contact.dist.tolist(), strict=True):
+        if pair[first][second] and -dist > deepest:
+            deepest = -dist
+    return deepest
 
 
 def touching_fingers(scene: Scene, data: mujoco.MjData) -> tuple[bool, bool]:
