@@ -138,3 +138,30 @@ def test_prefetched_batch_on_two_workers_writes_what_the_staged_serial_batch_wri
         assert read_grasps(a / "grasps.xml").grasps  # something to compare
         assert (a / "grasps.xml").read_bytes() == (b / "grasps.xml").read_bytes()
         assert (a / "candidates.json").read_bytes() == (b / "candidates.json").read_bytes()
+
+
+def test_a_run_whose_workers_start_while_it_samples_writes_what_a_staged_run_writes(tmp_path, monkeypatch):
+    """run_job starts the pool before it prepares and samples (the workers get the prepared object later);
+    the same job staged first and validated serially writes the same candidates.jsonl (as a set) and
+    byte-identical grasps.xml and candidates.json."""
+    from graspstudio.core.config import Config, SamplerConfig
+    from graspstudio.core.run import summary
+    from graspstudio.core.run.executors import ProcessExecutor, SerialExecutor
+    from graspstudio.core.run.folder import RunFolder
+    from graspstudio.core.run.jobs import Job, run_job, stage_job, validate_job
+
+    monkeypatch.setattr(summary, "now_iso", lambda: "2026-01-01T00:00:00+00:00")
+    config = Config().replace(sampler=SamplerConfig(max_candidates=12, num_samples=60, seed=5))
+    job = Job(object_path=bundled("l_bracket"), gripper="parallel_jaw", config=config)
+    log = lambda line: None  # noqa: E731
+    staged_folder, overlapped_folder = RunFolder(tmp_path / "staged"), RunFolder(tmp_path / "overlapped")
+    staged = stage_job(job, folder=staged_folder)
+    validate_job(staged, executor=SerialExecutor(), workers=1, log=log)
+    with ProcessExecutor(2, chunk_size=1) as executor:
+        report = run_job(job, folder=overlapped_folder, executor=executor, workers=2, log=log)
+    assert len(report.results) == 12
+    a, b = staged_folder.path, overlapped_folder.path
+    assert _lines_without_wall_times(a / "candidates.jsonl") == _lines_without_wall_times(b / "candidates.jsonl")
+    assert read_grasps(a / "grasps.xml").grasps
+    assert (a / "grasps.xml").read_bytes() == (b / "grasps.xml").read_bytes()
+    assert (a / "candidates.json").read_bytes() == (b / "candidates.json").read_bytes()
