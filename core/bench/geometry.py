@@ -5,9 +5,10 @@ The candidates are sampled once per object on its true mesh and validated under 
 in this process; steps/s is the engine's (the trials' steps replayed by `mujoco.rollout`) in CPU seconds,
 which a machine shared with other work does not disturb much. The finest setting is the default CoACD
 decomposition with every hull vertex kept; a setting is acceptable when its labels (trial outcomes)
-agree with the finest on at least `AGREEMENT` of the candidates over all objects, and its hulls reach no
-farther outside any mesh than `object.max_hull_distance_m`. Candidates are sampled in both modes: fewer
-parts fill a hole (a ring's, a nut's), which outer grasps never touch and inner grasps do.
+agree with the finest on at least `AGREEMENT` of the candidates over all objects, and its hulls neither
+reach farther outside any mesh nor fall farther short of it than `object.max_hull_distance_m`. Candidates are sampled in both modes: fewer
+parts fill a hole (a ring's, a nut's), which outer grasps never touch and inner grasps do; fewer hull
+vertices cut a round part's surface (16 on the bundled cylinder: 1.14 mm short), whatever the labels.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from typing import Any, Callable, Sequence
 from graspstudio import assets
 from graspstudio.core.bench.runner import engine_floor_s
 from graspstudio.core.config import Config
+from graspstudio.core.geometry.decomposition import hull_gap_m
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, load_gripper
 from graspstudio.core.run.executors import SceneSpec, SerialExecutor
@@ -69,6 +71,7 @@ def bench_geometry(
     rates: dict[str, dict[str, float]] = {s.name: {} for s in settings}
     parts: dict[str, dict[str, list[int]]] = {s.name: {} for s in settings}
     outside: dict[str, dict[str, float]] = {s.name: {} for s in settings}
+    short: dict[str, dict[str, float]] = {s.name: {} for s in settings}
     for name in objects:
         path = assets.object_path(name)
         finest = prepare_object(path, dataclasses.replace(config.object, max_hull_vertices=0))
@@ -89,6 +92,7 @@ def bench_geometry(
             rates[setting.name][name] = sum(r.steps for r in results) / cpu_s if cpu_s else 0.0
             parts[setting.name][name] = [len(v) for v, _ in prepared.parts]
             outside[setting.name][name] = prepared.hull_distance_m
+            short[setting.name][name] = hull_gap_m(prepared.mesh, prepared.parts)
     table = {}
     for setting in settings:
         agree = {name: _agreement(outcomes[setting.name][name], outcomes[FINEST.name][name]) for name in objects}
@@ -100,6 +104,7 @@ def bench_geometry(
             "max_hull_vertices": setting.max_hull_vertices,
             "hull_vertices": parts[setting.name],
             "hull_distance_m": outside[setting.name],
+            "hull_gap_m": short[setting.name],
             "steps_per_s": rates[setting.name],
             "speed_vs_finest": speed,
             "mean_speed_vs_finest": sum(speed.values()) / len(speed) if speed else None,
@@ -114,7 +119,8 @@ def bench_geometry(
     acceptable = [
         s
         for s in settings
-        if table[s.name]["overall_agreement"] >= AGREEMENT and max(outside[s.name].values(), default=0.0) <= limit_m
+        if table[s.name]["overall_agreement"] >= AGREEMENT
+        and max([*outside[s.name].values(), *short[s.name].values()], default=0.0) <= limit_m
     ]
     cheapest = max(acceptable, key=lambda s: table[s.name]["mean_speed_vs_finest"] or 0.0)
     return {

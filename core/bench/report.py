@@ -99,17 +99,17 @@ def _issue17_sections(results: dict[str, Any], workers: str) -> list[str]:
             "",
             f"## Collision geometry (labels against {geometry['finest']}, {geometry['candidates_per_object']} candidates per object)",
             "",
-            "| setting | agreement | mean speed vs finest | hulls outside the mesh, worst object |",
-            "|---|---|---|---|",
+            "| setting | agreement | mean speed vs finest | hulls outside the mesh, worst object | hulls short of the mesh, worst object |",
+            "|---|---|---|---|---|",
         ]
         for name, e in geometry["settings"].items():
-            worst = max((e.get("hull_distance_m") or {}).values(), default=None)
+            worst = [max((e.get(key) or {}).values(), default=None) for key in ("hull_distance_m", "hull_gap_m")]
+            cells = " | ".join(f"{_fmt(None if w is None else 1e3 * w, 2)} mm" for w in worst)
             lines.append(
-                f"| {name} | {_fmt(100 * e['overall_agreement'], 2)}% | {_fmt(e['mean_speed_vs_finest'], 2)}× "
-                f"| {_fmt(None if worst is None else 1e3 * worst, 2)} mm |"
+                f"| {name} | {_fmt(100 * e['overall_agreement'], 2)}% | {_fmt(e['mean_speed_vs_finest'], 2)}× | {cells} |"
             )
         limit = geometry.get("max_hull_distance_m")
-        within = f" and hulls within {1e3 * limit:g} mm of the mesh" if limit is not None else ""
+        within = f" and hulls within {1e3 * limit:g} mm of the mesh, outside and short" if limit is not None else ""
         lines.append(
             f"\nCheapest with ≥ {100 * geometry['agreement_needed']:g}% agreement{within}: "
             f"{geometry['cheapest_acceptable']}."

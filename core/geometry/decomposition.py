@@ -231,6 +231,33 @@ def hull_distance_m(mesh: trimesh.Trimesh, parts: tuple[Part, ...], *, seed: int
     return largest if largest > 1e-9 else 0.0  # rounding noise of points on the surface
 
 
+def hull_gap_m(mesh: trimesh.Trimesh, parts: tuple[Part, ...], *, seed: int = 0) -> float:
+    """Largest distance by which the mesh surface lies outside every collision part (the parts fall short
+    of the mesh: a hull with fewer vertices cuts its corners), in metres.
+
+    Mesh surface samples (~0.5 mm apart) inside or on some part count as 0. For the others, each part's
+    face planes give a lower bound of the distance to it (exact where a face is nearest); the _REFINE
+    farthest by that bound get their exact distance to every part (trimesh.proximity)."""
+    rng = np.random.default_rng(seed)
+    dense = int(np.clip(float(mesh.area) / (0.5e-3) ** 2, 5000, 60000))
+    points = np.asarray(trimesh.sample.sample_surface(mesh, dense, seed=rng)[0], dtype=np.float64)
+    hulls = [trimesh.Trimesh(v, f, process=False) for v, f in parts]
+    # Per point and part: how far outside the part's face planes (<= 0: inside or on it).
+    beyond = np.stack(
+        [
+            np.max(points @ h.face_normals.T - np.einsum("ij,ij->i", h.face_normals, h.triangles[:, 0]), axis=1)
+            for h in hulls
+        ]
+    )
+    bound = np.min(beyond, axis=0)
+    uncovered = np.flatnonzero(bound > 1e-7)
+    if not len(uncovered):
+        return 0.0
+    candidates = points[uncovered[np.argsort(-bound[uncovered])[:_REFINE]]]
+    exact = np.min([trimesh.proximity.closest_point(h, candidates)[1] for h in hulls], axis=0)
+    return float(np.max(exact))
+
+
 def limit_hull_vertices(parts: tuple[Part, ...], max_vertices: int) -> tuple[Part, ...]:
     """Each part with more than `max_vertices` vertices replaced by the hull of `max_vertices` of them, spread
     by farthest-point order from the vertex farthest from the part's centroid (deterministic). 0 = as is.

@@ -16,7 +16,7 @@ from helpers import bar_candidate, bundled
 from graspstudio.core.bench.stages import bench_stages, request_floor_s
 from graspstudio.core.bench.wholerun import timed_run
 from graspstudio.core.config import RobustnessConfig
-from graspstudio.core.geometry.decomposition import limit_hull_vertices
+from graspstudio.core.geometry.decomposition import hull_gap_m, limit_hull_vertices
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec
 from graspstudio.core.run.retrials import draw_retrial
@@ -79,6 +79,18 @@ def test_hull_vertex_limit_keeps_a_hull_of_that_many_original_vertices():
     assert limit_hull_vertices(obj.parts, 0) is obj.parts
 
 
+def test_hull_gap_is_how_far_a_cut_hull_falls_short_of_a_round_surface():
+    """A 128-sided cylinder's hull cut to 16 vertices is an octagonal prism: its flats lie r(1 - cos 22.5°)
+    inside the surface; the full hull falls short nowhere."""
+    radius = 0.015
+    mesh = trimesh.creation.cylinder(radius=radius, height=0.04, sections=128)
+    hull = mesh.convex_hull  # what CoACD gives a convex part: its hull, no cap-centre vertices
+    parts = ((np.asarray(hull.vertices), np.asarray(hull.faces)),)
+    assert hull_gap_m(mesh, parts) < 1e-6
+    expected = radius * (1.0 - math.cos(math.pi / 8))
+    assert math.isclose(hull_gap_m(mesh, limit_hull_vertices(parts, 16)), expected, rel_tol=0.02)
+
+
 def test_whole_run_timing_reads_the_runs_summary():
     run = timed_run("bar", candidates=4, workers=1)
     assert math.isfinite(run["wall_s"]) and run["summary"]["candidates"] == 4
@@ -93,5 +105,15 @@ def test_a_decomposition_that_fills_the_rings_hole_is_never_the_cheapest_accepta
     figures = bench_geometry(["ring"], candidates=4, log=lambda _: None, settings=(FINEST, coarse))
     limit = figures["max_hull_distance_m"]
     assert figures["settings"][coarse.name]["hull_distance_m"]["ring"] > limit
+    assert figures["settings"][FINEST.name]["hull_gap_m"]["ring"] <= limit
     assert figures["settings"][FINEST.name]["hull_distance_m"]["ring"] <= limit
+    assert figures["cheapest_acceptable"] == FINEST.name
+
+
+def test_a_hull_vertex_limit_that_cuts_the_cylinder_short_is_never_the_cheapest_acceptable():
+    from graspstudio.core.bench.geometry import FINEST, GeometrySetting, bench_geometry
+
+    cut = GeometrySetting(max_parts=16, max_hull_vertices=16)
+    figures = bench_geometry(["cylinder"], candidates=3, log=lambda _: None, settings=(FINEST, cut))
+    assert figures["settings"][cut.name]["hull_gap_m"]["cylinder"] > figures["max_hull_distance_m"]
     assert figures["cheapest_acceptable"] == FINEST.name
