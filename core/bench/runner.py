@@ -408,8 +408,13 @@ def merge_results(previous: dict[str, Any], rerun: dict[str, Any], *, only: Sequ
             )
     merged = dict(previous)
     merged.update({key: value for key, value in rerun.items() if key not in _RUN_KEYS})
-    entry = {"date": rerun["machine"]["date"], "workloads": sorted(only), "repeats": rerun["size"]["repeats"]}
-    merged["reruns"] = [*previous.get("reruns", []), entry]
+    entry = {"date": rerun["machine"]["date"], "workloads": sorted(set(only)), "repeats": rerun["size"]["repeats"]}
+    earlier = []  # each workload is listed under the run that measured it last
+    for old in previous.get("reruns", []):
+        kept = [w for w in old["workloads"] if w not in entry["workloads"]]
+        if kept:
+            earlier.append({**old, "workloads": kept})
+    merged["reruns"] = [*earlier, entry]
     if "pairs" in merged:
         merged["totals"] = totals(merged)
     return merged

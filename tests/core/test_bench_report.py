@@ -147,6 +147,10 @@ def test_an_only_run_replaces_its_workloads_and_keeps_the_others(tmp_path, monke
     assert merged["totals"]["measured"]["recording_s"] == 7.0
     assert merged["reruns"] == [{"date": "e", "workloads": ["recording"], "repeats": 1}]
     assert "Re-measured on e with `--only recording`" in (tmp_path / "BENCHMARKS.md").read_text()
+    rerun["machine"] = {**previous["machine"], "date": "f"}  # measured again: listed once, under its latest run
+    assert bench_cli.run(args) == 0
+    merged = json.loads((tmp_path / "bench" / "results.json").read_text())
+    assert merged["reruns"] == [{"date": "f", "workloads": ["recording"], "repeats": 1}]
 
 
 def test_a_quick_only_run_is_never_merged_into_full_results(tmp_path):
