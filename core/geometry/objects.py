@@ -21,6 +21,7 @@ from graspstudio.core.geometry.decomposition import (
     Part,
     decompose_with_report,
     hull_distance_m,
+    hull_gap_m,
     limit_hull_vertices,
 )
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh, repair_mesh, weigh
@@ -53,6 +54,26 @@ class PreparedObject:
         return float(np.max(self.mesh.extents))
 
 
+def _limit_vertices(mesh: trimesh.Trimesh, parts: tuple, config: ObjectConfig) -> tuple[tuple, str]:
+    """The parts with at most config.max_hull_vertices hull vertices each, unless that cuts them more than
+    config.max_hull_distance_m short of the mesh (a large round part): then all vertices, and why."""
+    limit = config.max_hull_vertices
+    limited = limit_hull_vertices(parts, limit)
+    changed = sum(len(a[0]) != len(b[0]) for a, b in zip(parts, limited, strict=True))
+    if not changed:
+        return parts, ""
+    gap = hull_gap_m(mesh, limited)
+    if gap > config.max_hull_distance_m:
+        return parts, (
+            f"collision: all hull vertices kept: {limit} would fall {gap * 1e3:.2f} mm short of the mesh "
+            f"(object.max_hull_distance_m = {config.max_hull_distance_m * 1e3:g} mm)"
+        )
+    return (
+        limited,
+        f"collision: {changed} part hull(s) limited to {limit} vertices ({gap * 1e3:.2f} mm short of the mesh at most)",
+    )
+
+
 def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> PreparedObject:
     """Load, repair, weigh and decompose a mesh file into a PreparedObject."""
     config = config or ObjectConfig()
@@ -79,11 +100,9 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
         raise ObjectError(exc.problem, path=path) from None
     report += lines
     if config.max_hull_vertices:
-        limited = limit_hull_vertices(parts, config.max_hull_vertices)
-        changed = sum(len(a[0]) != len(b[0]) for a, b in zip(parts, limited, strict=True))
-        if changed:
-            report.append(f"collision: {changed} part hull(s) limited to {config.max_hull_vertices} vertices")
-        parts = limited
+        parts, line = _limit_vertices(mesh, parts, config)
+        if line:
+            report.append(line)
     begin = time.perf_counter()
     distance = hull_distance_m(mesh, parts)
     elapsed = time.perf_counter() - begin
