@@ -148,12 +148,13 @@ class ObjectConfig(Checked):
     """Align the mesh to its principal axes before cutting (CoACD's pca): cuts follow an L-bracket's plates."""
     max_hull_distance_m: float = bounded(0.001, gt=0.0, le=0.1)
     """Preparation warns when a collision part reaches farther than this outside the mesh surface."""
-    max_hull_vertices: int = bounded(32, ge=0, le=100_000)
-    """Each collision part keeps at most this many hull vertices (0 = all; see decomposition.limit_hull_vertices):
-    fewer make contacts cheaper. Not when that cuts the parts more than max_hull_distance_m short of the mesh
-    (a round part of more than ~50 mm radius): then they keep all. `graspstudio bench`'s geometry sweep chose
-    32: labels 100% the same as all vertices on 200 candidates per bundled object in both modes, the
-    cylinder's 128-vertex hull 0.29 mm short of its surface and ~20% faster (16: 1.14 mm short)."""
+    max_hull_vertices: int = bounded(0, ge=0, le=100_000)
+    """Each collision part keeps at most this many hull vertices (0 = all, the default; see
+    decomposition.limit_hull_vertices): fewer make contacts cheaper. Not when that cuts the parts more than
+    max_hull_distance_m short of the mesh (a round part of more than ~50 mm radius): then they keep all.
+    `graspstudio bench`'s geometry sweep finds 32 the cheapest acceptable (labels 100% the same on 200
+    candidates per bundled object in both modes; the cylinder's hull 0.29 mm short, ~20% faster); it stays
+    opt-in because the paper protocol's labels were made with every vertex."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 

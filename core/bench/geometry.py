@@ -21,7 +21,7 @@ from typing import Any, Callable, Sequence
 from graspstudio import assets
 from graspstudio.core.bench.runner import engine_floor_s
 from graspstudio.core.config import Config
-from graspstudio.core.geometry.decomposition import hull_gap_m
+from graspstudio.core.geometry.decomposition import hull_distance_m, hull_gap_m, limit_hull_vertices
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, load_gripper
 from graspstudio.core.run.executors import SceneSpec, SerialExecutor
@@ -80,10 +80,11 @@ def bench_geometry(
         )
         cands = list(sample_candidates(finest, gripper.finger_geometry, sampler, mode=SamplingMode.BOTH).candidates)
         for setting in settings:
-            object_config = dataclasses.replace(
-                config.object, coacd_max_parts=setting.max_parts, max_hull_vertices=setting.max_hull_vertices
-            )
+            object_config = dataclasses.replace(config.object, coacd_max_parts=setting.max_parts, max_hull_vertices=0)
             prepared = prepare_object(path, object_config)
+            if setting.max_hull_vertices:  # the limit itself, without preparation's fallback to all vertices
+                cut = limit_hull_vertices(prepared.parts, setting.max_hull_vertices)
+                prepared = dataclasses.replace(prepared, parts=cut, hull_distance_m=hull_distance_m(prepared.mesh, cut))
             scene = build_scene(prepared, gripper, config)
             spec = SceneSpec(object_path=str(path), gripper=DEFAULT_GRIPPER, config=config)
             results = sorted(SerialExecutor(scene).run(spec, cands), key=lambda r: r.candidate_id)

@@ -387,12 +387,11 @@ def test_pca_setting_is_part_of_the_cache_key(tmp_path, spy):
 
 
 def test_hulls_keep_32_vertices_unless_that_cuts_a_round_part_short(tmp_path):
-    """The default vertex limit applies where the cut hull stays within max_hull_distance_m of the mesh
+    """A vertex limit applies where the cut hull stays within max_hull_distance_m of the mesh
     (a 15 mm cylinder: 0.29 mm short), and all vertices stay on a part where it would not (80 mm)."""
     small = _write(trimesh.creation.cylinder(radius=0.015, height=0.04, sections=128), tmp_path / "small.stl")
     large = _write(trimesh.creation.cylinder(radius=0.08, height=0.05, sections=128), tmp_path / "large.stl")
-    config = ObjectConfig(units="m", cache_dir=str(tmp_path / "cache"))
-    assert config.max_hull_vertices == 32
+    config = ObjectConfig(units="m", cache_dir=str(tmp_path / "cache"), max_hull_vertices=32)
     ((vertices, _),) = prepare_object(small, config).parts
     assert len(vertices) == 32
     prepared = prepare_object(large, config)
