@@ -2,16 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle
+from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.vocabulary import Mode
 
 REPO = Path(__file__).resolve().parents[1]
 OBJECTS = REPO / "assets" / "objects"
+
+
+MACHINE_FIELDS = tuple(f.name for f in dataclasses.fields(TrialResult) if not f.compare)
+"""A result's figures of the machine that ran it, not of the trial (what results compare without)."""
+
+
+def trial_fields(record: dict) -> dict:
+    """A candidates.jsonl / robustness.jsonl record without MACHINE_FIELDS (runs compared across machines,
+    executors and worker counts)."""
+    return {k: v for k, v in record.items() if k not in MACHINE_FIELDS}
 
 
 def bundled(name: str) -> Path:

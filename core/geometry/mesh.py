@@ -159,7 +159,7 @@ def repair_mesh(mesh: trimesh.Trimesh, *, path: str | Path | None = None) -> tup
     keep = mesh.nondegenerate_faces()
     if not keep.all():
         mesh.update_faces(keep)
-        done.append(f"removed {int((~keep).sum())} degenerate faces")
+        done.append(f"removed {int((~keep).sum())} zero-area faces")
 
     keep = mesh.unique_faces()  # mask: first occurrence of each face (any vertex order) kept
     if not keep.all():
@@ -167,7 +167,7 @@ def repair_mesh(mesh: trimesh.Trimesh, *, path: str | Path | None = None) -> tup
         done.append(f"removed {int((~keep).sum())} duplicate faces")
 
     if len(mesh.faces) == 0:
-        raise ObjectError("no faces left after removing degenerate faces: zero volume, nothing to simulate", path=path)
+        raise ObjectError("no faces left after removing zero-area faces: zero volume, nothing to simulate", path=path)
 
     n = len(mesh.vertices)
     mesh.remove_unreferenced_vertices()

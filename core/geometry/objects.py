@@ -54,7 +54,9 @@ class PreparedObject:
         return float(np.max(self.mesh.extents))
 
 
-def _limit_vertices(mesh: trimesh.Trimesh, parts: tuple, config: ObjectConfig) -> tuple[tuple, str]:
+def _limit_vertices(
+    mesh: trimesh.Trimesh, parts: tuple[Part, ...], config: ObjectConfig
+) -> tuple[tuple[Part, ...], str]:
     """The parts with at most config.max_hull_vertices hull vertices each, unless that cuts them more than
     config.max_hull_distance_m short of the mesh (a large round part): then all vertices, and why."""
     limit = config.max_hull_vertices

@@ -97,7 +97,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self.frames_sent = 0
         self._last_text = 0.0
         self._text_timer: threading.Timer | None = None
-        self._scrubber_echo = False
+        self._slider_echo = False
         self._frame_lock = threading.Lock()
         self.view_a: TrialView | None = None
         self.view_b: TrialView | None = None
@@ -412,13 +412,13 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             self.player.speed = bounded(self.speed)
 
     def _on_scrub(self) -> None:
-        if self._scrubber_echo:  # the panel moving the slider to the tick shown, not the user
+        if self._slider_echo:  # the panel moving the slider to the tick shown, not the user
             return
         if self.player is not None and int(self.scrubber.value) != self.player.tick:
             self.player.seek(int(self.scrubber.value))
 
     def _on_plot_time(self) -> None:
-        if self._scrubber_echo or self.player is None or self.timeline is None:
+        if self._slider_echo or self.player is None or self.timeline is None:
             return
         tick = self.timeline.nearest_tick(float(self.plot_time.value))
         if tick != self.player.tick:

@@ -58,7 +58,7 @@ class TrialDrawing:
     _grid_shown: bool
     _last_text: float
     _text_timer: threading.Timer | None
-    _scrubber_echo: bool
+    _slider_echo: bool
     _frame_lock: threading.Lock
     body_ids: np.ndarray
     """PlaybackPanel.body_ids."""
@@ -140,11 +140,11 @@ class TrialDrawing:
 
     def _set_slider(self, slider: viser.GuiSliderHandle, value: float) -> None:
         """Move a slider to the tick shown (the panel moving it, not the user: no seek)."""
-        self._scrubber_echo = True
+        self._slider_echo = True
         try:
             slider.value = value
         finally:
-            self._scrubber_echo = False
+            self._slider_echo = False
 
     def _update_text(self, timeline: Timeline, tick: int) -> None:
         self.status.content = status_text(timeline, tick)

@@ -10,7 +10,7 @@ import math
 
 import pytest
 from conftest import PAPER
-from helpers import bar_candidate, bundled
+from helpers import bar_candidate, bundled, trial_fields
 
 from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.errors import ConfigError
@@ -35,11 +35,7 @@ def _stage(executor, scene, candidates, config, journal):
 
 
 def _journal(journal, ids):
-    return {
-        (line["id"], line["trial"]): {k: v for k, v in line.items() if k != "wall_time_s"}
-        for cid in ids
-        for line in journal_retrials(journal, cid)
-    }
+    return {(line["id"], line["trial"]): trial_fields(line) for cid in ids for line in journal_retrials(journal, cid)}
 
 
 @pytest.mark.parametrize(

@@ -11,7 +11,7 @@ import math
 import numpy as np
 import trimesh
 from conftest import PAPER
-from helpers import bar_candidate, bundled
+from helpers import bar_candidate, bundled, trial_fields
 
 from graspstudio.core.bench.stages import bench_stages, request_floor_s
 from graspstudio.core.bench.wholerun import timed_run
@@ -40,10 +40,8 @@ def test_retrials_and_pushes_through_the_workers_equal_the_stepping_function_bit
     with ProcessExecutor(2, chunk_size=1) as executor:
         pooled = dict(executor.run_requests(SPEC, requests))
     for request in requests:
-        direct = run_request(paper_bar_scene, request).to_dict()
-        through = pooled[request.key].to_dict()
-        direct.pop("wall_time_s"), through.pop("wall_time_s")
-        assert through == direct, request.key  # floats compared exactly
+        direct = trial_fields(run_request(paper_bar_scene, request).to_dict())
+        assert trial_fields(pooled[request.key].to_dict()) == direct, request.key  # floats compared exactly
     assert any(pooled[r.key].disturbance_passed is not None for r in requests if r.disturb)
 
 

@@ -5,16 +5,14 @@ from __future__ import annotations
 import math
 
 import pytest
-from helpers import bar_candidate, bundled
+from helpers import bar_candidate, bundled, trial_fields
 
 from graspstudio.core.config import Config
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, chunk_size_for
 
 
 def _strip(result):
-    record = result.to_dict()
-    record.pop("wall_time_s")
-    return record
+    return trial_fields(result.to_dict())
 
 
 def test_two_workers_match_one_process():

@@ -12,7 +12,7 @@ import time
 
 import pytest
 from cli_helpers import GRASPSTUDIO, graspstudio
-from helpers import bundled
+from helpers import bundled, trial_fields
 
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.formats.grasp_file import read_grasps
@@ -22,8 +22,7 @@ def _comparable(folder):
     records = read_jsonl(folder / "candidates.jsonl")
     by_id = {}
     for record in records:
-        record.pop("wall_time_s")
-        by_id.setdefault(record["id"], []).append(record)
+        by_id.setdefault(record["id"], []).append(trial_fields(record))
     grasps = read_grasps(folder / "grasps.xml")
     return by_id, grasps.grasps, grasps.config
 
@@ -114,8 +113,8 @@ def test_bad_manifest_is_one_line(tmp_path, text, fragment):
     assert proc.returncode == 2 and fragment in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
-def _lines_without_wall_times(path):
-    return {json.dumps({k: v for k, v in r.items() if k != "wall_time_s"}, sort_keys=True) for r in read_jsonl(path)}
+def _trial_lines(path):
+    return {json.dumps(trial_fields(r), sort_keys=True) for r in read_jsonl(path)}
 
 
 def test_prefetched_batch_on_two_workers_writes_what_the_staged_serial_batch_writes(tmp_path, monkeypatch):
@@ -134,7 +133,7 @@ def test_prefetched_batch_on_two_workers_writes_what_the_staged_serial_batch_wri
     assert staged["total"]["candidates"] == streamed["total"]["candidates"] == 20
     for name in ("bar", "l_bracket"):
         a, b = tmp_path / "staged" / f"{name}__parallel_jaw", tmp_path / "streamed" / f"{name}__parallel_jaw"
-        assert _lines_without_wall_times(a / "candidates.jsonl") == _lines_without_wall_times(b / "candidates.jsonl")
+        assert _trial_lines(a / "candidates.jsonl") == _trial_lines(b / "candidates.jsonl")
         assert read_grasps(a / "grasps.xml").grasps  # something to compare
         assert (a / "grasps.xml").read_bytes() == (b / "grasps.xml").read_bytes()
         assert (a / "candidates.json").read_bytes() == (b / "candidates.json").read_bytes()
@@ -161,7 +160,7 @@ def test_a_run_whose_workers_start_while_it_samples_writes_what_a_staged_run_wri
         report = run_job(job, folder=overlapped_folder, executor=executor, workers=2, log=log)
     assert len(report.results) == 12
     a, b = staged_folder.path, overlapped_folder.path
-    assert _lines_without_wall_times(a / "candidates.jsonl") == _lines_without_wall_times(b / "candidates.jsonl")
+    assert _trial_lines(a / "candidates.jsonl") == _trial_lines(b / "candidates.jsonl")
     assert read_grasps(a / "grasps.xml").grasps
     assert (a / "grasps.xml").read_bytes() == (b / "grasps.xml").read_bytes()
     assert (a / "candidates.json").read_bytes() == (b / "candidates.json").read_bytes()

@@ -123,12 +123,12 @@ def test_repair_reports_and_fixes(tmp_path):
     box = trimesh.creation.box(extents=[0.03, 0.03, 0.03])
     faces = box.faces.copy()
     faces[0] = faces[0][::-1]  # one flipped triangle
-    faces = np.vstack([faces, faces[3:4], [[0, 0, 1]]])  # a duplicate and a degenerate face
+    faces = np.vstack([faces, faces[3:4], [[0, 0, 1]]])  # a duplicate and a zero-area face
     path = tmp_path / "broken.obj"
     path.write_text(trimesh.Trimesh(box.vertices, faces, process=False).export(file_type="obj"))
     obj = prepare_object(path, _config(tmp_path))
     text = " ".join(obj.report)
-    assert "degenerate" in text and "duplicate faces" in text and "winding" in text
+    assert "removed 1 zero-area faces" in text and "duplicate faces" in text and "winding" in text
     assert obj.mesh.is_watertight and obj.mass_kg == pytest.approx(0.027, rel=1e-6)
 
 

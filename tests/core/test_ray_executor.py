@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from helpers import bar_candidate, bundled
+from helpers import bar_candidate, bundled, trial_fields
 
 from graspstudio.core.config import Config
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec
@@ -26,7 +26,7 @@ def test_ray_matches_the_process_executor(local_ray):
         for i, (x, yaw) in enumerate([(0.0, 0.0), (0.002, 10.0), (0.0, 25.0), (0.0425, 0.0), (0.0, -30.0)])
     ]
     spec = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", config=Config())
-    strip = lambda r: {k: v for k, v in r.to_dict().items() if k != "wall_time_s"}  # noqa: E731
+    strip = lambda r: trial_fields(r.to_dict())  # noqa: E731
     with RayExecutor(chunk_size=2) as executor:
         on_ray = sorted((strip(r) for r in executor.run(spec, candidates)), key=lambda r: r["id"])
     with ProcessExecutor(2) as executor:

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from helpers import bar_candidate, bundled
+from helpers import bar_candidate, bundled, trial_fields
 
 from graspstudio.core.config import Config, ObjectConfig, RobustnessConfig, TrialConfig
 from graspstudio.core.errors import ConfigError
@@ -35,9 +35,7 @@ BAR_SPEC = SceneSpec(object_path=str(bundled("bar")), gripper="parallel_jaw", co
 
 
 def _strip(result):
-    record = result.to_dict()
-    record.pop("wall_time_s")
-    return record
+    return trial_fields(result.to_dict())
 
 
 def _stage(executor, scene, candidates, config: RobustnessConfig, journal):
@@ -53,7 +51,7 @@ def _journal_results(journal):
         (r["id"], r["trial"]): r
         for r in journal_retrials(journal, CENTRED.id) + journal_retrials(journal, TILTED_25.id)
     }
-    return {key: {k: v for k, v in r.items() if k != "wall_time_s"} for key, r in lines.items()}
+    return {key: trial_fields(r) for key, r in lines.items()}
 
 
 def test_centred_grasp_is_robust_and_a_grasp_near_the_edge_is_not(tmp_path, paper_bar_scene):

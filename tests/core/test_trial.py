@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from helpers import bar_candidate
+from helpers import bar_candidate, trial_fields
 
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.transforms import Pose
@@ -85,8 +85,7 @@ def test_same_candidates_give_identical_results(bar_scene):
     candidates = [CENTRED, EDGE_2MM, TILTED_25]
     first = [run_trial(bar_scene, c) for c in candidates]
     second = [run_trial(bar_scene, c) for c in candidates]
-    strip = lambda r: {k: v for k, v in r.to_dict().items() if k != "wall_time_s"}  # noqa: E731
-    assert [strip(r) for r in first] == [strip(r) for r in second]
+    assert [trial_fields(r.to_dict()) for r in first] == [trial_fields(r.to_dict()) for r in second]
 
 
 def test_stepping_frame_by_frame_equals_running_to_the_end(bar_scene):
@@ -95,10 +94,8 @@ def test_stepping_frame_by_frame_equals_running_to_the_end(bar_scene):
     while not state.done:
         step_trial(state)
         phases.append(state.phase)
-    stepped = trial_result(state).to_dict()
-    batch = run_trial(bar_scene, TILTED_25).to_dict()
-    stepped.pop("wall_time_s"), batch.pop("wall_time_s")
-    assert stepped == batch
+    stepped = trial_fields(trial_result(state).to_dict())
+    assert stepped == trial_fields(run_trial(bar_scene, TILTED_25).to_dict())
     assert {"close", "settle", "lift", "hold"} <= set(phases)
 
 

@@ -1,5 +1,5 @@
 """graspstudio.studio.bench: the benchmarks measure what they say (the figures themselves are the
-benchmark's output, `graspstudio bench`; no test asserts a rate or a wall time)."""
+benchmark's output, `graspstudio bench`; no test judges a speed)."""
 
 from __future__ import annotations
 

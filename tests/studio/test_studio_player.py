@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 import pytest
-from helpers import bar_candidate
+from helpers import bar_candidate, trial_fields
 
 from graspstudio.core.sim.timeline import record_timeline
 from graspstudio.core.sim.trial import run_trial
@@ -16,8 +16,7 @@ from graspstudio.studio.player import TrialPlayer
 
 
 def _same(a, b) -> bool:
-    strip = lambda r: {k: v for k, v in r.to_dict().items() if k != "wall_time_s"}  # noqa: E731
-    return strip(a) == strip(b)
+    return trial_fields(a.to_dict()) == trial_fields(b.to_dict())
 
 
 def test_playback_matches_the_batch(bar_scene):

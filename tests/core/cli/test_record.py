@@ -158,9 +158,18 @@ def test_record_falls_back_to_osmesa_when_egl_cannot_render(tmp_path, candidates
 
 
 def test_help_explains_every_option():
+    import argparse
+
+    from graspstudio.core.cli import build_parser
+
     proc = graspstudio("record", "--help")
     assert proc.returncode == 0
-    for option in ("--candidate", "--candidates", "--gripper", "--fps", "--size", "--contacts", "--side-view", "--out"):
+    (commands,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    record = commands.choices["record"]
+    options = [o for action in record._actions if action.help != argparse.SUPPRESS for o in action.option_strings]
+    assert {"--candidate", "--candidates", "--gripper", "--size", "--contacts", "--side-view", "--out"} <= set(options)
+    for option in options:  # every option the command has is in its help, with a line of its own
         assert option in proc.stdout
+    assert all(action.help for action in record._actions if action.option_strings)
     proc = graspstudio("validate", "--help")
     assert "--record" in proc.stdout and "--record-dir" in proc.stdout

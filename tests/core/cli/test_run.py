@@ -7,7 +7,7 @@ import json
 import numpy as np
 import trimesh
 from cli_helpers import graspstudio
-from helpers import bundled
+from helpers import bundled, trial_fields
 
 from graspstudio.core.formats.candidates import read_candidates
 from graspstudio.core.formats.fileio import read_jsonl
@@ -37,9 +37,7 @@ def test_workers_2_gives_the_results_of_workers_1(tmp_path):
         proc = graspstudio("run", bundled("cylinder"), "--num", "16", "--workers", workers, "--out", out)
         assert proc.returncode == 0, proc.stderr
         records = read_jsonl(out / "candidates.jsonl")
-        runs[workers] = sorted(
-            ({k: v for k, v in r.items() if k != "wall_time_s"} for r in records), key=lambda r: r["id"]
-        )
+        runs[workers] = sorted((trial_fields(r) for r in records), key=lambda r: r["id"])
         runs[workers + "xml"] = [
             (g.kind, g.candidate_id, g.gripper_T_object) for g in read_grasps(out / "grasps.xml").grasps
         ]
