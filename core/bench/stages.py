@@ -25,11 +25,12 @@ from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
 from graspstudio.core.run.retrials import draw_retrial, retrial_base
-from graspstudio.core.sim.disturbance import _DISTURB_AXES, DISTURB_DIRECTIONS
+from graspstudio.core.sim.disturbance import _DISTURB_AXES
 from graspstudio.core.sim.perturbation import TrialRequest, perturbed
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.schedule import Schedule
+from graspstudio.core.sim.trial import trial_schedule
 
 Log = Callable[[str], None]
 PATH = "process"
@@ -37,6 +38,8 @@ PATH = "process"
 gives the stepping function's results: a rollout batch steps open loop, so it cannot stop a trial at its
 outcome, detect contact onset within a tick or reset a push at a failure. `rollout_over_process` says
 what a batch would cost against it (> 1: the workers are faster even before those differences)."""
+_ROLLOUT_CHUNK = 100
+"""Requests per rollout batch in `rollout_requests_s` (it returns every step's state: about 50 MB per 100)."""
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _CONTROL = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
 
@@ -48,13 +51,25 @@ def _initial_state(scene: Scene, data: mujoco.MjData, candidate: Candidate) -> n
     return state
 
 
-def push_controls(scene: Scene, direction: int, steps: int) -> np.ndarray:
-    """Per-step controls of a push along DISTURB_DIRECTIONS[direction] (fingers closed, lifted, as push_tick)."""
+def push_controls(scene: Scene, steps: int, *, force_world_n: np.ndarray, inner: bool) -> np.ndarray:
+    """Per-step controls of one push as `push_tick` applies them: fingers closed, lifted, the push force on."""
     schedule = Schedule.from_scene(scene, disturb=True)
     controls = np.zeros((steps, mujoco.mj_stateSize(scene.model, _CONTROL)))
-    controls[:, scene.finger_actuator] = schedule.finger_ctrl(schedule.hold_end, inner=False)
+    controls[:, scene.finger_actuator] = schedule.finger_ctrl(schedule.hold_end, inner=inner)
     controls[:, scene.lift_actuator] = schedule.lift_target_m(schedule.hold_end)
+    xfrc = scene.model.nu + 6 * scene.object_body
+    controls[:, xfrc : xfrc + 3] = force_world_n
     return controls
+
+
+def push_forces_n(scene: Scene, model: mujoco.MjModel, data: mujoco.MjData, held: np.ndarray) -> list[np.ndarray]:
+    """World force of each push direction from a held state (the gripper's orientation there, the
+    perturbed object's weight: call it under the request's perturbation)."""
+    mujoco.mj_setState(model, data, held, _STATE)
+    mujoco.mj_kinematics(model, data)
+    world_R_gripper = data.xmat[scene.g_ref_body].reshape(3, 3).copy()
+    force_n = scene.object_weight_n * Schedule.from_scene(scene, disturb=True).disturb_force_mg
+    return [force_n * (world_R_gripper @ axis) for axis in _DISTURB_AXES]
 
 
 def request_floor_s(
@@ -86,16 +101,12 @@ def request_floor_s(
             if push_steps <= 0:
                 continue
             held = states[0, -1]
-            weight = scene.object_weight_n * schedule.disturb_force_mg
-            mujoco.mj_setState(model, data, held, _STATE)
-            mujoco.mj_kinematics(model, data)
-            world_R_gripper = data.xmat[scene.g_ref_body].reshape(3, 3).copy()
-            for direction, steps in enumerate(np.array_split(np.arange(push_steps), len(DISTURB_DIRECTIONS))):
+            forces = push_forces_n(scene, model, data, held)
+            inner = request.candidate.mode == "inner"
+            for force, steps in zip(forces, np.array_split(np.arange(push_steps), len(forces)), strict=True):
                 if not len(steps):
                     continue
-                controls = push_controls(scene, direction, len(steps))
-                xfrc = model.nu + 6 * scene.object_body
-                controls[:, xfrc : xfrc + 3] = weight * (world_R_gripper @ _DISTURB_AXES[direction])
+                controls = push_controls(scene, len(steps), force_world_n=force, inner=inner)
                 begin = clock()
                 rollout.rollout(model, data, held[None], controls[None], control_spec=_CONTROL)
                 total += clock() - begin
@@ -103,24 +114,44 @@ def request_floor_s(
 
 
 def rollout_requests_s(scene: Scene, requests: Sequence[TrialRequest], *, threads: int, disturb: bool) -> float:
-    """Seconds a `mujoco.rollout` batch with `threads` threads takes for these requests at full length
-    (one perturbed model copy per request; the pushes, when `disturb`, as one open-loop push sequence)."""
-    schedule = Schedule.from_scene(scene, disturb=disturb)
-    steps = schedule.disturb_end * schedule.steps_per_tick
-    models, initial = [], []
-    controls = np.zeros((len(requests), steps, mujoco.mj_stateSize(scene.model, _CONTROL)))
-    data = scene.new_data()
-    for i, request in enumerate(requests):
-        with perturbed(scene, request.perturbation):
-            models.append(copy.copy(scene.model))
-            initial.append(_initial_state(scene, data, request.candidate))
-        controls[i, : schedule.hold_end * schedule.steps_per_tick] = trial_controls(
-            scene, request.candidate, schedule.hold_end * schedule.steps_per_tick
-        )
+    """Seconds a `mujoco.rollout` batch with `threads` threads takes for these requests at full length (one
+    perturbed model copy per request): every trial to the end of the hold, then, where the trial has
+    pushes (`disturb`, or the default protocol), its six pushes at full length, each from its held state
+    with the fingers closed and the push force on, as `push_tick` runs them."""
+    schedule = trial_schedule(scene, disturb=disturb)
+    hold_steps = schedule.hold_end * schedule.steps_per_tick
+    push_steps = schedule.disturb_ticks * schedule.steps_per_tick
     datas = [mujoco.MjData(scene.model) for _ in range(threads)]
-    begin = time.perf_counter()
-    rollout.rollout(models, datas, np.array(initial), controls, control_spec=_CONTROL)
-    return time.perf_counter() - begin
+    data = scene.new_data()
+    total = 0.0
+    for first in range(0, len(requests), _ROLLOUT_CHUNK):  # chunks: rollout keeps every step's state
+        chunk = requests[first : first + _ROLLOUT_CHUNK]
+        models, initial, forces = [], [], []
+        controls = np.zeros((len(chunk), hold_steps, mujoco.mj_stateSize(scene.model, _CONTROL)))
+        for i, request in enumerate(chunk):
+            with perturbed(scene, request.perturbation):
+                models.append(copy.copy(scene.model))
+                initial.append(_initial_state(scene, data, request.candidate))
+            controls[i] = trial_controls(scene, request.candidate, hold_steps)
+        begin = time.perf_counter()
+        states, _ = rollout.rollout(models, datas, np.array(initial), controls, control_spec=_CONTROL)
+        total += time.perf_counter() - begin
+        if not push_steps:
+            continue
+        push_models, held, pushes = [], [], []
+        for i, request in enumerate(chunk):
+            with perturbed(scene, request.perturbation):
+                forces = push_forces_n(scene, models[i], data, states[i, -1])
+            for force in forces:
+                push_models.append(models[i])
+                held.append(states[i, -1])
+                pushes.append(
+                    push_controls(scene, push_steps, force_world_n=force, inner=request.candidate.mode == "inner")
+                )
+        begin = time.perf_counter()
+        rollout.rollout(push_models, datas, np.array(held), np.array(pushes), control_spec=_CONTROL)
+        total += time.perf_counter() - begin
+    return total
 
 
 def _timed(executor_factory: Callable[[], Any], spec: SceneSpec, requests: Sequence[TrialRequest], workers: int):
@@ -183,7 +214,7 @@ def bench_stages(
             rollout_requests_s(scene, requests, threads=workers, disturb=disturb) for _ in range(repeats)
         )
         steps = sum(r.steps for r in stage_results)
-        full = len(requests) * Schedule.from_scene(scene, disturb=disturb).disturb_end * scene_steps_per_tick(scene)
+        full = len(requests) * trial_schedule(scene, disturb=disturb).disturb_end * scene_steps_per_tick(scene)
         entry = {
             "requests": len(requests),
             "process_wall_s": wall,

@@ -14,6 +14,8 @@ last bits of every stored pose.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,6 +74,13 @@ def quat_angle(q1: ArrayLike, q2: ArrayLike) -> np.ndarray:
     # The closed form on purpose: the trial's scores are defined with it (see the module docstring).
     dot = np.abs(np.sum(np.asarray(q1, dtype=float) * np.asarray(q2, dtype=float), axis=-1))
     return 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+
+
+def quat_angle_float(q1: Sequence[float], q2: Sequence[float]) -> float:
+    """`quat_angle` of two plain wxyz sequences (the trial's per-tick checks, where numpy's per-call cost
+    is most of the work); the same closed form, summed in the same order."""
+    dot = abs(q1[0] * q2[0] + q1[1] * q2[1] + q1[2] * q2[2] + q1[3] * q2[3])
+    return 2.0 * math.acos(min(dot, 1.0))
 
 
 def rigid_matrix(rotation: ArrayLike, position: ArrayLike) -> np.ndarray:

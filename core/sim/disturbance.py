@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from graspstudio.core.geometry.transforms import Pose, quat_angle
+from graspstudio.core.geometry.transforms import Pose, quat_angle_float
 from graspstudio.core.sim.scene import Scene
 
 if TYPE_CHECKING:  # schedule.py imports DISTURB_DIRECTIONS from here
@@ -35,6 +35,7 @@ PUSH_RULE = (
 is the `default` protocol's), written against score.score_values."""
 _DISTURB_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
 # What a push restores before it starts: everything that integrates, but not the clock (time runs on).
+_BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 _DISTURB_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION) & ~int(mujoco.mjtState.mjSTATE_TIME)
 
 
@@ -65,8 +66,8 @@ class DisturbanceTest:
     """The directions whose push moved the object too far, in the order they ran."""
     drift_m: list[float] = field(default_factory=lambda: [0.0] * len(DISTURB_DIRECTIONS))
     """Largest centre-of-mass displacement in the gripper during each push (inf: it blew up)."""
-    push_world_n: np.ndarray | None = None
-    """(6, 3) world force of each push direction, N (set by the first push tick)."""
+    push_wrench: np.ndarray | None = None
+    """(6, 6) xfrc_applied row of each push direction: world force N, then torque 0 (set by the first push tick)."""
 
 
 def begin_disturbance(
@@ -107,31 +108,33 @@ def push_tick(
     (the first of the next push when this push failed)."""
     model = scene.model
     direction = schedule.disturb_direction(tick)
-    badqacc = data.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+    badqacc = data.warning[_BAD_QACC]
     if schedule.push_starts(tick):
         mujoco.mj_setState(model, data, test.saved, _DISTURB_STATE)  # every push starts from the end of the hold
         test.push_warnings = badqacc.number
     data.ctrl[scene.finger_actuator] = schedule.finger_ctrl(tick, inner=inner)
     data.ctrl[scene.lift_actuator] = schedule.lift_target_m(tick)
-    if test.push_world_n is None:  # once per test: the world force of each push direction
+    if test.push_wrench is None:  # once per test: the world force (and no torque) of each push direction
         force_n = schedule.disturb_force_mg * scene.object_weight_n
-        test.push_world_n = np.array([force_n * (test.world_R_gripper @ axis) for axis in _DISTURB_AXES])
-    data.xfrc_applied[scene.object_body, :3] = test.push_world_n[direction]
-    data.xfrc_applied[scene.object_body, 3:] = 0.0
+        test.push_wrench = np.array(
+            [[*(force_n * (test.world_R_gripper @ axis)), 0.0, 0.0, 0.0] for axis in _DISTURB_AXES]
+        )
+    data.xfrc_applied[scene.object_body] = test.push_wrench[direction]
     mujoco.mj_step(model, data, nstep=schedule.steps_per_tick)
     tick += 1
 
-    if badqacc.number > test.push_warnings or not np.isfinite(data.qpos).all():
+    # Plain floats from one sensordata read (scene.add_object_sensors): numpy's per-call cost dominates here.
+    if badqacc.number > test.push_warnings or not math.isfinite(sum(data.qpos.tolist())):
         failed = True
         test.drift_m[direction] = math.inf
     else:
-        com, quat = np.empty(3), np.empty(4)
-        scene.object_in_gripper(data, com, quat)
-        drift = mujoco.mju_dist3(com, test.com_m)
+        readings = data.sensordata.tolist()
+        start = scene.object_pose_adr
+        drift = math.dist(readings[start : start + 3], test.com_m.tolist())
         test.drift_m[direction] = max(test.drift_m[direction], drift)
         failed = drift > test.fail_drift_m
         if not failed and test.fail_rotation_rad < math.inf:
-            failed = quat_angle(quat, test.quat) > test.fail_rotation_rad
+            failed = quat_angle_float(readings[start + 3 : start + 7], test.quat.tolist()) > test.fail_rotation_rad
     if failed:
         test.failed.append(DISTURB_DIRECTIONS[direction])
         tick = schedule.push_end(direction)  # on to the next push

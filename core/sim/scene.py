@@ -50,8 +50,13 @@ if TYPE_CHECKING:
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_joint"
 FINGER_CONTACT = "finger_contact_"
+OBJECT_COM = "object_com_in_g_ref"
+OBJECT_QUAT = "object_quat_in_g_ref"
+OBJECT_DEEPEST_CONTACT = "object_deepest_contact"
 # Where the object waits while the empty gripper's open/closed joint values are measured.
 PARKED_POS = (0.0, 0.0, 10.0)
+_REDUCE_MINDIST = 1
+"""A contact sensor's `reduce="mindist"`: the contacts with the smallest distance first."""
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
@@ -77,6 +82,10 @@ class Scene:
     geom_is_object: np.ndarray
     finger_contact_adr: tuple[int, int]
     """sensordata addresses of the two fingers' contact sensors (number of contacts with the object)."""
+    object_pose_adr: int
+    """sensordata address of the object's centre of mass in g_ref (3 values), then its orientation (wxyz)."""
+    deepest_contact_adr: int
+    """sensordata address of the smallest contact distance of the object (0 without contacts)."""
     gripper_qpos: np.ndarray
     """qpos indices of the gripper's own joints (everything but the object's free joint)."""
     qpos_open: np.ndarray
@@ -228,6 +237,34 @@ def add_finger_contact_sensors(spec: mujoco.MjSpec, gripper: Gripper) -> None:
         )
 
 
+def add_object_sensors(spec: mujoco.MjSpec) -> None:
+    """The object's centre of mass and orientation in g_ref and its deepest contact, computed by MuJoCo in
+    every step: the trial reads them after a tick with one call (sensordata.tolist) instead of a dozen."""
+    frame = {"reftype": mujoco.mjtObj.mjOBJ_XBODY, "refname": G_REF}  # XBODY: the body frame, not the inertial
+    spec.add_sensor(
+        name=OBJECT_COM,
+        type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+        objname=OBJECT_BODY,
+        **frame,
+    )
+    spec.add_sensor(
+        name=OBJECT_QUAT,
+        type=mujoco.mjtSensor.mjSENS_FRAMEQUAT,
+        objtype=mujoco.mjtObj.mjOBJ_XBODY,
+        objname=OBJECT_BODY,
+        **frame,
+    )
+    dist = 1 << int(mujoco.mjtConDataField.mjCONDATA_DIST)
+    spec.add_sensor(
+        name=OBJECT_DEEPEST_CONTACT,
+        type=mujoco.mjtSensor.mjSENS_CONTACT,
+        objtype=mujoco.mjtObj.mjOBJ_BODY,  # the object against anything: every other geom is the gripper's
+        objname=OBJECT_BODY,
+        intprm=[dist, _REDUCE_MINDIST, 1],
+    )
+
+
 def _rotation_to_matrix4(rotation: np.ndarray) -> np.ndarray:
     out = np.eye(4)
     out[:3, :3] = rotation
@@ -247,6 +284,7 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
     if check_protocol(config.trial.protocol) == Protocol.DEFAULT:
         smooth_lift(spec, tick_s=config.physics.timestep_s * config.trial.record_every_steps)
     add_finger_contact_sensors(spec, gripper)
+    add_object_sensors(spec)
     model = spec.compile()
     check_contact_options(model)
     object_body = model.body(OBJECT_BODY).id
@@ -266,6 +304,8 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
         lift_actuator=model.actuator(LIFT_ACTUATOR).id,
         geom_is_object=model.geom_bodyid == object_body,
         finger_contact_adr=tuple(int(model.sensor(f"{FINGER_CONTACT}{side}").adr[0]) for side in (0, 1)),
+        object_pose_adr=int(model.sensor(OBJECT_COM).adr[0]),
+        deepest_contact_adr=int(model.sensor(OBJECT_DEEPEST_CONTACT).adr[0]),
         gripper_qpos=gripper_qpos,
         qpos_open=np.zeros(len(gripper_qpos)),
         qpos_closed=np.zeros(len(gripper_qpos)),

@@ -59,6 +59,8 @@ class TrialState:
     """One row per record: time, object centre of mass in g_ref (3), object orientation in g_ref (wxyz)."""
     num_records: int = 0
     start_object_z_m: float = 0.0
+    first_com_m: list[float] = field(default_factory=list)
+    """The first record's centre of mass (the drift is measured from it)."""
     max_drift_m: float = 0.0
     full_score: MotionScore | None = None
     second_half_score: MotionScore | None = None
@@ -142,7 +144,7 @@ def start_trial(
     inner = candidate.mode == Mode.INNER
     scene.place_object(data, candidate.gripper_T_object, closed=inner)
     v2 = check_protocol(scene.config.trial.protocol) == Protocol.DEFAULT
-    schedule = Schedule.from_scene(scene, disturb=True if v2 else disturb)  # v2: the pushes are in the label
+    schedule = trial_schedule(scene, disturb=disturb)
     state = TrialState(scene=scene, candidate=candidate, data=data, schedule=schedule, v2=v2)
     state.tick_table = schedule.ticks(inner=inner)
     state.weight_n = scene.object_weight_n
@@ -160,6 +162,13 @@ def start_trial(
     return state
 
 
+def trial_schedule(scene: Scene, *, disturb: bool | None = None) -> Schedule:
+    """The schedule a trial of this scene runs (`disturb` as in `start_trial`): under the `default`
+    protocol the pushes are part of the label, always on."""
+    v2 = check_protocol(scene.config.trial.protocol) == Protocol.DEFAULT
+    return Schedule.from_scene(scene, disturb=True if v2 else disturb)
+
+
 def max_penetration_m(scene: Scene, data: mujoco.MjData) -> float:
     """Deepest gripper/object penetration in the current contacts (0 if none)."""
     if data.ncon == 0:
@@ -170,6 +179,11 @@ def max_penetration_m(scene: Scene, data: mujoco.MjData) -> float:
         if pair[first][second] and -dist > deepest:
             deepest = -dist
     return deepest
+
+
+def _depth_m(deepest_contact_m: float) -> float:
+    """Penetration depth of a contact distance (0 for none or a gap)."""
+    return -deepest_contact_m if deepest_contact_m < 0.0 else 0.0
 
 
 def touching_fingers(scene: Scene, data: mujoco.MjData) -> tuple[bool, bool]:
@@ -193,6 +207,7 @@ def step_trial(state: TrialState) -> TrialState:
     ctrl[scene.finger_actuator] = finger
     ctrl[scene.lift_actuator] = lift
     data.xfrc_applied[scene.object_body, 2] = state.weight_n if floating else 0.0
+    onset_pose = None
     if state.record_start_tick is None:
         # Step singly until both fingers touch: a light part can turn within one tick, and motion after
         # first two-finger contact counts against the grasp.
@@ -203,10 +218,12 @@ def step_trial(state: TrialState) -> TrialState:
             if sensordata[first] > 0 and sensordata[second] > 0:
                 mujoco.mj_kinematics(model, data)
                 state.record_start_tick = tick
-                _record(state)
+                onset_pose = _object_pose(scene, data)
+                _record(state, onset_pose)
                 break
         if done_steps < schedule.steps_per_tick:
             mujoco.mj_step(model, data, nstep=schedule.steps_per_tick - done_steps)
+            onset_pose = None
     else:
         mujoco.mj_step(model, data, nstep=schedule.steps_per_tick)
     state.steps += schedule.steps_per_tick
@@ -221,15 +238,19 @@ def step_trial(state: TrialState) -> TrialState:
             f"numerical instability at t={data.time:.3f} s ({state.phase})",
             R.Verdict(Outcome.UNSTABLE, R.NUMERICS, time_s=float(data.time), phase=state.phase),
         )
-    depth = max_penetration_m(scene, data)
+    # One read of what MuJoCo's sensors computed in the last step (scene.add_object_sensors); a tick that
+    # ended at contact onset has its kinematics refreshed since, so its pose is the onset record's.
+    readings = data.sensordata.tolist()
+    depth = _depth_m(readings[scene.deepest_contact_adr])
     state.peak_penetration_m = max(state.peak_penetration_m, depth)
+    pose = onset_pose or readings[scene.object_pose_adr : scene.object_pose_adr + 7]
     if state.v2:
-        return _step_checks_v2(state, depth)
+        return _step_checks_v2(state, depth, pose, readings)
     if state.record_start_tick is None:
         if tick >= schedule.close_end:
             return _finish(state, Outcome.NO_CONTACT, _no_contact_reason(touching_fingers(scene, data)))
     else:
-        drift = _record(state)
+        drift = _record(state, pose)
         if drift > scene.config.trial.fall_distance_m:
             return _finish(
                 state,
@@ -241,8 +262,9 @@ def step_trial(state: TrialState) -> TrialState:
     return state
 
 
-def _step_checks_v2(state: TrialState, depth: float) -> TrialState:
-    """The per-tick checks of the `default` protocol (rules.py): penetration, fall, end of the hold."""
+def _step_checks_v2(state: TrialState, depth: float, pose: list[float], readings: list[float]) -> TrialState:
+    """The per-tick checks of the `default` protocol (rules.py): penetration, fall, end of the hold
+    (`pose`: the object's centre of mass and orientation in g_ref; `readings`: the tick's sensordata)."""
     scene, data, schedule, tick = state.scene, state.data, state.schedule, state.tick
     rules = scene.config.rules
     now = float(data.time)
@@ -266,7 +288,7 @@ def _step_checks_v2(state: TrialState, depth: float) -> TrialState:
             reason = _no_contact_reason(touching_fingers(scene, data))
             return _finish(state, Outcome.NO_CONTACT, reason, R.Verdict(Outcome.NO_CONTACT, R.NO_CONTACT, time_s=now))
         return state
-    drift = _record(state)
+    drift = _record(state, pose)
     runaway = max(rules.runaway_drift_m, scene.object.size_m)
     if drift > runaway:
         verdict = R.Verdict(Outcome.FALL, R.RUNAWAY, drift, runaway, now, state.phase)
@@ -275,8 +297,9 @@ def _step_checks_v2(state: TrialState, depth: float) -> TrialState:
         # Contact lost while the lift starts and regained (a part drawn into the palm, re-seating) is no
         # fall; contact still lost at the end of the lift or in the hold is. A part dropped during the
         # lift is caught by the runaway drift or the lift rule.
-        first, second = touching_fingers(scene, data)
-        state.contact_loss_ticks = 0 if first and second else state.contact_loss_ticks + 1
+        first, second = scene.finger_contact_adr
+        both = readings[first] > 0 and readings[second] > 0
+        state.contact_loss_ticks = 0 if both else state.contact_loss_ticks + 1
         lost_s = state.contact_loss_ticks * schedule.tick_s
         if tick >= schedule.lift_end and lost_s >= rules.fall_contact_loss_s - 1e-9:
             verdict = R.Verdict(Outcome.FALL, R.CONTACT_LOSS, lost_s, rules.fall_contact_loss_s, now, state.phase)
@@ -327,13 +350,23 @@ def _judge_hold_v2(state: TrialState) -> None:
     _finish(state, verdict.outcome, verdict.reason, verdict)
 
 
-def _record(state: TrialState) -> float:
-    """Append one record (time, centre of mass and orientation in g_ref); return the drift since the first."""
+def _object_pose(scene: Scene, data: mujoco.MjData) -> list[float]:
+    """The object's centre of mass and orientation (wxyz) in g_ref from the current kinematics."""
+    com, quat = np.empty(3), np.empty(4)
+    scene.object_in_gripper(data, com, quat)
+    return [*com.tolist(), *quat.tolist()]
+
+
+def _record(state: TrialState, pose: list[float]) -> float:
+    """Append one record (time, then `pose`: centre of mass and orientation in g_ref); return the drift of
+    the centre of mass since the first record."""
     row = state.records[state.num_records]
     state.num_records += 1
     row[0] = state.data.time
-    state.scene.object_in_gripper(state.data, row[1:4], row[4:8])
-    drift = mujoco.mju_dist3(row[1:4], state.records[0, 1:4])
+    row[1:] = pose
+    if state.num_records == 1:
+        state.first_com_m = pose[:3]
+    drift = math.dist(pose[:3], state.first_com_m)
     state.max_drift_m = max(state.max_drift_m, drift)
     return drift
 
@@ -369,7 +402,7 @@ def _step_push(state: TrialState) -> TrialState:
     state.phase = Phase.DISTURB
     state.tick = push_tick(state.scene, state.data, schedule, test, state.tick, inner=state.inner)
     state.steps += schedule.steps_per_tick
-    depth = max_penetration_m(state.scene, state.data)
+    depth = _depth_m(float(state.data.sensordata[state.scene.deepest_contact_adr]))
     state.peak_penetration_m = max(state.peak_penetration_m, depth)
     if state.tick >= schedule.disturb_end:
         if state.v2:

@@ -1,4 +1,5 @@
-"""`--protocol paper` reproduces the labels graspstudio gave before protocol presets, bit for bit, and
+"""`--protocol paper` reproduces the labels graspstudio gave before protocol presets (outcomes and steps
+bit for bit, scores and settled poses to 1e-12), and
 the default protocol's discoveries re-validate from their stored settled pose (docs/design.md §5-§6)."""
 
 from __future__ import annotations
@@ -35,8 +36,17 @@ def test_paper_protocol_reproduces_the_labels_from_before_presets(name):
     data = scene.new_data()
     for record in REFERENCE["objects"][name]:
         result = label_candidate(scene, Candidate.from_record(record), data=data).to_dict()
-        for key in ("outcome", "score", "score_second_half", "settled_gripper_T_object", "steps"):
+        for key in ("outcome", "steps"):
             assert result.get(key) == record.get(key), (name, record["id"], key)
+        # The figures to a few ulps: numpy picks its SIMD kernels (arccos, sums) by CPU, which moves
+        # the last bit between machines (the reference was made on one with AVX-512).
+        for key in ("score", "score_second_half"):
+            assert result.get(key) == pytest.approx(record.get(key), rel=1e-12, abs=1e-15), (name, record["id"], key)
+        settled, expected = result.get("settled_gripper_T_object"), record.get("settled_gripper_T_object")
+        assert (settled is None) == (expected is None), (name, record["id"])
+        if settled is not None:
+            for part in ("pos", "quat"):
+                assert settled[part] == pytest.approx(expected[part], rel=1e-12, abs=1e-15), (name, record["id"], part)
 
 
 def test_every_discovery_of_a_bundled_run_revalidates_as_good_from_its_stored_pose(tmp_path):

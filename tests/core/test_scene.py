@@ -8,7 +8,9 @@ from helpers import bar_candidate
 
 from graspstudio.core.geometry.transforms import Pose, transform_points
 from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
+from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.sim.scene import OBJECT_BODY
+from graspstudio.core.sim.trial import max_penetration_m, start_trial, step_trial
 
 
 def test_object_is_placed_at_world_T_gripper_times_gripper_T_object(bar_scene):
@@ -66,3 +68,25 @@ def test_exported_scene_loads_in_mujoco(bar_scene, tmp_path):
     model = mujoco.MjModel.from_xml_path(str(path))
     assert model.nbody == bar_scene.model.nbody and model.ngeom == bar_scene.model.ngeom
     assert np.isclose(model.body(OBJECT_BODY).mass[0], bar_scene.model.body(OBJECT_BODY).mass[0])
+
+
+def test_the_object_sensors_read_what_the_kinematics_and_the_contact_list_give(ring_scene):
+    # The trial reads the object's pose in g_ref and its deepest contact from sensors MuJoCo computes in
+    # each step; they must be the figures of the kinematics and the contact list after every tick.
+    config = ring_scene.config.sampler
+    candidate = sample_candidates(ring_scene.object, ring_scene.gripper.finger_geometry, config).candidates[0]
+    state = start_trial(ring_scene, candidate)
+    adr, deepest = ring_scene.object_pose_adr, ring_scene.deepest_contact_adr
+    contact_ticks = 0
+    while not state.done:
+        step_trial(state)
+        onset = state.record_start_tick == state.tick - 1  # its kinematics are refreshed after the step
+        com, quat = np.empty(3), np.empty(4)
+        ring_scene.object_in_gripper(state.data, com, quat)
+        sensors = state.data.sensordata
+        if not onset:
+            assert np.array_equal(sensors[adr : adr + 3], com)
+            assert np.array_equal(sensors[adr + 3 : adr + 7], quat)
+        assert max(0.0, -float(sensors[deepest])) == max_penetration_m(ring_scene, state.data)
+        contact_ticks += state.data.ncon > 0
+    assert contact_ticks > 10
