@@ -186,7 +186,11 @@ class ProcessExecutor(Executor):
         `run_job` calls it twice: with nothing before it prepares and samples (the workers start while
         this process samples), then with the spec."""
         if self._pool is None:
-            context = multiprocessing.get_context("spawn")  # fork would copy MuJoCo/GL state; spawn is clean
+            # forkserver: a clean server process (no MuJoCo/GL state of this one, as with spawn) imports the
+            # engine once and forks the workers from it, so that the workers do not each import it again
+            # while this process samples (two cores: the imports took the core the sampler needed).
+            context = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload([__name__])
             self._pool = context.Pool(self.workers)
         if spec is not None:
             for _ in range(self.workers):  # a worker that gets none compiles on its first chunk
