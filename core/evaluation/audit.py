@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -158,32 +159,40 @@ def audit_run(
     mu = pair_friction(gripper.finger_geometry.pad_friction, config.object.friction)
     force = grip_force_n(gripper, audit_config.grip_force_n)
     checks: dict[str, CheckResult] = {}
-
-    begin = time.perf_counter()
     # A discovery's label is about the pose it settled into: judge that one (the base of its re-trials).
     judged = {i: retrial_base(by_id[i], results[i]) or by_id[i] for i in simulated}
-    verdicts = analytic_verdicts(
-        prepared,
-        gripper.finger_geometry,
-        [judged[i] for i in simulated],
-        mu=mu,
-        grip_force_n=force,
-        contact_band_m=config.sampler.contact_band_m,
-    )
-    reasons = {v.candidate_id: v.reason or "held" for v in verdicts}
-    checks["analytic"] = _check("analytic", run_label, reasons, begin, held={v.candidate_id: v.held for v in verdicts})
-
     chosen = audit_sample(simulated, size, audit_config.seed)
-    begin = time.perf_counter()
     half_spec = SceneSpec(object_path=spec.object_path, gripper=spec.gripper, config=half_timestep_config(config))
-    half = {r.candidate_id: str(r.outcome) for r in executor.run(half_spec, [by_id[i] for i in chosen])}
-    checks["half_timestep"] = _check("half_timestep", run_label, half, begin)
-
-    begin = time.perf_counter()
     noise = dataclasses.replace(config.robustness, seed=audit_config.seed)
     requests = [draw_retrial(judged[i], 0, noise).request() for i in chosen]
-    perturbed = {key[0]: str(result.outcome) for key, result in executor.run_requests(spec, requests)}
-    checks["perturbed"] = _check("perturbed", run_label, perturbed, begin)
+
+    def half_timestep_check() -> CheckResult:
+        begin = time.perf_counter()
+        half = {r.candidate_id: str(r.outcome) for r in executor.run(half_spec, [by_id[i] for i in chosen])}
+        return _check("half_timestep", run_label, half, begin)
+
+    def perturbed_check() -> CheckResult:
+        begin = time.perf_counter()
+        perturbed = {key[0]: str(result.outcome) for key, result in executor.run_requests(spec, requests)}
+        return _check("perturbed", run_label, perturbed, begin)
+
+    # Both re-trial checks go to the executor's workers at once (threads wait for them) while this process
+    # runs the analytic check, which needs no trial: a pool's cores do not idle through the audit.
+    with ThreadPoolExecutor(max_workers=2) as waiting:
+        half_future, perturbed_future = waiting.submit(half_timestep_check), waiting.submit(perturbed_check)
+        begin = time.perf_counter()
+        verdicts = analytic_verdicts(
+            prepared,
+            gripper.finger_geometry,
+            [judged[i] for i in simulated],
+            mu=mu,
+            grip_force_n=force,
+            contact_band_m=config.sampler.contact_band_m,
+        )
+        reasons = {v.candidate_id: v.reason or "held" for v in verdicts}
+        held = {v.candidate_id: v.held for v in verdicts}
+        checks["analytic"] = _check("analytic", run_label, reasons, begin, held=held)
+        checks["half_timestep"], checks["perturbed"] = half_future.result(), perturbed_future.result()
 
     model = {
         "mu_pair": mu,

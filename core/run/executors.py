@@ -94,7 +94,7 @@ class SerialExecutor(Executor):
 
     def run(self, spec: SceneSpec, candidates: Sequence[Candidate]) -> Iterator[TrialResult]:
         """Run the trials one after the other in this process."""
-        scene = self._scene if self._scene is not None else spec.build()
+        scene = self._scene_for(spec)
         data = scene.new_data()
         for candidate in candidates:
             yield label_candidate(scene, candidate, data=data)
@@ -103,10 +103,16 @@ class SerialExecutor(Executor):
         """Run the requests one after the other in this process (on the scene passed in, if any)."""
         if not requests:
             return
-        scene = self._scene if self._scene is not None else spec.build()
+        scene = self._scene_for(spec)
         data = scene.new_data()
         for request in requests:
             yield request.key, run_request(scene, request, data=data)
+
+    def _scene_for(self, spec: SceneSpec) -> Scene:
+        """The scene passed in where it has the spec's config (the audit's half-timestep spec has another)."""
+        if self._scene is not None and self._scene.config == spec.config:
+            return self._scene
+        return spec.build()
 
 
 def available_cores() -> int:
