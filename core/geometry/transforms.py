@@ -14,6 +14,7 @@ last bits of every stored pose.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -138,7 +139,12 @@ class Pose:
 
     @property
     def matrix(self) -> np.ndarray:
-        """The 4x4 homogeneous transform."""
+        """The 4x4 homogeneous transform (a fresh array: callers may change it)."""
+        return self._matrix.copy()
+
+    @functools.cached_property
+    def _matrix(self) -> np.ndarray:
+        # Computed once per pose: every trial composes the fixed WORLD_T_GRIPPER_REST with its candidate.
         return pose_to_matrix(np.array(self.pos), np.array(self.quat))
 
     def inverse(self) -> Pose:

@@ -455,7 +455,9 @@ def trial_result(state: TrialState) -> TrialResult:
         speed_m_s=_finite(full.speed_m_s) if scored else None,
         angular_speed_rad_s=_finite(full.angular_speed_rad_s) if scored else None,
         settled_gripper_T_object=(
-            state.gripper_T_object() if state.outcome not in (Outcome.COLLISION, Outcome.UNSTABLE) else None
+            state.gripper_T_object()
+            if state.outcome not in (Outcome.COLLISION, Outcome.UNSTABLE) and state.disturbance is None
+            else None  # after pushes, the settled pose is the hold's (below)
         ),
         contact_time_s=contact_time,
         end_time_s=float(state.data.time),
