@@ -6,7 +6,6 @@ never recompiled.
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -97,13 +96,6 @@ class Scene:
     """The object geoms' contact parameters (core/sim/contact.py)."""
     surface_points_m: np.ndarray | None = None
     """Object-frame points on the mesh surface, about 1 mm apart (the pad engagement rule)."""
-
-    @functools.cached_property
-    def object_pair(self) -> list[list[bool]]:
-        """object_pair[g1][g2]: whether geoms g1 and g2 are one object and one gripper geom (nested lists:
-        the trial reads it for every contact of every tick, where numpy's per-call cost dominates)."""
-        is_object = self.geom_is_object
-        return (is_object[:, None] ^ is_object[None, :]).tolist()
 
     @property
     def object_weight_n(self) -> float:

@@ -170,15 +170,9 @@ def trial_schedule(scene: Scene, *, disturb: bool | None = None) -> Schedule:
 
 
 def max_penetration_m(scene: Scene, data: mujoco.MjData) -> float:
-    """Deepest gripper/object penetration in the current contacts (0 if none)."""
-    if data.ncon == 0:
-        return 0.0
-    contact, pair = data.contact, scene.object_pair
-    deepest = 0.0
-    for (first, second), dist in zip(contact.geom.tolist(), contact.dist.tolist(), strict=True):
-        if pair[first][second] and -dist > deepest:
-            deepest = -dist
-    return deepest
+    """Deepest gripper/object penetration in the current contacts (0 if none), from the object's contact
+    sensor (scene.add_object_sensors): valid after mj_forward or mj_step, as the contacts are."""
+    return _depth_m(float(data.sensordata[scene.deepest_contact_adr]))
 
 
 def _depth_m(deepest_contact_m: float) -> float:
@@ -402,7 +396,7 @@ def _step_push(state: TrialState) -> TrialState:
     state.phase = Phase.DISTURB
     state.tick = push_tick(state.scene, state.data, schedule, test, state.tick, inner=state.inner)
     state.steps += schedule.steps_per_tick
-    depth = _depth_m(float(state.data.sensordata[state.scene.deepest_contact_adr]))
+    depth = max_penetration_m(state.scene, state.data)
     state.peak_penetration_m = max(state.peak_penetration_m, depth)
     if state.tick >= schedule.disturb_end:
         if state.v2:

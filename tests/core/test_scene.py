@@ -76,7 +76,7 @@ def test_the_object_sensors_read_what_the_kinematics_and_the_contact_list_give(r
     config = ring_scene.config.sampler
     candidate = sample_candidates(ring_scene.object, ring_scene.gripper.finger_geometry, config).candidates[0]
     state = start_trial(ring_scene, candidate)
-    adr, deepest = ring_scene.object_pose_adr, ring_scene.deepest_contact_adr
+    adr = ring_scene.object_pose_adr
     contact_ticks = 0
     while not state.done:
         step_trial(state)
@@ -87,6 +87,11 @@ def test_the_object_sensors_read_what_the_kinematics_and_the_contact_list_give(r
         if not onset:
             assert np.array_equal(sensors[adr : adr + 3], com)
             assert np.array_equal(sensors[adr + 3 : adr + 7], quat)
-        assert max(0.0, -float(sensors[deepest])) == max_penetration_m(ring_scene, state.data)
+        contacts = state.data.contact
+        is_object = ring_scene.geom_is_object
+        listed = [
+            -d for (g1, g2), d in zip(contacts.geom, contacts.dist, strict=True) if is_object[g1] != is_object[g2]
+        ]
+        assert max_penetration_m(ring_scene, state.data) == max([0.0, *listed])
         contact_ticks += state.data.ncon > 0
     assert contact_ticks > 10
