@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import abc
 import multiprocessing
+import multiprocessing.pool
 import os
 import resource
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Callable, Hashable, Iterator, Sequence, Union
 
@@ -175,7 +177,7 @@ class ProcessExecutor(Executor):
     def __init__(self, workers: int | None = None, *, chunk_size: int | None = None) -> None:
         self.workers = workers or available_cores()
         self.chunk_size = chunk_size
-        self._pool = None
+        self._pool_future: Future | None = None
 
     def run(self, spec: SceneSpec, candidates: Sequence[Candidate]) -> Iterator[TrialResult]:
         """Fan the candidates out in chunks; yield results chunk by chunk as workers finish them."""
@@ -191,16 +193,19 @@ class ProcessExecutor(Executor):
 
         `run_job` calls it twice: with nothing before it prepares and samples (the workers start while
         this process samples), then with the spec."""
-        if self._pool is None:
+        if self._pool_future is None:
             # forkserver: a clean server process (no MuJoCo/GL state of this one, as with spawn) imports the
             # engine once and forks the workers from it, so that the workers do not each import it again
-            # while this process samples (two cores: the imports took the core the sampler needed).
+            # while this process samples (two cores: the imports took the core the sampler needed). The
+            # pool is made in a thread: making it waits for the server's imports, this process need not.
             context = multiprocessing.get_context("forkserver")
             context.set_forkserver_preload([__name__])
-            self._pool = context.Pool(self.workers)
+            starter = ThreadPoolExecutor(max_workers=1)
+            self._pool_future = starter.submit(context.Pool, self.workers)
+            starter.shutdown(wait=False)
         if spec is not None:
             for _ in range(self.workers):  # a worker that gets none compiles on its first chunk
-                self._pool.apply_async(_warm_worker, (spec, prepared))
+                self._pool().apply_async(_warm_worker, (spec, prepared))
 
     def _fan_out(self, spec: SceneSpec, items: Sequence[TrialItem]) -> Iterator:
         if not items:
@@ -208,21 +213,27 @@ class ProcessExecutor(Executor):
         self.start()
         size = self.chunk_size or chunk_size_for(len(items), self.workers)
         chunks = [(spec, list(items[i : i + size])) for i in range(0, len(items), size)]
-        for results in self._pool.imap_unordered(_star_run_chunk, chunks):
+        for results in self._pool().imap_unordered(_star_run_chunk, chunks):
             yield from results
 
     def worker_peak_rss_mb(self) -> dict[int, float]:
         """Peak resident memory (MB) of each worker process so far, by pid (empty before `start`)."""
-        if self._pool is None:
+        if self._pool_future is None:
             return {}
-        return dict(self._pool.map(_peak_rss_mb, range(4 * self.workers), chunksize=1))
+        return dict(self._pool().map(_peak_rss_mb, range(4 * self.workers), chunksize=1))
 
     def close(self) -> None:
         """Stop the worker processes."""
-        if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
-            self._pool = None
+        if self._pool_future is not None:
+            pool = self._pool()
+            pool.terminate()
+            pool.join()
+            self._pool_future = None
+
+    def _pool(self) -> multiprocessing.pool.Pool:
+        """The worker pool, once made (`start` makes it in a thread)."""
+        self.start()
+        return self._pool_future.result()
 
 
 def _peak_rss_mb(_: int) -> tuple[int, float]:
