@@ -126,28 +126,26 @@ def rollout_requests_s(scene: Scene, requests: Sequence[TrialRequest], *, thread
     total = 0.0
     for first in range(0, len(requests), _ROLLOUT_CHUNK):  # chunks: rollout keeps every step's state
         chunk = requests[first : first + _ROLLOUT_CHUNK]
-        models, initial, forces = [], [], []
-        controls = np.zeros((len(chunk), hold_steps, mujoco.mj_stateSize(scene.model, _CONTROL)))
-        for i, request in enumerate(chunk):
-            with perturbed(scene, request.perturbation):
+        models, initial, controls = [], [], []
+        for request in chunk:
+            with perturbed(scene, request.perturbation):  # the controls' weight compensation is the perturbed one
                 models.append(copy.copy(scene.model))
                 initial.append(_initial_state(scene, data, request.candidate))
-            controls[i] = trial_controls(scene, request.candidate, hold_steps)
+                controls.append(trial_controls(scene, request.candidate, hold_steps))
         begin = time.perf_counter()
-        states, _ = rollout.rollout(models, datas, np.array(initial), controls, control_spec=_CONTROL)
+        states, _ = rollout.rollout(models, datas, np.array(initial), np.array(controls), control_spec=_CONTROL)
         total += time.perf_counter() - begin
         if not push_steps:
             continue
         push_models, held, pushes = [], [], []
-        for i, request in enumerate(chunk):
+        for request, model, trajectory in zip(chunk, models, states, strict=True):
             with perturbed(scene, request.perturbation):
-                forces = push_forces_n(scene, models[i], data, states[i, -1])
+                forces = push_forces_n(scene, model, data, trajectory[-1])
+            inner = request.candidate.mode == "inner"
             for force in forces:
-                push_models.append(models[i])
-                held.append(states[i, -1])
-                pushes.append(
-                    push_controls(scene, push_steps, force_world_n=force, inner=request.candidate.mode == "inner")
-                )
+                push_models.append(model)
+                held.append(trajectory[-1])
+                pushes.append(push_controls(scene, push_steps, force_world_n=force, inner=inner))
         begin = time.perf_counter()
         rollout.rollout(push_models, datas, np.array(held), np.array(pushes), control_spec=_CONTROL)
         total += time.perf_counter() - begin

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -59,8 +60,6 @@ class TrialState:
     """One row per record: time, object centre of mass in g_ref (3), object orientation in g_ref (wxyz)."""
     num_records: int = 0
     start_object_z_m: float = 0.0
-    first_com_m: list[float] = field(default_factory=list)
-    """The first record's centre of mass (the drift is measured from it)."""
     max_drift_m: float = 0.0
     full_score: MotionScore | None = None
     second_half_score: MotionScore | None = None
@@ -182,9 +181,14 @@ def _depth_m(deepest_contact_m: float) -> float:
 
 def touching_fingers(scene: Scene, data: mujoco.MjData) -> tuple[bool, bool]:
     """Whether each finger (its body subtree) touches the object, from the fingers' contact sensors."""
-    sensordata = data.sensordata
+    first, second = _touching(scene, data.sensordata)
+    return bool(first), bool(second)
+
+
+def _touching(scene: Scene, readings: Sequence[float]) -> tuple[bool, bool]:
+    """Each finger's contact sensor read from `readings` (sensordata, or a list of it): touching if > 0."""
     first, second = scene.finger_contact_adr
-    return bool(sensordata[first] > 0), bool(sensordata[second] > 0)
+    return readings[first] > 0, readings[second] > 0
 
 
 def step_trial(state: TrialState) -> TrialState:
@@ -206,10 +210,9 @@ def step_trial(state: TrialState) -> TrialState:
         # Step singly until both fingers touch: a light part can turn within one tick, and motion after
         # first two-finger contact counts against the grasp.
         sensordata = data.sensordata
-        first, second = scene.finger_contact_adr
         for done_steps in range(1, schedule.steps_per_tick + 1):  # noqa: B007 (read after the loop)
             mujoco.mj_step(model, data)
-            if sensordata[first] > 0 and sensordata[second] > 0:
+            if all(_touching(scene, sensordata)):
                 mujoco.mj_kinematics(model, data)
                 state.record_start_tick = tick
                 onset_pose = _object_pose(scene, data)
@@ -291,9 +294,8 @@ def _step_checks_v2(state: TrialState, depth: float, pose: list[float], readings
         # Contact lost while the lift starts and regained (a part drawn into the palm, re-seating) is no
         # fall; contact still lost at the end of the lift or in the hold is. A part dropped during the
         # lift is caught by the runaway drift or the lift rule.
-        first, second = scene.finger_contact_adr
-        both = readings[first] > 0 and readings[second] > 0
-        state.contact_loss_ticks = 0 if both else state.contact_loss_ticks + 1
+        first, second = _touching(scene, readings)
+        state.contact_loss_ticks = 0 if first and second else state.contact_loss_ticks + 1
         lost_s = state.contact_loss_ticks * schedule.tick_s
         if tick >= schedule.lift_end and lost_s >= rules.fall_contact_loss_s - 1e-9:
             verdict = R.Verdict(Outcome.FALL, R.CONTACT_LOSS, lost_s, rules.fall_contact_loss_s, now, state.phase)
@@ -358,9 +360,7 @@ def _record(state: TrialState, pose: list[float]) -> float:
     state.num_records += 1
     row[0] = state.data.time
     row[1:] = pose
-    if state.num_records == 1:
-        state.first_com_m = pose[:3]
-    drift = math.dist(pose[:3], state.first_com_m)
+    drift = math.dist(pose[:3], state.records[0, 1:4].tolist())
     state.max_drift_m = max(state.max_drift_m, drift)
     return drift
 
