@@ -148,13 +148,14 @@ class ObjectConfig(Checked):
     """Align the mesh to its principal axes before cutting (CoACD's pca): cuts follow an L-bracket's plates."""
     max_hull_distance_m: float = bounded(0.001, gt=0.0, le=0.1)
     """Preparation warns when a collision part reaches farther than this outside the mesh surface."""
-    max_hull_vertices: int = bounded(0, ge=0, le=100_000)
-    """Each collision part keeps at most this many hull vertices (0 = all, the default; see
-    decomposition.limit_hull_vertices): fewer make contacts cheaper. Not when that cuts the parts more than
-    max_hull_distance_m short of the mesh (a round part of more than ~50 mm radius): then they keep all.
-    `graspstudio bench`'s geometry sweep finds 32 the cheapest acceptable (labels 100% the same on 200
-    candidates per bundled object in both modes; the cylinder's hull 0.29 mm short, ~20% faster); it stays
-    opt-in because the paper protocol's labels were made with every vertex."""
+    max_hull_vertices: int | None = bounded(None, ge=0, le=100_000)
+    """Each collision part keeps at most this many hull vertices (0 = all; see
+    decomposition.limit_hull_vertices): fewer make contacts cheaper. None = the protocol's default: 32 under
+    `default` (`graspstudio bench`'s geometry sweep: the cheapest setting whose labels agree with every
+    vertex's, 100% on 200 candidates per bundled object in both modes; the cylinder's hull 0.29 mm short of
+    its surface, ~20% faster), all under `paper` (its labels were made with every vertex). Not when the
+    limit cuts the parts more than max_hull_distance_m short of the mesh (a round part of more than ~50 mm
+    radius): then they keep all."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 

@@ -55,7 +55,7 @@ class Session:
         """
         config = config or Config()
         object_path = Path(object_path).resolve()
-        prepared = prepare_object(object_path, config.object)
+        prepared = prepare_object(object_path, config.object, protocol=config.trial.protocol)
         gripper_model = load_gripper(gripper)
         folder = RunFolder(
             Path(run_dir) if run_dir is not None else default_run_dir(prepared.name, gripper_model.name, out_root)

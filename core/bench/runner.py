@@ -222,10 +222,10 @@ def bench_pair(
     with tempfile.TemporaryDirectory() as cache:
         cold_config = replace(config.object, cache_dir=cache)
         begin = time.perf_counter()
-        prepare_object(path, cold_config)
+        prepare_object(path, cold_config, protocol=config.trial.protocol)
         prepare_cold = time.perf_counter() - begin
         begin = time.perf_counter()
-        prepared = prepare_object(path, cold_config)
+        prepared = prepare_object(path, cold_config, protocol=config.trial.protocol)
         prepare_cached = time.perf_counter() - begin
     sampler = replace(
         config.sampler, max_candidates=size.candidates, num_samples=max(config.sampler.num_samples, size.candidates)
@@ -315,7 +315,7 @@ def bench_scaling(*, size: BenchSize, workers: int, log: Log, config: Config | N
     """
     config = config or Config()
     path = assets.object_path("cylinder")
-    prepared = prepare_object(path, config.object)
+    prepared = prepare_object(path, config.object, protocol=config.trial.protocol)
     fingers = load_gripper(DEFAULT_GRIPPER).finger_geometry
     small, large = size.scaling
     pool: list[Candidate] = []

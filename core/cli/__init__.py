@@ -15,9 +15,11 @@ import sys
 import traceback
 import typing
 from importlib import metadata
+from typing import Sequence
 
 from graspstudio.core.errors import GraspStudioError, one_line
 from graspstudio.core.render.backend import command_renders, select_gl_backend
+from graspstudio.core.run.forkserver import available_cores, start_worker_server
 
 DEBUG_ENV = "GRASPSTUDIO_DEBUG"
 """Set to 1 for what `--debug` does: debug logging and full tracebacks (also in the studio's threads)."""
@@ -38,6 +40,29 @@ def configure_logging(*, debug: bool) -> None:
     logger.handlers[:] = [handler]
     logger.setLevel(logging.DEBUG if debug else logging.WARNING)
     logger.propagate = False
+
+
+WORKER_COMMANDS = ("audit", "batch", "robustness", "run", "validate")
+"""The commands with `--workers`: they run trials on a pool of worker processes unless told otherwise."""
+
+
+def command_uses_workers(argv: Sequence[str]) -> bool:
+    """Whether a command line will make a process pool: a worker command without `--workers 1` or
+    `--executor ray` (and, without `--workers`, on more than one core). Read before the parser, which
+    imports the engine."""
+    args = list(argv)
+    if not args or args[0] not in WORKER_COMMANDS:
+        return False
+    values = {}
+    for arg, following in zip(args, [*args[1:], ""], strict=True):
+        for option in ("--workers", "--executor"):
+            if arg == option:
+                values[option] = following
+            elif arg.startswith(f"{option}="):
+                values[option] = arg.partition("=")[2]
+    if values.get("--executor", "process") != "process":
+        return False
+    return available_cores() > 1 if "--workers" not in values else values["--workers"] != "1"
 
 
 _HELPER_MODULES = ("common", "inputs")
@@ -93,6 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     configure_logging(debug=debug)
     # Before the command modules import mujoco: probe the GL backend only when this command renders.
     select_gl_backend(probe=command_renders(args_list))
+    if command_uses_workers(args_list):
+        # The pool's forkserver imports the engine on the other core while this process imports it to
+        # build the parser, prepares and samples: the workers are ready when the candidates are.
+        start_worker_server()
     parser = build_parser()
     try:
         args = parser.parse_args(args_list)

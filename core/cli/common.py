@@ -95,7 +95,7 @@ def object_path(args: argparse.Namespace) -> Path:
 def prepare(args: argparse.Namespace, config: Config, stage_wall_s: dict[str, float]) -> PreparedObject:
     """Prepare the object (timed as stage `prepare`) and print what preparation reported."""
     begin = time.perf_counter()
-    prepared = prepare_object(object_path(args), config.object)
+    prepared = prepare_object(object_path(args), config.object, protocol=config.trial.protocol)
     stage_wall_s["prepare"] = time.perf_counter() - begin
     for line in prepared.report:
         print(f"  {line}")

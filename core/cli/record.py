@@ -174,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
         stored = None  # another gripper than the run's: nothing to compare with
     require_rendering()
     gripper = load_gripper(gripper_name)
-    prepared = prepare_object(object_path, config.object)
+    prepared = prepare_object(object_path, config.object, protocol=config.trial.protocol)
     for line in prepared.report:
         print(f"  {line}")
     scene = build_scene(prepared, gripper, config)

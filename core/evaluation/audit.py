@@ -152,7 +152,7 @@ def audit_run(
     size = audit_config.sample if sample is None else int(sample)
     executor = executor or SerialExecutor()
     gripper = load_gripper(spec.gripper)
-    prepared = prepared or prepare_object(spec.object_path, config.object)
+    prepared = prepared or prepare_object(spec.object_path, config.object, protocol=config.trial.protocol)
     by_id = {c.id: c for c in candidates}
     simulated = [c.id for c in candidates if c.id in results and results[c.id].outcome != Outcome.COLLISION]
     run_label = {i: is_held(results[i].outcome) for i in simulated}

@@ -25,6 +25,11 @@ from graspstudio.core.geometry.decomposition import (
     limit_hull_vertices,
 )
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh, repair_mesh, weigh
+from graspstudio.core.vocabulary import Protocol
+
+DEFAULT_MAX_HULL_VERTICES = 32
+"""`default` protocol, object.max_hull_vertices unset: the cheapest limit of `graspstudio bench`'s geometry
+sweep whose labels agree with every vertex's (100% on 200 candidates per bundled object, both modes)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,12 +59,18 @@ class PreparedObject:
         return float(np.max(self.mesh.extents))
 
 
+def max_hull_vertices(value: int | None, protocol: str) -> int:
+    """object.max_hull_vertices, or the protocol's default when unset (0: every vertex, as under `paper`)."""
+    if value is not None:
+        return int(value)
+    return 0 if Protocol(protocol) == Protocol.PAPER else DEFAULT_MAX_HULL_VERTICES
+
+
 def _limit_vertices(
-    mesh: trimesh.Trimesh, parts: tuple[Part, ...], config: ObjectConfig
+    mesh: trimesh.Trimesh, parts: tuple[Part, ...], config: ObjectConfig, limit: int
 ) -> tuple[tuple[Part, ...], str]:
-    """The parts with at most config.max_hull_vertices hull vertices each, unless that cuts them more than
+    """The parts with at most `limit` hull vertices each, unless that cuts them more than
     config.max_hull_distance_m short of the mesh (a large round part): then all vertices, and why."""
-    limit = config.max_hull_vertices
     limited = limit_hull_vertices(parts, limit)
     changed = sum(len(a[0]) != len(b[0]) for a, b in zip(parts, limited, strict=True))
     if not changed:
@@ -76,8 +87,11 @@ def _limit_vertices(
     )
 
 
-def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> PreparedObject:
-    """Load, repair, weigh and decompose a mesh file into a PreparedObject."""
+def prepare_object(
+    path: str | Path, config: ObjectConfig | None = None, *, protocol: str = Protocol.DEFAULT
+) -> PreparedObject:
+    """Load, repair, weigh and decompose a mesh file into a PreparedObject (for trials under `protocol`,
+    which decides the hull vertex limit when the config leaves it unset)."""
     config = config or ObjectConfig()
     path = Path(path)
     if not config.friction >= 0:
@@ -101,8 +115,9 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
     except ObjectError as exc:
         raise ObjectError(exc.problem, path=path) from None
     report += lines
-    if config.max_hull_vertices:
-        parts, line = _limit_vertices(mesh, parts, config)
+    limit = max_hull_vertices(config.max_hull_vertices, protocol)
+    if limit:
+        parts, line = _limit_vertices(mesh, parts, config, limit)
         if line:
             report.append(line)
     begin = time.perf_counter()

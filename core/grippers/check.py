@@ -112,7 +112,9 @@ def check_gripper(
         base = ObjectConfig(**{**asdict(config.object), "mass_kg": rules.reference_mass_kg, "cache_dir": folder})
 
         def scene_for(mass_kg: float) -> Scene:
-            obj = prepare_object(cube, ObjectConfig(**{**asdict(base), "mass_kg": mass_kg}))
+            obj = prepare_object(
+                cube, ObjectConfig(**{**asdict(base), "mass_kg": mass_kg}), protocol=config.trial.protocol
+            )
             return build_scene(obj, gripper, config)
 
         scene = scene_for(rules.reference_mass_kg)

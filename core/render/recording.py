@@ -222,7 +222,9 @@ def bench_recording(
     """
     bar = assets.object_path("bar")
     config = Config()
-    scene = build_scene(prepare_object(bar, config.object), ParallelJawGripper(), config)
+    scene = build_scene(
+        prepare_object(bar, config.object, protocol=config.trial.protocol), ParallelJawGripper(), config
+    )
     quat = quat_from_axis_angle(np.array([0.0, 0.0, 1.0]), math.radians(90.0))
     candidate = Candidate(id=0, mode=Mode.OUTER, gripper_T_object=Pose.from_arrays([0.0, 0.0, -0.015], quat))
     times = []

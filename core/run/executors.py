@@ -16,7 +16,6 @@ settled pose in the same worker, so every executor gives the same labels.
 from __future__ import annotations
 
 import abc
-import multiprocessing
 import multiprocessing.pool
 import os
 import resource
@@ -29,6 +28,7 @@ from graspstudio.core.config import Config
 from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
+from graspstudio.core.run.forkserver import available_cores, worker_context
 from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.perturbation import TrialRequest, run_request
 from graspstudio.core.sim.result import TrialResult
@@ -52,7 +52,9 @@ class SceneSpec:
     def build(self) -> Scene:
         """Prepare the object (the decomposition comes from the cache) and compile the scene."""
         return build_scene(
-            prepare_object(self.object_path, self.config.object), load_gripper(self.gripper), self.config
+            prepare_object(self.object_path, self.config.object, protocol=self.config.trial.protocol),
+            load_gripper(self.gripper),
+            self.config,
         )
 
 
@@ -117,14 +119,6 @@ class SerialExecutor(Executor):
         return spec.build()
 
 
-def available_cores() -> int:
-    """CPU cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
 def chunk_size_for(num_candidates: int, workers: int) -> int:
     """Chunks small enough that no worker idles long at the end, large enough to keep messaging negligible."""
     return max(1, min(16, num_candidates // (workers * 32)))
@@ -178,6 +172,7 @@ class ProcessExecutor(Executor):
         self.workers = workers or available_cores()
         self.chunk_size = chunk_size
         self._pool_future: Future | None = None
+        self._starter: ThreadPoolExecutor | None = None
 
     def run(self, spec: SceneSpec, candidates: Sequence[Candidate]) -> Iterator[TrialResult]:
         """Fan the candidates out in chunks; yield results chunk by chunk as workers finish them."""
@@ -188,24 +183,21 @@ class ProcessExecutor(Executor):
         yield from self._fan_out(spec, requests)
 
     def start(self, spec: SceneSpec | None = None, *, prepared: PreparedObject | None = None) -> None:
-        """Spawn the workers (they import the engine) and, given `spec`, have them compile its scene
-        (from `prepared`, this process's prepared object, so that the mesh is not prepared again).
+        """Start the workers and, given `spec`, have them compile its scene (from `prepared`, this process's
+        prepared object, so that the mesh is not prepared again); returns at once.
 
-        `run_job` calls it twice: with nothing before it prepares and samples (the workers start while
-        this process samples), then with the spec."""
+        Both happen in a thread of this process, in that order: making the pool waits for the forkserver's
+        imports (core/run/forkserver.py) and the caller need not. `run_job` calls it before it prepares
+        the object, then with the spec before it samples, so the workers compile while it samples."""
         if self._pool_future is None:
-            # forkserver: a clean server process (no MuJoCo/GL state of this one, as with spawn) imports the
-            # engine once and forks the workers from it, so that the workers do not each import it again
-            # while this process samples (two cores: the imports took the core the sampler needed). The
-            # pool is made in a thread: making it waits for the server's imports, this process need not.
-            context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload([__name__])
-            starter = ThreadPoolExecutor(max_workers=1)
-            self._pool_future = starter.submit(context.Pool, self.workers)
-            starter.shutdown(wait=False)
+            self._starter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="graspstudio-pool")
+            self._pool_future = self._starter.submit(worker_context().Pool, self.workers)
         if spec is not None:
-            for _ in range(self.workers):  # a worker that gets none compiles on its first chunk
-                self._pool().apply_async(_warm_worker, (spec, prepared))
+            self._starter.submit(self._warm, spec, prepared)
+
+    def _warm(self, spec: SceneSpec, prepared: PreparedObject | None) -> None:
+        for _ in range(self.workers):  # a worker that gets none compiles on its first chunk
+            self._pool().apply_async(_warm_worker, (spec, prepared))
 
     def _fan_out(self, spec: SceneSpec, items: Sequence[TrialItem]) -> Iterator:
         if not items:
@@ -225,6 +217,7 @@ class ProcessExecutor(Executor):
     def close(self) -> None:
         """Stop the worker processes."""
         if self._pool_future is not None:
+            self._starter.shutdown(wait=True)  # a scene it was asked to compile is queued before the end
             pool = self._pool()
             pool.terminate()
             pool.join()

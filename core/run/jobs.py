@@ -31,6 +31,7 @@ from graspstudio.core.run.claim import (
 )
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
 from graspstudio.core.run.folder import RunFolder, check_resume, default_run_dir
+from graspstudio.core.run.forkserver import available_cores
 from graspstudio.core.run.pipeline import RunReport, validate_into_folder
 from graspstudio.core.sampling.sampler import rules_line, sample_candidates
 from graspstudio.core.vocabulary import SAMPLING_MODES, SamplingMode
@@ -69,9 +70,19 @@ class StagedJob:
     would otherwise interleave with the current job's)."""
 
 
-def stage_job(job: Job, *, folder: RunFolder, resume: bool = False, overwrite: bool = False) -> StagedJob:
+def stage_job(
+    job: Job,
+    *,
+    folder: RunFolder,
+    resume: bool = False,
+    overwrite: bool = False,
+    executor: Executor | None = None,
+    sampler_threads: int = 1,
+) -> StagedJob:
     """Prepare the object, claim the run folder and sample its candidates (resuming: reload them and check
-    the folder is this job's run, before writing anything); writes candidates.json.
+    the folder is this job's run, before writing anything); writes candidates.json. Once the scene is
+    known, before sampling, `executor.start(spec)` has the workers compile it while this process samples
+    (in `sampler_threads` threads: the cores that the waiting workers leave idle; the same candidates).
 
     Touches nothing but this job's run folder, so it may run (in a thread) while another job validates."""
     stage_wall_s: dict[str, float] = {}
@@ -79,7 +90,7 @@ def stage_job(job: Job, *, folder: RunFolder, resume: bool = False, overwrite: b
     gripper = load_gripper(job.gripper)
     check_output_folder(folder.path)
     begin = time.perf_counter()
-    prepared = prepare_object(job.object_path, job.config.object)
+    prepared = prepare_object(job.object_path, job.config.object, protocol=job.config.trial.protocol)
     stage_wall_s["prepare"] = time.perf_counter() - begin
     lines += [f"  {line}" for line in prepared.report]
     lock = claim_run_folder(folder.path, resume=resume, overwrite=overwrite)
@@ -102,14 +113,20 @@ def stage_job(job: Job, *, folder: RunFolder, resume: bool = False, overwrite: b
                 config=job.config,
             )
             check_resume(folder, spec=spec, prepared=prepared, candidates=candidates)  # before any write
+            if executor is not None:
+                executor.start(spec, prepared=prepared)
             lines.append(f"resuming {folder.path}: {len(candidates)} candidates from {folder.candidates_json.name}")
         else:
             clear_run_outputs(folder.path)  # claim_run_folder refused a run unless --overwrite
             spec = SceneSpec(
                 object_path=str(folder.keep_object(job.object_path)), gripper=job.gripper, config=job.config
             )
+            if executor is not None:
+                executor.start(spec, prepared=prepared)
             begin = time.perf_counter()
-            sampled = sample_candidates(prepared, gripper.finger_geometry, job.config.sampler, mode=job.mode)
+            sampled = sample_candidates(
+                prepared, gripper.finger_geometry, job.config.sampler, mode=job.mode, threads=sampler_threads
+            )
             stage_wall_s["sample"] = time.perf_counter() - begin
             candidates = list(sampled.candidates)
             message = sampled.message
@@ -184,12 +201,18 @@ def run_job(
 
     The folder is locked for the whole job; one that holds a run is refused unless `resume` (which
     checks, before writing anything, that the folder is this job's run) or `overwrite`. The workers
-    compile the scene (from this process's prepared object) while the candidates are written.
+    compile the scene (from this process's prepared object) while this process samples.
     With `config.robustness.trials` > 0 the robustness stage follows validation (see core/run/robustness.py).
-    The workers start before the object is prepared, so their start-up overlaps preparation and sampling."""
-    executor.start()  # the workers start (spawn, imports) while this process prepares and samples
-    staged = stage_job(job, folder=folder, resume=resume, overwrite=overwrite)
-    executor.start(staged.spec, prepared=staged.prepared)
+    The workers start before the object is prepared, so their start-up overlaps preparation."""
+    executor.start()  # the workers start while this process prepares the object (and compile while it samples)
+    staged = stage_job(
+        job,
+        folder=folder,
+        resume=resume,
+        overwrite=overwrite,
+        executor=executor,
+        sampler_threads=threads_for_sampling(workers),
+    )
     return validate_job(
         staged,
         executor=executor,
@@ -199,6 +222,11 @@ def run_job(
         robustness_progress=robustness_progress,
         audit_sample=audit_sample,
     )
+
+
+def threads_for_sampling(workers: int) -> int:
+    """Threads for sampling while `workers` wait for the candidates: one per worker, at most every core."""
+    return max(1, min(workers, available_cores()))
 
 
 def jobs_from_source(source: Path, *, grippers: list[str], config: Config, mode: str = SamplingMode.OUTER) -> list[Job]:
@@ -327,11 +355,18 @@ def run_batch(
     failures: list[dict[str, Any]] = []
     staged: dict[int, Future[StagedJob]] = {}
     stager = ThreadPoolExecutor(max_workers=1, thread_name_prefix="graspstudio-stage")
+    executor.start()  # here, not in the stager's thread (a Ray connection is made in this one)
 
-    def stage(index: int) -> Future[StagedJob]:
+    def stage(index: int, *, threads: int) -> Future[StagedJob]:
         if index not in staged:
             staged[index] = stager.submit(
-                stage_job, jobs[index], folder=folders[index], resume=resume, overwrite=overwrite
+                stage_job,
+                jobs[index],
+                folder=folders[index],
+                resume=resume,
+                overwrite=overwrite,
+                executor=executor,
+                sampler_threads=threads,
             )
         return staged[index]
 
@@ -343,11 +378,10 @@ def run_batch(
                 runs.append({"folder": str(folder.path), **json.loads(folder.summary_json.read_text())})
                 continue
             try:
-                current = stage(index).result()
+                current = stage(index, threads=threads_for_sampling(workers)).result()  # the workers wait for it
                 following = [i for i in todo if i > index]
                 if prefetch and following:
-                    stage(following[0])  # staged while this one validates
-                executor.start(current.spec, prepared=current.prepared)
+                    stage(following[0], threads=1)  # staged while this one validates (its scene compiled after it)
                 summary = validate_job(
                     current, executor=executor, workers=workers, progress=progress_for(job), log=log
                 ).summary

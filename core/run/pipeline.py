@@ -268,7 +268,7 @@ def _add_robustness_locked(
     if without_robustness(run_spec.config) != without_robustness(config):
         raise InputError("add_robustness may change only the robustness section and trial.disturb of the run's config")
     spec = SceneSpec(object_path=run_spec.object_path, gripper=run_spec.gripper, config=config)
-    prepared = prepare_object(spec.object_path, config.object)
+    prepared = prepare_object(spec.object_path, config.object, protocol=config.trial.protocol)
     info = json.loads(folder.run_json.read_text())
     if info.get("object_sha256") not in (None, prepared.sha256):
         raise InputError(

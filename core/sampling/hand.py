@@ -8,7 +8,9 @@ closed fingertips; docs/design.md §2).
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import Callable, Iterable, Sequence, TypeVar
 
 import numpy as np
 
@@ -16,6 +18,9 @@ from graspstudio.core.config import SamplerConfig
 from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.sampling.cloud import ReferenceCloud
 from graspstudio.core.sim.contact import pair_friction
+
+T = TypeVar("T")
+R = TypeVar("R")
 
 MIN_JAW_POINTS = 3
 """Antipodal flag: contact points needed inside the friction cone on each jaw (GPD's antipodal test)."""
@@ -131,6 +136,22 @@ def hand_coords(cloud: ReferenceCloud, rot: np.ndarray, origin: np.ndarray) -> t
 def masked_min(mask: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Minimum of values where mask holds, +inf where it never does (reduces the last axis)."""
     return np.where(mask, values, np.inf).min(axis=-1)
+
+
+def map_chunks(function: Callable[[T], R], chunks: Sequence[T], *, threads: int = 1) -> list[R]:
+    """`function` of every chunk, in chunk order; with `threads` > 1 in that many threads: numpy releases
+    the GIL in the array work, so the sampler uses the cores that a waiting worker pool leaves idle."""
+    if threads <= 1 or len(chunks) < 2:
+        return [function(chunk) for chunk in chunks]
+    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="graspstudio-sampler") as pool:
+        return list(pool.map(function, chunks))
+
+
+def merge_counts(stats: dict[str, int], counts: Iterable[dict[str, int]]) -> None:
+    """Add per-chunk rejection counts to `stats`, chunk by chunk (the keys in the order one loop gives)."""
+    for chunk_counts in counts:
+        for key, value in chunk_counts.items():
+            stats[key] = stats.get(key, 0) + value
 
 
 def add_count(stats: dict[str, int], key: str, mask: np.ndarray) -> None:

@@ -17,7 +17,9 @@ from graspstudio.core.sampling.hand import (
     HandPoses,
     add_count,
     hand_coords,
+    map_chunks,
     masked_min,
+    merge_counts,
 )
 
 
@@ -29,8 +31,11 @@ def sample_inner(
     hand: Hand,
     config: SamplerConfig,
     stats: dict[str, int],
+    *,
+    threads: int = 1,
 ) -> HandPoses:
-    """Inner hands: closed fingers between two facing walls found by a ray along the surface normal."""
+    """Inner hands: closed fingers between two facing walls found by a ray along the surface normal.
+    Chunks of hands are judged in `threads` threads (the same hands and counts as one)."""
     raw = HandPoses()
     hit_ok, distance = facing_walls(mesh, points, face_normals, hand.opening)
     narrow = hit_ok & (distance <= 2.0 * (hand.thickness + hand.margin))
@@ -56,7 +61,8 @@ def sample_inner(
     origin = np.repeat(centre, num_dirs, axis=0)
     # Whole sites per chunk: the approach directions of one site are compared with each other.
     chunk = num_dirs * max(1, CHUNK_ELEMENTS // max(1, num_dirs * len(cloud.points)))
-    for start in range(0, len(rot), chunk):
+
+    def judge(start: int) -> tuple[np.ndarray, ...]:
         sl = slice(start, min(len(rot), start + chunk))
         r, o = rot[sl], origin[sl]
         x, y, z, nx = hand_coords(cloud, r, o)
@@ -70,24 +76,30 @@ def sample_inner(
         rows = np.nonzero(along)[0]
         second = inner_eval(x[rows] - shift[rows, None].astype(np.float32), y[rows], z[rows], nx[rows], hand)
         ok = second["accept"]
-        add_count(stats, "collision", ~walls & ~first["start_free"])
-        add_count(stats, "no_walls", ~walls & first["start_free"])
-        add_count(stats, "not_along_hole", walls & ~along)
-        add_count(stats, "collision", ~ok & ~second["start_free"])
-        add_count(stats, "no_walls", ~ok & second["start_free"] & ~second["walls"])
-        add_count(stats, "too_wide", ~ok & second["walls"] & ~second["fits"])
-        add_count(stats, "hole_too_narrow", ~ok & second["walls"] & second["fits"] & ~second["roomy"])
+        counts: dict[str, int] = {}
+        add_count(counts, "collision", ~walls & ~first["start_free"])
+        add_count(counts, "no_walls", ~walls & first["start_free"])
+        add_count(counts, "not_along_hole", walls & ~along)
+        add_count(counts, "collision", ~ok & ~second["start_free"])
+        add_count(counts, "no_walls", ~ok & second["start_free"] & ~second["walls"])
+        add_count(counts, "too_wide", ~ok & second["walls"] & ~second["fits"])
+        add_count(counts, "hole_too_narrow", ~ok & second["walls"] & second["fits"] & ~second["roomy"])
         rest = ~ok & second["walls"] & second["fits"] & second["roomy"]
-        add_count(stats, "min_bite", rest & ~second["bite"])
+        add_count(counts, "min_bite", rest & ~second["bite"])
         rest &= second["bite"]
-        add_count(stats, "steep_contact", rest & ~second["facing"])
+        add_count(counts, "steep_contact", rest & ~second["facing"])
         rows = rows[ok]
         rr = r[rows]
         tcp = o[rows] + rr[:, :, 0] * shift[rows, None] + rr[:, :, 2] * second["depth"][ok][:, None]
+        return rr, tcp, second["width"][ok], second["antipodal"][ok], counts
+
+    judged = map_chunks(judge, list(range(0, len(rot), chunk)), threads=threads)
+    merge_counts(stats, (chunk_result[-1] for chunk_result in judged))
+    for rr, tcp, opening, antipodal, _ in judged:
         raw.rotations.append(rr)
         raw.positions.append(tcp)
-        raw.openings.append(second["width"][ok])
-        raw.antipodal.append(second["antipodal"][ok])
+        raw.openings.append(opening)
+        raw.antipodal.append(antipodal)
     return raw
 
 

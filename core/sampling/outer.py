@@ -18,7 +18,16 @@ from graspstudio.core.config import SamplerConfig
 from graspstudio.core.sampling.cloud import ReferenceCloud
 from graspstudio.core.sampling.dedupe import dedupe
 from graspstudio.core.sampling.frames import local_frames, principal_axes
-from graspstudio.core.sampling.hand import CHUNK_ELEMENTS, MIN_JAW_POINTS, Hand, HandPoses, add_count, slab_coords
+from graspstudio.core.sampling.hand import (
+    CHUNK_ELEMENTS,
+    MIN_JAW_POINTS,
+    Hand,
+    HandPoses,
+    add_count,
+    map_chunks,
+    merge_counts,
+    slab_coords,
+)
 
 
 def sample_outer(
@@ -28,8 +37,11 @@ def sample_outer(
     hand: Hand,
     config: SamplerConfig,
     stats: dict[str, int],
+    *,
+    threads: int = 1,
 ) -> tuple[HandPoses, np.ndarray]:
-    """Outer hands at every sample; also which samples were too wide for the gripper in every pose."""
+    """Outer hands at every sample; also which samples were too wide for the gripper in every pose.
+    Chunks of samples are judged in `threads` threads (the same hands and counts as one)."""
     normal, axis = local_frames(
         points, face_normals, cloud, config.neighbour_radius_m, fallback_axes=principal_axes(cloud.points)
     )
@@ -51,9 +63,9 @@ def sample_outer(
     half_y = hand.palm_half_y + hand.margin
     core_y = hand.half_width + hand.margin
     chunk = max(1, CHUNK_ELEMENTS // max(1, num_o * num_p * len(cloud.points) // 2))
+
     # Pass 1, every hand: deepen, find the material between the fingers and centre on it.
-    found: list[tuple[np.ndarray, ...]] = []
-    for start in range(0, num_s, chunk):
+    def first_pass(start: int) -> tuple[tuple[np.ndarray, ...], np.ndarray, dict[str, int]]:
         sl = slice(start, min(num_s, start + chunk))
         x, y, z, _, k_core = slab_coords(cloud, points[sl], rot[sl], half_y, core_y)
         # Only where the material is matters here (to centre on it): every other point is enough;
@@ -69,11 +81,19 @@ def sample_outer(
             palm_points=(x[:, None, k_core::2] - off32, y[:, None, k_core::2], z[:, None, k_core::2]),
         )
         has = first["material"]
-        _count_first(stats, first, has)
-        too_wide[sl] = (first["too_wide"] & ~has).reshape(-1, num_o, num_p)
+        counts: dict[str, int] = {}
+        _count_first(counts, first, has)
         rows, cols = np.nonzero(has)
         shift = offsets[cols] + 0.5 * (first["x_lo"] + first["x_hi"])[rows, cols]
-        found.append((rows // num_o + start, rows % num_o, shift, first["depth"][rows, cols].astype(float)))
+        hands = (rows // num_o + start, rows % num_o, shift, first["depth"][rows, cols].astype(float))
+        return hands, (first["too_wide"] & ~has).reshape(-1, num_o, num_p), counts
+
+    starts = list(range(0, num_s, chunk))
+    firsts = map_chunks(first_pass, starts, threads=threads)
+    merge_counts(stats, (counts for _, _, counts in firsts))
+    found = [hands for hands, _, _ in firsts]
+    for start, (_, wide, _) in zip(starts, firsts, strict=True):
+        too_wide[start : start + chunk] = wide
     if not found or not sum(len(f[0]) for f in found):
         return raw, too_wide.any(axis=(1, 2))
     site, orient, shift, depth = (np.concatenate(v) for v in zip(*found, strict=True))
@@ -87,12 +107,10 @@ def sample_outer(
     )
     add_count(stats, "duplicate", np.array([len(site) - len(keep)]))
     site, orient, shift = site[keep], orient[keep], shift[keep]
-    viable = np.zeros(num_s, dtype=bool)
+
     # Pass 2, the centred hands: deepen again and judge width, bite and the antipodal flag.
-    bounds = np.searchsorted(site, np.arange(0, num_s + chunk, chunk))
-    for lo, hi in zip(bounds[:-1], bounds[1:], strict=True):
-        if lo == hi:
-            continue
+    def second_pass(span: tuple[int, int]) -> tuple[np.ndarray, ...]:
+        lo, hi = span
         sites = np.unique(site[lo:hi])
         local = np.searchsorted(sites, site[lo:hi])
         x, y, z, nx, _ = slab_coords(cloud, points[sites], rot[sites], half_y, core_y)
@@ -100,16 +118,27 @@ def sample_outer(
         sh = shift[lo:hi]
         second = outer_eval(x[rows] - sh.astype(np.float32)[:, None], y[rows], z[rows], nx[rows], hand)
         ok = second["accept"]
-        _count_second(stats, second, ok)
+        counts: dict[str, int] = {}
+        _count_second(counts, second, ok)
         # An edge pinch (steep contacts) is what is left where the part is wider than the opening.
-        too_wide[site[lo:hi][~ok & (second["too_wide"] | (second["material"] & ~second["facing"]))]] = True
-        viable[site[lo:hi][ok]] = True
+        wide = site[lo:hi][~ok & (second["too_wide"] | (second["material"] & ~second["facing"]))]
         rr = rot[site[lo:hi][ok], orient[lo:hi][ok]]
         pos = points[site[lo:hi][ok]] + rr[:, :, 0] * sh[ok][:, None] + rr[:, :, 2] * second["depth"][ok][:, None]
+        opening = second["width"][ok].astype(float)
+        return wide, site[lo:hi][ok], rr, pos, opening, second["antipodal"][ok], counts
+
+    bounds = np.searchsorted(site, np.arange(0, num_s + chunk, chunk))
+    spans = [(int(lo), int(hi)) for lo, hi in zip(bounds[:-1], bounds[1:], strict=True) if lo != hi]
+    seconds = map_chunks(second_pass, spans, threads=threads)
+    merge_counts(stats, (chunk_result[-1] for chunk_result in seconds))
+    viable = np.zeros(num_s, dtype=bool)
+    for wide, held, rr, pos, opening, antipodal, _ in seconds:
+        too_wide[wide] = True
+        viable[held] = True
         raw.rotations.append(rr)
         raw.positions.append(pos)
-        raw.openings.append(second["width"][ok].astype(float))
-        raw.antipodal.append(second["antipodal"][ok])
+        raw.openings.append(opening)
+        raw.antipodal.append(antipodal)
     site_too_wide = too_wide.any(axis=(1, 2)) & ~viable
     return raw, site_too_wide
 

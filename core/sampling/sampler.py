@@ -63,8 +63,10 @@ def sample_candidates(
     config: SamplerConfig,
     *,
     mode: SamplingMode | str = SamplingMode.OUTER,
+    threads: int = 1,
 ) -> SampleResult:
-    """Sample GPD-style outer and/or inner grasp candidates on the object's mesh."""
+    """Sample GPD-style outer and/or inner grasp candidates on the object's mesh; the hands are judged in
+    `threads` threads (the same candidates as one: a run gives it the cores its idle workers have)."""
     if mode not in SAMPLING_MODES:
         raise ConfigError(f"sampler mode must be one of {', '.join(SAMPLING_MODES)}, got {mode!r}")
     mode = SamplingMode(mode)
@@ -83,9 +85,13 @@ def sample_candidates(
     per_mode: dict[Mode, HandPoses] = {}
     too_wide_sites = np.zeros(len(sample_points), dtype=bool)
     if mode in (SamplingMode.OUTER, SamplingMode.BOTH):
-        per_mode[Mode.OUTER], too_wide_sites = sample_outer(sample_points, sample_normals, cloud, hand, config, stats)
+        per_mode[Mode.OUTER], too_wide_sites = sample_outer(
+            sample_points, sample_normals, cloud, hand, config, stats, threads=threads
+        )
     if mode in (SamplingMode.INNER, SamplingMode.BOTH):
-        per_mode[Mode.INNER] = sample_inner(sample_points, sample_normals, cloud, mesh, hand, config, stats)
+        per_mode[Mode.INNER] = sample_inner(
+            sample_points, sample_normals, cloud, mesh, hand, config, stats, threads=threads
+        )
     candidates = _finish(per_mode, config, stats)
     message = ""
     if not candidates:

@@ -251,7 +251,7 @@ class SourcesPanel:
             staged = staging / safe
             staged.write_bytes(content)
             try:
-                prepare_object(staged, current.spec.config.object)
+                prepare_object(staged, current.spec.config.object, protocol=current.spec.config.trial.protocol)
             except Exception as exc:
                 if isinstance(exc, InputError):
                     raise type(exc)(f"{name}: {exc.problem}") from None

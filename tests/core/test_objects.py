@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -17,7 +18,8 @@ from graspstudio.core.errors import ObjectError
 from graspstudio.core.geometry import decomposition
 from graspstudio.core.geometry.decomposition import decompose
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh
-from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.geometry.objects import DEFAULT_MAX_HULL_VERTICES, PreparedObject, prepare_object
+from graspstudio.core.vocabulary import Protocol
 
 ASSETS = Path(__file__).resolve().parents[2] / "assets" / "objects"
 BUNDLED = list(assets.BUNDLED_OBJECTS)
@@ -398,3 +400,19 @@ def test_hulls_keep_32_vertices_unless_that_cuts_a_round_part_short(tmp_path):
     ((vertices, _),) = prepared.parts
     assert len(vertices) == 256
     assert any("all hull vertices kept: 32 would fall" in line for line in prepared.report)
+
+
+def test_an_unset_vertex_limit_is_the_protocols(tmp_path):
+    """Unset, the limit is 32 under `default` (the geometry sweep's cheapest setting with the same labels)
+    and every vertex under `paper` (its reference labels were made with them); 0 keeps all anywhere."""
+    path = _write(trimesh.creation.cylinder(radius=0.015, height=0.04, sections=64), tmp_path / "can.stl")
+    config = ObjectConfig(units="m", cache_dir=str(tmp_path / "cache"))
+    assert config.max_hull_vertices is None
+
+    def hull_vertices(object_config: ObjectConfig, protocol: str) -> int:
+        ((vertices, _),) = prepare_object(path, object_config, protocol=protocol).parts
+        return len(vertices)
+
+    assert hull_vertices(config, Protocol.DEFAULT) == DEFAULT_MAX_HULL_VERTICES == 32
+    assert hull_vertices(config, Protocol.PAPER) == 128
+    assert hull_vertices(dataclasses.replace(config, max_hull_vertices=0), Protocol.DEFAULT) == 128

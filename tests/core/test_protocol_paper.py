@@ -32,7 +32,9 @@ REFERENCE = json.loads((Path(__file__).resolve().parents[1] / "data" / "paper_re
 @pytest.mark.parametrize("name", sorted(REFERENCE["objects"]))
 def test_paper_protocol_reproduces_the_labels_from_before_presets(name):
     config = load_config(None, ["trial.protocol=paper"])
-    scene = build_scene(prepare_object(bundled(name), config.object), ParallelJawGripper(), config)
+    scene = build_scene(
+        prepare_object(bundled(name), config.object, protocol=config.trial.protocol), ParallelJawGripper(), config
+    )
     data = scene.new_data()
     for record in REFERENCE["objects"][name]:
         result = label_candidate(scene, Candidate.from_record(record), data=data).to_dict()

@@ -16,6 +16,7 @@ from graspstudio.core.errors import ConfigError
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.geometry.transforms import transform_points
 from graspstudio.core.grippers import ParallelJawGripper, ParallelJawParams
+from graspstudio.core.sampling import inner, outer
 from graspstudio.core.sampling.dedupe import dedupe, symmetric_angle
 from graspstudio.core.sampling.sampler import SampleResult, sample_candidates
 from graspstudio.core.sim.scene import build_scene
@@ -191,6 +192,36 @@ def test_inner_candidates_on_the_ring_sit_in_the_hole_and_hold(objects, scenes):
         assert 0.015 < c.opening_m <= 0.030
     _, good, outcomes = _fractions(scenes["ring"], result.candidates)
     assert good >= 0.3, (good, outcomes)
+
+
+def test_threads_give_the_same_candidates_and_counts(objects, monkeypatch):
+    """A run samples in as many threads as it has waiting workers: chunk by chunk, in chunk order, so the
+    candidates, the rejection counts (and their order) and the message are those of one thread."""
+    chunked: list[tuple[str, int, int]] = []
+
+    def spying(module):
+        original = module.map_chunks
+
+        def map_chunks(function, chunks, *, threads=1):
+            chunked.append((module.__name__.rsplit(".", 1)[-1], len(chunks), threads))
+            return original(function, chunks, threads=threads)
+
+        monkeypatch.setattr(module, "map_chunks", map_chunks)
+
+    spying(outer)
+    spying(inner)
+    config = SamplerConfig(max_candidates=200)
+    for name, fingers in (("bar", FINGERS), ("hex_nut", SMALL_GRIPPER.finger_geometry)):
+        one = sample_candidates(objects[name], fingers, config, mode="both")
+        two = sample_candidates(objects[name], fingers, config, mode="both", threads=2)
+        assert one.candidates and one.candidates == two.candidates, name
+        assert list(one.stats.items()) == list(two.stats.items()) and one.message == two.message
+    assert {(module, threads) for module, chunks, threads in chunked if chunks > 1} == {
+        ("outer", 1),
+        ("outer", 2),
+        ("inner", 1),
+        ("inner", 2),
+    }
 
 
 # --- grasp-quality rules: min bite, corner pinch ----------------------------------------------------
