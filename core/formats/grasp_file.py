@@ -17,7 +17,7 @@ from datetime import datetime, timezone
 from functools import lru_cache
 from importlib import metadata, resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 from lxml import etree
@@ -26,7 +26,7 @@ from graspstudio.core.checks import ID_LIMIT
 from graspstudio.core.errors import GraspFileError, one_line
 from graspstudio.core.formats.candidates import unit_quat
 from graspstudio.core.formats.fileio import atomic_write_bytes, read_input
-from graspstudio.core.geometry.transforms import Pose, invert_transform, pose_to_matrix
+from graspstudio.core.geometry.transforms import Pose, invert_transform, inverted, pose_to_matrix
 from graspstudio.core.vocabulary import MODES
 
 FORMAT_VERSION = "1"
@@ -191,7 +191,8 @@ def _build_tree(grasp_set: GraspSet) -> etree._Element:
             if text is not None:
                 param.set("value", text)
 
-    for g in grasp_set.grasps:
+    inverses = inverted([g.gripper_T_object for g in grasp_set.grasps])  # one vectorised pass
+    for g, object_T_gripper in zip(grasp_set.grasps, inverses, strict=True):
         el = etree.SubElement(root, "grasp")
         el.set("id", str(int(g.id)))
         el.set("kind", g.kind)
@@ -207,7 +208,7 @@ def _build_tree(grasp_set: GraspSet) -> etree._Element:
         for key, value in g.extra.items():
             el.set(key, value)
         _pose_element(el, "gripper_T_object", g.gripper_T_object)
-        _pose_element(el, "object_T_gripper", g.object_T_gripper)
+        _pose_element(el, "object_T_gripper", object_T_gripper)
         if g.settled_gripper_T_object is not None:
             _pose_element(el, "settled_gripper_T_object", g.settled_gripper_T_object)
         if g.commanded_gripper_T_object is not None:
@@ -300,7 +301,8 @@ def _read_param(el: etree._Element) -> Any:
     return text  # str
 
 
-def _read_grasp(el: etree._Element) -> Grasp:
+def _read_grasp(el: etree._Element) -> tuple[Grasp, Pose, int | None]:
+    """A grasp, its stored object_T_gripper and that element's line (checked by `_check_inverses`)."""
     gid = _int(el, "id")
     poses = {child.tag: child for child in el}
     try:
@@ -312,22 +314,8 @@ def _read_grasp(el: etree._Element) -> Grasp:
         commanded_pose = None if commanded is None else _read_pose(commanded)
     except _Fail as fail:
         raise _Fail(fail.line, f"grasp {gid}: {fail.problem}") from None
-    difference = float(
-        np.max(
-            np.abs(
-                invert_transform(pose_to_matrix(gripper_T_object.pos, gripper_T_object.quat))
-                - pose_to_matrix(object_T_gripper.pos, object_T_gripper.quat)
-            )
-        )
-    )
-    if difference > INVERSE_TOLERANCE:
-        raise _Fail(
-            poses["object_T_gripper"].sourceline,
-            f"grasp {gid}: object_T_gripper is not the inverse of gripper_T_object "
-            f"(differs by {difference:.3g}, tolerance {INVERSE_TOLERANCE:g})",
-        )
     extra = {key: value for key, value in el.attrib.items() if key not in _GRASP_ATTRIBUTES}
-    return Grasp(
+    grasp = Grasp(
         id=gid,
         kind=el.get("kind"),
         mode=el.get("mode"),
@@ -340,6 +328,25 @@ def _read_grasp(el: etree._Element) -> Grasp:
         commanded_gripper_T_object=commanded_pose,
         extra=extra,
     )
+    return grasp, object_T_gripper, poses["object_T_gripper"].sourceline
+
+
+def _check_inverses(read: Sequence[tuple[Grasp, Pose, int | None]]) -> None:
+    """Each grasp's object_T_gripper must be the inverse of its gripper_T_object (all in one pass)."""
+    if not read:
+        return
+    forward = pose_to_matrix(
+        [g.gripper_T_object.pos for g, _, _ in read], [g.gripper_T_object.quat for g, _, _ in read]
+    )
+    stored = pose_to_matrix([p.pos for _, p, _ in read], [p.quat for _, p, _ in read])
+    difference = np.abs(invert_transform(forward) - stored).max(axis=(-2, -1))
+    for index in np.nonzero(difference > INVERSE_TOLERANCE)[0][:1]:
+        grasp, _, line = read[index]
+        raise _Fail(
+            line,
+            f"grasp {grasp.id}: object_T_gripper is not the inverse of gripper_T_object "
+            f"(differs by {difference[index]:.3g}, tolerance {INVERSE_TOLERANCE:g})",
+        )
 
 
 def _parse(data: bytes, path: Path) -> GraspSet:
@@ -363,7 +370,9 @@ def _parse(data: bytes, path: Path) -> GraspSet:
         config: dict[str, dict[str, Any]] = {}
         for section in root.find("config").iterchildren("section"):
             config[section.get("name")] = {p.get("name"): _read_param(p) for p in section.iterchildren("param")}
-        grasps = tuple(_read_grasp(el) for el in root.iterchildren("grasp"))
+        read = [_read_grasp(el) for el in root.iterchildren("grasp")]
+        _check_inverses(read)
+        grasps = tuple(grasp for grasp, _, _ in read)
     except _Fail as fail:
         prefix = f"line {fail.line}: " if fail.line is not None else ""
         raise GraspFileError(prefix + one_line(fail.problem), path=path) from None

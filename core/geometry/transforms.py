@@ -112,6 +112,12 @@ def invert_transform(a_T_b: ArrayLike) -> np.ndarray:
     return rigid_matrix(rot_t, -np.einsum("...ij,...j->...i", rot_t, m[..., :3, 3]))
 
 
+def invert_pose_arrays(pos: ArrayLike, quat: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """(positions, wxyz quaternions) of b_T_a for arrays of a_T_b's, vectorised (`Pose.inverse`'s values)."""
+    inverse = invert_transform(pose_to_matrix(pos, quat))
+    return inverse[..., :3, 3].copy(), matrix_to_quat(inverse[..., :3, :3])
+
+
 def transform_points(a_T_b: ArrayLike, points_b: ArrayLike) -> np.ndarray:
     """Points given in frame b, expressed in frame a."""
     m = np.asarray(a_T_b, dtype=float)
@@ -158,3 +164,11 @@ class Pose:
     def to_dict(self) -> dict[str, list[float]]:
         """JSON form: {"pos": [x, y, z], "quat": [w, x, y, z]}."""
         return {"pos": list(self.pos), "quat": list(self.quat)}
+
+
+def inverted(poses: Sequence[Pose]) -> list[Pose]:
+    """Every pose's inverse in one vectorised pass (the values of each one's `inverse()`)."""
+    if not poses:
+        return []
+    pos, quat = invert_pose_arrays([p.pos for p in poses], [p.quat for p in poses])
+    return [Pose.from_arrays(p, q) for p, q in zip(pos, quat, strict=True)]

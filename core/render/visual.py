@@ -15,7 +15,11 @@ import mujoco
 import numpy as np
 import trimesh
 
-from graspstudio.core.geometry.transforms import Pose, invert_transform, matrix_to_quat, pose_to_matrix
+from graspstudio.core.geometry.transforms import (
+    Pose,
+    invert_pose_arrays,
+    pose_to_matrix,
+)
 from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.trial import max_penetration_m, touching_fingers
@@ -270,8 +274,7 @@ def object_T_gripper_arrays(gripper_T_object: list[Pose] | tuple[Pose, ...]) -> 
         return np.zeros((0, 3)), np.zeros((0, 4))
     pos = np.array([p.pos for p in gripper_T_object], dtype=float)
     quat = np.array([p.quat for p in gripper_T_object], dtype=float)
-    inverse = invert_transform(pose_to_matrix(pos, quat))
-    return inverse[:, :3, 3].copy(), matrix_to_quat(inverse[:, :3, :3])
+    return invert_pose_arrays(pos, quat)
 
 
 # ----------------------------------------------------------------------------------------- live checks

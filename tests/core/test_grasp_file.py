@@ -326,7 +326,8 @@ def test_inconsistent_object_T_gripper(tmp_path, valid_text):
     text = valid_text.replace(match.group(0), f'<object_T_gripper pos="{x + 1e-4!r} ', 1)
     path = tmp_path / "bad.xml"
     path.write_text(text)
-    assert "not the inverse of gripper_T_object" in _read_error(path)
+    error = _read_error(path)
+    assert "not the inverse of gripper_T_object" in error and re.search(r"line \d+: grasp \d+: ", error)
 
 
 def test_small_rounding_in_object_T_gripper_is_accepted(tmp_path, valid_text):

@@ -7,6 +7,7 @@ import numpy as np
 from graspstudio.core.geometry.transforms import (
     Pose,
     invert_transform,
+    inverted,
     matrix_to_pose,
     matrix_to_quat,
     pose_to_matrix,
@@ -36,6 +37,15 @@ def test_pose_composition_and_inverse():
     assert np.allclose((a_T_b @ b_T_c).matrix, a_T_b.matrix @ b_T_c.matrix)
     assert np.allclose((a_T_b @ a_T_b.inverse()).matrix, np.eye(4), atol=1e-12)
     assert np.allclose(invert_transform(a_T_b.matrix), a_T_b.inverse().matrix)
+
+
+def test_inverting_many_poses_at_once_gives_each_ones_inverse_exactly():
+    # grasps.xml writes every grasp's object_T_gripper in one pass: the same doubles as Pose.inverse.
+    rng = np.random.default_rng(2)
+    quats = rng.normal(size=(500, 4))
+    poses = [Pose.from_arrays(p, q) for p, q in zip(rng.uniform(-0.1, 0.1, size=(500, 3)), quats, strict=True)]
+    assert inverted(poses) == [p.inverse() for p in poses]
+    assert inverted([]) == []
 
 
 def test_quat_angle_ignores_sign():
