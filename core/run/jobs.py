@@ -355,7 +355,6 @@ def run_batch(
     failures: list[dict[str, Any]] = []
     staged: dict[int, Future[StagedJob]] = {}
     stager = ThreadPoolExecutor(max_workers=1, thread_name_prefix="graspstudio-stage")
-    executor.start()  # here, not in the stager's thread (a Ray connection is made in this one)
 
     def stage(index: int, *, threads: int) -> Future[StagedJob]:
         if index not in staged:
@@ -371,6 +370,7 @@ def run_batch(
         return staged[index]
 
     try:
+        executor.start()  # here, not in the stager's thread (a Ray connection is made in this one)
         for index, (job, folder) in enumerate(zip(jobs, folders, strict=True)):
             log(f"[{index + 1}/{len(jobs)}] {Path(job.object_path).name} with {job.gripper} -> {folder.path}")
             if index not in todo:
