@@ -34,8 +34,13 @@ PUSH_RULE = (
 """The load test's rule under the `paper` protocol (`begin_disturbance`'s default bound; rules.PUSH_RULE
 is the `default` protocol's), written against score.score_values."""
 _DISTURB_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+INSTABILITY_WARNINGS = tuple(
+    int(w)
+    for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
+)
+"""MuJoCo's warnings (indices into data.warning) for a qpos, qvel or qacc it found NaN or huge and reset
+the data on: the trial is unstable from there."""
 # What a push restores before it starts: everything that integrates, but not the clock (time runs on).
-_BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 _DISTURB_STATE = int(mujoco.mjtState.mjSTATE_INTEGRATION) & ~int(mujoco.mjtState.mjSTATE_TIME)
 
 
@@ -51,17 +56,20 @@ class DisturbanceTest:
     object_z_m: float
     saved: np.ndarray
     """MjData integration state (without the time) at the end of the hold; each push starts from it."""
-    com_m: np.ndarray
-    """Object centre of mass in g_ref at the end of the hold."""
+    com_m: list[float]
+    """Object centre of mass in g_ref at the end of the hold (plain floats: read every tick)."""
     world_R_gripper: np.ndarray
-    push_warnings: int = 0
-    """Bad-qacc warnings counted when the current push began."""
+    warning_counts: np.ndarray
+    """data.warning.number, a live view of MuJoCo's warning counters."""
+    push_warnings: list[int] = field(default_factory=list)
+    """MuJoCo's counts of each INSTABILITY_WARNINGS when the current push began: any change is a reset
+    (which clears the counts before it counts its own, so a count can also fall)."""
     fail_drift_m: float = math.inf
     """A push fails when the centre of mass moves more than this in the gripper..."""
     fail_rotation_rad: float = math.inf
     """...or the object turns more than this (inf: not judged)."""
-    quat: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0, 0.0]))
-    """Object orientation in g_ref at the end of the hold."""
+    quat: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0, 0.0])
+    """Object orientation in g_ref at the end of the hold (wxyz, plain floats)."""
     failed: list[str] = field(default_factory=list)
     """The directions whose push moved the object too far, in the order they ran."""
     drift_m: list[float] = field(default_factory=lambda: [0.0] * len(DISTURB_DIRECTIONS))
@@ -93,11 +101,12 @@ def begin_disturbance(
         end_time_s=float(data.time),
         object_z_m=float(data.qpos[scene.object_qpos.start + 2]),
         saved=saved,
-        com_m=com,
+        com_m=com.tolist(),
         world_R_gripper=data.xmat[scene.g_ref_body].reshape(3, 3).copy(),
+        warning_counts=data.warning.number,
         fail_drift_m=scene.config.trial.fall_distance_m if fail_drift_m is None else fail_drift_m,
         fail_rotation_rad=fail_rotation_rad,
-        quat=quat,
+        quat=quat.tolist(),
     )
 
 
@@ -108,36 +117,44 @@ def push_tick(
     (the first of the next push when this push failed)."""
     model = scene.model
     direction = schedule.disturb_direction(tick)
-    badqacc = data.warning[_BAD_QACC]
+    counts = test.warning_counts
     if schedule.push_starts(tick):
         mujoco.mj_setState(model, data, test.saved, _DISTURB_STATE)  # every push starts from the end of the hold
-        test.push_warnings = badqacc.number
-    data.ctrl[scene.finger_actuator] = schedule.finger_ctrl(tick, inner=inner)
-    data.ctrl[scene.lift_actuator] = schedule.lift_target_m(tick)
-    if test.push_wrench is None:  # once per test: the world force (and no torque) of each push direction
-        force_n = schedule.disturb_force_mg * scene.object_weight_n
-        test.push_wrench = np.array(
-            [[*(force_n * (test.world_R_gripper @ axis)), 0.0, 0.0, 0.0] for axis in _DISTURB_AXES]
-        )
-    data.xfrc_applied[scene.object_body] = test.push_wrench[direction]
-    mujoco.mj_step(model, data, nstep=schedule.steps_per_tick)
+        test.push_warnings = _instability_counts(counts)
+        # A push's controls and force stay as set here to its end (the fingers closed and the lift done:
+        # the schedule's commands no longer change), and nothing else writes them: a push that MuJoCo
+        # resets the data in fails at that tick (below) and the next one starts here again.
+        data.ctrl[scene.finger_actuator] = schedule.finger_ctrl(tick, inner=inner)
+        data.ctrl[scene.lift_actuator] = schedule.lift_target_m(tick)
+        if test.push_wrench is None:  # once per test: the world force (and no torque) of each push direction
+            force_n = schedule.disturb_force_mg * scene.object_weight_n
+            test.push_wrench = np.array(
+                [[*(force_n * (test.world_R_gripper @ axis)), 0.0, 0.0, 0.0] for axis in _DISTURB_AXES]
+            )
+        data.xfrc_applied[scene.object_body] = test.push_wrench[direction]
+    mujoco.mj_step(model, data, schedule.steps_per_tick)
     tick += 1
 
     # Plain floats from one sensordata read (scene.add_object_sensors): numpy's per-call cost dominates here.
-    if badqacc.number > test.push_warnings or not math.isfinite(sum(data.qpos.tolist())):
+    if _instability_counts(counts) != test.push_warnings or not math.isfinite(sum(data.qpos.tolist())):
         failed = True
         test.drift_m[direction] = math.inf
     else:
         readings = data.sensordata.tolist()
         start = scene.object_pose_adr
-        drift = math.dist(readings[start : start + 3], test.com_m.tolist())
+        drift = math.dist(readings[start : start + 3], test.com_m)
         test.drift_m[direction] = max(test.drift_m[direction], drift)
         failed = drift > test.fail_drift_m
         if not failed and test.fail_rotation_rad < math.inf:
-            failed = quat_angle_float(readings[start + 3 : start + 7], test.quat.tolist()) > test.fail_rotation_rad
+            failed = quat_angle_float(readings[start + 3 : start + 7], test.quat) > test.fail_rotation_rad
     if failed:
         test.failed.append(DISTURB_DIRECTIONS[direction])
         tick = schedule.push_end(direction)  # on to the next push
     if tick >= schedule.disturb_end:
         data.xfrc_applied[scene.object_body] = 0.0
     return tick
+
+
+def _instability_counts(warning_counts: np.ndarray) -> list[int]:
+    counts = warning_counts.tolist()
+    return [counts[w] for w in INSTABILITY_WARNINGS]

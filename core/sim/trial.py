@@ -27,16 +27,20 @@ from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.transforms import Pose, quat_angle
 from graspstudio.core.sim import rules as R
 from graspstudio.core.sim.contact import check_protocol, pad_margins_m
-from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS, DisturbanceTest, begin_disturbance, push_tick
+from graspstudio.core.sim.disturbance import (
+    DISTURB_DIRECTIONS,
+    INSTABILITY_WARNINGS,
+    DisturbanceTest,
+    begin_disturbance,
+    push_tick,
+)
 from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.schedule import Schedule, TickControls
 from graspstudio.core.sim.score import MotionScore, classify, score_motion
 from graspstudio.core.vocabulary import Mode, Outcome, Phase, Protocol
 
-_BAD_QPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
-_BAD_QVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
-_BAD_QACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_BAD_QPOS, _BAD_QVEL, _BAD_QACC = INSTABILITY_WARNINGS
 
 
 @dataclass(eq=False)
@@ -59,6 +63,8 @@ class TrialState:
     records: np.ndarray = field(default_factory=lambda: np.zeros((0, 8)))
     """One row per record: time, object centre of mass in g_ref (3), object orientation in g_ref (wxyz)."""
     num_records: int = 0
+    first_com_m: list[float] = field(default_factory=list)
+    """Centre of mass of the first record (plain floats): the drift of every later one is measured from it."""
     start_object_z_m: float = 0.0
     max_drift_m: float = 0.0
     full_score: MotionScore | None = None
@@ -79,6 +85,10 @@ class TrialState:
     """v2: the structured reason of the outcome (rules.py)."""
     motion: R.HoldMotion | None = None
     pad_margins_m: tuple[float, float] | None = None
+    runaway_m: float = math.inf
+    """v2: drift at which the part has left the gripper (rules.runaway_drift_m, at least the part's size)."""
+    warning_counts: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
+    """data.warning.number, a live view of MuJoCo's warning counters (read every tick)."""
 
     @property
     def done(self) -> bool:
@@ -149,6 +159,8 @@ def start_trial(
     state.weight_n = scene.object_weight_n
     state.records = np.zeros((schedule.hold_end + 2, 8))
     state.start_object_z_m = float(data.qpos[scene.object_qpos.start + 2])
+    state.runaway_m = max(scene.config.rules.runaway_drift_m, scene.object.size_m)
+    state.warning_counts = data.warning.number
     depth = max_penetration_m(scene, data)
     if depth > scene.config.trial.max_penetration_m:
         _finish(
@@ -193,7 +205,7 @@ def _touching(scene: Scene, readings: Sequence[float]) -> tuple[bool, bool]:
 
 def step_trial(state: TrialState) -> TrialState:
     """Advance the trial by one tick (controls, physics, recording, checks). No-op once done."""
-    if state.done:
+    if state.outcome is not None:
         return state
     if state.disturbance is not None:
         return _step_push(state)
@@ -222,12 +234,12 @@ def step_trial(state: TrialState) -> TrialState:
             mujoco.mj_step(model, data, nstep=schedule.steps_per_tick - done_steps)
             onset_pose = None
     else:
-        mujoco.mj_step(model, data, nstep=schedule.steps_per_tick)
+        mujoco.mj_step(model, data, schedule.steps_per_tick)
     state.steps += schedule.steps_per_tick
     state.tick = tick = tick + 1
     state.wall_time_s += time.perf_counter() - begin
 
-    warnings = data.warning.number  # MuJoCo flags (and resets on) NaN/huge qpos, qvel and qacc itself
+    warnings = state.warning_counts  # MuJoCo flags (and resets on) NaN/huge qpos, qvel and qacc itself
     if warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC]:
         return _finish(
             state,
@@ -264,8 +276,8 @@ def _step_checks_v2(state: TrialState, depth: float, pose: list[float], readings
     (`pose`: the object's centre of mass and orientation in g_ref; `readings`: the tick's sensordata)."""
     scene, data, schedule, tick = state.scene, state.data, state.schedule, state.tick
     rules = scene.config.rules
-    now = float(data.time)
     if depth > rules.max_penetration_m:
+        now = float(data.time)
         verdict = R.Verdict(Outcome.UNSTABLE, R.PENETRATION, depth, rules.max_penetration_m, now, state.phase)
         return _finish(state, verdict.outcome, verdict.reason, verdict)
     state.penetration_ticks = state.penetration_ticks + 1 if depth > rules.sustained_penetration_m else 0
@@ -275,7 +287,7 @@ def _step_checks_v2(state: TrialState, depth: float, pose: list[float], readings
             R.SUSTAINED_PENETRATION,
             depth,
             rules.sustained_penetration_m,
-            now,
+            float(data.time),
             state.phase,
             detail=f"for {rules.sustained_penetration_s:.2f} s",
         )
@@ -283,12 +295,12 @@ def _step_checks_v2(state: TrialState, depth: float, pose: list[float], readings
     if state.record_start_tick is None:
         if tick >= schedule.close_end:
             reason = _no_contact_reason(touching_fingers(scene, data))
-            return _finish(state, Outcome.NO_CONTACT, reason, R.Verdict(Outcome.NO_CONTACT, R.NO_CONTACT, time_s=now))
+            verdict = R.Verdict(Outcome.NO_CONTACT, R.NO_CONTACT, time_s=float(data.time))
+            return _finish(state, Outcome.NO_CONTACT, reason, verdict)
         return state
     drift = _record(state, pose)
-    runaway = max(rules.runaway_drift_m, scene.object.size_m)
-    if drift > runaway:
-        verdict = R.Verdict(Outcome.FALL, R.RUNAWAY, drift, runaway, now, state.phase)
+    if drift > state.runaway_m:
+        verdict = R.Verdict(Outcome.FALL, R.RUNAWAY, drift, state.runaway_m, float(data.time), state.phase)
         return _finish(state, verdict.outcome, verdict.reason, verdict)
     if tick > schedule.settle_end:
         # Contact lost while the lift starts and regained (a part drawn into the palm, re-seating) is no
@@ -298,13 +310,15 @@ def _step_checks_v2(state: TrialState, depth: float, pose: list[float], readings
         state.contact_loss_ticks = 0 if first and second else state.contact_loss_ticks + 1
         lost_s = state.contact_loss_ticks * schedule.tick_s
         if tick >= schedule.lift_end and lost_s >= rules.fall_contact_loss_s - 1e-9:
-            verdict = R.Verdict(Outcome.FALL, R.CONTACT_LOSS, lost_s, rules.fall_contact_loss_s, now, state.phase)
+            verdict = R.Verdict(
+                Outcome.FALL, R.CONTACT_LOSS, lost_s, rules.fall_contact_loss_s, float(data.time), state.phase
+            )
             return _finish(state, verdict.outcome, verdict.reason, verdict)
     if tick == schedule.lift_end:
         rise = float(data.qpos[scene.object_qpos.start + 2]) - state.start_object_z_m
         needed = rules.min_lift_fraction * schedule.lift_height_m
         if rise < needed:
-            verdict = R.Verdict(Outcome.FALL, R.LIFT, rise, needed, now, state.phase)
+            verdict = R.Verdict(Outcome.FALL, R.LIFT, rise, needed, float(data.time), state.phase)
             return _finish(state, verdict.outcome, verdict.reason, verdict)
     if tick >= schedule.hold_end:
         _judge_hold_v2(state)
@@ -356,11 +370,12 @@ def _object_pose(scene: Scene, data: mujoco.MjData) -> list[float]:
 def _record(state: TrialState, pose: list[float]) -> float:
     """Append one record (time, then `pose`: centre of mass and orientation in g_ref); return the drift of
     the centre of mass since the first record."""
-    row = state.records[state.num_records]
-    state.num_records += 1
-    row[0] = state.data.time
-    row[1:] = pose
-    drift = math.dist(pose[:3], state.records[0, 1:4].tolist())
+    count = state.num_records
+    state.records[count] = (state.data.time, *pose)
+    state.num_records = count + 1
+    if count == 0:
+        state.first_com_m = pose[:3]
+    drift = math.dist(pose[:3], state.first_com_m)
     state.max_drift_m = max(state.max_drift_m, drift)
     return drift
 
@@ -489,6 +504,6 @@ def run_trial(
 ) -> TrialResult:
     """Validate one candidate: start, step to the end (or the early exit), return the result."""
     state = start_trial(scene, candidate, data=data, disturb=disturb)
-    while not state.done:
+    while state.outcome is None:
         step_trial(state)
     return trial_result(state)

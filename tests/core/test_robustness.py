@@ -15,6 +15,7 @@ from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
 from graspstudio.core.run.retrials import draw_retrial, parse_pose_noise, retrial_request
 from graspstudio.core.run.robustness import ROBUSTNESS_JSONL, journal_retrials, robustness_stage
+from graspstudio.core.sim import rules
 from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
 from graspstudio.core.sim.perturbation import (
     IDENTITY,
@@ -25,7 +26,7 @@ from graspstudio.core.sim.perturbation import (
     run_request,
 )
 from graspstudio.core.sim.scene import build_scene
-from graspstudio.core.sim.trial import run_trial
+from graspstudio.core.sim.trial import run_trial, start_trial, step_trial, trial_result
 
 CENTRED = bar_candidate([0.0, 0.0, -0.015], id=0)
 EDGE_2MM = bar_candidate([0.0, 0.038, 0.008], id=1)  # the ~2 mm corner sliver of test_trial.py (bad)
@@ -149,6 +150,25 @@ def test_disturbance_fails_a_sliver_grasp_and_passes_a_centred_one(dense_bar_sce
     assert {"+x", "-x"} <= set(sliver.disturbance_failed) and set(sliver.disturbance_failed) <= set(DISTURB_DIRECTIONS)
     failed = [d for d, drift in zip(DISTURB_DIRECTIONS, sliver.disturbance_drift_m, strict=True) if drift > 0.03]
     assert failed == list(sliver.disturbance_failed)
+
+
+def test_a_push_that_mujoco_resets_fails_and_the_next_starts_from_the_hold(bar_scene):
+    # A NaN velocity in the second push: MuJoCo resets the data (a bad-qvel warning, a finite qpos).
+    # That push fails as unstable (infinite drift); the others run as in an undisturbed trial.
+    clean = run_trial(bar_scene, CENTRED)
+    assert clean.outcome == "good" and clean.disturbance_failed == (), clean.reason
+    state = start_trial(bar_scene, CENTRED)
+    while state.disturbance is None or state.tick < state.schedule.push_end(0) + 1:
+        step_trial(state)
+    state.data.qvel[:] = np.nan
+    while not state.done:
+        step_trial(state)
+    result = trial_result(state)
+    assert result.disturbance_failed == ("-x",)
+    drift = dict(zip(DISTURB_DIRECTIONS, result.disturbance_drift_m, strict=True))
+    assert drift.pop("-x") == np.inf
+    assert drift == {d: v for d, v in zip(DISTURB_DIRECTIONS, clean.disturbance_drift_m, strict=True) if d != "-x"}
+    assert result.outcome == "bad" and result.verdict.rule == rules.PUSH
 
 
 def test_disturbance_changes_no_outcome_or_score(dense_bar_scene, paper_bar_scene):
