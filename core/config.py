@@ -150,12 +150,11 @@ class ObjectConfig(Checked):
     """Preparation warns when a collision part reaches farther than this outside the mesh surface."""
     max_hull_vertices: int | None = bounded(None, ge=0, le=100_000)
     """Each collision part keeps at most this many hull vertices (0 = all; see
-    decomposition.limit_hull_vertices): fewer make contacts cheaper. None = the protocol's default: 32 under
-    `default` (`graspstudio bench`'s geometry sweep: the cheapest setting whose labels agree with every
-    vertex's, 100% on 200 candidates per bundled object in both modes; the cylinder's hull 0.29 mm short of
-    its surface, ~20% faster), all under `paper` (its labels were made with every vertex). Not when the
-    limit cuts the parts more than max_hull_distance_m short of the mesh (a round part of more than ~50 mm
-    radius): then they keep all."""
+    decomposition.limit_hull_vertices): fewer make contacts cheaper, and can change labels. None = the
+    protocol's default (objects.DEFAULT_MAX_HULL_VERTICES): all under both; 32 kept the default gripper's
+    labels but not the Robotiq 2F-85's on the bundled cylinder. Not when the limit cuts the parts more
+    than max_hull_distance_m short of the mesh (a round part of more than ~50 mm radius): then they keep
+    all."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 

@@ -27,9 +27,10 @@ from graspstudio.core.geometry.decomposition import (
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh, repair_mesh, weigh
 from graspstudio.core.vocabulary import Protocol
 
-DEFAULT_MAX_HULL_VERTICES = 32
-"""`default` protocol, object.max_hull_vertices unset: the cheapest limit of `graspstudio bench`'s geometry
-sweep whose labels agree with every vertex's (100% on 200 candidates per bundled object, both modes)."""
+DEFAULT_MAX_HULL_VERTICES = 0
+"""`default` protocol, object.max_hull_vertices unset: every vertex. 32 gave the default gripper the same
+labels (the geometry sweep: 100% on 200 candidates per bundled object) but changed a third of the
+Robotiq 2F-85's on the bundled cylinder (good 408 -> 281 of 630; 64 vertices: 94.4% the same)."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -403,8 +403,8 @@ def test_hulls_keep_32_vertices_unless_that_cuts_a_round_part_short(tmp_path):
 
 
 def test_an_unset_vertex_limit_is_the_protocols(tmp_path):
-    """Unset, the limit is 32 under `default` (the geometry sweep's cheapest setting with the same labels)
-    and every vertex under `paper` (its reference labels were made with them); 0 keeps all anywhere."""
+    """Unset, the limit is the protocol's: every vertex under both (32 changed the 2F-85's labels on the
+    bundled cylinder); an explicit limit applies under either, and 0 keeps all."""
     path = _write(trimesh.creation.cylinder(radius=0.015, height=0.04, sections=64), tmp_path / "can.stl")
     config = ObjectConfig(units="m", cache_dir=str(tmp_path / "cache"))
     assert config.max_hull_vertices is None
@@ -413,6 +413,9 @@ def test_an_unset_vertex_limit_is_the_protocols(tmp_path):
         ((vertices, _),) = prepare_object(path, object_config, protocol=protocol).parts
         return len(vertices)
 
-    assert hull_vertices(config, Protocol.DEFAULT) == DEFAULT_MAX_HULL_VERTICES == 32
+    assert DEFAULT_MAX_HULL_VERTICES == 0
+    assert hull_vertices(config, Protocol.DEFAULT) == 128
     assert hull_vertices(config, Protocol.PAPER) == 128
+    for protocol in Protocol:
+        assert hull_vertices(dataclasses.replace(config, max_hull_vertices=32), protocol) == 32
     assert hull_vertices(dataclasses.replace(config, max_hull_vertices=0), Protocol.DEFAULT) == 128
