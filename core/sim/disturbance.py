@@ -59,8 +59,6 @@ class DisturbanceTest:
     com_m: list[float]
     """Object centre of mass in g_ref at the end of the hold (plain floats: read every tick)."""
     world_R_gripper: np.ndarray
-    warning_counts: np.ndarray
-    """data.warning.number, a live view of MuJoCo's warning counters."""
     push_warnings: list[int] = field(default_factory=list)
     """MuJoCo's counts of each INSTABILITY_WARNINGS when the current push began: any change is a reset
     (which clears the counts before it counts its own, so a count can also fall)."""
@@ -103,7 +101,6 @@ def begin_disturbance(
         saved=saved,
         com_m=com.tolist(),
         world_R_gripper=data.xmat[scene.g_ref_body].reshape(3, 3).copy(),
-        warning_counts=data.warning.number,
         fail_drift_m=scene.config.trial.fall_distance_m if fail_drift_m is None else fail_drift_m,
         fail_rotation_rad=fail_rotation_rad,
         quat=quat.tolist(),
@@ -117,7 +114,7 @@ def push_tick(
     (the first of the next push when this push failed)."""
     model = scene.model
     direction = schedule.disturb_direction(tick)
-    counts = test.warning_counts
+    counts = data.warning.number
     if schedule.push_starts(tick):
         mujoco.mj_setState(model, data, test.saved, _DISTURB_STATE)  # every push starts from the end of the hold
         test.push_warnings = _instability_counts(counts)

@@ -205,7 +205,7 @@ def _touching(scene: Scene, readings: Sequence[float]) -> tuple[bool, bool]:
 
 def step_trial(state: TrialState) -> TrialState:
     """Advance the trial by one tick (controls, physics, recording, checks). No-op once done."""
-    if state.outcome is not None:
+    if state.done:
         return state
     if state.disturbance is not None:
         return _step_push(state)
@@ -504,6 +504,6 @@ def run_trial(
 ) -> TrialResult:
     """Validate one candidate: start, step to the end (or the early exit), return the result."""
     state = start_trial(scene, candidate, data=data, disturb=disturb)
-    while state.outcome is None:
+    while not state.done:
         step_trial(state)
     return trial_result(state)
