@@ -42,10 +42,11 @@ demo: debian-render install
 test: debian-test install-test
 	$(BIN)/python -m pytest -q
 
-# The [tool.ruff] rules and formatting of pyproject.toml (CI runs this before the tests).
+# The [tool.ruff] rules and formatting, and the layer contracts of [tool.importlinter] (CI runs this first).
 lint: install-test
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/lint-imports
 
 format: install-test
 	$(BIN)/ruff check --fix .

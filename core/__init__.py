@@ -18,7 +18,7 @@ _select_gl_backend()
 _API = {
     # configuration and errors
     "Config": "graspstudio.core.config",
-    "load_config": "graspstudio.core.config",
+    "load_config": "graspstudio.core.formats.tables",
     "GraspStudioError": "graspstudio.core.errors",
     "InputError": "graspstudio.core.errors",
     "ObjectError": "graspstudio.core.errors",
@@ -26,7 +26,7 @@ _API = {
     "GripperError": "graspstudio.core.errors",
     "GraspFileError": "graspstudio.core.errors",
     # geometry
-    "Pose": "graspstudio.core.geometry.transforms",
+    "Pose": "graspstudio.core.transforms",
     "PreparedObject": "graspstudio.core.geometry.objects",
     "prepare_object": "graspstudio.core.geometry.objects",
     # grippers
@@ -36,17 +36,18 @@ _API = {
     # simulation
     "Scene": "graspstudio.core.sim.scene",
     "build_scene": "graspstudio.core.sim.scene",
-    "TrialState": "graspstudio.core.sim.trial",
-    "TrialResult": "graspstudio.core.sim.result",
+    "TrialState": "graspstudio.core.sim.state",
+    "TrialResult": "graspstudio.core.vocabulary",
     "start_trial": "graspstudio.core.sim.trial",
     "step_trial": "graspstudio.core.sim.trial",
     "run_trial": "graspstudio.core.sim.trial",
     "Timeline": "graspstudio.core.sim.timeline",
     "record_timeline": "graspstudio.core.sim.timeline",
-    "Verdict": "graspstudio.core.sim.verdict",
-    "explain": "graspstudio.core.sim.verdict",
+    "Verdict": "graspstudio.core.vocabulary",
+    "Explanation": "graspstudio.core.sim.explain",
+    "explain": "graspstudio.core.sim.explain",
     # sampling
-    "Candidate": "graspstudio.core.formats.candidates",
+    "Candidate": "graspstudio.core.vocabulary",
     "sample_candidates": "graspstudio.core.sampling.sampler",
     "read_candidates": "graspstudio.core.formats.candidates",
     "write_candidates": "graspstudio.core.formats.candidates",
@@ -54,8 +55,8 @@ _API = {
     "validate_into_folder": "graspstudio.core.run.pipeline",
     "open_run_folder": "graspstudio.core.run.folder",
     # grasp files
-    "Grasp": "graspstudio.core.formats.grasp_file",
-    "GraspSet": "graspstudio.core.formats.grasp_file",
+    "Grasp": "graspstudio.core.vocabulary",
+    "GraspSet": "graspstudio.core.vocabulary",
     "read_grasps": "graspstudio.core.formats.grasp_file",
     "write_grasps": "graspstudio.core.formats.grasp_file",
 }
@@ -77,7 +78,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
-    from graspstudio.core.config import Config, load_config
+    from graspstudio.core.config import Config
     from graspstudio.core.errors import (
         ConfigError,
         GraspFileError,
@@ -86,17 +87,19 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
         InputError,
         ObjectError,
     )
-    from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
-    from graspstudio.core.formats.grasp_file import Grasp, GraspSet, read_grasps, write_grasps
+    from graspstudio.core.formats.candidates import read_candidates, write_candidates
+    from graspstudio.core.formats.grasp_file import read_grasps, write_grasps
+    from graspstudio.core.formats.tables import load_config
     from graspstudio.core.geometry.objects import PreparedObject, prepare_object
-    from graspstudio.core.geometry.transforms import Pose
     from graspstudio.core.grippers import known_grippers, load_gripper
     from graspstudio.core.grippers.base import Gripper
     from graspstudio.core.run.folder import open_run_folder
     from graspstudio.core.run.pipeline import validate_into_folder
     from graspstudio.core.sampling.sampler import sample_candidates
-    from graspstudio.core.sim.result import TrialResult
+    from graspstudio.core.sim.explain import Explanation, explain
     from graspstudio.core.sim.scene import Scene, build_scene
+    from graspstudio.core.sim.state import TrialState
     from graspstudio.core.sim.timeline import Timeline, record_timeline
-    from graspstudio.core.sim.trial import TrialState, run_trial, start_trial, step_trial
-    from graspstudio.core.sim.verdict import Verdict, explain
+    from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
+    from graspstudio.core.transforms import Pose
+    from graspstudio.core.vocabulary import Candidate, Grasp, GraspSet, TrialResult, Verdict

@@ -10,15 +10,16 @@ import dataclasses
 import tomllib
 import typing
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, ClassVar
 
 from graspstudio.core.checks import ID_LIMIT, Checked, bounded
-from graspstudio.core.errors import ConfigError, InputError
-from graspstudio.core.formats.fileio import read_input_text
+from graspstudio.core.errors import ConfigError
 
 MAX_CANDIDATES = 1_000_000
 """The most candidates one run (or one candidate file) may hold."""
+RENAMED_KEYS: dict[str, str] = {"trial.max_penetration_m": "trial.max_initial_penetration_m"}
+"""Keys an earlier version wrote (run.json, grasps.xml, config files) and the names they have now: read as
+the new name, so older run folders stay readable."""
 
 
 @dataclass(frozen=True)
@@ -59,8 +60,9 @@ class TrialConfig(Checked):
     record_every_steps: int = bounded(10, ge=1, le=10000)
     """Physics steps per tick: controls are updated and the pose recorded once per tick."""
     fall_distance_m: float = bounded(0.03, gt=0.0, le=1.0)
-    max_penetration_m: float = bounded(0.001, ge=0.0, le=0.1)
-    """Initial gripper/object penetration above this is outcome `collision` (no simulation)."""
+    max_initial_penetration_m: float = bounded(0.001, ge=0.0, le=0.1)
+    """Gripper/object penetration at placement above this is outcome `collision` (no simulation); the
+    penetration bounds during a trial are the rules' (rules.max_penetration_m)."""
     disturb: bool = False
     """Under `paper`: the disturbance test after the hold (good and discovery trials only), pushing the object
     along ±x, ±y, ±z of g_ref in turn, each push from the state at the end of the hold; off by default, and it
@@ -149,12 +151,11 @@ class ObjectConfig(Checked):
     max_hull_distance_m: float = bounded(0.001, gt=0.0, le=0.1)
     """Preparation warns when a collision part reaches farther than this outside the mesh surface."""
     max_hull_vertices: int | None = bounded(None, ge=0, le=100_000)
-    """Each collision part keeps at most this many hull vertices (0 = all; see
-    decomposition.limit_hull_vertices): fewer make contacts cheaper, and can change labels. None = the
-    protocol's default (objects.DEFAULT_MAX_HULL_VERTICES): all under both; 32 kept the default gripper's
-    labels but not the Robotiq 2F-85's on the bundled cylinder. Not when the limit cuts the parts more
-    than max_hull_distance_m short of the mesh (a round part of more than ~50 mm radius): then they keep
-    all."""
+    """Each collision part keeps at most this many hull vertices (unset or 0 = all; see
+    decomposition.limit_hull_vertices): fewer make contacts cheaper, and can change labels: 32 kept the
+    default gripper's labels but not the Robotiq 2F-85's on the bundled cylinder (good 408 -> 281 of 630).
+    Not when the limit cuts the parts more than max_hull_distance_m short of the mesh (a round part of more
+    than ~50 mm radius): then they keep all."""
     cache_dir: str = ""
     """Decomposition cache; empty means $XDG_CACHE_HOME/graspstudio (or ~/.cache/graspstudio)."""
 
@@ -312,6 +313,7 @@ def config_from_dict(data: dict[str, Any], *, base: Config | None = None, source
         current = getattr(config, section_name)
         changes = {}
         for key, value in values.items():
+            key = RENAMED_KEYS.get(f"{section_name}.{key}", f"{section_name}.{key}").split(".", 1)[1]
             if key not in hints:
                 raise ConfigError(f"{source}: unknown key {section_name}.{key} (known: {', '.join(hints)})")
             changes[key] = _coerce(value, hints[key], f"{source}: {section_name}.{key}")
@@ -320,25 +322,6 @@ def config_from_dict(data: dict[str, Any], *, base: Config | None = None, source
         except ConfigError as exc:  # the section's own checks (ranges, choices, phase order)
             raise ConfigError(f"{source}: {exc}") from None
     return config.replace(**replaced)
-
-
-def load_config(
-    path: str | Path | None = None, overrides: list[str] | None = None, *, base: Config | None = None
-) -> Config:
-    """`base` (default: the defaults), then the TOML file at `path` (if any), then `section.key=value` overrides."""
-    config = base or Config()
-    if path is not None:
-        path = Path(path)
-        try:
-            data = tomllib.loads(read_input_text(path, expected="a TOML config file", missing="config file not found"))
-        except InputError as exc:
-            raise ConfigError(exc.problem, path=path) from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"not valid TOML ({exc})", path=path) from None
-        config = config_from_dict(data, base=config, source=str(path))
-    for item in overrides or []:
-        config = apply_override(config, item)
-    return config
 
 
 def apply_override(config: Config, item: str) -> Config:

@@ -30,11 +30,9 @@ import viser
 from graspstudio import assets
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.grippers import DEFAULT_GRIPPER
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.studio.cli import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
+from graspstudio.core.vocabulary import Candidate, TrialResult
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.guard import guard_port, release_port
 from graspstudio.studio.markers import OBJECT_COLOUR
@@ -46,6 +44,7 @@ from graspstudio.studio.panels.share import SharePanel
 from graspstudio.studio.panels.sources import SourcesPanel
 from graspstudio.studio.player import TrialPlayer
 from graspstudio.studio.selection import Selection
+from graspstudio.studio.serving import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
 from graspstudio.studio.session import Session, is_run_folder
 
 __all__ = ["DEFAULT_HOST", "DEFAULT_MAX_UPLOAD_BYTES", "DEFAULT_PORT", "LOCAL_HOSTS", "Studio", "open_session"]

@@ -33,10 +33,9 @@ from typing import Any
 import numpy as np
 
 from graspstudio import assets
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle
 from graspstudio.core.sim.trial import run_trial
-from graspstudio.core.vocabulary import Mode
+from graspstudio.core.transforms import Pose, quat_from_axis_angle
+from graspstudio.core.vocabulary import Candidate, Mode
 from graspstudio.studio.app import Studio
 from graspstudio.studio.markers import Filter
 

@@ -10,13 +10,7 @@ from pathlib import Path
 
 from graspstudio.core.cli.common import add_config_arguments, add_gripper_argument, config_from_args
 from graspstudio.core.errors import ConfigError, InputError
-
-# Kept here, not imported from studio.app: every `graspstudio` command imports this module, and it
-# should not pay for importing viser.
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_PORT = 8080
-DEFAULT_MAX_UPLOAD_BYTES = 50 * 1024 * 1024
-LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+from graspstudio.studio.serving import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

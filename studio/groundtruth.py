@@ -7,11 +7,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from graspstudio.core.config import Config
-from graspstudio.core.formats.grasp_file import Grasp, read_grasps
+from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.core.geometry.objects import PreparedObject
-from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.run.summary import write_grasp_set
-from graspstudio.core.vocabulary import Mode
+from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import Grasp, Mode
 
 DEFAULT_FILE = "ground_truth.xml"
 MANUAL = "manual"

@@ -11,11 +11,9 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.similarity import GraspPoses
 from graspstudio.core.render.visual import object_T_gripper_arrays
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import MODES, OUTCOMES, Mode, Outcome
+from graspstudio.core.vocabulary import MODES, OUTCOMES, Candidate, Mode, Outcome, TrialResult
 
 OBJECT_COLOUR = (120, 170, 215)
 """The object mesh, in the static view and in a played trial."""

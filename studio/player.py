@@ -16,8 +16,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.timeline import Timeline
+from graspstudio.core.vocabulary import TrialResult
 
 MIN_SPEED = 0.1
 MAX_SPEED = 5.0

@@ -6,8 +6,7 @@ from __future__ import annotations
 import threading
 from typing import Callable
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.vocabulary import Candidate, TrialResult
 
 SelectionCallback = Callable[["Selection"], None]
 

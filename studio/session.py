@@ -9,15 +9,15 @@ from pathlib import Path
 
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import Candidate, read_candidates, write_candidates
+from graspstudio.core.formats.candidates import read_candidates, write_candidates
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import Gripper, load_gripper
 from graspstudio.core.run.claim import lock_run_folder
 from graspstudio.core.run.executors import SceneSpec
 from graspstudio.core.run.folder import RunFolder, default_run_dir
-from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene, build_scene
+from graspstudio.core.vocabulary import Candidate, TrialResult
 
 CANDIDATES_JSON = "candidates.json"
 """The studio keeps its sampled candidates in the run folder (the `graspstudio sample` file format)."""
@@ -55,7 +55,7 @@ class Session:
         """
         config = config or Config()
         object_path = Path(object_path).resolve()
-        prepared = prepare_object(object_path, config.object, protocol=config.trial.protocol)
+        prepared = prepare_object(object_path, config.object)
         gripper_model = load_gripper(gripper)
         folder = RunFolder(
             Path(run_dir) if run_dir is not None else default_run_dir(prepared.name, gripper_model.name, out_root)

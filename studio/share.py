@@ -25,9 +25,9 @@ import trimesh
 import viser
 
 from graspstudio.core.formats.fileio import atomic_write_text
+from graspstudio.core.sim.explain import Explanation
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.timeline import Timeline
-from graspstudio.core.sim.verdict import Verdict
 from graspstudio.studio.trialview import TrialView, camera_framing, force_scale_m_per_n, root_pose
 
 PLAYER = "trial.html"
@@ -115,7 +115,7 @@ def _svg_plot(times: np.ndarray, series: list[tuple[str, str, np.ndarray]], titl
     )
 
 
-def _index_html(timeline: Timeline, verdict: Verdict, title: str, camera: dict) -> str:
+def _index_html(timeline: Timeline, verdict: Explanation, title: str, camera: dict) -> str:
     query = "&".join(
         f"{key}={','.join(f'{v:.5g}' for v in camera[name])}"
         for key, name in (
@@ -167,7 +167,7 @@ def export_trial(
     timeline: Timeline,
     scene: Scene,
     object_mesh: trimesh.Trimesh,
-    verdict: Verdict,
+    verdict: Explanation,
     folder: str | Path,
     *,
     title: str | None = None,

@@ -8,14 +8,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.run.retrials import retrial_request
 from graspstudio.core.run.robustness import journal_retrials
-from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
 from graspstudio.core.sim.perturbation import IDENTITY, Perturbation
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.timeline import Timeline, record_timeline
-from graspstudio.core.vocabulary import Phase
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, Candidate, Phase
 
 NOMINAL = "nominal trial"
 

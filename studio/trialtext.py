@@ -6,9 +6,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.sim.explain import Explanation
 from graspstudio.core.sim.timeline import Timeline
-from graspstudio.core.sim.verdict import Verdict
+from graspstudio.core.vocabulary import TrialResult
 from graspstudio.studio.trials import phase_at
 
 BAND_COLOURS = {
@@ -67,7 +67,7 @@ def bands_html(timeline: Timeline) -> str:
 
 
 def verdict_markdown(
-    result: TrialResult, verdict: Verdict, batch: TrialResult | None = None, *, played: TrialResult | None = None
+    result: TrialResult, verdict: Explanation, batch: TrialResult | None = None, *, played: TrialResult | None = None
 ) -> str:
     """The outcome (the label), the verdict's headline and details, the outcome of the trial played when the
     label differs (a re-validated discovery), and whether the batch result is the same."""

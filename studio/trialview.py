@@ -14,11 +14,11 @@ import numpy as np
 import trimesh
 import viser
 
-from graspstudio.core.geometry.transforms import invert_transform, matrix_to_quat, quat_to_matrix
 from graspstudio.core.grippers.base import WORLD_T_GRIPPER_REST
 from graspstudio.core.render.visual import body_meshes
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.timeline import Timeline
+from graspstudio.core.transforms import invert_transform, matrix_to_quat, quat_to_matrix
 from graspstudio.studio.markers import OBJECT_COLOUR
 
 VIEWS = ("gripper", "world")

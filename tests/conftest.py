@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 from helpers import HEAVY_BAR, bundled
 
-from graspstudio.core.config import Config, ObjectConfig, TrialConfig, load_config
+from graspstudio.core.config import Config, ObjectConfig, TrialConfig
+from graspstudio.core.formats.tables import load_config
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.sim.scene import build_scene

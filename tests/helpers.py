@@ -7,10 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import Mode
+from graspstudio.core.transforms import Pose, quat_from_axis_angle
+from graspstudio.core.vocabulary import Candidate, Mode, TrialResult
 
 REPO = Path(__file__).resolve().parents[1]
 OBJECTS = REPO / "assets" / "objects"
@@ -24,6 +22,12 @@ def trial_fields(record: dict) -> dict:
     """A candidates.jsonl / robustness.jsonl record without MACHINE_FIELDS (runs compared across machines,
     executors and worker counts)."""
     return {k: v for k, v in record.items() if k not in MACHINE_FIELDS}
+
+
+def random_pose(rng: np.random.Generator) -> Pose:
+    """A pose within 10 cm of the origin, turned at random (for file round trips)."""
+    q = rng.normal(size=4)
+    return Pose.from_arrays(rng.uniform(-0.1, 0.1, 3), q / np.linalg.norm(q))
 
 
 def bundled(name: str) -> Path:

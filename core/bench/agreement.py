@@ -32,7 +32,7 @@ def bench_timestep_agreement(
     with ProcessExecutor(workers) as executor:
         for name in BUNDLED:
             path = assets.object_path(name)
-            prepared = prepare_object(path, config.object, protocol=config.trial.protocol)
+            prepared = prepare_object(path, config.object)
             sampler = replace(
                 config.sampler, max_candidates=candidates, num_samples=max(config.sampler.num_samples, candidates)
             )

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 from graspstudio import assets
-from graspstudio.core.bench.runner import engine_floor_s
+from graspstudio.core.bench.floor import engine_floor_s
 from graspstudio.core.config import Config
 from graspstudio.core.geometry.decomposition import hull_distance_m, hull_gap_m, limit_hull_vertices
 from graspstudio.core.geometry.objects import prepare_object

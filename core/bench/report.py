@@ -50,7 +50,7 @@ def _row_labels(results: dict[str, Any]) -> dict[str, tuple[str, str]]:
     return labels
 
 
-def _issue17_sections(results: dict[str, Any], workers: str) -> list[str]:
+def _cost_sections(results: dict[str, Any], workers: str) -> list[str]:
     """Whole runs, the stages after validation against their floors, certified grasps, collision geometry."""
     lines: list[str] = []
     whole = results.get("whole_run")
@@ -210,7 +210,7 @@ def markdown(results: dict[str, Any]) -> str:
         lines.append(
             f"| {p['object']} | {p['gripper']} | {batch['candidates']} | {_fmt(batch['wall_s'], 2)} | {_fmt(share, 2)} |"
         )
-    lines += _issue17_sections(results, workers)
+    lines += _cost_sections(results, workers)
     lines += [
         "",
         "## Notes",

@@ -21,23 +21,22 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import mujoco
-import numpy as np
-from mujoco import rollout
 
 from graspstudio import assets
 from graspstudio.core.bench.agreement import bench_timestep_agreement
+from graspstudio.core.bench.floor import engine_floor_s, rollout_batch_s
+from graspstudio.core.bench.geometry import bench_geometry
+from graspstudio.core.bench.stages import bench_stages
+from graspstudio.core.bench.wholerun import bench_certified, bench_whole_runs
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
-from graspstudio.core.render.recording import bench_recording
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, available_cores
+from graspstudio.core.run.recording import bench_recording
 from graspstudio.core.sampling.sampler import sample_candidates
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.sim.scene import Scene, build_scene
-from graspstudio.core.sim.schedule import Schedule
-from graspstudio.core.vocabulary import Outcome
+from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.vocabulary import Candidate, Outcome, TrialResult
 
 BUNDLED = assets.BUNDLED_OBJECTS
 REAL_GRIPPER_OBJECTS = ("bar", "cylinder")
@@ -118,70 +117,6 @@ def _version(dist: str) -> str:
         return "unknown"
 
 
-def trial_controls(scene: Scene, candidate: Candidate, steps: int) -> np.ndarray:
-    """Per-step controls (ctrl, then xfrc_applied) of a trial, as the stepping function applies them."""
-    model = scene.model
-    schedule = Schedule.from_scene(scene)
-    spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-    controls = np.zeros((steps, mujoco.mj_stateSize(model, spec)))
-    xfrc_z = model.nu + 6 * scene.object_body + 2
-    inner = candidate.mode == "inner"
-    for tick in range(-(-steps // schedule.steps_per_tick)):
-        rows = slice(tick * schedule.steps_per_tick, (tick + 1) * schedule.steps_per_tick)
-        controls[rows, scene.finger_actuator] = schedule.finger_ctrl(tick, inner=inner)
-        controls[rows, scene.lift_actuator] = schedule.lift_target_m(tick)
-        controls[rows, xfrc_z] = scene.object_weight_n if schedule.gravity_compensated(tick) else 0.0
-    return controls
-
-
-def engine_floor_s(
-    scene: Scene,
-    candidates: Sequence[Candidate],
-    results: Sequence[TrialResult],
-    *,
-    clock: Callable[[], float] = time.perf_counter,
-) -> float:
-    """Seconds `mujoco.rollout` (one thread, no Python per step) takes for the same trials' steps
-    (`clock=time.thread_time`: CPU seconds, what a machine shared with other work still measures)."""
-    model, data = scene.model, scene.new_data()
-    state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-    initial = np.zeros(mujoco.mj_stateSize(model, state_spec))
-    by_id = {c.id: c for c in candidates}
-    total = 0.0
-    for result in results:
-        if result.steps == 0:
-            continue
-        candidate = by_id[result.candidate_id]
-        scene.place_object(data, candidate.gripper_T_object, closed=candidate.mode == "inner")
-        mujoco.mj_getState(model, data, initial, state_spec)
-        controls = trial_controls(scene, candidate, result.steps)
-        begin = clock()
-        rollout.rollout(model, data, initial[None], controls[None], control_spec=control_spec, nstep=result.steps)
-        total += clock() - begin
-    return total
-
-
-def rollout_batch_s(scene: Scene, candidates: Sequence[Candidate], *, threads: int) -> float:
-    """Seconds a `mujoco.rollout` batch (C threads, open loop, no early stop) takes for full-length trials."""
-    model = scene.model
-    data = scene.new_data()
-    schedule = Schedule.from_scene(scene)
-    steps = schedule.hold_end * schedule.steps_per_tick
-    state_spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-    initial = np.zeros((len(candidates), mujoco.mj_stateSize(model, state_spec)))
-    controls = np.zeros((len(candidates), steps, mujoco.mj_stateSize(model, control_spec)))
-    for i, candidate in enumerate(candidates):
-        scene.place_object(data, candidate.gripper_T_object, closed=candidate.mode == "inner")
-        mujoco.mj_getState(model, data, initial[i], state_spec)
-        controls[i] = trial_controls(scene, candidate, steps)
-    datas = [scene.new_data() for _ in range(threads)]
-    begin = time.perf_counter()
-    rollout.rollout(model, datas, initial, controls, control_spec=control_spec, nstep=steps)
-    return time.perf_counter() - begin
-
-
 def _validate(
     spec: SceneSpec, candidates: Sequence[Candidate], workers: int
 ) -> tuple[float, list[TrialResult], float, float]:
@@ -222,10 +157,10 @@ def bench_pair(
     with tempfile.TemporaryDirectory() as cache:
         cold_config = replace(config.object, cache_dir=cache)
         begin = time.perf_counter()
-        prepare_object(path, cold_config, protocol=config.trial.protocol)
+        prepare_object(path, cold_config)
         prepare_cold = time.perf_counter() - begin
         begin = time.perf_counter()
-        prepared = prepare_object(path, cold_config, protocol=config.trial.protocol)
+        prepared = prepare_object(path, cold_config)
         prepare_cached = time.perf_counter() - begin
     sampler = replace(
         config.sampler, max_candidates=size.candidates, num_samples=max(config.sampler.num_samples, size.candidates)
@@ -257,7 +192,6 @@ def bench_pair(
     list(SerialExecutor(scene).run(spec, candidates))
     validate_cpu = time.thread_time() - begin
     rollout_2 = rollout_batch_s(scene, candidates[: min(len(candidates), 200)], threads=workers)
-    from graspstudio.core.bench.stages import bench_stages  # it imports trial_controls from here
 
     grasp_ids = [r.candidate_id for r in results if r.is_grasp][: size.stage_grasps]
     chosen = [c for c in candidates if c.id in set(grasp_ids)]
@@ -315,7 +249,7 @@ def bench_scaling(*, size: BenchSize, workers: int, log: Log, config: Config | N
     """
     config = config or Config()
     path = assets.object_path("cylinder")
-    prepared = prepare_object(path, config.object, protocol=config.trial.protocol)
+    prepared = prepare_object(path, config.object)
     fingers = load_gripper(DEFAULT_GRIPPER).finger_geometry
     small, large = size.scaling
     pool: list[Candidate] = []
@@ -367,9 +301,6 @@ def run_bench(
         results["pairs"] = bench_pairs(size=size, workers=workers, log=log, results=results)
     if "scaling" in wanted:
         results["scaling"] = bench_scaling(size=size, workers=workers, log=log)
-    # lazy: these workload modules build on this one's helpers (engine_floor_s, ...)
-    from graspstudio.core.bench.geometry import bench_geometry
-    from graspstudio.core.bench.wholerun import bench_certified, bench_whole_runs
 
     if "whole_run" in wanted:
         results["whole_run"] = bench_whole_runs(
@@ -457,7 +388,7 @@ def totals(results: dict[str, Any]) -> dict[str, Any]:
         "timestep_agreement_min": results["timestep_agreement"]["min_agreement"]
         if "timestep_agreement" in results
         else None,
-        **_issue17_figures(results, default),
+        **_cost_figures(results, default),
     }
     met = {}
     for key, target in TARGETS.items():
@@ -466,7 +397,7 @@ def totals(results: dict[str, Any]) -> dict[str, Any]:
     return {"measured": measured, "targets": TARGETS, "met": met}
 
 
-def _issue17_figures(results: dict[str, Any], default: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def _cost_figures(results: dict[str, Any], default: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Whole-run, per-stage overhead and certified-grasp headline figures (absent parts give None)."""
     workers = int(results["workers"])
     figures: dict[str, Any] = {}

@@ -9,7 +9,7 @@ from typing import Any
 
 from graspstudio.core.cli.common import executor_from_args
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.evaluation.audit import CHECKS, audit_dir, audit_run
+from graspstudio.core.run.audit import CHECKS, audit_dir, audit_run
 from graspstudio.core.run.folder import RunFolder
 
 

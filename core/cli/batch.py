@@ -14,7 +14,8 @@ from graspstudio.core.cli.common import (
     executor_from_args,
 )
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
-from graspstudio.core.run.jobs import check_jobs, jobs_from_source, run_batch
+from graspstudio.core.run.batch import check_jobs, run_batch
+from graspstudio.core.run.manifest import jobs_from_source
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

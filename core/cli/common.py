@@ -11,14 +11,14 @@ from typing import Any
 from tqdm import tqdm
 
 from graspstudio import assets
-from graspstudio.core.config import Config, load_config
+from graspstudio.core.config import Config
 from graspstudio.core.errors import ConfigError
+from graspstudio.core.formats.tables import load_config
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
 from graspstudio.core.run.executors import Executor, available_cores, make_executor
 from graspstudio.core.run.ray_executor import RayExecutor
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import OUTCOMES, PROTOCOLS, SAMPLING_MODES, SamplingMode
+from graspstudio.core.vocabulary import OUTCOMES, PROTOCOLS, SAMPLING_MODES, SamplingMode, TrialResult
 
 DEFAULT_OBJECT = assets.object_path()
 
@@ -95,7 +95,7 @@ def object_path(args: argparse.Namespace) -> Path:
 def prepare(args: argparse.Namespace, config: Config, stage_wall_s: dict[str, float]) -> PreparedObject:
     """Prepare the object (timed as stage `prepare`) and print what preparation reported."""
     begin = time.perf_counter()
-    prepared = prepare_object(object_path(args), config.object, protocol=config.trial.protocol)
+    prepared = prepare_object(object_path(args), config.object)
     stage_wall_s["prepare"] = time.perf_counter() - begin
     for line in prepared.report:
         print(f"  {line}")

@@ -8,10 +8,11 @@ import json
 from pathlib import Path
 
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.grasp_file import KINDS, read_grasps
-from graspstudio.core.formats.isaac_grasp import OPENING_JOINT, write_isaac_grasp
-from graspstudio.core.formats.npz import export_npz, read_run_records
+from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.core.grippers import load_gripper
+from graspstudio.core.interop.isaac_grasp import OPENING_JOINT, write_isaac_grasp
+from graspstudio.core.interop.npz import export_npz, read_run_records
+from graspstudio.core.vocabulary import GRASP_KINDS, GRASP_OUTCOMES
 
 EXPORT_FORMATS = ("isaac_grasp", "npz", "acronym", "graspgen")
 
@@ -36,9 +37,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", required=True, metavar="FILE", help="file to write (.yaml or .npz)")
     parser.add_argument(
         "--kinds",
-        default=",".join(KINDS),
+        default=",".join(GRASP_KINDS),
         metavar="K,...",
-        help=f"isaac_grasp: which grasp kinds to export (default: {','.join(KINDS)})",
+        help=f"isaac_grasp: which grasp kinds to export (default: {','.join(GRASP_KINDS)})",
     )
     parser.add_argument(
         "--object-frame",
@@ -85,8 +86,8 @@ def _object_scale(source: Path, run_info: dict) -> float:
 
 
 def _export_dataset(args: argparse.Namespace, source: Path, out: Path) -> int:
-    from graspstudio.core.formats.acronym import write_acronym
-    from graspstudio.core.formats.graspgen import write_graspgen
+    from graspstudio.core.interop.acronym import write_acronym
+    from graspstudio.core.interop.graspgen import write_graspgen
 
     if not source.is_dir():
         raise InputError(f"{args.format} export needs a run folder (it reads candidates.jsonl)", path=source)
@@ -101,7 +102,7 @@ def _export_dataset(args: argparse.Namespace, source: Path, out: Path) -> int:
     write = write_acronym if args.format == "acronym" else write_graspgen
     out.parent.mkdir(parents=True, exist_ok=True)
     frame = write(out, records, gripper=gripper, object_file=object_file, object_scale=scale)
-    held = sum(r.get("outcome") in ("good", "discovery") for r in records)
+    held = sum(r.get("outcome") in GRASP_OUTCOMES for r in records)
     print(f"wrote {out}: {len(records)} candidates ({held} held), {args.format}, poses about the frame {frame.name}")
     return 0
 
@@ -135,9 +136,9 @@ def run(args: argparse.Namespace) -> int:
     grasps_xml = source / "grasps.xml" if source.is_dir() else source
     grasp_set = read_grasps(grasps_xml)
     kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
-    unknown = sorted(set(kinds) - set(KINDS))
+    unknown = sorted(set(kinds) - set(GRASP_KINDS))
     if unknown:
-        raise InputError(f"--kinds: unknown kind(s) {', '.join(unknown)} (known: {', '.join(KINDS)})")
+        raise InputError(f"--kinds: unknown kind(s) {', '.join(unknown)} (known: {', '.join(GRASP_KINDS)})")
     grasps = [g for g in grasp_set.grasps if g.kind in kinds]
     pregrasp = args.pregrasp_opening if args.pregrasp_opening is not None else _max_opening(grasp_set.gripper)
     out.parent.mkdir(parents=True, exist_ok=True)

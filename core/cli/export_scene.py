@@ -15,10 +15,11 @@ from graspstudio.core.cli.common import (
 )
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import CANDIDATE_FIELDS, Candidate
-from graspstudio.core.formats.npz import read_run_records
 from graspstudio.core.grippers import load_gripper
+from graspstudio.core.interop.npz import read_run_records
+from graspstudio.core.sim.export import export_scene_xml
 from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.vocabulary import CANDIDATE_FIELDS, Candidate
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -79,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     scene = build_scene(prepared, gripper, config)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    scene.export_xml(out, candidate=candidate)
+    export_scene_xml(scene, out, candidate=candidate)
     print(f"wrote {out} ({scene.model.nbody} bodies, {scene.model.ngeom} geoms, meshes in {out.parent / 'meshes'})")
     if candidate is not None:
         print(

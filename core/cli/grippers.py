@@ -94,8 +94,8 @@ def run(args: argparse.Namespace) -> int:
 
 def run_check(args: argparse.Namespace) -> int:
     """Check one gripper, write the report, print the verdict (exit 1 when not fit)."""
-    from graspstudio.core.grippers.check import check_gripper, report_markdown, write_check_report
     from graspstudio.core.render.gripper_picture import render_gripper_picture
+    from graspstudio.core.run.gripper_check import check_gripper, report_markdown, write_check_report
 
     config = config_from_args(args)
     gripper = load_gripper(args.gripper)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.formats.imported import BASE_TO_TCP
-from graspstudio.core.formats.interop import FORMATS, read_candidate_file
+from graspstudio.core.interop.imported import BASE_TO_TCP
+from graspstudio.core.interop.readers import FORMATS, read_candidate_file
+from graspstudio.core.vocabulary import Candidate
 
 
 def add_import_arguments(parser: argparse.ArgumentParser, *, format_option: str | None = "--candidates-format") -> None:

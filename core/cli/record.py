@@ -13,16 +13,15 @@ from pathlib import Path
 from graspstudio.core.cli.common import add_config_arguments, config_from_args
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
 from graspstudio.core.errors import ConfigError, InputError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
 from graspstudio.core.render.backend import require_rendering
 from graspstudio.core.render.options import RecordOptions
-from graspstudio.core.render.recording import DEFAULT_RECORDINGS_DIR, record_trial, same_result
 from graspstudio.core.run.folder import RunFolder
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.run.recording import DEFAULT_RECORDINGS_DIR, record_trial, same_result
 from graspstudio.core.sim.scene import build_scene
+from graspstudio.core.vocabulary import Candidate, TrialResult
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -174,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
         stored = None  # another gripper than the run's: nothing to compare with
     require_rendering()
     gripper = load_gripper(gripper_name)
-    prepared = prepare_object(object_path, config.object, protocol=config.trial.protocol)
+    prepared = prepare_object(object_path, config.object)
     for line in prepared.report:
         print(f"  {line}")
     scene = build_scene(prepared, gripper, config)

@@ -29,7 +29,7 @@ from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.claim import precheck_run_folder
 from graspstudio.core.run.folder import RunFolder, default_run_dir
-from graspstudio.core.run.jobs import Job, run_job
+from graspstudio.core.run.job import Job, run_job
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -108,7 +108,7 @@ def _validate(args, *, folder, spec, prepared, scene, candidates, stage_wall_s) 
     executor.start(spec, prepared=prepared)  # workers get this process's prepared object
     if args.record or args.record_dir:
         # lazy: the renderer (OpenCV, imageio) loads only when recording is asked for
-        from graspstudio.core.render.recording import DEFAULT_RECORDINGS_DIR, RecordingExecutor
+        from graspstudio.core.run.recording import DEFAULT_RECORDINGS_DIR, RecordingExecutor
 
         if not args.record:
             raise InputError("--record-dir needs --record all|failures")

@@ -17,13 +17,12 @@ from typing import Any, Sequence
 import numpy as np
 
 from graspstudio.core.evaluation.sources import Source
-from graspstudio.core.formats.interop import read_grasp_source
-from graspstudio.core.geometry.transforms import Pose
-from graspstudio.core.vocabulary import OUTCOMES, Outcome
+from graspstudio.core.interop.readers import read_grasp_source
+from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import GRASP_OUTCOMES, OUTCOMES
 
 POSE_TOLERANCE_M = 1e-6
 POSE_TOLERANCE_RAD = 1e-6
-HELD = (Outcome.GOOD, Outcome.DISCOVERY)
 
 
 @dataclass
@@ -106,7 +105,7 @@ def label_agreement(run: Source, labelled: Path, *, name: str, base_to_tcp: Pose
             out.unmatched += 1
             continue
         outcome = str(record.get("outcome"))
-        ours = outcome in HELD
+        ours = outcome in GRASP_OUTCOMES
         if ours and label:
             out.both_held += 1
         elif ours:

@@ -26,7 +26,7 @@ from graspstudio.core.evaluation.sources import (
     load_source,
 )
 from graspstudio.core.geometry.similarity import Centering, GraspPoses, SetSimilarity, centering, compare_sets
-from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.transforms import Pose
 from graspstudio.core.vocabulary import OUTCOMES, Outcome
 
 

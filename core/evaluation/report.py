@@ -17,7 +17,7 @@ from graspstudio.core.evaluation.centering import centering_parts
 from graspstudio.core.evaluation.evaluate import Evaluation
 from graspstudio.core.formats.fileio import atomic_write_text, write_json
 from graspstudio.core.geometry.similarity import GraspPoses
-from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.transforms import Pose
 
 REPORT_MD = "report.md"
 EVALUATION_JSON = "evaluation.json"

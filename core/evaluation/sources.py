@@ -25,14 +25,14 @@ import numpy as np
 import trimesh
 
 from graspstudio.core.errors import InputError, one_line
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.formats.grasp_file import read_grasps
-from graspstudio.core.formats.imported import ImportedGrasps
-from graspstudio.core.formats.interop import read_grasp_source
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh, mass_properties, repair_mesh
 from graspstudio.core.geometry.similarity import GraspPoses
-from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.interop.imported import ImportedGrasps
+from graspstudio.core.interop.readers import read_grasp_source
+from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import Candidate
 
 
 @dataclass(eq=False)

@@ -11,8 +11,6 @@ from __future__ import annotations
 import math
 import numbers
 import platform
-import re
-from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from functools import lru_cache
 from importlib import metadata, resources
@@ -24,78 +22,13 @@ from lxml import etree
 
 from graspstudio.core.checks import ID_LIMIT
 from graspstudio.core.errors import GraspFileError, one_line
-from graspstudio.core.formats.candidates import unit_quat
 from graspstudio.core.formats.fileio import atomic_write_bytes, read_input
-from graspstudio.core.geometry.transforms import Pose, invert_transform, inverted, pose_to_matrix
-from graspstudio.core.vocabulary import MODES
+from graspstudio.core.transforms import Pose, invert_transform, inverted, pose_to_matrix
+from graspstudio.core.vocabulary import GRASP_ATTRIBUTES, Grasp, GraspSet, unit_quat
 
 FORMAT_VERSION = "1"
-KINDS = ("validated", "discovered", "manual")
 INVERSE_TOLERANCE = 1e-6
 """Largest allowed entry of |inverse(gripper_T_object) - object_T_gripper| (4x4 matrices)."""
-
-_GRASP_ATTRIBUTES = ("id", "kind", "mode", "score", "score_second_half", "candidate_id", "opening_m")
-_XML_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")  # an attribute name without a namespace prefix
-
-
-@dataclass(frozen=True)
-class Grasp:
-    """One stored grasp; `gripper_T_object` is what a robot commands (for a discovered grasp, the settled pose)."""
-
-    id: int
-    kind: str
-    mode: str
-    gripper_T_object: Pose
-    score: float | None = None
-    score_second_half: float | None = None
-    candidate_id: int | None = None
-    opening_m: float | None = None
-    settled_gripper_T_object: Pose | None = None
-    """The achieved pose: the object in g_ref after settling (for a discovered grasp, equal to gripper_T_object)."""
-    commanded_gripper_T_object: Pose | None = None
-    """The commanded pose: the candidate pose the trial started from."""
-    extra: dict[str, str] = field(default_factory=dict)
-    """Additional attributes (e.g. robustness), written as XML attributes and read back as strings."""
-
-    def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"grasp {self.id}: kind must be one of {KINDS}, got {self.kind!r}")
-        if self.mode not in MODES:
-            raise ValueError(f"grasp {self.id}: mode must be one of {MODES}, got {self.mode!r}")
-        for key, value in self.extra.items():
-            if key in _GRASP_ATTRIBUTES or not isinstance(key, str) or not _XML_NAME.match(key):
-                raise ValueError(f"grasp {self.id}: {key!r} cannot be an extra attribute name")
-            if not isinstance(value, str):
-                raise ValueError(f"grasp {self.id}: extra attribute {key!r} must be a string, got {value!r}")
-
-    @property
-    def object_T_gripper(self) -> Pose:
-        """The gripper (g_ref) pose in object coordinates."""
-        return self.gripper_T_object.inverse()
-
-
-@dataclass(frozen=True)
-class GraspSet:
-    """The contents of one grasps.xml: an object, a gripper, its grasps and how they were made."""
-
-    object_file: str
-    object_sha256: str
-    gripper: str
-    grasps: tuple[Grasp, ...] = ()
-    config: dict[str, dict[str, Any]] = field(default_factory=dict)
-    """The full config, sections -> key -> value (Config.to_dict())."""
-    software: dict[str, str] = field(default_factory=dict)
-    """Package name -> version (see software_versions())."""
-    units: str = "m"
-    frame: str = "g_ref"
-    quaternion_order: str = "wxyz"
-    created: str = ""
-    """ISO 8601 time the set was made (see now_iso()), or empty."""
-    protocol: str | None = None
-    """The trial protocol that labelled the grasps (trial.protocol); None for files from before presets."""
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "grasps", tuple(self.grasps))
 
 
 def now_iso() -> str:
@@ -314,7 +247,7 @@ def _read_grasp(el: etree._Element) -> tuple[Grasp, Pose, int | None]:
         commanded_pose = None if commanded is None else _read_pose(commanded)
     except _Fail as fail:
         raise _Fail(fail.line, f"grasp {gid}: {fail.problem}") from None
-    extra = {key: value for key, value in el.attrib.items() if key not in _GRASP_ATTRIBUTES}
+    extra = {key: value for key, value in el.attrib.items() if key not in GRASP_ATTRIBUTES}
     grasp = Grasp(
         id=gid,
         kind=el.get("kind"),

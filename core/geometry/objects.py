@@ -16,7 +16,7 @@ import numpy as np
 import trimesh
 
 from graspstudio.core.config import ObjectConfig
-from graspstudio.core.errors import ConfigError, ObjectError
+from graspstudio.core.errors import ObjectError
 from graspstudio.core.geometry.decomposition import (
     Part,
     decompose_with_report,
@@ -25,12 +25,6 @@ from graspstudio.core.geometry.decomposition import (
     limit_hull_vertices,
 )
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh, repair_mesh, weigh
-from graspstudio.core.vocabulary import Protocol
-
-DEFAULT_MAX_HULL_VERTICES = 0
-"""`default` protocol, object.max_hull_vertices unset: every vertex. 32 gave the default gripper the same
-labels (the geometry sweep: 100% on 200 candidates per bundled object) but changed a third of the
-Robotiq 2F-85's on the bundled cylinder (good 408 -> 281 of 630; 64 vertices: 94.4% the same)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,13 +54,6 @@ class PreparedObject:
         return float(np.max(self.mesh.extents))
 
 
-def max_hull_vertices(value: int | None, protocol: str) -> int:
-    """object.max_hull_vertices, or the protocol's default when unset (0: every vertex, as under `paper`)."""
-    if value is not None:
-        return int(value)
-    return 0 if Protocol(protocol) == Protocol.PAPER else DEFAULT_MAX_HULL_VERTICES
-
-
 def _limit_vertices(
     mesh: trimesh.Trimesh, parts: tuple[Part, ...], config: ObjectConfig, limit: int
 ) -> tuple[tuple[Part, ...], str]:
@@ -88,15 +75,10 @@ def _limit_vertices(
     )
 
 
-def prepare_object(
-    path: str | Path, config: ObjectConfig | None = None, *, protocol: str = Protocol.DEFAULT
-) -> PreparedObject:
-    """Load, repair, weigh and decompose a mesh file into a PreparedObject (for trials under `protocol`,
-    which decides the hull vertex limit when the config leaves it unset)."""
+def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> PreparedObject:
+    """Load, repair, weigh and decompose a mesh file into a PreparedObject."""
     config = config or ObjectConfig()
     path = Path(path)
-    if not config.friction >= 0:
-        raise ConfigError(f"object friction must be >= 0, got {config.friction!r}")
     mesh, scale, units, report = load_mesh(path, config.units)
     mesh, lines = repair_mesh(mesh, path=path)
     report += lines
@@ -116,7 +98,7 @@ def prepare_object(
     except ObjectError as exc:
         raise ObjectError(exc.problem, path=path) from None
     report += lines
-    limit = max_hull_vertices(config.max_hull_vertices, protocol)
+    limit = config.max_hull_vertices or 0  # unset or 0: every vertex
     if limit:
         parts, line = _limit_vertices(mesh, parts, config, limit)
         if line:

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from graspstudio.core.geometry.transforms import Pose, quat_multiply, quat_normalize
+from graspstudio.core.transforms import Pose, quat_multiply, quat_normalize
 
 POSITION_WEIGHT = 0.7
 ORIENTATION_WEIGHT = 0.3

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import mujoco
 
-from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.transforms import Pose
 
 G_REF = "g_ref"
 FINGER_ACTUATOR = "finger_actuator"

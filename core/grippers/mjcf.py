@@ -28,7 +28,6 @@ import mujoco
 import numpy as np
 
 from graspstudio.core.errors import GripperError, one_line
-from graspstudio.core.geometry.transforms import Pose, matrix_to_quat
 from graspstudio.core.grippers.base import (
     CONES,
     CTRL_CLOSED,
@@ -42,6 +41,7 @@ from graspstudio.core.grippers.base import (
 from graspstudio.core.grippers.calibration import Calibration, calibrate
 from graspstudio.core.grippers.mjcf_description import MjcfGripperDescription, PadContact, SolverOptions
 from graspstudio.core.grippers.subtree import extract_subtree
+from graspstudio.core.transforms import Pose, matrix_to_quat
 
 # Every name of the MJCF gets this prefix in the scene (so none can clash with the scene's own names),
 # except the finger actuator, renamed to `finger_actuator`.

@@ -7,8 +7,8 @@ from typing import Sequence
 
 import numpy as np
 
-from graspstudio.core.sim.trial import TrialState
-from graspstudio.core.vocabulary import Outcome, Phase
+from graspstudio.core.sim.state import TrialState
+from graspstudio.core.vocabulary import SCORED_OUTCOMES, Outcome, Phase
 
 OUTCOME_RGB = {
     Outcome.GOOD: (70, 210, 90),
@@ -20,7 +20,6 @@ OUTCOME_RGB = {
     Outcome.UNSTABLE: (200, 90, 240),
 }
 """Colour of the outcome line, by outcome."""
-_SCORED = (Outcome.GOOD, Outcome.DISCOVERY, Outcome.BAD)
 """Outcomes of trials that ran to the end of the hold and have a score."""
 
 
@@ -30,10 +29,10 @@ def overlay_lines(state: TrialState, title: str = "") -> list[tuple[str, tuple[i
     lines = [(title, grey)] if title else []
     phase = "done" if state.phase == Phase.DONE else state.phase
     lines.append((f"t = {state.time_s:4.2f} s   phase: {phase}", white))
-    final = state.done and state.full_score is not None and state.outcome in _SCORED
+    final = state.done and state.full_score is not None and state.outcome in SCORED_OUTCOMES
     score = state.full_score if final else state.running_score()
     translation, rotation = state.drift()
-    if state.done and state.outcome not in _SCORED:
+    if state.done and state.outcome not in SCORED_OUTCOMES:
         score_text = "score 0" if state.outcome == Outcome.FALL else "score -"
     elif score is None:
         score_text = "score -"
@@ -43,7 +42,7 @@ def overlay_lines(state: TrialState, title: str = "") -> list[tuple[str, tuple[i
         )
     lines.append((f"{score_text}   drift {translation * 1e3:.1f} mm {math.degrees(rotation):.1f} deg", white))
     if state.done:
-        failed = state.outcome not in _SCORED and state.reason
+        failed = state.outcome not in SCORED_OUTCOMES and state.reason
         lines.append(
             (
                 f"outcome: {state.outcome}" + (f" - {state.reason}" if failed else ""),

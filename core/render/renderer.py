@@ -22,7 +22,7 @@ from graspstudio.core.render.backend import RenderError, renderer_failure_messag
 from graspstudio.core.render.options import RecordOptions
 from graspstudio.core.render.overlay import draw_overlay, overlay_layout, overlay_lines
 from graspstudio.core.sim.scene import Scene
-from graspstudio.core.sim.trial import TrialState
+from graspstudio.core.sim.state import TrialState
 
 # Camera: looking along world +y (the finger-width axis) sees both fingers close from the sides; the
 # side view looks along world +x (the closing axis). Slightly from above.

@@ -15,14 +15,14 @@ import mujoco
 import numpy as np
 import trimesh
 
-from graspstudio.core.geometry.transforms import (
+from graspstudio.core.grippers.base import FingerGeometry
+from graspstudio.core.sim.scene import Scene
+from graspstudio.core.sim.state import max_penetration_m, touching_fingers
+from graspstudio.core.transforms import (
     Pose,
     invert_pose_arrays,
     pose_to_matrix,
 )
-from graspstudio.core.grippers.base import FingerGeometry
-from graspstudio.core.sim.scene import Scene
-from graspstudio.core.sim.trial import max_penetration_m, touching_fingers
 from graspstudio.core.vocabulary import Mode
 
 VISUAL_GROUPS = (0, 1, 2)
@@ -287,7 +287,7 @@ class PoseCheck:
     penetration_m: float
     """Deepest gripper/object penetration (0 when they do not overlap)."""
     limit_m: float
-    """The trial's pre-check limit (TrialConfig.max_penetration_m)."""
+    """The trial's pre-check limit (TrialConfig.max_initial_penetration_m)."""
     touching: tuple[bool, bool]
     """Whether each finger touches the object."""
 
@@ -319,7 +319,7 @@ class GraspProbe:
         scene, data = self.scene, self.data
         return PoseCheck(
             penetration_m=max_penetration_m(scene, data),
-            limit_m=scene.config.trial.max_penetration_m,
+            limit_m=scene.config.trial.max_initial_penetration_m,
             touching=touching_fingers(scene, data),
         )
 

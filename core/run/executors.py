@@ -25,14 +25,13 @@ from dataclasses import dataclass, field
 from typing import Callable, Hashable, Iterator, Sequence, Union
 
 from graspstudio.core.config import Config
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.forkserver import available_cores, worker_context
 from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.perturbation import TrialRequest, run_request
-from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene, build_scene
+from graspstudio.core.vocabulary import Candidate, TrialResult
 
 RequestResult = tuple[Hashable, TrialResult]
 """What `run_requests` yields: the request's key and its result."""
@@ -52,7 +51,7 @@ class SceneSpec:
     def build(self) -> Scene:
         """Prepare the object (the decomposition comes from the cache) and compile the scene."""
         return build_scene(
-            prepare_object(self.object_path, self.config.object, protocol=self.config.trial.protocol),
+            prepare_object(self.object_path, self.config.object),
             load_gripper(self.gripper),
             self.config,
         )

@@ -11,14 +11,13 @@ from typing import Any, Sequence
 
 from graspstudio.core.config import config_from_dict
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.formats.fileio import atomic_copy, fsync_directory, read_jsonl, truncate_partial_jsonl, write_json
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.run.claim import OBJECT_DIR
 from graspstudio.core.run.executors import SceneSpec
 from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
 from graspstudio.core.run.summary import object_info
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.vocabulary import Candidate, TrialResult
 
 CANDIDATES_JSONL = "candidates.jsonl"
 GRASPS_XML = "grasps.xml"

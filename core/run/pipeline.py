@@ -22,9 +22,8 @@ from typing import Any, Callable, Sequence
 
 from graspstudio.core.config import Config, without_robustness
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import Candidate, read_candidates
+from graspstudio.core.formats.candidates import read_candidates
 from graspstudio.core.formats.fileio import JsonlAppender, read_jsonl, write_json, write_jsonl
-from graspstudio.core.formats.grasp_file import Grasp
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.run.claim import lock_run_folder
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec, SerialExecutor
@@ -37,7 +36,7 @@ from graspstudio.core.run.robustness import (
 )
 from graspstudio.core.run.robustness_figures import disturbance_summary, robustness_summary, update_candidate_records
 from graspstudio.core.run.summary import grasps_from_results, object_info, summarize, write_grasp_set
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.vocabulary import Candidate, Grasp, TrialResult
 
 
 @dataclass
@@ -268,7 +267,7 @@ def _add_robustness_locked(
     if without_robustness(run_spec.config) != without_robustness(config):
         raise InputError("add_robustness may change only the robustness section and trial.disturb of the run's config")
     spec = SceneSpec(object_path=run_spec.object_path, gripper=run_spec.gripper, config=config)
-    prepared = prepare_object(spec.object_path, config.object, protocol=config.trial.protocol)
+    prepared = prepare_object(spec.object_path, config.object)
     info = json.loads(folder.run_json.read_text())
     if info.get("object_sha256") not in (None, prepared.sha256):
         raise InputError(

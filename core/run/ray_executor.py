@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any, Iterator, Sequence
 
 from graspstudio.core.errors import GraspStudioError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.formats.fileio import atomic_write_bytes
 from graspstudio.core.run.executors import (
     Executor,
@@ -24,8 +23,8 @@ from graspstudio.core.run.executors import (
     run_items,
 )
 from graspstudio.core.sim.perturbation import TrialRequest
-from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
+from graspstudio.core.vocabulary import Candidate, TrialResult
 
 # Per worker process: scenes by (mesh sha256, gripper, config).
 _SCENES: dict[tuple[str, str, Any], Scene] = {}

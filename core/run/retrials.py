@@ -24,11 +24,9 @@ from scipy.spatial.transform import Rotation
 
 from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.formats.candidates import Candidate, parse_pose
-from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.sim.perturbation import IDENTITY, Perturbation, TrialRequest
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import Outcome
+from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import Candidate, Outcome, TrialResult, parse_pose
 
 _LENGTH_UNITS = {"mm": 1e-3, "m": 1.0}
 _ANGLE_UNITS = {"deg": 1.0, "rad": 180.0 / math.pi}

@@ -37,14 +37,13 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from graspstudio.core.config import Config, RobustnessConfig, without_robustness
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.formats.fileio import JsonlAppender, read_jsonl, truncate_partial_jsonl, write_jsonl
 from graspstudio.core.run import adaptive
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
 from graspstudio.core.run.retrials import Retrial, draw_retrial, retrial_base
-from graspstudio.core.run.robustness_figures import ROBUST_OUTCOMES, RobustnessFigure
+from graspstudio.core.run.robustness_figures import RobustnessFigure
 from graspstudio.core.sim.perturbation import TrialRequest
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.vocabulary import GRASP_OUTCOMES, Candidate, TrialResult
 
 DEFAULT_TRIALS = 8
 """K when robustness is asked for without a number (graspstudio robustness RUN_DIR)."""
@@ -315,7 +314,7 @@ def _schedule_retrials(
                     still_open.append(cid)
                     break
                 used[cid] = batch.stop
-                survived = sum(done[(cid, k)].outcome in ROBUST_OUTCOMES for k in range(used[cid]))
+                survived = sum(done[(cid, k)].outcome in GRASP_OUTCOMES for k in range(used[cid]))
                 if adaptive.verdict(survived, used[cid], config) is not None:
                     break
         open_ids = still_open

@@ -12,14 +12,11 @@ from typing import TYPE_CHECKING, Any, Iterable, Mapping
 
 from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.run import adaptive
-from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import Outcome
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, GRASP_OUTCOMES, TrialResult
 
 if TYPE_CHECKING:
     from graspstudio.core.run.robustness import RobustnessStage
 
-ROBUST_OUTCOMES = (Outcome.GOOD, Outcome.DISCOVERY)
 """Re-trial outcomes that count as the grasp surviving the perturbation."""
 RECORD_KEYS = (
     "robustness",
@@ -50,7 +47,7 @@ class RobustnessFigure:
     def from_outcomes(outcomes: Iterable[str], config: RobustnessConfig | None = None) -> "RobustnessFigure":
         """The figure of these re-trial outcomes (with interval and verdict when `config` is adaptive)."""
         outcomes = tuple(outcomes)
-        survived = sum(outcome in ROBUST_OUTCOMES for outcome in outcomes)
+        survived = sum(outcome in GRASP_OUTCOMES for outcome in outcomes)
         figure = RobustnessFigure(survived / len(outcomes) if outcomes else 0.0, len(outcomes), outcomes)
         if config is None or not config.adaptive:
             return figure

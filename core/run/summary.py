@@ -9,12 +9,10 @@ from pathlib import Path
 from typing import Any, Iterable, Sequence
 
 from graspstudio.core.config import Config
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.formats.grasp_file import Grasp, GraspSet, now_iso, software_versions, write_grasps
+from graspstudio.core.formats.grasp_file import now_iso, software_versions, write_grasps
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.run.robustness_figures import RobustnessFigure, grasp_attributes
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import OUTCOMES, Outcome
+from graspstudio.core.vocabulary import OUTCOMES, Candidate, Grasp, GraspSet, Outcome, TrialResult
 
 
 def object_info(prepared: PreparedObject) -> dict[str, Any]:

@@ -27,16 +27,15 @@ import trimesh
 
 from graspstudio.core.config import SamplerConfig
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.objects import PreparedObject
-from graspstudio.core.geometry.transforms import Pose, matrix_to_quat
 from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.sampling.cloud import reference_cloud
 from graspstudio.core.sampling.dedupe import dedupe, farthest_order
 from graspstudio.core.sampling.hand import Hand, HandPoses, add_count, hand_geometry
 from graspstudio.core.sampling.inner import sample_inner
 from graspstudio.core.sampling.outer import sample_outer
-from graspstudio.core.vocabulary import SAMPLING_MODES, Mode, SamplingMode
+from graspstudio.core.transforms import Pose, matrix_to_quat
+from graspstudio.core.vocabulary import SAMPLING_MODES, Candidate, Mode, SamplingMode
 
 SOURCE = "sampler"
 

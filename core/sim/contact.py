@@ -1,7 +1,8 @@
-"""The gripper/object contact model of each protocol, in one place (docs/design.md §4).
+"""The gripper/object contact model's parts (docs/design.md §4): the pair friction rule, what the object's
+collision geoms carry, the multiccd check, and the pad engagement measure. Which of them a protocol uses,
+and with which numbers, is the protocol's (core/sim/protocols.py).
 
-`default` protocol:
-- Friction is a pair rule, μ_pair = √(μ_pad · μ_object) (`pair_friction`): both surfaces count, a
+- Friction as a pair rule, μ_pair = √(μ_pad · μ_object) (`pair_friction`): both surfaces count, a
   rubber pad (1.0) on a rigid part (0.5) gives 0.71, inside the published 0.6-0.8 for rubber on steel
   or plastic. MuJoCo itself mixes two geoms by taking the larger coefficient, so the object's collision
   geoms get `priority` 1 and carry the pre-combined μ: with unequal priorities MuJoCo takes friction,
@@ -14,9 +15,6 @@
   disabled (`check_contact_options`).
 - Stiffness: the time-constant solref of the gripper pads (CONTACT_SOLREF); never a negative (direct)
   solref, which also makes the friction rows damping-only and lets a 1 kg bar slide out.
-
-`paper` protocol: condim 3, the object's own friction, MuJoCo's max rule (against the 1.0 pad any
-object friction up to 1.0 gives 1.0): exactly as before presets.
 """
 
 from __future__ import annotations
@@ -29,21 +27,6 @@ import numpy as np
 import trimesh
 
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.vocabulary import PROTOCOLS, Protocol
-
-TORSIONAL_FRICTION_M = 0.002
-"""condim 4 torsional coefficient: (3π/16)·μ·a with a ≈ 3.7 mm, μ ≈ 0.9."""
-ROLLING_FRICTION_M = 0.0001
-PAPER_TORSIONAL_FRICTION_M = 0.005
-"""MuJoCo's default, unused with condim 3 (kept so that `paper` models are unchanged)."""
-DEFAULT_IMPRATIO = 1000.0
-"""`default` protocol, physics.impratio unset: friction 1000× harder than the normal direction's
-impedance. MuJoCo's soft friction creeps well below the Coulomb limit: a 12.5 g ring held at its rim
-turns 6-11° during the hold at 10, 0.5-1.2° at 100, 0.1° at 1000; a bar held off its centre keeps
-turning at ~1°/s at 100, at a rate that depends on the timestep (the at-rest rule then flipped 3-5%
-of the bar's labels between 2 ms and 1 ms; 1% at 1000). noslip stops creep too but costs 1.2-2.2×
-per trial; 1000 costs ~7%."""
-PAPER_IMPRATIO = 10.0
 
 
 def pair_friction(pad_mu: float, object_mu: float) -> float:
@@ -51,21 +34,6 @@ def pair_friction(pad_mu: float, object_mu: float) -> float:
     if not (pad_mu >= 0 and object_mu >= 0):
         raise ValueError(f"friction coefficients must be >= 0, got pad {pad_mu!r}, object {object_mu!r}")
     return math.sqrt(pad_mu * object_mu)
-
-
-def check_protocol(protocol: str) -> Protocol:
-    """The Protocol named by `trial.protocol` (a one-line ConfigError otherwise)."""
-    try:
-        return Protocol(protocol)
-    except ValueError:
-        raise ConfigError(f"trial.protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}") from None
-
-
-def impratio(value: float | None, protocol: str) -> float:
-    """physics.impratio, or the protocol's default when unset."""
-    if value is not None:
-        return float(value)
-    return PAPER_IMPRATIO if check_protocol(protocol) == Protocol.PAPER else DEFAULT_IMPRATIO
 
 
 @dataclass(frozen=True)
@@ -76,16 +44,6 @@ class ObjectContact:
     friction: tuple[float, float, float]
     condim: int
     priority: int
-
-
-def object_contact(*, protocol: str, pad_mu: float, object_mu: float) -> ObjectContact:
-    """The object geoms' contact parameters for a protocol, a gripper pad friction and object friction."""
-    mu = float(object_mu)
-    if check_protocol(protocol) == Protocol.PAPER:
-        return ObjectContact(friction=(mu, PAPER_TORSIONAL_FRICTION_M, ROLLING_FRICTION_M), condim=3, priority=0)
-    return ObjectContact(
-        friction=(pair_friction(pad_mu, mu), TORSIONAL_FRICTION_M, ROLLING_FRICTION_M), condim=4, priority=1
-    )
 
 
 def check_contact_options(model: mujoco.MjModel) -> None:

@@ -3,11 +3,10 @@
 Once a trial ends the hold as `good` or `discovery`, `step_trial` goes on with six pushes of
 `disturb_force_mg` × m·g on the object's centre of mass along +x, -x, +y, -y, +z, -z of g_ref,
 `disturb_duration_s` each, each push starting again from the state at the end of the hold. A push fails
-when the object's centre of mass moves more than `fall_distance_m` in the gripper (the push stops there).
-Under the `paper` protocol the trial's outcome, scores, settled pose, end time and lift stay those of
-the end of the hold, so turning the test on changes no outcome. Under `default` the pushes are part
-of the label (rules.py): a push fails above rules.push_max_drift_m of drift or
-rules.push_max_rotation_deg of rotation, and a grasp failing any push is `bad`.
+when the object's centre of mass moves more than its drift bound in the gripper, or turns more than its
+rotation bound (the push stops there); the protocol sets the bounds and judges what the pushes found
+(protocols.py): under `paper` the bound is `fall_distance_m` and the trial keeps the hold's outcome; under
+`default` a grasp failing any push is `bad`.
 """
 
 from __future__ import annotations
@@ -19,21 +18,20 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from graspstudio.core.geometry.transforms import Pose, quat_angle_float
-from graspstudio.core.sim.scene import Scene
+from graspstudio.core.transforms import Pose, quat_angle_float
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS
 
-if TYPE_CHECKING:  # schedule.py imports DISTURB_DIRECTIONS from here
+if TYPE_CHECKING:
+    from graspstudio.core.sim.scene import Scene
     from graspstudio.core.sim.schedule import Schedule
 
-DISTURB_DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
-"""The six push directions of the disturbance test, in g_ref axes, in the order they are applied."""
-PUSH_RULE = (
+PAPER_PUSH_RULE = (
     "a push of {trial_disturb_force_mg:g} × m·g fails when the object moves more than "
     "{trial_fall_distance_mm:.0f} mm in the gripper (trial.fall_distance_m)"
 )
 """The load test's rule under the `paper` protocol (`begin_disturbance`'s default bound; rules.PUSH_RULE
 is the `default` protocol's), written against score.score_values."""
-_DISTURB_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
+DISTURB_AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float)
 INSTABILITY_WARNINGS = tuple(
     int(w)
     for w in (mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC)
@@ -72,6 +70,8 @@ class DisturbanceTest:
     """The directions whose push moved the object too far, in the order they ran."""
     drift_m: list[float] = field(default_factory=lambda: [0.0] * len(DISTURB_DIRECTIONS))
     """Largest centre-of-mass displacement in the gripper during each push (inf: it blew up)."""
+    rotation_rad: list[float] = field(default_factory=lambda: [0.0] * len(DISTURB_DIRECTIONS))
+    """Largest rotation in the gripper during each push, where the rotation is judged (0 where it is not)."""
     push_wrench: np.ndarray | None = None
     """(6, 6) xfrc_applied row of each push direction: world force N, then torque 0 (set by the first push tick)."""
 
@@ -126,7 +126,7 @@ def push_tick(
         if test.push_wrench is None:  # once per test: the world force (and no torque) of each push direction
             force_n = schedule.disturb_force_mg * scene.object_weight_n
             test.push_wrench = np.array(
-                [[*(force_n * (test.world_R_gripper @ axis)), 0.0, 0.0, 0.0] for axis in _DISTURB_AXES]
+                [[*(force_n * (test.world_R_gripper @ axis)), 0.0, 0.0, 0.0] for axis in DISTURB_AXES]
             )
         data.xfrc_applied[scene.object_body] = test.push_wrench[direction]
     mujoco.mj_step(model, data, schedule.steps_per_tick)
@@ -143,7 +143,9 @@ def push_tick(
         test.drift_m[direction] = max(test.drift_m[direction], drift)
         failed = drift > test.fail_drift_m
         if not failed and test.fail_rotation_rad < math.inf:
-            failed = quat_angle_float(readings[start + 3 : start + 7], test.quat) > test.fail_rotation_rad
+            rotation = quat_angle_float(readings[start + 3 : start + 7], test.quat)
+            test.rotation_rad[direction] = max(test.rotation_rad[direction], rotation)
+            failed = rotation > test.fail_rotation_rad
     if failed:
         test.failed.append(DISTURB_DIRECTIONS[direction])
         tick = schedule.push_end(direction)  # on to the next push

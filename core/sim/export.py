@@ -14,10 +14,10 @@ import numpy as np
 import trimesh
 
 from graspstudio.core.formats.fileio import atomic_write_bytes, atomic_write_text
+from graspstudio.core.sim.scene import OBJECT_BODY, Scene
 
 if TYPE_CHECKING:
-    from graspstudio.core.formats.candidates import Candidate
-    from graspstudio.core.sim.scene import Scene
+    from graspstudio.core.vocabulary import Candidate
 
 MESH_DIR = "meshes"
 START_KEY = "trial_start"
@@ -48,7 +48,6 @@ def export_scene_xml(scene: "Scene", path: Path, *, candidate: "Candidate | None
 
 def _place_at_start(scene: "Scene", spec, candidate: "Candidate") -> None:
     """The object body at the candidate's pose, and the keyframe of the trial's start (`Scene.place_object`)."""
-    from graspstudio.core.sim.scene import OBJECT_BODY  # lazy: scene imports this module
 
     data = scene.new_data()
     scene.place_object(data, candidate.gripper_T_object, closed=candidate.mode == "inner")

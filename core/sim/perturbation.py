@@ -15,10 +15,9 @@ from typing import Hashable, Iterator
 import mujoco
 import numpy as np
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.trial import run_trial
+from graspstudio.core.vocabulary import Candidate, TrialResult
 
 
 @dataclass(frozen=True)

@@ -1,12 +1,12 @@
-"""Outcome rules v2 of the `default` protocol: the thresholds ([rules], RulesConfig) and the functions
-that apply them, each decision a structured `Verdict` (docs/design.md §6).
+"""The outcome rules of the `default` protocol: one record per rule (`Rule`), the functions that apply them,
+and the outcomes they define (docs/design.md §6).
 
-A verdict names the rule that decided, the measured value, the bound it was held against, and when
-(simulated time, phase), so that a viewer can explain a label from core's data without restating rules.
-
-The outcomes are defined once, in `OUTCOME_RULES` below (one line each, written against the config's
-field names; `definitions` fills in the values): what `verdict.explain` and the studio show. Why a few
-rules are as they are:
+Each rule is one member of `Rule`: its name (what `Verdict.rule` stores), the outcome it gives, the unit its
+value and bound are shown in, the config fields that bound it, what it measures, and how its verdict
+reads. A verdict names the rule that decided, the measured value, the bound it was held against, and
+when (simulated time, phase), so that a viewer can explain a label from core's data without restating
+rules. The outcomes are defined once, in `OUTCOME_RULES` (one line each, written against the config's
+field names; `definitions` fills in the values). Why a few rules are as they are:
 
 - `unstable`: a 1 mm corner impact while a part turns is not a failure of the physics; a part sinking
   into a pad is (hence the sustained bound beside the instantaneous one).
@@ -17,6 +17,7 @@ rules are as they are:
   squeeze, then holds still, is `good`, its achieved pose stored beside the commanded one (that
   seating is where a halved timestep changed labels).
 - `discovery`: it stays `discovery` only if its settled pose, re-run as a candidate, is `good` (label.py).
+- a push fails on drift or on rotation: the two are two rules, so a verdict reports the bound it broke.
 """
 
 from __future__ import annotations
@@ -24,135 +25,223 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Any
 
 import numpy as np
 
 from graspstudio.core.config import RulesConfig, TrialConfig
-from graspstudio.core.geometry.transforms import quat_angle
-from graspstudio.core.vocabulary import Outcome
-
-# Rule names (Verdict.rule).
-GOOD = "all_rules_passed"
-PENETRATION = "penetration"
-SUSTAINED_PENETRATION = "sustained_penetration"
-CONTACT_LOSS = "contact_loss"
-LIFT = "lift"
-RUNAWAY = "runaway_drift"
-PAD_ENGAGEMENT = "pad_engagement"
-AT_REST = "at_rest"
-AT_REST_ANGULAR = "at_rest_angular"
-"""still turning at the end of the hold (angular speed; `at_rest` is the linear speed)."""
-ROTATION = "rotation"
-SLIP = "slip"
-PUSH = "push"
-SETTLED_POSE = "settled_pose"
-"""discovery re-validation: the settled pose re-run as a candidate was not `good`."""
-NO_CONTACT = "no_contact"
-COLLISION = "initial_penetration"
-NUMERICS = "numerical_instability"
-
-_UNITS = {
-    PENETRATION: "mm",
-    SUSTAINED_PENETRATION: "mm",
-    RUNAWAY: "mm",
-    PAD_ENGAGEMENT: "mm",
-    SLIP: "mm",
-    PUSH: "mm",
-    LIFT: "mm",
-    ROTATION: "deg",
-    AT_REST: "mm/s",
-    AT_REST_ANGULAR: "rad/s",
-    CONTACT_LOSS: "s",
-}
+from graspstudio.core.transforms import quat_angle
+from graspstudio.core.vocabulary import Outcome, TrialResult, Verdict
 
 
-@dataclass(frozen=True)
-class Verdict:
-    """Why a trial got its outcome: the deciding rule, the measured value and its bound (SI units:
-    m, rad, m/s, s), when it was decided, and a detail (e.g. the failed push directions)."""
+class Rule(StrEnum):
+    """The rules a verdict can name, each one record: (name, outcome, unit, bounding config fields, measure,
+    words). A member equals its name (`Rule.PUSH == "push"`), which is what files store."""
 
-    outcome: str
-    rule: str
-    value: float | None = None
-    bound: float | None = None
-    time_s: float | None = None
-    phase: str | None = None
-    detail: str = ""
+    outcome: Outcome
+    unit: str
+    """How its value and bound are shown: mm, mm/s, rad/s, deg (stored in rad), s, or '' (a plain number)."""
+    fields: tuple[str, ...]
+    """The config fields (section.key) that bound it."""
+    measure: str
+    """What it measures."""
+    words: str
+    """How its verdict reads, before the value and the bound."""
 
-    @property
-    def reason(self) -> str:
-        """One line for people (the trial result's `reason`)."""
-        text = _RULE_TEXT.get(self.rule, self.rule)
-        if self.value is not None and self.bound is not None:
-            text += f" {show(self.rule, self.value)} (bound {show(self.rule, self.bound)})"
-        if self.detail:
-            text += f": {self.detail}"
-        if self.time_s is not None:
-            text += f" at t={self.time_s:.2f} s" + (f" ({self.phase})" if self.phase else "")
-        return text
+    def __new__(cls, name: str, outcome: Outcome, unit: str, fields: tuple[str, ...], measure: str, words: str) -> Rule:
+        member = str.__new__(cls, name)
+        member._value_ = name
+        member.outcome, member.unit, member.fields, member.measure, member.words = outcome, unit, fields, measure, words
+        return member
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON form (candidates.jsonl `verdict`)."""
-        return {
-            "outcome": self.outcome,
-            "rule": self.rule,
-            "value": _finite(self.value),
-            "bound": _finite(self.bound),
-            "time_s": self.time_s,
-            "phase": self.phase,
-            "detail": self.detail,
-        }
+    GOOD = (
+        "all_rules_passed",
+        Outcome.GOOD,
+        "",
+        (),
+        "every rule below",
+        "held at rest through lift, hold and pushes",
+    )
+    PENETRATION = (
+        "penetration",
+        Outcome.UNSTABLE,
+        "mm",
+        ("rules.max_penetration_m",),
+        "gripper/object penetration at any tick",
+        "penetration",
+    )
+    SUSTAINED_PENETRATION = (
+        "sustained_penetration",
+        Outcome.UNSTABLE,
+        "mm",
+        ("rules.sustained_penetration_m", "rules.sustained_penetration_s"),
+        "gripper/object penetration held for rules.sustained_penetration_s in a row",
+        "sustained penetration",
+    )
+    RUNAWAY = (
+        "runaway_drift",
+        Outcome.FALL,
+        "mm",
+        ("rules.runaway_drift_m",),
+        "centre-of-mass drift in the gripper since two-finger contact (any tick; early exit)",
+        "object moved",
+    )
+    CONTACT_LOSS = (
+        "contact_loss",
+        Outcome.FALL,
+        "s",
+        ("rules.fall_contact_loss_s",),
+        "time in a row with at most one finger on the object, at the end of the lift or in the hold",
+        "object left a finger for",
+    )
+    LIFT = (
+        "lift",
+        Outcome.FALL,
+        "mm",
+        ("rules.min_lift_fraction", "trial.lift_height_m"),
+        "rise of the object by the end of the lift",
+        "object rose only",
+    )
+    PAD_ENGAGEMENT = (
+        "pad_engagement",
+        Outcome.BAD,
+        "mm",
+        ("rules.min_pad_margin_m",),
+        "how far inside its edges the part engages each pad at the end of the hold (the smaller pad)",
+        "contact too close to the pad edge:",
+    )
+    AT_REST = (
+        "at_rest",
+        Outcome.BAD,
+        "mm/s",
+        ("rules.rest_speed_m_s", "rules.rest_window_s"),
+        "mean speed in the gripper over the last rules.rest_window_s of the hold",
+        "still moving at the end of the hold:",
+    )
+    AT_REST_ANGULAR = (
+        "at_rest_angular",
+        Outcome.BAD,
+        "rad/s",
+        ("rules.rest_angular_speed_rad_s", "rules.rest_window_s"),
+        "mean angular speed in the gripper over the last rules.rest_window_s of the hold",
+        "still turning at the end of the hold:",
+    )
+    ROTATION = (
+        "rotation",
+        Outcome.DISCOVERY,
+        "deg",
+        ("rules.max_rotation_deg",),
+        "rotation in the gripper from the start of the lift to the end of the hold",
+        "moved then settled: rotation",
+    )
+    SLIP = (
+        "slip",
+        Outcome.DISCOVERY,
+        "mm",
+        ("rules.max_slip_m",),
+        "centre-of-mass displacement in the gripper from the start of the lift to the end of the hold",
+        "moved then settled: slip",
+    )
+    PUSH = (
+        "push",
+        Outcome.BAD,
+        "mm",
+        ("rules.push_max_drift_m",),
+        "largest centre-of-mass drift in the gripper during the six pushes",
+        "failed pushes, drift",
+    )
+    PUSH_ROTATION = (
+        "push_rotation",
+        Outcome.BAD,
+        "deg",
+        ("rules.push_max_rotation_deg",),
+        "largest rotation in the gripper during the failed pushes",
+        "failed pushes, rotation",
+    )
+    SETTLED_POSE = (
+        "settled_pose",
+        Outcome.BAD,
+        "",
+        (),
+        "the outcome of a discovery's settled pose re-run as a candidate",
+        "did not settle into a stable grasp",
+    )
+    NO_CONTACT = (
+        "no_contact",
+        Outcome.NO_CONTACT,
+        "",
+        ("trial.close_end_s",),
+        "fingers touching the object by the end of closing",
+        "no_contact",
+    )
+    COLLISION = (
+        "initial_penetration",
+        Outcome.COLLISION,
+        "mm",
+        ("trial.max_initial_penetration_m",),
+        "gripper/object penetration at placement",
+        "initial penetration",
+    )
+    NUMERICS = (
+        "numerical_instability",
+        Outcome.UNSTABLE,
+        "",
+        (),
+        "MuJoCo's bad qpos/qvel/qacc warnings",
+        "numerical_instability",
+    )
 
-    @staticmethod
-    def from_dict(record: dict[str, Any]) -> Verdict:
-        """Inverse of `to_dict`."""
-        return Verdict(
-            outcome=str(record["outcome"]),
-            rule=str(record["rule"]),
-            value=None if record.get("value") is None else float(record["value"]),
-            bound=None if record.get("bound") is None else float(record["bound"]),
-            time_s=None if record.get("time_s") is None else float(record["time_s"]),
-            phase=record.get("phase"),
-            detail=str(record.get("detail", "")),
-        )
+
+def verdict(
+    rule: Rule,
+    value: float | None = None,
+    bound: float | None = None,
+    time_s: float | None = None,
+    phase: str | None = None,
+    *,
+    detail: str = "",
+) -> Verdict:
+    """The verdict of `rule` (its outcome) with the measured value against its bound."""
+    return Verdict(rule.outcome, rule.value, value, bound, time_s, phase, detail)
 
 
-_RULE_TEXT = {
-    GOOD: "held at rest through lift, hold and pushes",
-    PENETRATION: "penetration",
-    SUSTAINED_PENETRATION: "sustained penetration",
-    CONTACT_LOSS: "object left a finger for",
-    LIFT: "object rose only",
-    RUNAWAY: "object moved",
-    PAD_ENGAGEMENT: "contact too close to the pad edge:",
-    AT_REST: "still moving at the end of the hold:",
-    AT_REST_ANGULAR: "still turning at the end of the hold:",
-    ROTATION: "moved then settled: rotation",
-    SLIP: "moved then settled: slip",
-    PUSH: "failed pushes, drift",
-    SETTLED_POSE: "did not settle into a stable grasp",
-}
+def rule_named(name: str) -> Rule | None:
+    """The rule a verdict names (None for a name this version does not know)."""
+    return Rule._value2member_map_.get(name)  # type: ignore[return-value]
 
 
-RULE_FIELDS: dict[str, tuple[str, ...]] = {
-    PENETRATION: ("rules.max_penetration_m",),
-    SUSTAINED_PENETRATION: ("rules.sustained_penetration_m", "rules.sustained_penetration_s"),
-    CONTACT_LOSS: ("rules.fall_contact_loss_s",),
-    LIFT: ("rules.min_lift_fraction", "trial.lift_height_m"),
-    RUNAWAY: ("rules.runaway_drift_m",),
-    PAD_ENGAGEMENT: ("rules.min_pad_margin_m",),
-    AT_REST: ("rules.rest_speed_m_s", "rules.rest_window_s"),
-    AT_REST_ANGULAR: ("rules.rest_angular_speed_rad_s", "rules.rest_window_s"),
-    ROTATION: ("rules.max_rotation_deg",),
-    SLIP: ("rules.max_slip_m",),
-    PUSH: ("rules.push_max_drift_m", "rules.push_max_rotation_deg"),
-    SETTLED_POSE: (),
-    NO_CONTACT: ("trial.close_end_s",),
-    COLLISION: ("trial.max_penetration_m",),
-    NUMERICS: (),
-}
-"""The config fields (section.key) that bound each rule."""
+def describe(v: Verdict) -> str:
+    """One line for people (a trial result's `reason`): the rule's words, value against bound, detail, when."""
+    rule = rule_named(v.rule)
+    text = rule.words if rule is not None else v.rule
+    if v.value is not None and v.bound is not None:
+        text += f" {show(v.rule, v.value)} (bound {show(v.rule, v.bound)})"
+    if v.detail:
+        text += f": {v.detail}"
+    if v.time_s is not None:
+        text += f" at t={v.time_s:.2f} s" + (f" ({v.phase})" if v.phase else "")
+    return text
+
+
+def show(rule: str, value: float) -> str:
+    """`value` of `rule` in the unit people read (mm, mm/s, rad/s, °, s)."""
+    known = rule_named(rule)
+    unit = known.unit if known is not None else ""
+    if not math.isfinite(value):
+        return "inf"
+    if unit == "mm":
+        return f"{value * 1e3:.2f} mm"
+    if unit == "mm/s":
+        return f"{value * 1e3:.2f} mm/s"
+    if unit == "rad/s":
+        return f"{value:.3f} rad/s"
+    if unit == "deg":
+        return f"{math.degrees(value):.1f}°"
+    if unit == "s":
+        return f"{value:.2f} s"
+    return f"{value:.3g}"
+
 
 OUTCOME_RULES: dict[str, str] = {
     Outcome.GOOD: (
@@ -177,8 +266,8 @@ OUTCOME_RULES: dict[str, str] = {
     ),
     Outcome.NO_CONTACT: "both fingers were not touching the object by the end of closing ({trial_close_end_s:g} s)",
     Outcome.COLLISION: (
-        "the gripper penetrates the object by more than {trial_max_penetration_mm:.1f} mm at placement "
-        "(trial.max_penetration_m)"
+        "the gripper penetrates the object by more than {trial_max_initial_penetration_mm:.1f} mm at placement "
+        "(trial.max_initial_penetration_m)"
     ),
     Outcome.UNSTABLE: (
         "gripper/object penetration above {max_penetration_mm:.1f} mm at any tick, or above "
@@ -222,28 +311,6 @@ def definitions(rules: RulesConfig, trial: TrialConfig) -> tuple[tuple[str, str]
     return tuple((str(o), OUTCOME_RULES[o].format_map(values)) for o in Outcome)
 
 
-def show(rule: str, value: float) -> str:
-    """`value` of `rule` in the unit people read (mm, mm/s, rad/s, °, s)."""
-    unit = _UNITS.get(rule, "")
-    if not math.isfinite(value):
-        return "inf"
-    if unit == "mm":
-        return f"{value * 1e3:.2f} mm"
-    if unit == "mm/s":
-        return f"{value * 1e3:.2f} mm/s"
-    if unit == "rad/s":
-        return f"{value:.3f} rad/s"
-    if unit == "deg":
-        return f"{math.degrees(value):.1f}°"
-    if unit == "s":
-        return f"{value:.2f} s"
-    return f"{value:.3g}"
-
-
-def _finite(value: float | None) -> float | None:
-    return value if value is None or math.isfinite(value) else None
-
-
 @dataclass(frozen=True)
 class HoldMotion:
     """The object's motion in the gripper over lift and hold."""
@@ -281,44 +348,86 @@ def judge_hold(
     """The verdict at the end of the hold (before the pushes): good, discovery (moved, then settled) or bad."""
     margin = min(pad_margins_m)
     if margin < rules.min_pad_margin_m:
-        return Verdict(Outcome.BAD, PAD_ENGAGEMENT, margin, rules.min_pad_margin_m, time_s, phase)
+        return verdict(Rule.PAD_ENGAGEMENT, margin, rules.min_pad_margin_m, time_s, phase)
     if motion.rest_speed_m_s > rules.rest_speed_m_s:
-        return Verdict(Outcome.BAD, AT_REST, motion.rest_speed_m_s, rules.rest_speed_m_s, time_s, phase)
+        return verdict(Rule.AT_REST, motion.rest_speed_m_s, rules.rest_speed_m_s, time_s, phase)
     if motion.rest_angular_speed_rad_s > rules.rest_angular_speed_rad_s:
-        return Verdict(
-            Outcome.BAD,
-            AT_REST_ANGULAR,
-            motion.rest_angular_speed_rad_s,
-            rules.rest_angular_speed_rad_s,
-            time_s,
-            phase,
+        return verdict(
+            Rule.AT_REST_ANGULAR, motion.rest_angular_speed_rad_s, rules.rest_angular_speed_rad_s, time_s, phase
         )
     max_rotation = math.radians(rules.max_rotation_deg)
     if motion.rotation_rad > max_rotation:
-        return Verdict(Outcome.DISCOVERY, ROTATION, motion.rotation_rad, max_rotation, time_s, phase)
+        return verdict(Rule.ROTATION, motion.rotation_rad, max_rotation, time_s, phase)
     if motion.slip_m > rules.max_slip_m:
-        return Verdict(Outcome.DISCOVERY, SLIP, motion.slip_m, rules.max_slip_m, time_s, phase)
-    return Verdict(Outcome.GOOD, GOOD, time_s=time_s, phase=phase)
+        return verdict(Rule.SLIP, motion.slip_m, rules.max_slip_m, time_s, phase)
+    return verdict(Rule.GOOD, time_s=time_s, phase=phase)
 
 
 def judge_pushes(
-    hold: Verdict, failed: list[str], drift_m: list[float], rules: RulesConfig, *, time_s: float, phase: str
+    hold: Verdict,
+    failed: list[str],
+    drift_m: list[float],
+    rotation_rad: list[float],
+    rules: RulesConfig,
+    *,
+    time_s: float,
+    phase: str,
 ) -> Verdict:
-    """The hold's verdict if every push passed; else `bad` naming the failed directions."""
+    """The hold's verdict if every push passed; else `bad` naming the failed directions and the bound broken:
+    drift when a push drifted past its bound, else the rotation of the pushes that failed on it."""
     if not failed:
         return hold
     worst = max(drift_m)
-    return Verdict(Outcome.BAD, PUSH, worst, rules.push_max_drift_m, time_s, phase, detail=", ".join(failed))
+    detail = ", ".join(failed)
+    if worst > rules.push_max_drift_m:
+        return verdict(Rule.PUSH, worst, rules.push_max_drift_m, time_s, phase, detail=detail)
+    return verdict(
+        Rule.PUSH_ROTATION, max(rotation_rad), math.radians(rules.push_max_rotation_deg), time_s, phase, detail=detail
+    )
 
 
-def judge_revalidation(verdict: Verdict, rerun_outcome: str, rerun_reason: str) -> Verdict:
+def judge_revalidation(hold: Verdict, rerun_outcome: str, rerun_reason: str) -> Verdict:
     """A discovery stays one only if its settled pose re-ran as `good`."""
     if rerun_outcome == Outcome.GOOD:
-        return verdict
-    return Verdict(
-        Outcome.BAD,
-        SETTLED_POSE,
-        time_s=verdict.time_s,
-        phase=verdict.phase,
+        return hold
+    return verdict(
+        Rule.SETTLED_POSE,
+        time_s=hold.time_s,
+        phase=hold.phase,
         detail=f"its settled pose re-ran as {rerun_outcome} ({rerun_reason})",
     )
+
+
+def explain_outcome(result: TrialResult, bounds: RulesConfig) -> tuple[str, list[str]]:
+    """(headline, detail lines) of a `default` result: its reason and the rule with the config fields that
+    bound it, then every measure the rules judge beside its bound (a result stored without a verdict, from
+    before verdicts were stored, gives its reason alone)."""
+    decided = result.verdict
+    if decided is None:
+        return f"{result.outcome}: {result.reason}", []
+    rule = rule_named(decided.rule)
+    fields = rule.fields if rule is not None else ()
+    headline = f"{result.outcome}: {result.reason} [rule {decided.rule}{''.join(', ' + f for f in fields)}]"
+    lines = []
+    if result.rotation_rad is not None:
+        lines.append(
+            f"rotation in the gripper {show(Rule.ROTATION, result.rotation_rad)} "
+            f"(rules.max_rotation_deg {show(Rule.ROTATION, math.radians(bounds.max_rotation_deg))})"
+        )
+    if result.slip_m is not None:
+        lines.append(
+            f"slip in the gripper {show(Rule.SLIP, result.slip_m)} (rules.max_slip_m {show(Rule.SLIP, bounds.max_slip_m)})"
+        )
+    if result.pad_margin_m is not None:
+        lines.append(
+            f"pad engagement margin {show(Rule.PAD_ENGAGEMENT, result.pad_margin_m)} "
+            f"(rules.min_pad_margin_m {show(Rule.PAD_ENGAGEMENT, bounds.min_pad_margin_m)})"
+        )
+    if result.revalidation_outcome is not None:
+        lines.append(f"its settled pose, re-run as a candidate: {result.revalidation_outcome}")
+    if result.speed_m_s is not None:
+        lines.append(
+            f"score {result.score:.3f}, second half {result.score_second_half:.3f} "
+            "(reported; the default protocol's rules decide)"
+        )
+    return headline, lines

@@ -7,7 +7,6 @@ never recompiled.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import mujoco
@@ -16,7 +15,6 @@ import numpy as np
 from graspstudio.core.config import Config, PhysicsConfig
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.geometry.objects import PreparedObject
-from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.grippers.base import (
     CONES,
     CONTACT_SOLIMP,
@@ -32,19 +30,12 @@ from graspstudio.core.grippers.base import (
     WORLD_T_GRIPPER_REST,
     Gripper,
 )
-from graspstudio.core.sim.contact import (
-    ObjectContact,
-    check_contact_options,
-    check_protocol,
-    impratio,
-    object_contact,
-    surface_samples_m,
-)
-from graspstudio.core.sim.export import export_scene_xml
-from graspstudio.core.vocabulary import Protocol
+from graspstudio.core.sim.contact import ObjectContact, check_contact_options, surface_samples_m
+from graspstudio.core.sim.protocols import DEFAULT, TrialProtocol, protocol_of
+from graspstudio.core.transforms import Pose
 
 if TYPE_CHECKING:
-    from graspstudio.core.formats.candidates import Candidate
+    pass
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_joint"
@@ -96,6 +87,8 @@ class Scene:
     """The object geoms' contact parameters (core/sim/contact.py)."""
     surface_points_m: np.ndarray | None = None
     """Object-frame points on the mesh surface, about 1 mm apart (the pad engagement rule)."""
+    protocol: TrialProtocol = DEFAULT
+    """The protocol (trial.protocol) its trials are judged by (protocols.py)."""
 
     @property
     def object_weight_n(self) -> float:
@@ -142,22 +135,17 @@ class Scene:
         mujoco.mju_negQuat(inverse, data.xquat[gripper])
         mujoco.mju_mulQuat(quat_out, inverse, data.xquat[obj])
 
-    def export_xml(self, path: str | Path, *, candidate: Candidate | None = None) -> Path:
-        """Write the scene as MJCF with its meshes as STL files beside it (for MuJoCo's own tools); with a
-        candidate, the object starts at its pose between the open fingers."""
-        return export_scene_xml(self, Path(path), candidate=candidate)
 
-
-def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig, *, protocol: str = Protocol.DEFAULT) -> None:
+def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig, *, protocol: TrialProtocol = DEFAULT) -> None:
     """Solver options of the trial (timestep, integrator, cone, impratio, noslip); an unset impratio is
-    the protocol's (contact.py)."""
+    the protocol's."""
     try:
         spec.option.integrator = _INTEGRATORS[physics.integrator]
         spec.option.cone = CONES[physics.cone]
     except KeyError as exc:
         raise ConfigError(f"physics: unknown value {exc.args[0]!r}") from None
     spec.option.timestep = physics.timestep_s
-    spec.option.impratio = impratio(physics.impratio, protocol)
+    spec.option.impratio = protocol.physics_impratio(physics)
     spec.option.noslip_iterations = physics.noslip_iterations
     spec.option.iterations = physics.solver_iterations
 
@@ -165,7 +153,7 @@ def apply_physics_options(spec: mujoco.MjSpec, physics: PhysicsConfig, *, protoc
 def add_object(spec: mujoco.MjSpec, obj: PreparedObject, contact: ObjectContact) -> mujoco.MjsBody:
     """Add the object as one free body: convex collision parts, one visual mesh, inertia from the mesh.
 
-    Its collision geoms carry `contact` (contact.py) and the pads' solref/solimp."""
+    Its collision geoms carry `contact` (the protocol's) and the pads' solref/solimp."""
     body = spec.worldbody.add_body(name=OBJECT_BODY, pos=list(PARKED_POS))
     body.add_freejoint(name=OBJECT_JOINT)
     body.mass = float(obj.mass_kg)
@@ -266,14 +254,13 @@ def _rotation_to_matrix4(rotation: np.ndarray) -> np.ndarray:
 def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = None) -> Scene:
     """Compile gripper + object once and measure the empty gripper's open and closed joint values."""
     config = config or Config()
+    protocol = protocol_of(config)
     spec = gripper.build_spec()
-    apply_physics_options(spec, config.physics, protocol=config.trial.protocol)
+    apply_physics_options(spec, config.physics, protocol=protocol)
     gripper.configure_options(spec)  # again, after the config: what the gripper needs must survive it
-    contact = object_contact(
-        protocol=config.trial.protocol, pad_mu=gripper_pad_friction(spec, gripper), object_mu=obj.friction
-    )
+    contact = protocol.object_contact(pad_mu=gripper_pad_friction(spec, gripper), object_mu=obj.friction)
     add_object(spec, obj, contact)
-    if check_protocol(config.trial.protocol) == Protocol.DEFAULT:
+    if protocol.smooth_lift:
         smooth_lift(spec, tick_s=config.physics.timestep_s * config.trial.record_every_steps)
     add_finger_contact_sensors(spec, gripper)
     add_object_sensors(spec)
@@ -307,6 +294,7 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
         ),
         contact=contact,
         surface_points_m=surface_samples_m(obj.mesh),
+        protocol=protocol,
     )
     scene.qpos_open = settle_empty_gripper(scene, CTRL_OPEN)
     scene.qpos_closed = settle_empty_gripper(scene, CTRL_CLOSED)
@@ -314,7 +302,7 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
 
 
 def smooth_lift(spec: mujoco.MjSpec, *, tick_s: float) -> None:
-    """`default` protocol: the lift servo follows its per-tick target through a first-order filter of
+    """Where the protocol asks for it (`default`): the lift servo follows its per-tick target through a first-order filter of
     one tick. A stiff servo on a staircase target jerks the hand 3 mm at every tick of the lift; a
     1 kg bar held at 0.71 friction then slips 6.7 mm at a 2 ms timestep and 2.2 mm at 1 ms, with the
     filter 0.03 mm at both (the jerk, not the grip, decided the label)."""

@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from graspstudio.core.grippers.base import CTRL_CLOSED
-from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
-from graspstudio.core.sim.scene import Scene
-from graspstudio.core.vocabulary import Phase
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, Phase
+
+if TYPE_CHECKING:
+    from graspstudio.core.sim.scene import Scene
 
 TickControls = tuple[Phase, float, float, bool]
 """(phase, finger command, lift target, object floating) of one tick."""

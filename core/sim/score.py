@@ -7,15 +7,16 @@ with the `default` protocol (no contact, collision) are rules.OUTCOME_RULES'.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from graspstudio.core.config import ScoreConfig, TrialConfig
-from graspstudio.core.geometry.transforms import quat_angle
-from graspstudio.core.sim import rules as R
-from graspstudio.core.vocabulary import Outcome
+from graspstudio.core.sim import rules
+from graspstudio.core.transforms import quat_angle
+from graspstudio.core.vocabulary import SCORED_OUTCOMES, Outcome, TrialResult
 
 OUTCOME_RULES: dict[str, str] = {
     Outcome.GOOD: "score ≥ τ_good {tau_good:.2f} over the record (two-finger contact to the end of the hold)",
@@ -28,8 +29,8 @@ OUTCOME_RULES: dict[str, str] = {
         "the object moved more than {trial_fall_distance_mm:.0f} mm in the gripper (trial.fall_distance_m, "
         "checked every tick by trial.step_trial)"
     ),
-    Outcome.NO_CONTACT: R.OUTCOME_RULES[Outcome.NO_CONTACT],
-    Outcome.COLLISION: R.OUTCOME_RULES[Outcome.COLLISION],
+    Outcome.NO_CONTACT: rules.OUTCOME_RULES[Outcome.NO_CONTACT],
+    Outcome.COLLISION: rules.OUTCOME_RULES[Outcome.COLLISION],
     Outcome.UNSTABLE: "MuJoCo flagged a bad qpos/qvel/qacc (numerical instability)",
 }
 """The `paper` protocol's outcomes, one line each, against ScoreConfig fields (trial fields prefixed
@@ -42,8 +43,8 @@ SCORE_RULE = (
 
 
 def score_values(score: ScoreConfig, trial: TrialConfig) -> dict[str, Any]:
-    """What OUTCOME_RULES, SCORE_RULE and disturbance.PUSH_RULE are written against."""
-    return {**R.display_values(trial, prefix="trial_"), **R.display_values(score)}
+    """What OUTCOME_RULES, SCORE_RULE and disturbance.PAPER_PUSH_RULE are written against."""
+    return {**rules.display_values(trial, prefix="trial_"), **rules.display_values(score)}
 
 
 def definitions(score: ScoreConfig, trial: TrialConfig) -> tuple[tuple[str, str], ...]:
@@ -90,3 +91,54 @@ def classify(full: MotionScore, second_half: MotionScore, config: ScoreConfig) -
     if second_half.score >= config.tau_discovery:
         return Outcome.DISCOVERY
     return Outcome.BAD
+
+
+def explain_outcome(result: TrialResult, values: dict[str, Any]) -> tuple[str, list[str]]:
+    """(headline, detail lines) of a `paper` result: the score against τ_good / τ_discovery and its parts
+    against their limits, or the drift or placement that ended the trial (`values`: score_values)."""
+    outcome = result.outcome
+    lines: list[str] = []
+    if outcome in SCORED_OUTCOMES:
+        why, lines = _decisive(result, values)
+    elif outcome == Outcome.FALL:
+        why = f"{result.reason}; allowed {values['trial_fall_distance_mm']:.0f} mm (trial.fall_distance_m)"
+    elif outcome == Outcome.COLLISION:
+        why = f"{result.reason} (trial.max_initial_penetration_m)"
+    else:
+        why = result.reason
+    return f"{outcome}: {why}", lines
+
+
+def _decisive(result: TrialResult, values: dict[str, Any]) -> tuple[str, list[str]]:
+    """The comparison that decided a scored outcome, and the score's parts against their limits."""
+    tau_good, tau_discovery = values["tau_good"], values["tau_discovery"]
+    score, second = result.score, result.score_second_half
+    if result.outcome == Outcome.GOOD:
+        why = f"score {score:.3f} ≥ τ_good {tau_good:.2f}"
+    elif result.outcome == Outcome.DISCOVERY:
+        why = f"score {score:.3f} < τ_good {tau_good:.2f}, second half {second:.3f} ≥ τ_discovery {tau_discovery:.2f}"
+    else:
+        why = (
+            f"score {score:.3f} < τ_good {tau_good:.2f} and second half {second:.3f} < τ_discovery {tau_discovery:.2f}"
+        )
+    lines = []
+    if result.speed_m_s is not None and result.angular_speed_rad_s is not None:
+        v_mm, w = 1e3 * result.speed_m_s, result.angular_speed_rad_s
+        parts = [
+            (
+                result.translation_score,
+                f"translation part {result.translation_score:.2f}: mean speed {v_mm:.2f} mm/s "
+                f"against v_max {values['v_max_mm_s']:.1f} mm/s",
+            ),
+            (
+                result.rotation_score,
+                f"rotation part {result.rotation_score:.2f}: mean angular speed {w:.3f} rad/s "
+                f"({math.degrees(w):.1f}°/s) against ω_max {values['omega_max_rad_s']:.3f} rad/s",
+            ),
+        ]
+        if result.outcome != Outcome.GOOD:  # the weaker part first: it is what cost the score
+            parts.sort(key=lambda p: p[0])
+            why += f"; mostly {'translation' if parts[0][1].startswith('translation') else 'rotation'}"
+        lines.extend(text for _, text in parts)
+    lines.append(SCORE_RULE.format_map(values))
+    return why, lines

@@ -23,17 +23,14 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.geometry.transforms import quat_angle
-from graspstudio.core.sim.disturbance import DISTURB_DIRECTIONS
 from graspstudio.core.sim.label import revalidate
 from graspstudio.core.sim.perturbation import IDENTITY, Perturbation, perturbed
-from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.schedule import Schedule
 from graspstudio.core.sim.score import score_motion
 from graspstudio.core.sim.trial import start_trial, step_trial, trial_result
-from graspstudio.core.vocabulary import Phase
+from graspstudio.core.transforms import quat_angle
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, Candidate, Phase, TrialResult
 
 
 @dataclass(frozen=True, eq=False)

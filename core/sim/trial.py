@@ -1,15 +1,15 @@
 """The trial: the ONE stepping function that validates a candidate (docs/design.md §5).
 
-`start_trial` places the object and runs the pre-checks; `step_trial` advances the trial by one tick
+`start_trial` places the object and runs the pre-check; `step_trial` advances the trial by one tick
 (`record_every_steps` physics steps: controls are set once per tick, the pose recorded once per tick;
 see schedule.py). A batch calls `run_trial` (step to the end); the studio calls `step_trial` at
 wall-clock pace; the recorder renders between ticks. All of them therefore compute the same result.
 
-Optional disturbance test (`trial.disturb`, or `disturb=True`; disturbance.py): once a trial ends the
-hold as `good` or `discovery`, the same stepping function goes on with six pushes on the object. The
-trial's outcome, scores, settled pose, end time and lift stay those of the end of the hold, so turning
-the test on changes no outcome; `disturbance_passed` / `disturbance_failed` / `disturbance_drift_m` are
-added (and `steps`, `wall_time_s` include the pushes).
+What a tick checks and how the end is judged is the protocol's (protocols.py): this module asks the
+trial's judge after every tick, at the end of the hold and at the end of the pushes, and knows no
+protocol itself. Once a hold ends as a grasp and the protocol runs pushes (always under `default`, with
+`trial.disturb` under `paper`), the same function goes on with six pushes on the object (disturbance.py);
+under `default` they are part of the label, under `paper` they only add the `disturbance_*` figures.
 """
 
 from __future__ import annotations
@@ -17,129 +17,46 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.geometry.transforms import Pose, quat_angle
-from graspstudio.core.sim import rules as R
-from graspstudio.core.sim.contact import check_protocol, pad_margins_m
-from graspstudio.core.sim.disturbance import (
-    DISTURB_DIRECTIONS,
-    INSTABILITY_WARNINGS,
-    DisturbanceTest,
-    begin_disturbance,
-    push_tick,
-)
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.sim import rules
+from graspstudio.core.sim.disturbance import INSTABILITY_WARNINGS, push_tick
+from graspstudio.core.sim.rules import Rule
 from graspstudio.core.sim.scene import Scene
-from graspstudio.core.sim.schedule import Schedule, TickControls
-from graspstudio.core.sim.score import MotionScore, classify, score_motion
-from graspstudio.core.vocabulary import Mode, Outcome, Phase, Protocol
+from graspstudio.core.sim.schedule import Schedule
+from graspstudio.core.sim.state import (
+    TrialState,
+    depth_m,
+    finish,
+    max_penetration_m,
+    record,
+    touching,
+    touching_fingers,
+)
+from graspstudio.core.vocabulary import (
+    DISTURB_DIRECTIONS,
+    SCORED_OUTCOMES,
+    Candidate,
+    Mode,
+    Outcome,
+    Phase,
+    TrialResult,
+)
+
+__all__ = [
+    "TrialState",
+    "max_penetration_m",
+    "run_trial",
+    "start_trial",
+    "step_trial",
+    "touching_fingers",
+    "trial_result",
+    "trial_schedule",
+]
 
 _BAD_QPOS, _BAD_QVEL, _BAD_QACC = INSTABILITY_WARNINGS
-
-
-@dataclass(eq=False)
-class TrialState:
-    """A trial in progress; `step_trial` advances it. Viewers may read it between ticks."""
-
-    scene: Scene
-    candidate: Candidate
-    data: mujoco.MjData
-    schedule: Schedule
-    tick: int = 0
-    phase: str = Phase.PLACE
-    tick_table: tuple[TickControls, ...] = ()
-    """schedule.ticks() for this trial's mode (looked up once, indexed every tick)."""
-    weight_n: float = 0.0
-    """m·g of the object in this trial (follows a perturbed mass)."""
-    outcome: str | None = None
-    reason: str = ""
-    record_start_tick: int | None = None
-    records: np.ndarray = field(default_factory=lambda: np.zeros((0, 8)))
-    """One row per record: time, object centre of mass in g_ref (3), object orientation in g_ref (wxyz)."""
-    num_records: int = 0
-    first_com_m: list[float] = field(default_factory=list)
-    """Centre of mass of the first record (plain floats): the drift of every later one is measured from it."""
-    start_object_z_m: float = 0.0
-    max_drift_m: float = 0.0
-    full_score: MotionScore | None = None
-    second_half_score: MotionScore | None = None
-    steps: int = 0
-    wall_time_s: float = 0.0
-    disturbance: DisturbanceTest | None = None
-    """Set when the hold ended as a grasp and the disturbance pushes follow: the result of the hold."""
-    v2: bool = False
-    """The `default` protocol: outcome rules v2 (rules.py) decide, pushes are part of the label."""
-    peak_penetration_m: float = 0.0
-    """Deepest gripper/object penetration seen at any tick so far."""
-    penetration_ticks: int = 0
-    """v2: ticks in a row with penetration above rules.sustained_penetration_m."""
-    contact_loss_ticks: int = 0
-    """v2: ticks in a row, after the lift started, with at most one finger on the object."""
-    verdict: R.Verdict | None = None
-    """v2: the structured reason of the outcome (rules.py)."""
-    motion: R.HoldMotion | None = None
-    pad_margins_m: tuple[float, float] | None = None
-    runaway_m: float = math.inf
-    """v2: drift at which the part has left the gripper (rules.runaway_drift_m, at least the part's size)."""
-    warning_counts: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int32))
-    """data.warning.number, a live view of MuJoCo's warning counters (read every tick)."""
-
-    @property
-    def done(self) -> bool:
-        """The trial has an outcome."""
-        return self.outcome is not None
-
-    @property
-    def time_s(self) -> float:
-        """Simulated time since placement."""
-        return float(self.data.time)
-
-    @property
-    def inner(self) -> bool:
-        """Inner grasp: fingers start closed inside a hole and open against its walls."""
-        return self.candidate.mode == Mode.INNER
-
-    @property
-    def times_s(self) -> np.ndarray:
-        """Simulated time of each record."""
-        return self.records[: self.num_records, 0]
-
-    @property
-    def positions_m(self) -> np.ndarray:
-        """Object centre of mass in g_ref, one row per record."""
-        return self.records[: self.num_records, 1:4]
-
-    @property
-    def quats(self) -> np.ndarray:
-        """Object orientation in g_ref (wxyz), one row per record."""
-        return self.records[: self.num_records, 4:8]
-
-    def fingers_touching(self) -> tuple[bool, bool]:
-        """Whether each finger touches the object now."""
-        return touching_fingers(self.scene, self.data)
-
-    def gripper_T_object(self) -> Pose:
-        """The object's current pose in g_ref."""
-        return self.scene.gripper_T_object(self.data)
-
-    def drift(self) -> tuple[float, float]:
-        """(translation m, rotation rad) of the object in the gripper since recording began."""
-        if self.num_records == 0:
-            return 0.0, 0.0
-        first, last = self.records[0], self.records[self.num_records - 1]
-        return float(np.linalg.norm(last[1:4] - first[1:4])), float(quat_angle(last[4:8], first[4:8]))
-
-    def running_score(self) -> MotionScore | None:
-        """Score of the records so far (what the studio and recorder show while it runs)."""
-        if self.num_records < 2:
-            return None
-        return score_motion(self.times_s, self.positions_m, self.quats, self.scene.config.score)
 
 
 def start_trial(
@@ -147,64 +64,42 @@ def start_trial(
 ) -> TrialState:
     """Place the object at the candidate pose and run the penetration pre-check (no stepping).
 
-    `disturb` turns the disturbance test on or off for this trial (default: `trial.disturb`)."""
+    `disturb` turns the disturbance test on or off for this trial where the protocol leaves it optional
+    (default: `trial.disturb`)."""
     begin = time.perf_counter()
     data = data if data is not None else scene.new_data()
     inner = candidate.mode == Mode.INNER
     scene.place_object(data, candidate.gripper_T_object, closed=inner)
-    v2 = check_protocol(scene.config.trial.protocol) == Protocol.DEFAULT
     schedule = trial_schedule(scene, disturb=disturb)
-    state = TrialState(scene=scene, candidate=candidate, data=data, schedule=schedule, v2=v2)
+    state = TrialState(
+        scene=scene, candidate=candidate, data=data, schedule=schedule, judge=scene.protocol.judge(scene)
+    )
     state.tick_table = schedule.ticks(inner=inner)
     state.weight_n = scene.object_weight_n
     state.records = np.zeros((schedule.hold_end + 2, 8))
     state.start_object_z_m = float(data.qpos[scene.object_qpos.start + 2])
-    state.runaway_m = max(scene.config.rules.runaway_drift_m, scene.object.size_m)
     state.warning_counts = data.warning.number
     depth = max_penetration_m(scene, data)
-    if depth > scene.config.trial.max_penetration_m:
-        _finish(
+    bound = scene.config.trial.max_initial_penetration_m
+    if depth > bound:
+        finish(
             state,
             Outcome.COLLISION,
-            f"initial penetration {depth * 1e3:.1f} mm > {scene.config.trial.max_penetration_m * 1e3:.1f} mm",
-            R.Verdict(Outcome.COLLISION, R.COLLISION, depth, scene.config.trial.max_penetration_m, 0.0, Phase.PLACE),
+            f"initial penetration {depth * 1e3:.1f} mm > {bound * 1e3:.1f} mm",
+            rules.verdict(Rule.COLLISION, depth, bound, 0.0, Phase.PLACE),
         )
     state.wall_time_s += time.perf_counter() - begin
     return state
 
 
 def trial_schedule(scene: Scene, *, disturb: bool | None = None) -> Schedule:
-    """The schedule a trial of this scene runs (`disturb` as in `start_trial`): under the `default`
-    protocol the pushes are part of the label, always on."""
-    v2 = check_protocol(scene.config.trial.protocol) == Protocol.DEFAULT
-    return Schedule.from_scene(scene, disturb=True if v2 else disturb)
-
-
-def max_penetration_m(scene: Scene, data: mujoco.MjData) -> float:
-    """Deepest gripper/object penetration in the current contacts (0 if none), from the object's contact
-    sensor (scene.add_object_sensors): valid after mj_forward or mj_step, as the contacts are."""
-    return _depth_m(float(data.sensordata[scene.deepest_contact_adr]))
-
-
-def _depth_m(deepest_contact_m: float) -> float:
-    """Penetration depth of a contact distance (0 for none or a gap)."""
-    return -deepest_contact_m if deepest_contact_m < 0.0 else 0.0
-
-
-def touching_fingers(scene: Scene, data: mujoco.MjData) -> tuple[bool, bool]:
-    """Whether each finger (its body subtree) touches the object, from the fingers' contact sensors."""
-    first, second = _touching(scene, data.sensordata)
-    return bool(first), bool(second)
-
-
-def _touching(scene: Scene, readings: Sequence[float]) -> tuple[bool, bool]:
-    """Each finger's contact sensor read from `readings` (sensordata, or a list of it): touching if > 0."""
-    first, second = scene.finger_contact_adr
-    return readings[first] > 0, readings[second] > 0
+    """The schedule a trial of this scene runs (`disturb` as in `start_trial`; the protocol may run the
+    pushes always)."""
+    return Schedule.from_scene(scene, disturb=scene.protocol.disturbs(scene.config.trial, disturb))
 
 
 def step_trial(state: TrialState) -> TrialState:
-    """Advance the trial by one tick (controls, physics, recording, checks). No-op once done."""
+    """Advance the trial by one tick (controls, physics, recording, the judge's checks). No-op once done."""
     if state.done:
         return state
     if state.disturbance is not None:
@@ -224,11 +119,11 @@ def step_trial(state: TrialState) -> TrialState:
         sensordata = data.sensordata
         for done_steps in range(1, schedule.steps_per_tick + 1):  # noqa: B007 (read after the loop)
             mujoco.mj_step(model, data)
-            if all(_touching(scene, sensordata)):
+            if all(touching(scene, sensordata)):
                 mujoco.mj_kinematics(model, data)
                 state.record_start_tick = tick
                 onset_pose = _object_pose(scene, data)
-                _record(state, onset_pose)
+                record(state, onset_pose)
                 break
         if done_steps < schedule.steps_per_tick:
             mujoco.mj_step(model, data, nstep=schedule.steps_per_tick - done_steps)
@@ -241,123 +136,23 @@ def step_trial(state: TrialState) -> TrialState:
 
     warnings = state.warning_counts  # MuJoCo flags (and resets on) NaN/huge qpos, qvel and qacc itself
     if warnings[_BAD_QPOS] or warnings[_BAD_QVEL] or warnings[_BAD_QACC]:
-        return _finish(
+        now = float(data.time)
+        return finish(
             state,
             Outcome.UNSTABLE,
             f"numerical instability at t={data.time:.3f} s ({state.phase})",
-            R.Verdict(Outcome.UNSTABLE, R.NUMERICS, time_s=float(data.time), phase=state.phase),
+            rules.verdict(Rule.NUMERICS, time_s=now, phase=state.phase),
         )
     # One read of what MuJoCo's sensors computed in the last step (scene.add_object_sensors); a tick that
     # ended at contact onset has its kinematics refreshed since, so its pose is the onset record's.
     readings = data.sensordata.tolist()
-    depth = _depth_m(readings[scene.deepest_contact_adr])
+    depth = depth_m(readings[scene.deepest_contact_adr])
     state.peak_penetration_m = max(state.peak_penetration_m, depth)
     pose = onset_pose or readings[scene.object_pose_adr : scene.object_pose_adr + 7]
-    if state.v2:
-        return _step_checks_v2(state, depth, pose, readings)
-    if state.record_start_tick is None:
-        if tick >= schedule.close_end:
-            return _finish(state, Outcome.NO_CONTACT, _no_contact_reason(touching_fingers(scene, data)))
-    else:
-        drift = _record(state, pose)
-        if drift > scene.config.trial.fall_distance_m:
-            return _finish(
-                state,
-                Outcome.FALL,
-                f"object moved {drift * 1e3:.0f} mm in the gripper at t={data.time:.2f} s ({state.phase})",
-            )
-    if tick >= schedule.hold_end:
-        _score(state)
+    state.judge.after_tick(state, depth, pose, readings)
+    if not state.done and state.record_start_tick is not None and tick >= schedule.hold_end:
+        state.judge.end_of_hold(state)
     return state
-
-
-def _step_checks_v2(state: TrialState, depth: float, pose: list[float], readings: list[float]) -> TrialState:
-    """The per-tick checks of the `default` protocol (rules.py): penetration, fall, end of the hold
-    (`pose`: the object's centre of mass and orientation in g_ref; `readings`: the tick's sensordata)."""
-    scene, data, schedule, tick = state.scene, state.data, state.schedule, state.tick
-    rules = scene.config.rules
-    if depth > rules.max_penetration_m:
-        now = float(data.time)
-        verdict = R.Verdict(Outcome.UNSTABLE, R.PENETRATION, depth, rules.max_penetration_m, now, state.phase)
-        return _finish(state, verdict.outcome, verdict.reason, verdict)
-    state.penetration_ticks = state.penetration_ticks + 1 if depth > rules.sustained_penetration_m else 0
-    if state.penetration_ticks * schedule.tick_s >= rules.sustained_penetration_s - 1e-9:
-        verdict = R.Verdict(
-            Outcome.UNSTABLE,
-            R.SUSTAINED_PENETRATION,
-            depth,
-            rules.sustained_penetration_m,
-            float(data.time),
-            state.phase,
-            detail=f"for {rules.sustained_penetration_s:.2f} s",
-        )
-        return _finish(state, verdict.outcome, verdict.reason, verdict)
-    if state.record_start_tick is None:
-        if tick >= schedule.close_end:
-            reason = _no_contact_reason(touching_fingers(scene, data))
-            verdict = R.Verdict(Outcome.NO_CONTACT, R.NO_CONTACT, time_s=float(data.time))
-            return _finish(state, Outcome.NO_CONTACT, reason, verdict)
-        return state
-    drift = _record(state, pose)
-    if drift > state.runaway_m:
-        verdict = R.Verdict(Outcome.FALL, R.RUNAWAY, drift, state.runaway_m, float(data.time), state.phase)
-        return _finish(state, verdict.outcome, verdict.reason, verdict)
-    if tick > schedule.settle_end:
-        # Contact lost while the lift starts and regained (a part drawn into the palm, re-seating) is no
-        # fall; contact still lost at the end of the lift or in the hold is. A part dropped during the
-        # lift is caught by the runaway drift or the lift rule.
-        first, second = _touching(scene, readings)
-        state.contact_loss_ticks = 0 if first and second else state.contact_loss_ticks + 1
-        lost_s = state.contact_loss_ticks * schedule.tick_s
-        if tick >= schedule.lift_end and lost_s >= rules.fall_contact_loss_s - 1e-9:
-            verdict = R.Verdict(
-                Outcome.FALL, R.CONTACT_LOSS, lost_s, rules.fall_contact_loss_s, float(data.time), state.phase
-            )
-            return _finish(state, verdict.outcome, verdict.reason, verdict)
-    if tick == schedule.lift_end:
-        rise = float(data.qpos[scene.object_qpos.start + 2]) - state.start_object_z_m
-        needed = rules.min_lift_fraction * schedule.lift_height_m
-        if rise < needed:
-            verdict = R.Verdict(Outcome.FALL, R.LIFT, rise, needed, float(data.time), state.phase)
-            return _finish(state, verdict.outcome, verdict.reason, verdict)
-    if tick >= schedule.hold_end:
-        _judge_hold_v2(state)
-    return state
-
-
-def _judge_hold_v2(state: TrialState) -> None:
-    """End of the hold under v2: score (reported), motion, pad engagement, then the pushes."""
-    scene, data, rules = state.scene, state.data, state.scene.config.rules
-    config = scene.config.score
-    times, positions, quats = state.times_s, state.positions_m, state.quats
-    state.full_score = score_motion(times, positions, quats, config)
-    half = len(positions) // 2
-    state.second_half_score = score_motion(times[half:], positions[half:], quats[half:], config)
-    state.motion = R.hold_motion(times, positions, quats, rules, lift_start_s=scene.config.trial.settle_end_s)
-    approach = data.xmat[scene.g_ref_body].reshape(3, 3)[:, 2] if state.inner else None
-    state.pad_margins_m = pad_margins_m(
-        scene.model,
-        data,
-        scene.pad_geoms,
-        scene.geom_is_object,
-        approach_world=approach,
-        surface_points_m=scene.surface_points_m,
-        object_body=scene.object_body,
-        engagement_depth_m=rules.pad_engagement_depth_m,
-    )
-    verdict = R.judge_hold(state.motion, state.pad_margins_m, rules, time_s=float(data.time), phase=Phase.HOLD)
-    if verdict.outcome in (Outcome.GOOD, Outcome.DISCOVERY):
-        state.verdict = verdict
-        state.disturbance = begin_disturbance(
-            scene,
-            data,
-            verdict.outcome,
-            verdict.reason,
-            fail_drift_m=rules.push_max_drift_m,
-            fail_rotation_rad=math.radians(rules.push_max_rotation_deg),
-        )
-        return
-    _finish(state, verdict.outcome, verdict.reason, verdict)
 
 
 def _object_pose(scene: Scene, data: mujoco.MjData) -> list[float]:
@@ -365,43 +160,6 @@ def _object_pose(scene: Scene, data: mujoco.MjData) -> list[float]:
     com, quat = np.empty(3), np.empty(4)
     scene.object_in_gripper(data, com, quat)
     return [*com.tolist(), *quat.tolist()]
-
-
-def _record(state: TrialState, pose: list[float]) -> float:
-    """Append one record (time, then `pose`: centre of mass and orientation in g_ref); return the drift of
-    the centre of mass since the first record."""
-    count = state.num_records
-    state.records[count] = (state.data.time, *pose)
-    state.num_records = count + 1
-    if count == 0:
-        state.first_com_m = pose[:3]
-    drift = math.dist(pose[:3], state.first_com_m)
-    state.max_drift_m = max(state.max_drift_m, drift)
-    return drift
-
-
-def _no_contact_reason(touching: tuple[bool, bool]) -> str:
-    if any(touching):
-        return "only one finger touched the object by the end of closing"
-    return "no finger touched the object by the end of closing"
-
-
-def _score(state: TrialState) -> None:
-    config = state.scene.config.score
-    times, positions, quats = state.times_s, state.positions_m, state.quats
-    full = score_motion(times, positions, quats, config)
-    half = len(positions) // 2
-    second = score_motion(times[half:], positions[half:], quats[half:], config)
-    outcome = classify(full, second, config)
-    state.full_score, state.second_half_score = full, second
-    reason = (
-        f"score {full.score:.3f} (v {full.speed_m_s * 1e3:.2f} mm/s, ω {full.angular_speed_rad_s:.3f} rad/s); "
-        f"second half {second.score:.3f}"
-    )
-    if state.schedule.disturb_ticks > 0 and outcome in (Outcome.GOOD, Outcome.DISCOVERY):
-        state.disturbance = begin_disturbance(state.scene, state.data, outcome, reason)
-        return
-    _finish(state, outcome, reason)
 
 
 def _step_push(state: TrialState) -> TrialState:
@@ -414,34 +172,8 @@ def _step_push(state: TrialState) -> TrialState:
     depth = max_penetration_m(state.scene, state.data)
     state.peak_penetration_m = max(state.peak_penetration_m, depth)
     if state.tick >= schedule.disturb_end:
-        if state.v2:
-            _judge_pushes_v2(state)
-        else:
-            _finish(state, test.outcome, test.reason)  # the hold's outcome and reason, whatever the pushes did
+        state.judge.end_of_pushes(state)
     state.wall_time_s += time.perf_counter() - begin
-    return state
-
-
-def _judge_pushes_v2(state: TrialState) -> None:
-    """v2: after the six pushes, a grasp that failed any is `bad`; penetration during them counts too."""
-    test, rules = state.disturbance, state.scene.config.rules
-    now = float(state.data.time)
-    if state.peak_penetration_m > rules.max_penetration_m:
-        verdict = R.Verdict(
-            Outcome.UNSTABLE, R.PENETRATION, state.peak_penetration_m, rules.max_penetration_m, now, Phase.DISTURB
-        )
-    else:
-        failed = [d for d in DISTURB_DIRECTIONS if d in test.failed]
-        verdict = R.judge_pushes(state.verdict, failed, test.drift_m, rules, time_s=now, phase=Phase.DISTURB)
-    _finish(state, verdict.outcome, verdict.reason, verdict)
-
-
-def _finish(state: TrialState, outcome: str, reason: str, verdict: R.Verdict | None = None) -> TrialState:
-    state.outcome = outcome
-    state.reason = reason
-    state.phase = Phase.DONE
-    if state.v2:
-        state.verdict = verdict
     return state
 
 
@@ -450,7 +182,7 @@ def trial_result(state: TrialState) -> TrialResult:
     if not state.done:
         raise RuntimeError("trial_result() needs a finished trial; call step_trial until state.done")
     full, second = state.full_score, state.second_half_score
-    scored = full is not None and state.outcome in (Outcome.GOOD, Outcome.DISCOVERY, Outcome.BAD)
+    scored = full is not None and state.outcome in SCORED_OUTCOMES
     contact_time = float(state.records[0, 0]) if state.num_records else None
     result = TrialResult(
         candidate_id=state.candidate.id,

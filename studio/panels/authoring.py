@@ -18,8 +18,6 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.render.visual import (
     GraspProbe,
     PoseCheck,
@@ -28,8 +26,8 @@ from graspstudio.core.render.visual import (
     gripper_marker_mesh,
     ray_cast,
 )
-from graspstudio.core.sim.result import TrialResult
-from graspstudio.core.vocabulary import MODES, Mode, Outcome
+from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import MODES, Candidate, Mode, Outcome, TrialResult
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import DEFAULT_FILE, MANUAL, GroundTruth
 from graspstudio.studio.panels.authoring_pose import GHOST_COLOURS, INDICATOR_COLOURS, ROTATIONS, GhostPose

@@ -12,8 +12,8 @@ import threading
 import numpy as np
 import viser
 
-from graspstudio.core.geometry.transforms import Pose, quat_from_axis_angle, quat_from_rpy_deg, quat_to_rpy_deg
 from graspstudio.core.render.visual import GraspProbe, PoseCheck
+from graspstudio.core.transforms import Pose, quat_from_axis_angle, quat_from_rpy_deg, quat_to_rpy_deg
 from graspstudio.core.vocabulary import Mode
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext

@@ -12,8 +12,8 @@ import numpy as np
 import viser
 from numpy.typing import ArrayLike
 
-from graspstudio.core.geometry.transforms import Pose
 from graspstudio.core.render.visual import approach_pose, ray_cast
+from graspstudio.core.transforms import Pose
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 

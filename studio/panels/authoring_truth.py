@@ -14,9 +14,9 @@ import numpy as np
 import viser
 
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.isaac_grasp import isaac_grasp_text
-from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.interop.isaac_grasp import isaac_grasp_text
 from graspstudio.core.run.claim import RUN_OUTPUTS
+from graspstudio.core.transforms import Pose
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import GroundTruth
 from graspstudio.studio.paths import inside

@@ -18,10 +18,10 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.similarity import GraspPoses, SetSimilarity
 from graspstudio.core.render.visual import gripper_marker_mesh
 from graspstudio.core.run.pipeline import RunReport
+from graspstudio.core.vocabulary import Candidate
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import (
     CATEGORIES,

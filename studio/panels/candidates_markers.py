@@ -12,9 +12,8 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.geometry.similarity import GraspPoses, SetSimilarity, most_similar
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.vocabulary import Candidate, TrialResult
 from graspstudio.studio.bounds import bounded, bounded_int
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL

@@ -11,7 +11,7 @@ from typing import Callable
 import numpy as np
 
 from graspstudio.core.geometry.similarity import GraspPoses, SetSimilarity, best_similarity, compare_sets
-from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.transforms import Pose
 from graspstudio.core.vocabulary import Outcome
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import CandidateSet, category_code

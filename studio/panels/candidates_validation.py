@@ -16,7 +16,7 @@ import viser
 
 from graspstudio.core.run.executors import available_cores, make_executor
 from graspstudio.core.run.pipeline import RunReport, validate_into_folder
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.vocabulary import TrialResult
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import CandidateSet
 

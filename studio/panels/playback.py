@@ -4,7 +4,7 @@ scrubbed: a tick slider over the whole trial with the phases as bands, play/paus
 forward and back, jump to the end. Each tick shows its stored state: body poses, contacts with force
 arrows (scaled, the scale stated) and normals, plots of drift, grip force per finger, finger opening and
 object speeds with a time cursor, the actuators and joints, and the verdict in words from core
-(`core.sim.verdict.explain`). "Seek to largest event" pauses at the moment the verdict names (viser's
+(`core.sim.explain.explain`). "Seek to largest event" pauses at the moment the verdict names (viser's
 plots send no clicks, so a click on a plot cannot seek).
 
 Any robustness re-trial of the candidate (robustness.jsonl) or disturbance push opens as a playable
@@ -31,11 +31,10 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.sim.explain import definitions, largest_event
 from graspstudio.core.sim.timeline import Timeline
-from graspstudio.core.sim.verdict import definitions, largest_event
+from graspstudio.core.vocabulary import Candidate, TrialResult
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
@@ -384,7 +383,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             self.player.seek(tick)
 
     def seek_largest_event(self) -> int | None:
-        """Pause at the loaded trial's largest event (core.sim.verdict.largest_event); its tick (None: none)."""
+        """Pause at the loaded trial's largest event (core.sim.explain.largest_event); its tick (None: none)."""
         if self.timeline is None or self.player is None:
             return None
         event = largest_event(self.timeline)

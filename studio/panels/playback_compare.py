@@ -13,9 +13,8 @@ from typing import Callable
 
 import viser
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.sim.result import TrialResult
 from graspstudio.core.sim.timeline import Timeline
+from graspstudio.core.vocabulary import Candidate, TrialResult
 from graspstudio.studio.compare import compare_table
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.player import TrialPlayer

@@ -15,9 +15,9 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.sim.explain import explain
 from graspstudio.core.sim.timeline import Timeline
-from graspstudio.core.sim.verdict import explain
+from graspstudio.core.vocabulary import TrialResult
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.player import TrialPlayer
 from graspstudio.studio.plots import TrialPlots

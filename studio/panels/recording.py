@@ -13,9 +13,9 @@ from typing import Callable
 import viser
 
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.render.options import RecordOptions
-from graspstudio.core.render.recording import Recording, record_trial
+from graspstudio.core.run.recording import Recording, record_trial
+from graspstudio.core.vocabulary import Candidate
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
 

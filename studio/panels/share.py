@@ -11,7 +11,7 @@ from typing import Callable
 import viser
 
 from graspstudio.core.errors import InputError
-from graspstudio.core.sim.verdict import explain
+from graspstudio.core.sim.explain import explain
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.share import SharedTrial, export_trial, zip_folder
 from graspstudio.studio.trials import NOMINAL

@@ -19,14 +19,13 @@ import viser
 
 from graspstudio.core.config import SamplerConfig
 from graspstudio.core.errors import InputError, ObjectError
-from graspstudio.core.formats.candidates import Candidate
 from graspstudio.core.formats.fileio import fsync_directory
 from graspstudio.core.geometry.mesh import CAD_EXTENSIONS, MESH_EXTENSIONS
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.run.claim import holds_run
 from graspstudio.core.run.folder import default_run_dir
 from graspstudio.core.sampling.sampler import sample_candidates
-from graspstudio.core.vocabulary import SAMPLING_MODES, SamplingMode
+from graspstudio.core.vocabulary import SAMPLING_MODES, Candidate, SamplingMode
 from graspstudio.studio.bounds import bounded_int
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.guard import limit_uploads
@@ -251,7 +250,7 @@ class SourcesPanel:
             staged = staging / safe
             staged.write_bytes(content)
             try:
-                prepare_object(staged, current.spec.config.object, protocol=current.spec.config.trial.protocol)
+                prepare_object(staged, current.spec.config.object)
             except Exception as exc:
                 if isinstance(exc, InputError):
                     raise type(exc)(f"{name}: {exc.problem}") from None

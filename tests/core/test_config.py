@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from graspstudio.core.config import Config, apply_override, config_to_toml, load_config
+from graspstudio.core.config import Config, apply_override, config_to_toml
 from graspstudio.core.errors import ConfigError
+from graspstudio.core.formats.tables import load_config
 
 
 def test_defaults_match_the_design():
@@ -34,11 +35,11 @@ def test_defaults_match_the_design():
 
 
 def test_protocol_names_are_checked():
-    from graspstudio.core.sim.contact import check_protocol
+    from graspstudio.core.sim.protocols import DEFAULT, PAPER, protocol_named
 
-    assert check_protocol("paper") == "paper" and check_protocol("default") == "default"
+    assert protocol_named("paper") is PAPER and protocol_named("default") is DEFAULT
     with pytest.raises(ConfigError, match="trial.protocol"):
-        check_protocol("papr")
+        protocol_named("papr")
 
 
 def test_toml_file_then_overrides(tmp_path):

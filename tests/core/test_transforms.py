@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from graspstudio.core.geometry.transforms import (
+from graspstudio.core.transforms import (
     Pose,
     invert_transform,
     inverted,
@@ -76,7 +76,7 @@ def test_stacks_of_transforms_broadcast():
 
 
 def test_rpy_in_degrees_round_trips_and_is_fixed_axis_xyz():
-    from graspstudio.core.geometry.transforms import quat_from_rpy_deg, quat_to_matrix, quat_to_rpy_deg
+    from graspstudio.core.transforms import quat_from_rpy_deg, quat_to_matrix, quat_to_rpy_deg
 
     rpy = np.array([10.0, -35.0, 120.0])
     q = quat_from_rpy_deg(rpy)

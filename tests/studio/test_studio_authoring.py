@@ -13,7 +13,7 @@ from studio_fixtures import FakeClickEvent, make_studio, wait_for
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.grasp_file import read_grasps
-from graspstudio.core.geometry.transforms import Pose
+from graspstudio.core.transforms import Pose
 from graspstudio.studio.panels.authoring import GHOST_COLOURS
 
 
@@ -143,7 +143,7 @@ def test_names_from_the_gui_cannot_leave_the_run_folder(studio, tmp_path):
 
 
 def test_numeric_fields_turns_and_copying_a_candidate(studio):
-    from graspstudio.core.geometry.transforms import quat_from_rpy_deg
+    from graspstudio.core.transforms import quat_from_rpy_deg
 
     panel = studio.authoring
     panel.show.value = True

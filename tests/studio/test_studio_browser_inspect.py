@@ -19,14 +19,17 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
+from browser_helpers import Tab, needs_chromium
 from cli_helpers import graspstudio
 from studio_fixtures import make_studio, small_candidates, wait_for
-from test_studio_browser import Tab, browser, pytestmark  # noqa: F401  # the same chromium and page helpers
 
-from graspstudio.core.formats.candidates import Candidate, write_candidates
+from graspstudio.core.formats.candidates import write_candidates
 from graspstudio.core.formats.fileio import read_jsonl
-from graspstudio.core.geometry.transforms import Pose, quat_from_rpy_deg, quat_to_matrix, quat_to_rpy_deg
+from graspstudio.core.transforms import Pose, quat_from_rpy_deg, quat_to_matrix, quat_to_rpy_deg
+from graspstudio.core.vocabulary import Candidate
 from graspstudio.studio.panels.candidates import SHOW_ALL, SHOW_SELECTED
+
+pytestmark = needs_chromium
 
 
 @pytest.fixture(scope="module")

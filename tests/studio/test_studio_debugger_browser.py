@@ -8,7 +8,6 @@ from __future__ import annotations
 import io
 import os
 import re
-import shutil
 import time
 import zipfile
 from pathlib import Path
@@ -19,6 +18,7 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
+from browser_helpers import needs_chromium
 from helpers import bar_candidate
 from studio_fixtures import make_studio, small_candidates, wait_for
 
@@ -26,20 +26,16 @@ from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.formats.fileio import append_jsonl
 from graspstudio.core.run.retrials import draw_retrial
 from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
+from graspstudio.core.sim.explain import largest_event
 from graspstudio.core.sim.perturbation import perturbed
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
-from graspstudio.core.sim.verdict import largest_event
-from graspstudio.studio.bench import CHROMIUM, CHROMIUM_ARGS
 
 VIEWPORT = {"width": 1280, "height": 800}
 BAD_ID = 6
 EDGE_2MM = bar_candidate([0.0, 0.038, 0.008], id=BAD_ID)  # a corner sliver: the bar keeps turning (bad)
 
 playwright_api = pytest.importorskip("playwright.sync_api", reason="Playwright (the test extra) is not installed")
-pytestmark = pytest.mark.skipif(
-    not Path(CHROMIUM).exists() and shutil.which("chromium") is None,
-    reason=f"Debian chromium is not installed at {CHROMIUM} (`make test` installs it)",
-)
+pytestmark = needs_chromium
 
 
 def _shot(page, name: str) -> None:
@@ -77,14 +73,6 @@ def studio(tmp_path_factory):
     studio.candidates.validate_all().join(timeout=180)
     yield studio
     studio.stop()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with playwright_api.sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=list(CHROMIUM_ARGS))
-        yield browser
-        browser.close()
 
 
 @pytest.fixture(scope="module")

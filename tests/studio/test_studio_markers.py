@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 from helpers import bar_candidate
 
-from graspstudio.core.formats.candidates import Candidate
-from graspstudio.core.geometry.transforms import Pose
-from graspstudio.core.sim.result import TrialResult
+from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import Candidate, TrialResult
 from graspstudio.studio.markers import CATEGORIES, COLOURS, NOT_VALIDATED, CandidateSet, Filter, category_code
 
 

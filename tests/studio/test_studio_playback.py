@@ -14,12 +14,12 @@ pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 from helpers import HEAVY_BAR, UNSETTLED_DISCOVERY
 from studio_fixtures import make_studio, small_candidates, wait_for
 
-from graspstudio.core.config import load_config
-from graspstudio.core.geometry.transforms import quat_to_matrix
-from graspstudio.core.sim import rules
+from graspstudio.core.formats.tables import load_config
+from graspstudio.core.sim.explain import EVENT_WINDOW_S, largest_event
 from graspstudio.core.sim.label import label_candidate
+from graspstudio.core.sim.rules import Rule
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
-from graspstudio.core.sim.verdict import EVENT_WINDOW_S, largest_event
+from graspstudio.core.transforms import quat_to_matrix
 
 
 @pytest.fixture(scope="module")
@@ -236,7 +236,7 @@ def test_a_discovery_relabelled_by_its_re_validation_shows_the_batch_label(heavy
     panel = heavy_studio.playback
     heavy_studio.candidates.select_id(UNSETTLED_DISCOVERY.id)
     batch = heavy_studio.selection.result
-    assert batch.outcome == "bad" and batch.verdict.rule == rules.SETTLED_POSE
+    assert batch.outcome == "bad" and batch.verdict.rule == Rule.SETTLED_POSE
     assert batch.reason == label_candidate(heavy_studio.session.scene, UNSETTLED_DISCOVERY).reason
     panel.load_selected()
     assert panel.timeline.result.outcome == "discovery"  # the trial shown moved, then settled

@@ -7,7 +7,7 @@ import json
 from cli_helpers import assert_one_line_error, graspstudio
 from helpers import bundled
 
-from graspstudio.core.evaluation.audit import audit_sample
+from graspstudio.core.run.audit import audit_sample
 
 
 def test_run_then_audit_writes_report_tables_ids_and_summary(tmp_path):

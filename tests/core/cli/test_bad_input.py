@@ -375,7 +375,7 @@ def test_a_read_only_output_folder_is_one_line(workspace):
 def test_an_isaac_grasp_name_with_a_superscript_digit_is_numbered_not_a_crash(tmp_path):
     """`grasp_²`: "²".isdigit() is True but int("²") fails; such a name is not a number: it gets the id after
     the largest `grasp_<n>` (which keeps its candidate id), like any other name."""
-    from graspstudio.core.formats.interop import read_candidate_file
+    from graspstudio.core.interop.readers import read_candidate_file
 
     path = tmp_path / "g.yaml"
     path.write_text(
@@ -391,14 +391,14 @@ def test_an_isaac_grasp_name_with_a_superscript_digit_is_numbered_not_a_crash(tm
     [
         ("graspstudio.core.geometry.mesh", "MAX_FACES", 10, "run {ws}/box.stl --out {ws}/new", "12 faces, more than"),
         (
-            "graspstudio.core.formats.interop",
+            "graspstudio.core.interop.readers",
             "MAX_CANDIDATE_FILE_BYTES",
             10,
             "validate {ws}/box.stl --candidates {ws}/cands.json --out {ws}/new",
             "MB limit",
         ),
         (
-            "graspstudio.core.formats.interop",
+            "graspstudio.core.interop.readers",
             "MAX_CANDIDATES",
             0,
             "validate {ws}/box.stl --candidates {ws}/cands.json --out {ws}/new",

@@ -13,8 +13,9 @@ from cli_helpers import assert_one_line_error, graspstudio
 from helpers import bar_candidate, bundled
 
 from graspstudio.core.formats.fileio import read_jsonl
-from graspstudio.core.formats.grasp_file import Grasp, GraspSet, write_grasps
-from graspstudio.core.formats.imported import BASE_TO_TCP
+from graspstudio.core.formats.grasp_file import write_grasps
+from graspstudio.core.interop.imported import BASE_TO_TCP
+from graspstudio.core.vocabulary import Grasp, GraspSet
 
 OUTCOMES = ["good", "bad", "collision"]
 

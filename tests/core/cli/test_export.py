@@ -1,4 +1,4 @@
-"""`graspstudio export` in every format, names by candidate id, and re-labelling an ACRONYM file (issue 18)."""
+"""`graspstudio export` in every format, names by candidate id, and re-labelling an ACRONYM file."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""`type = "urdf"` grippers: a URDF copy of the parametric gripper behaves as the built-in one (issue 18)."""
+"""`type = "urdf"` grippers: a URDF copy of the parametric gripper behaves as the built-in one."""
 
 from __future__ import annotations
 

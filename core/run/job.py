@@ -1,0 +1,218 @@
+"""The main job for one (object, gripper) pair: prepare, sample (or, resuming, reload), validate into a run
+folder, audit. `graspstudio run` is a thin face over `run_job`; a batch stages and validates jobs one after
+another (batch.py).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from graspstudio.core.config import Config
+from graspstudio.core.errors import InputError
+from graspstudio.core.formats.candidates import read_candidates, write_candidates
+from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.grippers import load_gripper
+from graspstudio.core.run.audit import audit_run
+from graspstudio.core.run.claim import RunLock, check_output_folder, claim_run_folder, clear_run_outputs, holds_run
+from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
+from graspstudio.core.run.folder import RunFolder, check_resume
+from graspstudio.core.run.forkserver import available_cores
+from graspstudio.core.run.pipeline import RunReport, validate_into_folder
+from graspstudio.core.sampling.sampler import rules_line, sample_candidates
+from graspstudio.core.vocabulary import Candidate, SamplingMode
+
+Log = Callable[[str], None]
+
+
+@dataclass(frozen=True)
+class Job:
+    """One (object, gripper) pair to sample and validate."""
+
+    object_path: Path
+    gripper: str
+    config: Config
+    mode: str = SamplingMode.OUTER
+
+
+@dataclass
+class StagedJob:
+    """A job prepared and sampled (or, resuming, its candidates reloaded and checked), ready to validate.
+
+    It holds its run folder's lock from staging to the end of validation (`validate_job` releases it)."""
+
+    job: Job
+    folder: RunFolder
+    lock: RunLock
+    prepared: PreparedObject
+    spec: SceneSpec
+    candidates: list[Candidate]
+    message: str
+    resuming: bool
+    stage_wall_s: dict[str, float]
+    sampler_stats: dict[str, int] | None = None
+    lines: list[str] = field(default_factory=list)
+    """What preparing and sampling had to say, logged when validation begins (a prefetched job's lines
+    would otherwise interleave with the current job's)."""
+
+
+def stage_job(
+    job: Job,
+    *,
+    folder: RunFolder,
+    resume: bool = False,
+    overwrite: bool = False,
+    executor: Executor | None = None,
+    sampler_threads: int = 1,
+) -> StagedJob:
+    """Prepare the object, claim the run folder and sample its candidates (resuming: reload them and check
+    the folder is this job's run, before writing anything); writes candidates.json. Once the scene is
+    known, before sampling, `executor.start(spec)` has the workers compile it while this process samples
+    (in `sampler_threads` threads: the cores that the waiting workers leave idle; the same candidates).
+
+    Touches nothing but this job's run folder, so it may run (in a thread) while another job validates."""
+    stage_wall_s: dict[str, float] = {}
+    lines: list[str] = []
+    gripper = load_gripper(job.gripper)
+    check_output_folder(folder.path)
+    begin = time.perf_counter()
+    prepared = prepare_object(job.object_path, job.config.object)
+    stage_wall_s["prepare"] = time.perf_counter() - begin
+    lines += [f"  {line}" for line in prepared.report]
+    lock = claim_run_folder(folder.path, resume=resume, overwrite=overwrite)
+    try:
+        resuming = resume and holds_run(folder.path)
+        message = ""
+        sampler_stats = None
+        if resuming:
+            if not folder.run_json.exists() or not folder.candidates_json.exists():
+                raise InputError(
+                    "cannot resume: the folder has no run.json or candidates.json (it was not made by `run`); "
+                    "use --overwrite to start over",
+                    path=folder.path,
+                )
+            candidates = read_candidates(folder.candidates_json)
+            object_copy = folder.object_dir / Path(job.object_path).name
+            spec = SceneSpec(
+                object_path=str(object_copy if object_copy.exists() else Path(job.object_path).resolve()),
+                gripper=job.gripper,
+                config=job.config,
+            )
+            check_resume(folder, spec=spec, prepared=prepared, candidates=candidates)  # before any write
+            if executor is not None:
+                executor.start(spec, prepared=prepared)
+            lines.append(f"resuming {folder.path}: {len(candidates)} candidates from {folder.candidates_json.name}")
+        else:
+            clear_run_outputs(folder.path)  # claim_run_folder refused a run unless --overwrite
+            spec = SceneSpec(
+                object_path=str(folder.keep_object(job.object_path)), gripper=job.gripper, config=job.config
+            )
+            if executor is not None:
+                executor.start(spec, prepared=prepared)
+            begin = time.perf_counter()
+            sampled = sample_candidates(
+                prepared, gripper.finger_geometry, job.config.sampler, mode=job.mode, threads=sampler_threads
+            )
+            stage_wall_s["sample"] = time.perf_counter() - begin
+            candidates = list(sampled.candidates)
+            message = sampled.message
+            sampler_stats = dict(sampled.stats)
+            lines.append(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
+            lines.append(f"  {rules_line(sampler_stats)}")
+            if message:
+                lines.append(message)
+            write_candidates(folder.candidates_json, candidates)
+    except BaseException:
+        lock.release()
+        raise
+    return StagedJob(
+        job, folder, lock, prepared, spec, candidates, message, resuming, stage_wall_s, sampler_stats, lines
+    )
+
+
+def validate_job(
+    staged: StagedJob,
+    *,
+    executor: Executor,
+    workers: int,
+    progress: ProgressCallback | None = None,
+    log: Log = print,
+    robustness_progress: ProgressCallback | None = None,
+    audit_sample: int | None = None,
+) -> RunReport:
+    """Validate a staged job into its run folder (then the robustness stage, grasps.xml, summary.json) and
+    audit its labels (core/evaluation/audit.py; `audit_sample` re-trials, default `audit.run_sample`)."""
+    with staged.lock:
+        for line in staged.lines:
+            log(line)
+        report = validate_into_folder(
+            spec=staged.spec,
+            prepared=staged.prepared,
+            candidates=staged.candidates,
+            folder=staged.folder,
+            executor=executor,
+            stage_wall_s=staged.stage_wall_s,
+            progress=progress,
+            resume=staged.resuming,
+            workers=workers,
+            note=staged.message,
+            robustness_progress=robustness_progress,
+            sampler_stats=staged.sampler_stats,
+        )
+        if report.results:
+            # A plain run re-runs at most 10 % of its candidates (20 % more trials at most): runs stay fast.
+            sample = audit_sample
+            if sample is None:
+                sample = min(staged.job.config.audit.run_sample, math.ceil(0.1 * len(report.results)))
+            report.summary["audit"] = audit_run(
+                staged.folder, executor=executor, sample=sample, prepared=staged.prepared
+            )
+        return report
+
+
+def run_job(
+    job: Job,
+    *,
+    folder: RunFolder,
+    executor: Executor,
+    workers: int,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: ProgressCallback | None = None,
+    log: Log = print,
+    robustness_progress: ProgressCallback | None = None,
+    audit_sample: int | None = None,
+) -> RunReport:
+    """Prepare, sample (or, resuming, reload the sampled candidates), validate, write the run folder, audit.
+
+    The folder is locked for the whole job; one that holds a run is refused unless `resume` (which
+    checks, before writing anything, that the folder is this job's run) or `overwrite`. The workers
+    compile the scene (from this process's prepared object) while this process samples.
+    With `config.robustness.trials` > 0 the robustness stage follows validation (see core/run/robustness.py).
+    The workers start before the object is prepared, so their start-up overlaps preparation."""
+    executor.start()  # the workers start while this process prepares the object (and compile while it samples)
+    staged = stage_job(
+        job,
+        folder=folder,
+        resume=resume,
+        overwrite=overwrite,
+        executor=executor,
+        sampler_threads=threads_for_sampling(workers),
+    )
+    return validate_job(
+        staged,
+        executor=executor,
+        workers=workers,
+        progress=progress,
+        log=log,
+        robustness_progress=robustness_progress,
+        audit_sample=audit_sample,
+    )
+
+
+def threads_for_sampling(workers: int) -> int:
+    """Threads for sampling while `workers` wait for the candidates: one per worker, at most every core."""
+    return max(1, min(workers, available_cores()))
