@@ -7,9 +7,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from graspstudio.core.config import Config
-from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.core.formats.grasp_file import read_grasps, write_grasps
 from graspstudio.core.geometry.objects import PreparedObject
-from graspstudio.core.run.summary import write_grasp_set
+from graspstudio.core.run.summary import grasp_set
 from graspstudio.core.transforms import Pose
 from graspstudio.core.vocabulary import Grasp, Mode
 
@@ -88,7 +88,9 @@ class GroundTruth:
 
     def save(self, path: Path, *, prepared: PreparedObject, gripper_name: str, config: Config) -> Path:
         """Write the grasps as grasps.xml (kind manual) at `path`, atomically."""
-        write_grasp_set(path, prepared=prepared, gripper_name=gripper_name, config=config, grasps=self.renumbered())
+        write_grasps(
+            path, grasp_set(prepared=prepared, gripper_name=gripper_name, config=config, grasps=self.renumbered())
+        )
         return path
 
     def load(self, path: Path, *, undoable: bool = True) -> int:

@@ -9,8 +9,6 @@ from pathlib import Path
 
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import read_candidates, write_candidates
-from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import Gripper, load_gripper
 from graspstudio.core.run.claim import lock_run_folder
@@ -18,9 +16,6 @@ from graspstudio.core.run.executors import SceneSpec
 from graspstudio.core.run.folder import RunFolder, default_run_dir
 from graspstudio.core.sim.scene import Scene, build_scene
 from graspstudio.core.vocabulary import Candidate, TrialResult
-
-CANDIDATES_JSON = "candidates.json"
-"""The studio keeps its sampled candidates in the run folder (the `graspstudio sample` file format)."""
 
 
 @dataclass(eq=False)
@@ -34,11 +29,6 @@ class Session:
     folder: RunFolder
     candidates: list[Candidate]
     results: list[TrialResult]
-
-    @property
-    def candidates_json(self) -> Path:
-        """Where the studio saves its sampled candidates."""
-        return self.folder.path / CANDIDATES_JSON
 
     @staticmethod
     def for_object(
@@ -77,7 +67,7 @@ class Session:
     def for_run(run_dir: str | Path) -> "Session":
         """A session on an existing run folder (its run.json names the object, gripper and config)."""
         folder = RunFolder(Path(run_dir))
-        spec = folder.read_run_info()
+        spec = folder.read_spec()
         if not Path(spec.object_path).exists():
             raise InputError(f"the run's object file {spec.object_path} no longer exists", path=folder.run_json)
         return Session.for_object(spec.object_path, gripper=spec.gripper, config=spec.config, run_dir=folder.path)
@@ -85,13 +75,13 @@ class Session:
     def save_candidates(self, candidates: list[Candidate]) -> None:
         """Make `candidates` the session's set (results forgotten) and keep them in the run folder."""
         with lock_run_folder(self.folder.path):  # refused while a CLI run works in this folder
-            write_candidates(self.candidates_json, candidates)
+            self.folder.write_candidates(candidates)  # the run folder's candidates.json
         self.candidates, self.results = list(candidates), []
 
 
 def is_run_folder(path: str | Path) -> bool:
     """A folder with a run.json."""
-    return (Path(path) / "run.json").is_file()
+    return RunFolder(Path(path)).is_run()
 
 
 def load_run_candidates(folder: RunFolder) -> tuple[list[Candidate], list[TrialResult]]:
@@ -99,32 +89,18 @@ def load_run_candidates(folder: RunFolder) -> tuple[list[Candidate], list[TrialR
     plus the studio's candidates.json (candidates not validated yet)."""
     candidates: dict[int, Candidate] = {}
     results: list[TrialResult] = []
-    saved = folder.path / CANDIDATES_JSON
-    if saved.is_file():
-        for candidate in read_candidates(saved):
+    if folder.candidates_json.is_file():
+        for candidate in folder.read_candidates():
             candidates[candidate.id] = candidate
-    if folder.candidates_jsonl.is_file():
-        for line, record in enumerate(read_jsonl(folder.candidates_jsonl), start=1):
-            where = f"line {line}"
-            try:
-                candidate = Candidate.from_record(record, where=where, path=folder.candidates_jsonl)
-                result = TrialResult.from_dict(record)
-            except (KeyError, TypeError, ValueError) as exc:
-                raise InputError(f"{where}: not a candidate record ({exc})", path=folder.candidates_jsonl) from None
-            candidates.setdefault(candidate.id, candidate)
-            results.append(result)
+    for record in folder.read_records():
+        candidates.setdefault(record.candidate.id, record.candidate)
+        results.append(record.result)
     return sorted(candidates.values(), key=lambda c: c.id), results
 
 
 def load_robustness(folder: RunFolder) -> dict[int, float]:
     """Robustness figures in a run folder's candidates.jsonl (written by `graspstudio robustness` / `run --robustness`)."""
-    if not folder.candidates_jsonl.is_file():
-        return {}
-    return {
-        int(r["id"]): float(r["robustness"])
-        for r in read_jsonl(folder.candidates_jsonl)
-        if r.get("robustness") is not None
-    }
+    return {int(r["id"]): float(r["robustness"]) for r in folder.read_record_dicts() if r.get("robustness") is not None}
 
 
 def find_run_folders(root: str | Path) -> list[Path]:

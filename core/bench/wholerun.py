@@ -7,7 +7,6 @@ user's run would not have warm; the object's decomposition comes from the cache,
 
 from __future__ import annotations
 
-import json
 import statistics
 import subprocess
 import sys
@@ -18,6 +17,7 @@ from typing import Any, Callable, Sequence
 
 from graspstudio import assets
 from graspstudio.core.run.adaptive import ABOVE
+from graspstudio.core.run.folder import RunFolder
 
 Log = Callable[[str], None]
 
@@ -35,8 +35,8 @@ def timed_run(object_name: str, *, candidates: int, workers: int, extra: Sequenc
         wall = time.perf_counter() - begin
         if proc.returncode != 0:
             raise RuntimeError(f"graspstudio run failed: {proc.stderr.strip()[-500:]}")
-        summary = json.loads((Path(out) / "summary.json").read_text())
-    return {"wall_s": wall, "summary": summary}
+        summary = RunFolder(Path(out)).read_summary()
+    return {"wall_s": wall, "summary": summary.to_dict() if summary is not None else {}}
 
 
 def bench_whole_runs(

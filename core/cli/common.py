@@ -18,6 +18,7 @@ from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
 from graspstudio.core.run.executors import Executor, available_cores, make_executor
 from graspstudio.core.run.ray_executor import RayExecutor
+from graspstudio.core.run.summary import RunSummary
 from graspstudio.core.vocabulary import OUTCOMES, PROTOCOLS, SAMPLING_MODES, SamplingMode, TrialResult
 
 DEFAULT_OBJECT = assets.object_path()
@@ -134,17 +135,17 @@ class Progress:
             self._bar.close()
 
 
-def print_summary(summary: dict[str, Any], folder: Path) -> None:
+def print_summary(summary: RunSummary, folder: Path) -> None:
     """The summary table of a run."""
-    rows: list[tuple[str, str]] = [("candidates", str(summary["candidates"]))]
+    rows: list[tuple[str, str]] = [("candidates", str(summary.candidates))]
     for outcome in OUTCOMES:
-        rows.append((f"  {outcome}", str(summary["outcomes"].get(outcome, 0))))
-    rows.append(("validated (good)", str(summary["validated"])))
-    rows.append(("discovered", str(summary["discovered"])))
-    for stage, seconds in summary["stage_wall_s"].items():
+        rows.append((f"  {outcome}", str(summary.outcomes.get(outcome, 0))))
+    rows.append(("validated (good)", str(summary.validated)))
+    rows.append(("discovered", str(summary.discovered)))
+    for stage, seconds in summary.stage_wall_s.items():
         rows.append((f"wall {stage}", f"{seconds:.2f} s"))
-    per_candidate = summary.get("time_per_candidate_s")
-    per_grasp = summary.get("time_per_validated_grasp_s")
+    per_candidate = summary.time_per_candidate_s
+    per_grasp = summary.time_per_validated_grasp_s
     rows.append(("time per candidate", "-" if per_candidate is None else f"{per_candidate:.4f} s"))
     rows.append(("time per validated grasp", "-" if per_grasp is None else f"{per_grasp:.4f} s"))
     width = max(len(k) for k, _ in rows)

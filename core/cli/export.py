@@ -4,14 +4,14 @@ learning pipelines (every format names grasps by candidate id)."""
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.interop.isaac_grasp import OPENING_JOINT, write_isaac_grasp
-from graspstudio.core.interop.npz import export_npz, read_run_records
+from graspstudio.core.interop.npz import export_npz
+from graspstudio.core.run.folder import RunFolder, RunInfo
 from graspstudio.core.vocabulary import GRASP_KINDS, GRASP_OUTCOMES
 
 EXPORT_FORMATS = ("isaac_grasp", "npz", "acronym", "graspgen")
@@ -71,33 +71,39 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
-def _object_scale(source: Path, run_info: dict) -> float:
+def _object_scale(source: Path, run_info: RunInfo | None) -> float:
     """The mesh-units-to-metres scale the run used (from its config's units, or the mesh itself)."""
     from graspstudio.core.geometry.mesh import load_mesh
 
-    object_path = run_info.get("object_path")
-    units = ((run_info.get("config") or {}).get("object") or {}).get("units", "auto")
+    units = run_info.config.object.units if run_info is not None else "auto"
     fixed = {"m": 1.0, "cm": 0.01, "mm": 0.001}
     if units in fixed:
         return fixed[units]
-    if object_path is None or not (source / object_path).exists():
+    if run_info is None or not (source / run_info.object_path).exists():
         raise InputError("cannot tell the object's scale (its mesh is gone): pass --object-scale", path=source)
-    return float(load_mesh(source / object_path, units)[1])
+    return float(load_mesh(source / run_info.object_path, units)[1])
+
+
+def _run_records(source: Path, what: str) -> tuple[RunFolder, list[dict]]:
+    """The run folder and its candidates.jsonl lines (the dataset exports carry every key of a line)."""
+    if not source.is_dir():
+        raise InputError(f"{what} export needs a run folder (it reads candidates.jsonl)", path=source)
+    folder = RunFolder(source)
+    if not folder.candidates_jsonl.exists():
+        raise InputError("no candidates.jsonl (not a run folder?)", path=source)
+    return folder, folder.read_record_dicts()
 
 
 def _export_dataset(args: argparse.Namespace, source: Path, out: Path) -> int:
     from graspstudio.core.interop.acronym import write_acronym
     from graspstudio.core.interop.graspgen import write_graspgen
 
-    if not source.is_dir():
-        raise InputError(f"{args.format} export needs a run folder (it reads candidates.jsonl)", path=source)
-    records = read_run_records(source / "candidates.jsonl")
-    run_json = source / "run.json"
-    run_info = json.loads(run_json.read_text()) if run_json.exists() else {}
-    gripper = run_info.get("gripper") or read_grasps(source / "grasps.xml").gripper
-    object_file = (
-        args.object_file or Path(run_info.get("object_path") or read_grasps(source / "grasps.xml").object_file).name
-    )
+    folder, records = _run_records(source, args.format)
+    run_info = folder.read_info() if folder.is_run() else None
+    gripper = run_info.gripper if run_info is not None else folder.read_grasps().gripper
+    object_file = args.object_file or Path(
+        run_info.object_path if run_info is not None else folder.read_grasps().object_file
+    ).name
     scale = args.object_scale if args.object_scale is not None else _object_scale(source, run_info)
     write = write_acronym if args.format == "acronym" else write_graspgen
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -122,19 +128,16 @@ def run(args: argparse.Namespace) -> int:
     if args.format in ("acronym", "graspgen"):
         return _export_dataset(args, source, out)
     if args.format == "npz":
-        if not source.is_dir():
-            raise InputError("npz export needs a run folder (it reads candidates.jsonl)", path=source)
-        records = read_run_records(source / "candidates.jsonl")
+        folder, records = _run_records(source, "npz")
         metadata = {}
-        if (source / "grasps.xml").exists():
-            grasp_set = read_grasps(source / "grasps.xml")
+        if folder.grasps_xml.exists():
+            grasp_set = folder.read_grasps()
             metadata = {"object_file": grasp_set.object_file, "gripper": grasp_set.gripper}
         out.parent.mkdir(parents=True, exist_ok=True)
         export_npz(out, records, metadata=metadata)
         print(f"wrote {out}: {len(records)} candidates")
         return 0
-    grasps_xml = source / "grasps.xml" if source.is_dir() else source
-    grasp_set = read_grasps(grasps_xml)
+    grasp_set = RunFolder(source).read_grasps() if source.is_dir() else read_grasps(source)
     kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
     unknown = sorted(set(kinds) - set(GRASP_KINDS))
     if unknown:

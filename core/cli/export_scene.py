@@ -16,10 +16,10 @@ from graspstudio.core.cli.common import (
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
 from graspstudio.core.errors import InputError
 from graspstudio.core.grippers import load_gripper
-from graspstudio.core.interop.npz import read_run_records
+from graspstudio.core.run.folder import RunFolder
 from graspstudio.core.sim.export import export_scene_xml
 from graspstudio.core.sim.scene import build_scene
-from graspstudio.core.vocabulary import CANDIDATE_FIELDS, Candidate
+from graspstudio.core.vocabulary import Candidate
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -60,8 +60,10 @@ def _candidate(args: argparse.Namespace) -> Candidate | None:
         raise InputError("--candidate needs --candidates FILE or RUN_DIR (where the candidate comes from)")
     source = Path(args.candidates)
     if source.is_dir():
-        records = read_run_records(source / "candidates.jsonl")
-        candidates = [Candidate.from_dict({k: r[k] for k in CANDIDATE_FIELDS if k in r}, path=source) for r in records]
+        folder = RunFolder(source)
+        if not folder.candidates_jsonl.exists():
+            raise InputError("no candidates.jsonl (not a run folder?)", path=source)
+        candidates = [r.candidate for r in folder.read_records()]
     else:
         candidates = candidates_from_args(source, args)
     found = [c for c in candidates if c.id == args.candidate]

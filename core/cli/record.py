@@ -13,7 +13,6 @@ from pathlib import Path
 from graspstudio.core.cli.common import add_config_arguments, config_from_args
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
 from graspstudio.core.errors import ConfigError, InputError
-from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
 from graspstudio.core.render.backend import require_rendering
@@ -113,18 +112,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _from_run_folder(folder: RunFolder, candidate_id: int) -> tuple[Candidate | None, TrialResult | None]:
     """The candidate (and the run's result for it) from candidates.jsonl, else candidates.json."""
-    if folder.candidates_jsonl.exists():
-        for record in read_jsonl(folder.candidates_jsonl):
-            if record.get("id") == candidate_id:
-                where = f"candidates.jsonl id {candidate_id}"
-                candidate = Candidate.from_record(record, where=where, path=folder.candidates_jsonl)
-                try:
-                    stored = TrialResult.from_dict(record)
-                except (KeyError, TypeError, ValueError):
-                    stored = None
-                return candidate, stored
+    for record in folder.read_records():
+        if record.candidate.id == candidate_id:
+            return record.candidate, record.result
     if folder.candidates_json.exists():
-        for candidate in candidates_from_args(folder.candidates_json, argparse.Namespace()):
+        for candidate in folder.read_candidates():
             if candidate.id == candidate_id:
                 return candidate, None
     return None, None
@@ -138,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     candidate: Candidate | None = None
     if source.is_dir():
         folder = RunFolder(source)
-        spec = folder.read_run_info()
+        spec = folder.read_spec()
         object_path = Path(spec.object_path)
         if not object_path.is_absolute():
             object_path = source / object_path

@@ -16,6 +16,7 @@ from graspstudio.core.run.folder import RunFolder
 from graspstudio.core.run.pipeline import add_robustness
 from graspstudio.core.run.retrials import parse_pose_noise
 from graspstudio.core.run.robustness import DEFAULT_TRIALS, check_robustness_config
+from graspstudio.core.run.summary import RunSummary
 
 AUTO = "auto"
 
@@ -108,9 +109,9 @@ def retrial_progress() -> Progress:
     return Progress(label="robustness", unit="trial", noun="re-trials")
 
 
-def print_robustness(summary: dict[str, Any]) -> None:
+def print_robustness(summary: RunSummary) -> None:
     """The robustness and disturbance lines of a run's summary (nothing when neither ran)."""
-    block = summary.get("robustness")
+    block = summary.robustness
     if block:
         mean = "-" if block["mean"] is None else f"{block['mean']:.3f}"
         median = "-" if block["median"] is None else f"{block['median']:.3f}"
@@ -128,7 +129,7 @@ def print_robustness(summary: dict[str, Any]) -> None:
             )
         if block.get("time_per_grasp_s") is not None:
             print(f"robustness wall {block['wall_s']:.2f} s, {block['time_per_grasp_s']:.4f} s per grasp")
-    disturbance = summary.get("disturbance")
+    disturbance = summary.disturbance
     if disturbance:
         failed = ", ".join(f"{d} {n}" for d, n in disturbance["failed_by_direction"].items() if n) or "none"
         print(
@@ -170,7 +171,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Re-trials into the run folder; then grasps.xml and summary.json are rewritten."""
     folder = RunFolder(Path(args.run_dir))
-    spec = folder.read_run_info()
+    spec = folder.read_spec()
     if isinstance(args.robustness, int) and args.robustness < 1:
         raise ConfigError(f"--robustness must be at least 1, got {args.robustness}")
     config = apply_robustness_arguments(spec.config, args, default_trials=DEFAULT_TRIALS)
@@ -182,7 +183,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         progress.close()
     print_robustness(report.summary)
-    mismatches = report.summary.get("disturbance", {}).get("rerun_mismatches")
+    mismatches = (report.summary.disturbance or {}).get("rerun_mismatches")
     if mismatches:
         print(f"warning: the disturbance re-runs did not reproduce the stored trials of candidates {mismatches}")
     print(f"run folder: {folder.path}")

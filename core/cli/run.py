@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         progress.close()
         retrials.close()
     print_robustness(report.summary)
-    if "audit" in report.summary:
-        print_audit(report.summary["audit"])
+    if report.summary.audit is not None:
+        print_audit(report.summary.audit)
     print_summary(report.summary, folder.path)
     return 0

@@ -20,10 +20,10 @@ from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_ar
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.grippers import load_gripper
-from graspstudio.core.run.claim import check_output_folder, claim_run_folder, clear_run_outputs, precheck_run_folder
-from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor, available_cores
+from graspstudio.core.run.claim import check_output_folder, precheck_run_folder
+from graspstudio.core.run.executors import ProcessExecutor, SerialExecutor, available_cores
 from graspstudio.core.run.folder import RunFolder, default_run_dir
-from graspstudio.core.run.pipeline import validate_into_folder
+from graspstudio.core.run.job import Job, stage_job, validate_job
 from graspstudio.core.sim.scene import build_scene
 
 
@@ -77,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
     check_workers(args.workers)
     if args.workers > 1 and (args.record or args.record_dir):
         raise InputError("--record renders in this process: leave out --workers (or give --workers 1)")
+    if args.record_dir and not args.record:
+        raise InputError("--record-dir needs --record all|failures")
     check_input_file(args.object, expected="a mesh file")
     candidates = candidates_from_args(args.candidates, args)
     gripper = load_gripper(args.gripper)
@@ -87,44 +89,21 @@ def run(args: argparse.Namespace) -> int:
     stage_wall_s: dict[str, float] = {}
     prepared = prepare(args, config, stage_wall_s)
     scene = build_scene(prepared, gripper, config)
-    if args.record_dir and not args.record:
-        raise InputError("--record-dir needs --record all|failures")
-    with claim_run_folder(folder.path, resume=False, overwrite=args.overwrite):
-        clear_run_outputs(folder.path)
-        spec = SceneSpec(object_path=str(folder.keep_object(args.object)), gripper=args.gripper, config=config)
-        return _validate(
-            args,
-            folder=folder,
-            spec=spec,
-            prepared=prepared,
-            scene=scene,
-            candidates=candidates,
-            stage_wall_s=stage_wall_s,
-        )
-
-
-def _validate(args, *, folder, spec, prepared, scene, candidates, stage_wall_s) -> int:
     executor = SerialExecutor(scene) if args.workers == 1 else ProcessExecutor(min(args.workers, len(candidates) or 1))
-    executor.start(spec, prepared=prepared)  # workers get this process's prepared object
-    if args.record or args.record_dir:
+    if args.record:
         # lazy: the renderer (OpenCV, imageio) loads only when recording is asked for
         from graspstudio.core.run.recording import DEFAULT_RECORDINGS_DIR, RecordingExecutor
 
-        if not args.record:
-            raise InputError("--record-dir needs --record all|failures")
         executor = RecordingExecutor(scene, which=args.record, out_dir=args.record_dir or DEFAULT_RECORDINGS_DIR)
         executor.start_renderer()  # a machine that cannot render says so before the run folder appears
+    job = Job(object_path=Path(args.object), gripper=args.gripper, config=config, candidates=tuple(candidates))
     progress = Progress()
     try:
-        report = validate_into_folder(
-            spec=spec,
-            prepared=prepared,
-            candidates=candidates,
-            folder=folder,
-            executor=executor,
-            stage_wall_s=stage_wall_s,
-            progress=progress,
-        )
+        # The same staging as `run` (the run folder claimed, the mesh kept, candidates.json written), with the
+        # candidates given instead of sampled; no audit (validate re-labels what it is given).
+        staged = stage_job(job, folder=folder, overwrite=args.overwrite, executor=executor, prepared=prepared)
+        staged.stage_wall_s.update(stage_wall_s)
+        report = validate_job(staged, executor=executor, workers=args.workers, progress=progress, audit=False)
     finally:
         progress.close()
         executor.close()

@@ -15,7 +15,6 @@ prepared it (no collision decomposition is needed), so the centre of mass is the
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,13 +23,12 @@ from typing import Any, Sequence
 import numpy as np
 import trimesh
 
-from graspstudio.core.errors import InputError, one_line
-from graspstudio.core.formats.fileio import read_jsonl
-from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.core.errors import InputError
 from graspstudio.core.geometry.mesh import content_sha256, load_mesh, mass_properties, repair_mesh
 from graspstudio.core.geometry.similarity import GraspPoses
 from graspstudio.core.interop.imported import ImportedGrasps
 from graspstudio.core.interop.readers import read_grasp_source
+from graspstudio.core.run.folder import RunFolder
 from graspstudio.core.transforms import Pose
 from graspstudio.core.vocabulary import Candidate
 
@@ -83,15 +81,14 @@ def load_source(path: str | Path, *, name: str | None = None, base_to_tcp: Pose 
 
 
 def _load_run_folder(path: Path, name: str | None) -> Source:
-    grasps_xml = path / "grasps.xml"
-    if not grasps_xml.exists():
+    folder = RunFolder(path)
+    if not folder.grasps_xml.exists():
         raise InputError("not a run folder (no grasps.xml)", path=path)
-    grasp_set = read_grasps(grasps_xml)
-    records: list[dict[str, Any]] = []
-    if (path / "candidates.jsonl").exists():
-        records = list(read_jsonl(path / "candidates.jsonl"))
-    summary = _read_json_object(path / "summary.json")
-    run_info = _read_json_object(path / "run.json")
+    grasp_set = folder.read_grasps()
+    records = folder.read_record_dicts()
+    summary = folder.read_summary()
+    summary = None if summary is None else summary.to_dict()
+    run_info = folder.read_info().to_dict() if folder.is_run() else None
     poses = [g.object_T_gripper for g in grasp_set.grasps]
     openings = np.array([np.nan if g.opening_m is None else g.opening_m for g in grasp_set.grasps], dtype=float)
     units = None
@@ -134,18 +131,6 @@ def _source_from_file(imported: ImportedGrasps, name: str) -> Source:
         labels=dict(labels),
         wall_time_s=imported.wall_time_s,
     )
-
-
-def _read_json_object(path: Path) -> dict[str, Any] | None:
-    if not path.exists():
-        return None
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"cannot read as JSON ({one_line(exc)})", path=path) from None
-    if not isinstance(data, dict):
-        raise InputError("top level must be a JSON object", path=path)
-    return data
 
 
 @dataclass(frozen=True, eq=False)

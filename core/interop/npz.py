@@ -8,9 +8,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from graspstudio.core.errors import InputError
 from graspstudio.core.formats.documents import number
-from graspstudio.core.formats.fileio import atomic_write_bytes, read_jsonl
+from graspstudio.core.formats.fileio import atomic_write_bytes
 from graspstudio.core.transforms import Pose, invert_transform
 from graspstudio.core.vocabulary import OUTCOMES, Outcome
 
@@ -122,11 +121,3 @@ def export_npz(path: str | Path, records: Sequence[dict[str, Any]], *, metadata:
     buffer = io.BytesIO()
     np.savez_compressed(buffer, **arrays)
     atomic_write_bytes(path, buffer.getvalue())
-
-
-def read_run_records(candidates_jsonl: str | Path) -> list[dict[str, Any]]:
-    """The records of a run's candidates.jsonl (a half-written last line is dropped)."""
-    path = Path(candidates_jsonl)
-    if not path.exists():
-        raise InputError("no candidates.jsonl (not a run folder?)", path=path.parent)
-    return list(read_jsonl(path))

@@ -20,7 +20,6 @@ OUTCOME_RGB = {
     Outcome.UNSTABLE: (200, 90, 240),
 }
 """Colour of the outcome line, by outcome."""
-"""Outcomes of trials that ran to the end of the hold and have a score."""
 
 
 def overlay_lines(state: TrialState, title: str = "") -> list[tuple[str, tuple[int, int, int]]]:

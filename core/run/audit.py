@@ -17,7 +17,6 @@ disagreeing candidate ids) and the `audit` section of summary.json.
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -28,7 +27,7 @@ import numpy as np
 
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.fileio import atomic_write_text, read_jsonl, write_json
+from graspstudio.core.formats.fileio import atomic_write_text, write_json
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.analytic import analytic_verdicts
@@ -98,18 +97,11 @@ def _load_run(folder: RunFolder) -> tuple[SceneSpec, list[Candidate], dict[int, 
     """The run's spec, candidates and results; InputError when the folder is not a finished run."""
     if not folder.path.is_dir():
         raise InputError("not a run folder (no such directory)", path=folder.path)
-    spec = folder.read_run_info()
+    spec = folder.read_spec()
     if not folder.candidates_jsonl.exists():
         raise InputError("not a run folder (no candidates.jsonl)", path=folder.path)
-    records = read_jsonl(folder.candidates_jsonl)
-    try:
-        candidates = [Candidate.from_record(r) for r in records]
-        results = {int(r["id"]): TrialResult.from_dict(r) for r in records}
-    except (KeyError, TypeError, ValueError, InputError) as exc:
-        raise InputError(
-            f"a line of candidates.jsonl is not a trial result ({exc})", path=folder.candidates_jsonl
-        ) from None
-    return spec, candidates, results
+    records = folder.read_records()
+    return spec, [r.candidate for r in records], {r.candidate.id: r.result for r in records}
 
 
 def audit_sample(ids: Sequence[int], size: int, seed: int) -> list[int]:
@@ -214,11 +206,11 @@ def audit_run(
     }
     write_json(out / "audit.json", detail)
     atomic_write_text(out / "report.md", report_markdown(prepared.name, spec.gripper, audit, checks))
-    if folder.summary_json.exists():
-        summary = json.loads(folder.summary_json.read_text())
-        summary["audit"] = audit
-        summary.setdefault("stage_wall_s", {})["audit"] = round(time.perf_counter() - started, 4)
-        write_json(folder.summary_json, summary)
+    summary = folder.read_summary()
+    if summary is not None:
+        summary.audit = audit
+        summary.stage_wall_s["audit"] = round(time.perf_counter() - started, 4)
+        folder.write_summary(summary)
     return audit
 
 

@@ -4,14 +4,12 @@ current one validates), with a combined summary. `graspstudio batch` is a thin f
 
 from __future__ import annotations
 
-import json
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, Callable
 
 from graspstudio.core.errors import GraspStudioError, InputError, one_line
-from graspstudio.core.formats.candidates import read_candidates
 from graspstudio.core.formats.fileio import write_json
 from graspstudio.core.geometry.mesh import load_mesh
 from graspstudio.core.grippers import load_gripper
@@ -45,13 +43,13 @@ def job_folder(job: Job, root: Path) -> RunFolder:
 
 def is_complete(folder: RunFolder) -> bool:
     """A run folder whose every sampled candidate has a result and whose summary was written."""
-    if not (folder.summary_json.exists() and folder.candidates_json.exists()):
+    if not folder.candidates_json.exists():
         return False
     try:
-        summary = json.loads(folder.summary_json.read_text())
-    except ValueError:
+        summary = folder.read_summary()
+    except InputError:
         return False
-    return summary.get("candidates") == len(read_candidates(folder.candidates_json))
+    return summary is not None and summary.candidates == len(folder.read_candidates())
 
 
 def run_batch(
@@ -105,7 +103,7 @@ def run_batch(
             log(f"[{index + 1}/{len(jobs)}] {Path(job.object_path).name} with {job.gripper} -> {folder.path}")
             if index not in todo:
                 log("  already complete")
-                runs.append({"folder": str(folder.path), **json.loads(folder.summary_json.read_text())})
+                runs.append({"folder": str(folder.path), **folder.read_summary().to_dict()})
                 continue
             try:
                 current = stage(index, threads=threads_for_sampling(workers)).result()  # the workers wait for it
@@ -114,7 +112,7 @@ def run_batch(
                     stage(following[0], threads=1)  # staged while this one validates (its scene compiled after it)
                 summary = validate_job(
                     current, executor=executor, workers=workers, progress=progress_for(job), log=log
-                ).summary
+                ).summary.to_dict()
             except (GraspStudioError, OSError) as exc:
                 failure = {
                     "folder": str(folder.path),

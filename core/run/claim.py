@@ -20,19 +20,9 @@ from pathlib import Path
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.fileio import fsync_directory
+from graspstudio.core.run.folder import OBJECT_DIR, RUN_FILES
 
 LOCK_FILE = "run.lock"
-RUN_OUTPUTS = (
-    "candidates.jsonl",
-    "candidates.json",
-    "grasps.xml",
-    "summary.json",
-    "run.json",
-    "robustness.jsonl",
-)
-"""The files a run writes; a folder holding any of them holds a run."""
-OBJECT_DIR = "object"
-"""The run's own copy of its mesh (so the run folder does not depend on where the input lives)."""
 _TEMP_NAME = re.compile(r"^\..+\.[0-9a-f]{8}\.tmp$")
 """What fileio.atomic_write_bytes names its temporary files."""
 
@@ -79,7 +69,7 @@ _HOLDS_RUN = "already holds a run: add --resume to continue it, --overwrite to r
 
 def holds_run(path: Path) -> bool:
     """True when the folder holds files of a run."""
-    return any((path / name).exists() for name in RUN_OUTPUTS)
+    return any((path / name).exists() for name in RUN_FILES)
 
 
 @dataclass
@@ -159,7 +149,7 @@ def claim_run_folder(path: str | Path, *, resume: bool, overwrite: bool) -> RunL
 
 def clear_run_outputs(path: Path) -> None:
     """Remove a run's files (only those: anything else in the folder is the user's)."""
-    for name in RUN_OUTPUTS:
+    for name in RUN_FILES:
         (path / name).unlink(missing_ok=True)
     shutil.rmtree(path / OBJECT_DIR, ignore_errors=True)
     fsync_directory(path)

@@ -13,7 +13,6 @@ from typing import Callable
 
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import read_candidates, write_candidates
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.audit import audit_run
@@ -30,12 +29,14 @@ Log = Callable[[str], None]
 
 @dataclass(frozen=True)
 class Job:
-    """One (object, gripper) pair to sample and validate."""
+    """One (object, gripper) pair to validate: the candidates given, or (None) those the sampler finds."""
 
     object_path: Path
     gripper: str
     config: Config
     mode: str = SamplingMode.OUTER
+    candidates: tuple[Candidate, ...] | None = None
+    """Candidates to validate as they are (`graspstudio validate`); None: sample them (`graspstudio run`)."""
 
 
 @dataclass
@@ -67,21 +68,24 @@ def stage_job(
     overwrite: bool = False,
     executor: Executor | None = None,
     sampler_threads: int = 1,
+    prepared: PreparedObject | None = None,
 ) -> StagedJob:
-    """Prepare the object, claim the run folder and sample its candidates (resuming: reload them and check
-    the folder is this job's run, before writing anything); writes candidates.json. Once the scene is
-    known, before sampling, `executor.start(spec)` has the workers compile it while this process samples
-    (in `sampler_threads` threads: the cores that the waiting workers leave idle; the same candidates).
+    """Prepare the object, claim the run folder and sample its candidates (or take the job's own; resuming:
+    reload them and check the folder is this job's run, before writing anything); writes candidates.json.
+    Once the scene is known, before sampling, `executor.start(spec)` has the workers compile it while this
+    process samples (in `sampler_threads` threads: the cores that the waiting workers leave idle; the same
+    candidates). `prepared`: the object already prepared by the caller (not prepared again).
 
     Touches nothing but this job's run folder, so it may run (in a thread) while another job validates."""
     stage_wall_s: dict[str, float] = {}
     lines: list[str] = []
     gripper = load_gripper(job.gripper)
     check_output_folder(folder.path)
-    begin = time.perf_counter()
-    prepared = prepare_object(job.object_path, job.config.object)
-    stage_wall_s["prepare"] = time.perf_counter() - begin
-    lines += [f"  {line}" for line in prepared.report]
+    if prepared is None:
+        begin = time.perf_counter()
+        prepared = prepare_object(job.object_path, job.config.object)
+        stage_wall_s["prepare"] = time.perf_counter() - begin
+        lines += [f"  {line}" for line in prepared.report]
     lock = claim_run_folder(folder.path, resume=resume, overwrite=overwrite)
     try:
         resuming = resume and holds_run(folder.path)
@@ -94,7 +98,7 @@ def stage_job(
                     "use --overwrite to start over",
                     path=folder.path,
                 )
-            candidates = read_candidates(folder.candidates_json)
+            candidates = folder.read_candidates()
             object_copy = folder.object_dir / Path(job.object_path).name
             spec = SceneSpec(
                 object_path=str(object_copy if object_copy.exists() else Path(job.object_path).resolve()),
@@ -112,19 +116,22 @@ def stage_job(
             )
             if executor is not None:
                 executor.start(spec, prepared=prepared)
-            begin = time.perf_counter()
-            sampled = sample_candidates(
-                prepared, gripper.finger_geometry, job.config.sampler, mode=job.mode, threads=sampler_threads
-            )
-            stage_wall_s["sample"] = time.perf_counter() - begin
-            candidates = list(sampled.candidates)
-            message = sampled.message
-            sampler_stats = dict(sampled.stats)
-            lines.append(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
-            lines.append(f"  {rules_line(sampler_stats)}")
-            if message:
-                lines.append(message)
-            write_candidates(folder.candidates_json, candidates)
+            if job.candidates is not None:
+                candidates = list(job.candidates)
+            else:
+                begin = time.perf_counter()
+                sampled = sample_candidates(
+                    prepared, gripper.finger_geometry, job.config.sampler, mode=job.mode, threads=sampler_threads
+                )
+                stage_wall_s["sample"] = time.perf_counter() - begin
+                candidates = list(sampled.candidates)
+                message = sampled.message
+                sampler_stats = dict(sampled.stats)
+                lines.append(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
+                lines.append(f"  {rules_line(sampler_stats)}")
+                if message:
+                    lines.append(message)
+            folder.write_candidates(candidates)
     except BaseException:
         lock.release()
         raise
@@ -142,9 +149,10 @@ def validate_job(
     log: Log = print,
     robustness_progress: ProgressCallback | None = None,
     audit_sample: int | None = None,
+    audit: bool = True,
 ) -> RunReport:
     """Validate a staged job into its run folder (then the robustness stage, grasps.xml, summary.json) and
-    audit its labels (core/evaluation/audit.py; `audit_sample` re-trials, default `audit.run_sample`)."""
+    (with `audit`) audit its labels (core/run/audit.py; `audit_sample` re-trials, default `audit.run_sample`)."""
     with staged.lock:
         for line in staged.lines:
             log(line)
@@ -162,12 +170,12 @@ def validate_job(
             robustness_progress=robustness_progress,
             sampler_stats=staged.sampler_stats,
         )
-        if report.results:
+        if audit and report.results:
             # A plain run re-runs at most 10 % of its candidates (20 % more trials at most): runs stay fast.
             sample = audit_sample
             if sample is None:
                 sample = min(staged.job.config.audit.run_sample, math.ceil(0.1 * len(report.results)))
-            report.summary["audit"] = audit_run(
+            report.summary.audit = audit_run(
                 staged.folder, executor=executor, sample=sample, prepared=staged.prepared
             )
         return report

@@ -8,26 +8,23 @@ same line order), to grasps.xml (attributes) and to summary.json. `add_robustnes
 an existing run folder (`graspstudio robustness RUN_DIR`). Both end the same way,
 `finalise_run_folder`: grasps.xml, then summary.json.
 
-The folder's files and the resume check are in core/run/folder.py; what grasps.xml and summary.json hold,
-in core/run/summary.py.
+The folder's files and the resume check are core/run/folder.py's (every file of the folder is read and
+written through `RunFolder`); what grasps.xml and summary.json hold, core/run/summary.py's.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 from graspstudio.core.config import Config, without_robustness
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.candidates import read_candidates
-from graspstudio.core.formats.fileio import JsonlAppender, read_jsonl, write_json, write_jsonl
+from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.run.claim import lock_run_folder
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec, SerialExecutor
-from graspstudio.core.run.folder import RunFolder, candidate_record, open_run_folder
+from graspstudio.core.run.folder import RunFolder, RunRecord, open_run_folder
 from graspstudio.core.run.robustness import (
     RobustnessStage,
     check_robustness_config,
@@ -35,7 +32,7 @@ from graspstudio.core.run.robustness import (
     robustness_stage,
 )
 from graspstudio.core.run.robustness_figures import disturbance_summary, robustness_summary, update_candidate_records
-from graspstudio.core.run.summary import grasps_from_results, object_info, summarize, write_grasp_set
+from graspstudio.core.run.summary import RunSummary, grasp_set, grasps_from_results, object_info, summarize
 from graspstudio.core.vocabulary import Candidate, Grasp, TrialResult
 
 
@@ -46,7 +43,7 @@ class RunReport:
     folder: RunFolder
     results: list[TrialResult]
     grasps: list[Grasp]
-    summary: dict[str, Any]
+    summary: RunSummary
     stage_wall_s: dict[str, float] = field(default_factory=dict)
 
 
@@ -112,18 +109,22 @@ def _validate_locked(
     begin = time.perf_counter()
     executor = executor or SerialExecutor()
     finished = len(candidates) - len(todo)
-    with JsonlAppender(folder.candidates_jsonl) as journal:  # fsynced each second and at the end of the stage
+    with folder.journal() as journal:  # fsynced each second and at the end of the stage
         for result in executor.run(spec, todo):
-            journal.append(candidate_record(by_id[result.candidate_id], result))
+            journal.append(RunRecord(by_id[result.candidate_id], result).to_dict())
             done[result.candidate_id] = result
             finished += 1
             if progress is not None:
                 progress(finished, len(candidates), result)
-    _in_id_order(folder.candidates_jsonl)
+    folder.records_in_id_order()
     stage_wall_s["validate"] = stage_wall_s.get("validate", 0.0) + time.perf_counter() - begin
     stage = _robustness_stage(spec, folder, candidates, done, executor, robustness_progress)
 
-    def summary_of(results: Sequence[TrialResult]) -> dict[str, Any]:
+    previous = folder.read_summary() if resume else None
+    if sampler_stats is None and previous is not None:
+        sampler_stats = previous.sampler_rejections  # a resumed run's sampling happened in its first part
+
+    def summary_of(results: Sequence[TrialResult]) -> RunSummary:
         summary = summarize(
             results,
             stage_wall_s=stage_wall_s,
@@ -132,10 +133,10 @@ def _validate_locked(
             workers=workers,
             note=note,
         )
-        summary["resumed_candidates"] = resumed
-        summary["object_preparation"] = object_info(prepared)
+        summary.resumed_candidates = resumed
+        summary.object_preparation = object_info(prepared)
         if sampler_stats is not None:
-            summary["sampler_rejections"] = dict(sampler_stats)
+            summary.sampler_rejections = dict(sampler_stats)
         return summary
 
     return finalise_run_folder(
@@ -150,15 +151,6 @@ def _validate_locked(
     )
 
 
-def _in_id_order(path: Path) -> None:
-    """Once a stage is complete, its journal (appended in completion order) is rewritten by candidate id,
-    atomically: two identical runs give identical files whatever the workers did."""
-    records = read_jsonl(path, strict=True)
-    ordered = sorted(records, key=lambda r: int(r["id"]))
-    if ordered != list(records):
-        write_jsonl(path, ordered)
-
-
 def finalise_run_folder(
     folder: RunFolder,
     *,
@@ -168,7 +160,7 @@ def finalise_run_folder(
     results_by_id: dict[int, TrialResult],
     stage: RobustnessStage | None,
     stage_wall_s: dict[str, float],
-    summary_of: Callable[[Sequence[TrialResult]], dict[str, Any]],
+    summary_of: Callable[[Sequence[TrialResult]], RunSummary],
 ) -> RunReport:
     """The one ending of a run folder (validation and `add_robustness`): grasps.xml from the results and
     the stage's robustness figures, then summary.json: `summary_of(results)` with the stage wall times
@@ -183,12 +175,12 @@ def finalise_run_folder(
         robustness=stage.figures if stage else None,
         min_robustness=spec.config.robustness.min_robustness,
     )
-    write_grasp_set(folder.grasps_xml, prepared=prepared, gripper_name=spec.gripper, config=spec.config, grasps=grasps)
+    folder.write_grasps(grasp_set(prepared=prepared, gripper_name=spec.gripper, config=spec.config, grasps=grasps))
     stage_wall_s["write"] = time.perf_counter() - begin
     summary = summary_of(results)
-    summary["stage_wall_s"] = stage_wall_s
+    summary.stage_wall_s = stage_wall_s
     _add_robustness_summary(summary, spec.config, results, stage, grasps)
-    write_json(folder.summary_json, summary)
+    folder.write_summary(summary)
     return RunReport(folder=folder, results=results, grasps=grasps, summary=summary, stage_wall_s=stage_wall_s)
 
 
@@ -214,12 +206,12 @@ def _robustness_stage(
     done.update(stage.results)
     if stage.updated_ids:
         records = update_candidate_records(read_jsonl(folder.candidates_jsonl, strict=True), stage)
-        write_jsonl(folder.candidates_jsonl, records)
+        folder.write_record_dicts(records)
     return stage
 
 
 def _add_robustness_summary(
-    summary: dict[str, Any],
+    summary: RunSummary,
     config: Config,
     results: Sequence[TrialResult],
     stage: RobustnessStage | None,
@@ -227,18 +219,18 @@ def _add_robustness_summary(
 ) -> None:
     """summary.json's `robustness` block (when re-trials ran) and `disturbance` block (when tested)."""
     if stage is not None and config.robustness.trials > 0:
-        summary["robustness"] = robustness_summary(
+        summary.robustness = robustness_summary(
             stage.figures,
             config.robustness,
             stage=stage,
             grasps_written=len(grasps),
-            validate_wall_s=summary["stage_wall_s"].get("validate"),
+            validate_wall_s=summary.stage_wall_s.get("validate"),
         )
     disturbance = disturbance_summary(results)
     if disturbance is not None:
         if stage is not None and stage.disturbance_mismatches:
             disturbance["rerun_mismatches"] = sorted(stage.disturbance_mismatches)
-        summary["disturbance"] = disturbance
+        summary.disturbance = disturbance
 
 
 def add_robustness(
@@ -255,7 +247,7 @@ def add_robustness(
     candidates.jsonl, run.json, grasps.xml and summary.json, each atomically.
     """
     check_robustness_config(config.robustness)
-    folder.read_run_info()  # a folder that is not a run is refused before it is locked (locking makes it)
+    folder.read_info()  # a folder that is not a run is refused before it is locked (locking makes it)
     with lock_run_folder(folder.path):
         return _add_robustness_locked(folder, config=config, executor=executor, progress=progress)
 
@@ -263,47 +255,40 @@ def add_robustness(
 def _add_robustness_locked(
     folder: RunFolder, *, config: Config, executor: Executor | None, progress: ProgressCallback | None
 ) -> RunReport:
-    run_spec = folder.read_run_info()
+    run_spec = folder.read_spec()
     if without_robustness(run_spec.config) != without_robustness(config):
         raise InputError("add_robustness may change only the robustness section and trial.disturb of the run's config")
     spec = SceneSpec(object_path=run_spec.object_path, gripper=run_spec.gripper, config=config)
     prepared = prepare_object(spec.object_path, config.object)
-    info = json.loads(folder.run_json.read_text())
-    if info.get("object_sha256") not in (None, prepared.sha256):
+    if folder.read_info().object_sha256 not in ("", prepared.sha256):
         raise InputError(
             "the object file changed since this run (its sha256 differs from run.json)", path=spec.object_path
         )
     if not folder.candidates_jsonl.exists():
         raise InputError("no candidates.jsonl (not a run folder?)", path=folder.path)
-    records = read_jsonl(folder.candidates_jsonl)
-    if records.dropped:
+    if read_jsonl(folder.candidates_jsonl).dropped:
         raise InputError(
             "the run did not finish (candidates.jsonl ends mid-line): finish it with `graspstudio run ... --resume`",
             path=folder.path,
         )
-    try:
-        candidates = [Candidate.from_record(r) for r in records]
-        done = {int(r["id"]): TrialResult.from_dict(r) for r in records}
-    except (KeyError, TypeError, ValueError, InputError) as exc:
-        raise InputError(
-            f"a line of candidates.jsonl is not a trial result ({exc})", path=folder.candidates_jsonl
-        ) from None
+    records = folder.read_records()
+    candidates = [r.candidate for r in records]
+    done = {r.candidate.id: r.result for r in records}
     if folder.candidates_json.exists():
-        missing = {c.id for c in read_candidates(folder.candidates_json)} - set(done)
+        missing = {c.id for c in folder.read_candidates()} - set(done)
         if missing:
             raise InputError(
                 f"the run did not finish ({len(missing)} candidates have no result): finish it with `graspstudio run ... --resume`",
                 path=folder.path,
             )
-    previous = json.loads(folder.summary_json.read_text()) if folder.summary_json.exists() else None
+    previous = folder.read_summary()
     executor = executor or SerialExecutor()
     stage = _robustness_stage(spec, folder, candidates, done, executor, progress)
-    folder.write_run_info(spec, prepared)
+    folder.write_info(spec, prepared)
     if previous is not None:
-        previous.pop("robustness", None)
-        previous.pop("disturbance", None)
+        previous.robustness = previous.disturbance = None
 
-    def summary_of(results: Sequence[TrialResult]) -> dict[str, Any]:
+    def summary_of(results: Sequence[TrialResult]) -> RunSummary:
         if previous is not None:
             return previous
         return summarize(results, stage_wall_s={}, object_name=prepared.name, gripper_name=spec.gripper, workers=1)
@@ -315,6 +300,6 @@ def _add_robustness_locked(
         candidates=candidates,
         results_by_id=done,
         stage=stage,
-        stage_wall_s=dict(previous.get("stage_wall_s", {})) if previous is not None else {},
+        stage_wall_s=dict(previous.stage_wall_s) if previous is not None else {},
         summary_of=summary_of,
     )

@@ -47,7 +47,6 @@ from graspstudio.core.vocabulary import GRASP_OUTCOMES, Candidate, TrialResult
 
 DEFAULT_TRIALS = 8
 """K when robustness is asked for without a number (graspstudio robustness RUN_DIR)."""
-ROBUSTNESS_JSONL = "robustness.jsonl"
 DISTURB_TRIAL = "disturb"
 """`trial` of a journal line that holds a nominal re-run with the disturbance test (not a re-trial)."""
 

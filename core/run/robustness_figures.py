@@ -17,7 +17,6 @@ from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, GRASP_OUTCOMES, Tria
 if TYPE_CHECKING:
     from graspstudio.core.run.robustness import RobustnessStage
 
-"""Re-trial outcomes that count as the grasp surviving the perturbation."""
 RECORD_KEYS = (
     "robustness",
     "robustness_trials",

@@ -1,15 +1,17 @@
-"""What a run writes from its results: the grasps (grasps.xml) and summary.json's counts, stage times and
-object block (the robustness and disturbance blocks are made in core/run/robustness_figures.py).
+"""What a run writes from its results: the grasps (grasps.xml) and summary.json (`RunSummary`: counts, stage
+times, the object block; the robustness and disturbance blocks are made in core/run/robustness_figures.py, the
+audit block in core/run/audit.py). The run folder (folder.py) reads and writes both files.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
-from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
 from graspstudio.core.config import Config
-from graspstudio.core.formats.grasp_file import now_iso, software_versions, write_grasps
+from graspstudio.core.formats.grasp_file import now_iso, software_versions
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.run.robustness_figures import RobustnessFigure, grasp_attributes
 from graspstudio.core.vocabulary import OUTCOMES, Candidate, Grasp, GraspSet, Outcome, TrialResult
@@ -67,11 +69,9 @@ def grasps_from_results(
     return grasps
 
 
-def write_grasp_set(
-    path: Path, *, prepared: PreparedObject, gripper_name: str, config: Config, grasps: Iterable[Grasp]
-) -> GraspSet:
-    """Write grasps.xml for an object (atomic) and return what was written."""
-    grasp_set = GraspSet(
+def grasp_set(*, prepared: PreparedObject, gripper_name: str, config: Config, grasps: Iterable[Grasp]) -> GraspSet:
+    """The grasps.xml of an object: its grasps, the gripper, the config, the software and the protocol."""
+    return GraspSet(
         object_file=prepared.source_path.name,
         object_sha256=prepared.sha256,
         gripper=gripper_name,
@@ -81,8 +81,63 @@ def write_grasp_set(
         created=now_iso(),
         protocol=config.trial.protocol,
     )
-    write_grasps(path, grasp_set)
-    return grasp_set
+
+
+@dataclass
+class RunSummary:
+    """summary.json: counts per outcome, stage wall times, time per candidate and per validated grasp, and the
+    blocks later stages add (the object's preparation, the sampler's rejections, robustness, disturbance,
+    audit). Absent blocks are left out of the file."""
+
+    object: str
+    gripper: str
+    workers: int
+    candidates: int
+    outcomes: dict[str, int]
+    validated: int
+    discovered: int
+    stage_wall_s: dict[str, float]
+    time_per_candidate_s: float | None
+    time_per_validated_grasp_s: float | None
+    physics_steps: int
+    steps_per_s_per_worker: float | None
+    note: str = ""
+    resumed_candidates: int | None = None
+    """Candidates a resumed run found done in candidates.jsonl."""
+    object_preparation: dict[str, Any] | None = None
+    """What preparation made of the object (`object_info`)."""
+    sampler_rejections: dict[str, int] | None = None
+    """The sampler's rejections by rule (when the run sampled; kept on resume)."""
+    robustness: dict[str, Any] | None = None
+    disturbance: dict[str, Any] | None = None
+    audit: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+    """Keys of a summary.json this version does not know (kept as they were when it is rewritten)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON form (blocks that are None left out)."""
+        out = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "extra"}
+        for name in _OPTIONAL_BLOCKS:
+            if out[name] is None:
+                del out[name]
+        return {**out, **self.extra}
+
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> RunSummary:
+        """A summary from its JSON form (KeyError or TypeError when it is not one)."""
+        names = {f.name for f in dataclasses.fields(RunSummary)} - {"extra"}
+        known = {k: v for k, v in data.items() if k in names}
+        return RunSummary(**known, extra={k: v for k, v in data.items() if k not in names})
+
+
+_OPTIONAL_BLOCKS = (
+    "resumed_candidates",
+    "object_preparation",
+    "sampler_rejections",
+    "robustness",
+    "disturbance",
+    "audit",
+)
 
 
 def summarize(
@@ -93,8 +148,9 @@ def summarize(
     gripper_name: str,
     workers: int,
     note: str = "",
-) -> dict[str, Any]:
-    """summary.json: counts per outcome, stage wall times, time per candidate and per validated grasp."""
+) -> RunSummary:
+    """The summary of a run's results: counts per outcome, stage wall times, time per candidate and per
+    validated grasp."""
     counts = Counter(r.outcome for r in results)
     n = len(results)
     validated = counts.get(Outcome.GOOD, 0)
@@ -102,18 +158,18 @@ def summarize(
     busy_s = stage_wall_s.get("sample", 0.0) + stage_wall_s.get("validate", 0.0)
     steps = sum(r.steps for r in results)
     trial_wall = sum(r.wall_time_s for r in results)
-    return {
-        "object": object_name,
-        "gripper": gripper_name,
-        "workers": workers,
-        "candidates": n,
-        "outcomes": {outcome: counts.get(outcome, 0) for outcome in OUTCOMES},
-        "validated": validated,
-        "discovered": discovered,
-        "stage_wall_s": stage_wall_s,
-        "time_per_candidate_s": busy_s / n if n else None,
-        "time_per_validated_grasp_s": busy_s / validated if validated else None,
-        "physics_steps": steps,
-        "steps_per_s_per_worker": steps / trial_wall if trial_wall > 0 else None,
-        "note": note,
-    }
+    return RunSummary(
+        object=object_name,
+        gripper=gripper_name,
+        workers=workers,
+        candidates=n,
+        outcomes={outcome: counts.get(outcome, 0) for outcome in OUTCOMES},
+        validated=validated,
+        discovered=discovered,
+        stage_wall_s=stage_wall_s,
+        time_per_candidate_s=busy_s / n if n else None,
+        time_per_validated_grasp_s=busy_s / validated if validated else None,
+        physics_steps=steps,
+        steps_per_s_per_worker=steps / trial_wall if trial_wall > 0 else None,
+        note=note,
+    )

@@ -15,7 +15,7 @@ import viser
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.interop.isaac_grasp import isaac_grasp_text
-from graspstudio.core.run.claim import RUN_OUTPUTS
+from graspstudio.core.run.folder import RUN_FILES
 from graspstudio.core.transforms import Pose
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import GroundTruth
@@ -99,7 +99,7 @@ class GroundTruthList:
         """The file the Save and Load buttons use: the GUI's name, inside the run folder (checked)."""
         folder = self.context.session.folder.path
         path = inside(folder, self.file_name.value, suffixes=(".xml",))
-        if path.name.lower() in RUN_OUTPUTS:
+        if path.name.lower() in RUN_FILES:
             raise InputError(f"{path.name!r} is one of the run's own outputs; choose another name for the ground truth")
         return path
 

@@ -142,7 +142,7 @@ class BackgroundValidation:
                         self.last_report = report
                         self.progress.value = 100.0
                         self.refresh()
-                counts = report.summary["outcomes"]
+                counts = report.summary.outcomes
                 body = ", ".join(f"{k} {v}" for k, v in counts.items() if v)
                 self.context.notify(
                     "Validation finished",

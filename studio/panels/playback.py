@@ -31,7 +31,6 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
 from graspstudio.core.sim.explain import definitions, largest_event
 from graspstudio.core.sim.timeline import Timeline
 from graspstudio.core.vocabulary import Candidate, TrialResult
@@ -242,7 +241,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
     # ------------------------------------------------------------------ loading
 
     def _journal(self) -> Path:
-        return self.context.session.folder.path / ROBUSTNESS_JSONL
+        return self.context.session.folder.robustness_jsonl
 
     def load(
         self,

@@ -60,9 +60,9 @@ def test_validate_all_ends_with_the_runs_outcome_counts(tab, studio):
     tab.button("Validate all").click()
     wait_for(lambda: studio.candidates.validating, timeout=10)
     report = wait_for(lambda: studio.candidates.last_report if not studio.candidates.validating else None, timeout=120)
-    assert report.summary["workers"] == 2
+    assert report.summary.workers == 2
     assert [r.outcome for r in studio.candidates.set.results] == SMALL_SET_OUTCOMES
-    assert studio.candidates.set.outcome_counts() == report.summary["outcomes"]
+    assert studio.candidates.set.outcome_counts() == report.summary.outcomes
     colours = studio.candidates.markers.batched_colors
     assert tuple(colours[0]) == COLOURS["good"] and tuple(colours[2]) == COLOURS["collision"]
     tab.page.get_by_text("good 3").first.wait_for(timeout=10_000)  # the counts reached the browser

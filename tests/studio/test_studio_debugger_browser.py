@@ -24,8 +24,8 @@ from studio_fixtures import make_studio, small_candidates, wait_for
 
 from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.formats.fileio import append_jsonl
+from graspstudio.core.run.folder import ROBUSTNESS_JSONL
 from graspstudio.core.run.retrials import draw_retrial
-from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
 from graspstudio.core.sim.explain import largest_event
 from graspstudio.core.sim.perturbation import perturbed
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial

@@ -15,7 +15,7 @@ from graspstudio.core.errors import InputError
 from graspstudio.core.run.executors import SerialExecutor
 from graspstudio.core.run.pipeline import validate_into_folder
 from graspstudio.studio.app import open_session
-from graspstudio.studio.session import CANDIDATES_JSON, Session, find_run_folders, load_run_candidates
+from graspstudio.studio.session import Session, find_run_folders, load_run_candidates
 
 
 def test_a_mesh_session_and_its_run_folder(tmp_path):
@@ -24,7 +24,7 @@ def test_a_mesh_session_and_its_run_folder(tmp_path):
     assert session.candidates == [] and session.results == []
     candidates = small_candidates()
     session.save_candidates(candidates)
-    assert (session.folder.path / CANDIDATES_JSON).is_file()
+    assert session.folder.candidates_json.is_file()
     again, results = load_run_candidates(session.folder)
     assert [c.id for c in again] == [c.id for c in candidates] and results == []
 

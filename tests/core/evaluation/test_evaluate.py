@@ -14,6 +14,7 @@ from graspstudio.core.evaluation.report import PLOTS, comparison_rows, write_com
 from graspstudio.core.formats.fileio import append_jsonl, write_json
 from graspstudio.core.formats.grasp_file import write_grasps
 from graspstudio.core.geometry.mesh import content_sha256
+from graspstudio.core.run.summary import RunSummary
 from graspstudio.core.transforms import Pose
 from graspstudio.core.vocabulary import Grasp, GraspSet
 
@@ -41,17 +42,21 @@ def make_run(folder, *, run_json=True, object_path=None):
         folder / "grasps.xml",
         GraspSet("bar.stl", content_sha256(bundled("bar")), "parallel_jaw", grasps, config={"object": {"units": "m"}}),
     )
-    write_json(
-        folder / "summary.json",
-        {
-            "candidates": 4,
-            "validated": 1,
-            "discovered": 1,
-            "stage_wall_s": {"sample": 0.5, "validate": 1.5, "write": 0.1},
-            "time_per_candidate_s": 0.5,
-            "time_per_validated_grasp_s": 2.0,
-        },
+    summary = RunSummary(
+        object="bar",
+        gripper="parallel_jaw",
+        workers=1,
+        candidates=4,
+        outcomes={"good": 1, "discovery": 1, "collision": 1, "no_contact": 1},
+        validated=1,
+        discovered=1,
+        stage_wall_s={"sample": 0.5, "validate": 1.5, "write": 0.1},
+        time_per_candidate_s=0.5,
+        time_per_validated_grasp_s=2.0,
+        physics_steps=0,
+        steps_per_s_per_worker=None,
     )
+    write_json(folder / "summary.json", summary.to_dict())
     if run_json:
         write_json(
             folder / "run.json",

@@ -13,8 +13,9 @@ from graspstudio.core.errors import ConfigError
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
+from graspstudio.core.run.folder import ROBUSTNESS_JSONL
 from graspstudio.core.run.retrials import draw_retrial, parse_pose_noise, retrial_request
-from graspstudio.core.run.robustness import ROBUSTNESS_JSONL, journal_retrials, robustness_stage
+from graspstudio.core.run.robustness import journal_retrials, robustness_stage
 from graspstudio.core.sim.perturbation import (
     IDENTITY,
     Perturbation,
