@@ -1,4 +1,4 @@
-"""BENCHMARKS.md and bench/results.json from the results of `core.bench.run_bench`."""
+"""BENCHMARKS.md, bench/results.json and the README's numbers block from the results of `core.bench.run_bench`."""
 
 from __future__ import annotations
 
@@ -7,6 +7,8 @@ from typing import Any
 
 from graspstudio.core.config import SamplerConfig
 from graspstudio.core.formats.fileio import atomic_write_text, write_json
+from graspstudio.core.grippers import DEFAULT_GRIPPER
+from graspstudio.core.render.options import RecordOptions
 
 _LABELS = {
     "time_per_validated_grasp_s": ("time per validated grasp, all workers (default protocol)", "≤ {} s"),
@@ -29,6 +31,10 @@ _LABELS = {
         "≤ {} s",
     ),
 }
+
+
+PUBLISHED = "PBSS-GPD 0.1487 s per validated grasp on a many-core CPU; MultiGripperGrasp (Isaac Sim) 2.6372 s"
+"""The papers' own time per validated grasp, which the measured figures are set against."""
 
 
 def _row_labels(results: dict[str, Any]) -> dict[str, tuple[str, str]]:
@@ -170,8 +176,7 @@ def markdown(results: dict[str, Any]) -> str:
     lines += [
         "",
         f"One worker: time per validated grasp {_fmt(totals['measured']['time_per_validated_grasp_1_worker_s'], 4)} s, "
-        f"overhead {_fmt(totals['measured']['overhead_1_worker'])}. Reference figures: PBSS-GPD 0.1487 s per validated "
-        "grasp on a many-core CPU; MultiGripperGrasp (Isaac Sim) 2.6372 s.",
+        f"overhead {_fmt(totals['measured']['overhead_1_worker'])}. Reference figures: {PUBLISHED}.",
         "",
         "## Per object and gripper",
         "",
@@ -270,11 +275,115 @@ def _agreement_lines(results: dict[str, Any]) -> list[str]:
     return lines
 
 
+README_BEGIN = "<!-- bench:begin (made by `graspstudio bench --write` from bench/results.json; do not edit) -->"
+README_END = "<!-- bench:end -->"
+"""The markers around the README's numbers block, which `readme_numbers` renders."""
+
+_GRIPPER_NAMES = {"robotiq_2f85": "Robotiq 2F-85", "panda_hand": "Franka hand"}
+
+
+def _seconds(value: float) -> str:
+    """A duration with the digits a reader needs: ms below a second, three figures up to 10 s, then 0.1 s."""
+    if value < 1:
+        return f"{value:.3f} s"
+    return f"{value:.3g} s" if value < 10 else f"{value:.1f} s"
+
+
+def readme_numbers(results: dict[str, Any]) -> str:
+    """The README's "how long things take" block from the benchmark results, markers included.
+
+    Only figures the results hold: a workload that did not run leaves its row out."""
+    machine = results["machine"]
+    workers = str(results["workers"])
+    dates = [machine["date"][:10], *(rerun["date"][:10] for rerun in results.get("reruns", []))]
+    when = dates[0] if len(set(dates)) == 1 else f"{dates[0]}, some workloads re-measured up to {max(dates)}"
+    lines = [
+        README_BEGIN,
+        f"Measured by `graspstudio bench{' --quick' if results['quick'] else ''}` ({when}) on a shared "
+        f"{machine['cpu']}, {machine['cores']} cores, {machine['memory_gib']} GiB, with {workers} workers "
+        f"(Python {machine['python']}, MuJoCo {machine['mujoco']}); every figure and the workload behind it: "
+        "[BENCHMARKS.md](BENCHMARKS.md).",
+    ]
+    if results["quick"]:
+        lines.append("\n**A quick run** (`--quick`, a small workload): a smoke check, not the committed figures.")
+    lines += ["", "| what | time |", "|---|---|"]
+    size = results["size"]
+    measured = (results.get("totals") or {}).get("measured", {})
+    if measured.get("sampler_s") is not None:
+        lines.append(
+            f"| sampling up to {size['candidates']:,} candidates on one object, one core (the slowest bundled object) "
+            f"| {_seconds(measured['sampler_s'])} |"
+        )
+    if measured.get("time_per_validated_grasp_s") is not None:
+        lines.append(
+            f"| sampling and validation, per validated (`good`) grasp, default gripper, {workers} workers | "
+            f"{_seconds(measured['time_per_validated_grasp_s'])} (one worker: "
+            f"{_seconds(measured['time_per_validated_grasp_1_worker_s'])}) |"
+        )
+    others: dict[str, list[str]] = {}
+    for pair in results.get("pairs", []):
+        per_grasp = pair["time_per_validated_grasp_s"].get(workers)
+        if pair["gripper"] != DEFAULT_GRIPPER and per_grasp is not None:
+            others.setdefault(pair["gripper"], []).append(f"{_seconds(per_grasp)} ({pair['object']})")
+    for gripper, cells in others.items():
+        lines.append(f"| the same with the {_GRIPPER_NAMES.get(gripper, gripper)} | {', '.join(cells)} |")
+    whole = results.get("whole_run")
+    if whole:
+        runs = ", ".join(
+            f"{e['object']} {_seconds(e['wall_s'][workers])} ({e['validated']:,} validated)" for e in whole["objects"]
+        )
+        candidates = whole["objects"][0].get("candidates", size["candidates"])
+        lines.append(
+            f"| a whole `graspstudio run` (a fresh process, up to {candidates:,} candidates), per bundled object "
+            f"| {runs} |"
+        )
+        if whole.get("time_per_validated_grasp_s") is not None:
+            lines.append(f"| the same, per validated grasp | {_seconds(whole['time_per_validated_grasp_s'])} |")
+    for key, entry in (results.get("certified") or {}).items():
+        if entry.get("time_per_certified_grasp_s") is not None:
+            lines.append(
+                f"| a whole `run --robustness auto --min-robustness {key}` (up to {entry['candidates_per_object']:,} "
+                f"candidates per bundled object), per certified grasp | {_seconds(entry['time_per_certified_grasp_s'])} |"
+            )
+    if results.get("recording_s") is not None:
+        options = RecordOptions()
+        lines.append(
+            f"| recording one full trial to MP4 ({options.fps} fps, {options.width}×{options.height}) | "
+            f"{_seconds(results['recording_s'])} |"
+        )
+    playback = (results.get("studio") or {}).get("playback")
+    if playback:
+        lines.append(
+            f"| one full trial (a centred bar grasp, pushes included) | {playback['sim_s']:.1f} s simulated; the studio "
+            f"plays it at {playback['real_time_factor']:.2f}× real time |"
+        )
+    lines += [
+        "",
+        f"For scale, the published figures: {PUBLISHED}.",
+        README_END,
+    ]
+    return "\n".join(lines)
+
+
+def update_readme(path: Path, results: dict[str, Any]) -> bool:
+    """Replace the numbers block of the README at `path` (atomically); False when it has no block to replace."""
+    text = path.read_text(encoding="utf-8")
+    begin, end = text.find(README_BEGIN), text.find(README_END)
+    if begin < 0 or end < begin:
+        return False
+    atomic_write_text(path, text[:begin] + readme_numbers(results) + text[end + len(README_END) :])
+    return True
+
+
 def write_results(results: dict[str, Any], root: Path) -> tuple[Path, Path]:
-    """Write bench/results.json and BENCHMARKS.md under `root` (atomically)."""
+    """Write bench/results.json and BENCHMARKS.md under `root` (atomically), and the numbers block of
+    `root`/README.md when it has one (so `bench --write` keeps the README's figures the committed ones)."""
     json_path = root / "bench" / "results.json"
     json_path.parent.mkdir(parents=True, exist_ok=True)
     write_json(json_path, results)
     markdown_path = root / "BENCHMARKS.md"
     atomic_write_text(markdown_path, markdown(results))
+    readme = root / "README.md"
+    if readme.is_file():
+        update_readme(readme, results)
     return json_path, markdown_path
