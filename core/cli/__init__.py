@@ -1,7 +1,8 @@
-"""The `graspstudio` command line: a thin face over `core` (one module per command).
+"""The `graspstudio` command line: a thin face over `core` (one module per command): it parses, checks inputs,
+calls core and prints.
 
-Commands from other packages (the browser studio) register through the entry-point group
-`graspstudio.commands`, so that `core` never imports them.
+The top of `core`: it may import every layer below. Commands from other packages (the browser studio)
+register through the entry-point group `graspstudio.commands`, so that `core` never imports them.
 """
 
 from __future__ import annotations

@@ -101,9 +101,10 @@ def _export_dataset(args: argparse.Namespace, source: Path, out: Path) -> int:
     folder, records = _run_records(source, args.format)
     run_info = folder.read_info() if folder.is_run() else None
     gripper = run_info.gripper if run_info is not None else folder.read_grasps().gripper
-    object_file = args.object_file or Path(
-        run_info.object_path if run_info is not None else folder.read_grasps().object_file
-    ).name
+    object_file = (
+        args.object_file
+        or Path(run_info.object_path if run_info is not None else folder.read_grasps().object_file).name
+    )
     scale = args.object_scale if args.object_scale is not None else _object_scale(source, run_info)
     write = write_acronym if args.format == "acronym" else write_graspgen
     out.parent.mkdir(parents=True, exist_ok=True)

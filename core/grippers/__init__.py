@@ -1,4 +1,10 @@
-"""Grippers in the standard form (docs/design.md §3), looked up by name or by a TOML description file."""
+"""Grippers in the standard form (docs/design.md §3): the parametric parallel jaw, the MuJoCo Menagerie
+grippers, a user's MJCF or URDF, looked up by name or by a TOML description file, each with the finger
+geometry the sampler needs and its calibration (g_ref at the closed fingertips).
+
+Above `geometry`, `formats` and the vocabulary; it builds MjSpecs and never runs a trial (the gripper check
+that does is `core.run.gripper_check`).
+"""
 
 from __future__ import annotations
 

@@ -175,9 +175,7 @@ def validate_job(
             sample = audit_sample
             if sample is None:
                 sample = min(staged.job.config.audit.run_sample, math.ceil(0.1 * len(report.results)))
-            report.summary.audit = audit_run(
-                staged.folder, executor=executor, sample=sample, prepared=staged.prepared
-            )
+            report.summary.audit = audit_run(staged.folder, executor=executor, sample=sample, prepared=staged.prepared)
         return report
 
 
