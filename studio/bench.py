@@ -146,7 +146,7 @@ def bench_markers(count: int = 10_000, *, seed: int = 0) -> dict[str, Any]:
             begin = time.perf_counter()
             panel.apply_filter(Filter(mode=Mode.OUTER, min_score=0.0))
             filter_s = time.perf_counter() - begin
-            shown = len(panel.rows)
+            shown = len(panel.markers.rows)
             begin = time.perf_counter()
             panel.apply_filter(Filter())
             unfilter_s = time.perf_counter() - begin
@@ -230,17 +230,17 @@ def bench_marker_click(count: int = 10_000, *, clicks: int = 50, seed: int = 0) 
             panel.set_candidates(candidates)
             out: dict[str, Any] = {"candidates": count, "clicks": clicks}
             for label, mode in (("all", SHOW_ALL), ("nearest", SHOW_NEAREST)):
-                panel.show_mode.value = SHOW_ALL
+                panel.markers.show_mode.value = SHOW_ALL
                 panel.select_row(0)
-                panel.show_mode.value = mode
+                panel.markers.show_mode.value = mode
                 times = []
                 for instance in rng.integers(0, count, size=clicks):
-                    instance = int(instance) % max(1, len(panel.drawn))
+                    instance = int(instance) % max(1, len(panel.markers.drawn))
                     begin = time.perf_counter()
-                    panel._on_marker_click(_Click(instance_index=instance))
+                    panel.markers.on_marker_click(_Click(instance_index=instance))
                     times.append(time.perf_counter() - begin)
-                    assert panel.details.content.startswith(
-                        f"**Candidate {panel.set.candidates[panel.selected_row].id}**"
+                    assert panel.picker.details.content.startswith(
+                        f"**Candidate {panel.set.candidates[panel.picker.selected_row].id}**"
                     )
                 out[f"{label}_median_ms"] = 1e3 * float(np.median(times))
                 out[f"{label}_max_ms"] = 1e3 * float(np.max(times))
@@ -267,7 +267,7 @@ def bench_marker_fps(
         browser = playwright.chromium.launch(executable_path=executable, args=list(CHROMIUM_ARGS))
         try:
             if opacity is not None:
-                studio.candidates.opacity.value = opacity
+                studio.candidates.markers.opacity.value = opacity
             studio.candidates.set_candidates(candidates)
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.add_init_script(PAGE_COUNTERS)

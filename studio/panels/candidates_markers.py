@@ -1,9 +1,11 @@
 """The candidates panel's markers: the candidate set drawn as unlit batched gripper markers through the
 filter (outcomes, mode, minimum score), coloured by outcome, robustness or similarity; which of the
-filtered rows are drawn (all, the selected one, or it and its nearest by S); their visibility and
-opacity (dimmed while a trial is loaded, hidden while authoring); and the counts line.
+filtered rows are drawn (all, the selected one, or it and its nearest by S); the selected candidate's
+highlight; their visibility and opacity (dimmed while a trial is loaded, hidden while authoring); the
+counts line and the Display and Filters folders.
 
-`CandidateMarkers` is a part of `CandidatesPanel` (panels/candidates.py), which owns the widgets."""
+`CandidateMarkers` is a part of `CandidatesPanel` (panels/candidates.py): it draws the panel's candidate
+set, reads the selected row from the selection part and tells it when the markers were drawn or clicked."""
 
 from __future__ import annotations
 
@@ -12,15 +14,24 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.geometry.similarity import GraspPoses, SetSimilarity, most_similar
-from graspstudio.core.vocabulary import Candidate, TrialResult
+from graspstudio.core.geometry.similarity import most_similar
+from graspstudio.core.render.visual import gripper_marker_mesh
 from graspstudio.studio.bounds import bounded, bounded_int
 from graspstudio.studio.context import StudioContext
-from graspstudio.studio.groundtruth import MANUAL
-from graspstudio.studio.markers import CATEGORIES, LABELS, CandidateSet, Filter, swatch
-from graspstudio.studio.unlit import UnlitBatches
+from graspstudio.studio.markers import (
+    CATEGORIES,
+    COLOUR_BY,
+    LABELS,
+    MODE_FILTERS,
+    SELECTED_COLOUR,
+    CandidateSet,
+    Filter,
+    swatch,
+)
+from graspstudio.studio.unlit import UnlitBatches, unlit_glb
 
 MARKERS = "/candidates/markers"
+SELECTED = "/candidates/selected"
 DEFAULT_OPACITY = 0.35
 """Marker opacity: low enough that the object shows through thousands of markers."""
 DIMMED_OPACITY = 0.1
@@ -37,58 +48,93 @@ def assign(handle: object, name: str, value: object) -> None:
 
 
 class CandidateMarkers:
-    """Draws `set` through `filter`; `rows` are the filter's rows, `drawn` the rows drawn (instance order)."""
+    """Draws the candidate set through `filter`: `rows` are the filter's rows, `drawn` the rows drawn
+    (instance i is candidate row drawn[i]), `batches` the marker batches (None while nothing is drawn).
 
-    context: StudioContext
-    set: CandidateSet
-    filter: Filter
-    rows: np.ndarray
-    drawn: np.ndarray
-    selected_row: int | None
-    markers: UnlitBatches | None
-    selected_handle: viser.GlbHandle | None
-    selected_frame: viser.FrameHandle | None
-    truth: GraspPoses
-    truth_comparison: SetSimilarity | None
-    marker_vertices: np.ndarray
-    marker_faces: np.ndarray
-    reference_opening_m: float
-    _visible: bool
-    _trial: Candidate | None
-    _authoring: bool
-    banner: viser.GuiMarkdownHandle
-    back_button: viser.GuiButtonHandle
-    status: viser.GuiMarkdownHandle
-    show_markers: viser.GuiCheckboxHandle
-    show_mode: viser.GuiDropdownHandle
-    nearest: viser.GuiNumberHandle
-    opacity: viser.GuiSliderHandle
-    size: viser.GuiSliderHandle
-    colour_by: viser.GuiDropdownHandle
-    outcome_boxes: dict[str, viser.GuiCheckboxHandle]
-    mode_filter: viser.GuiDropdownHandle
-    min_score: viser.GuiSliderHandle
-    _compare_truth: Callable[[], None]
-    """GroundTruthSimilarity._compare_truth."""
-    _show_selection: Callable[[], None]
-    """CandidateSelection._show_selection."""
-    _update_slider: Callable[[], None]
-    """CandidateSelection._update_slider."""
-    _on_marker_click: Callable[[viser.SceneNodePointerEvent], None]
-    """CandidateSelection._on_marker_click."""
+    `candidate_set()` is the set the panel shows, `selected_row()` the selection part's row;
+    `on_drawn()` is called after every drawing (the index slider follows `rows`), `on_click(instance)`
+    when a marker is clicked, `show_selection()` after a redraw the selection may have to follow, and
+    `truth_summary()` gives the counts line's comparison with the ground truth (None: no ground truth).
+    """
 
-    def set_candidates(
-        self, candidates: list[Candidate], results: list[TrialResult] = (), robustness: dict[int, float] | None = None
+    def __init__(
+        self,
+        *,
+        context: StudioContext,
+        candidate_set: Callable[[], CandidateSet],
+        selected_row: Callable[[], int | None],
+        on_drawn: Callable[[], None],
+        on_click: Callable[[int], object],
+        show_selection: Callable[[], None],
+        truth_summary: Callable[[], str | None],
     ) -> None:
-        """Replace the candidate set (results and robustness matched by id) and redraw; the selection is cleared."""
-        with self.context.lock:
-            self.set = CandidateSet.build(candidates, results, robustness)
-            self.selected_row = None
-            self.rows = np.zeros(0, dtype=np.int64)
-            self.drawn = np.zeros(0, dtype=np.int64)
-            self._compare_truth()
-            self._render(force=True)
-            self._show_selection()
+        self.context = context
+        self.candidate_set = candidate_set
+        self.selected_row = selected_row
+        self.on_drawn = on_drawn
+        self.on_click = on_click
+        self.show_selection = show_selection
+        self.truth_summary = truth_summary
+        self.filter = Filter()
+        self.rows = np.zeros(0, dtype=np.int64)
+        """Candidate rows the filter shows, in candidate order."""
+        self.drawn = np.zeros(0, dtype=np.int64)
+        """Candidate rows drawn, in instance order (instance i is candidate row drawn[i])."""
+        self.batches: UnlitBatches | None = None
+        self.selected_handle: viser.GlbHandle | None = None
+        self.selected_frame: viser.FrameHandle | None = None
+        self.marker_vertices = np.zeros((0, 3))
+        self.marker_faces = np.zeros((0, 3), dtype=np.int64)
+        self.reference_opening_m = 0.0
+        self._visible = True
+        self._dimmed = False
+        self._authoring = False
+        gui = context.server.gui
+        self.status = gui.add_markdown("")  # below the panel's buttons: its changing length must not move them
+        with gui.add_folder("Display"):
+            self.show_markers = gui.add_checkbox("Show markers", True)
+            self.show_markers.on_update(lambda _: self._apply_visibility())
+            self.show_mode = gui.add_dropdown("Draw", SHOW_MODES, initial_value=SHOW_ALL)
+            self.show_mode.on_update(lambda _: self.refresh())
+            self.nearest = gui.add_number(
+                "Nearest N", 10, min=1, max=1000, step=1, hint="selected + nearest: the N most similar (S)"
+            )
+            self.nearest.on_update(lambda _: self.refresh())
+            self.opacity = gui.add_slider("Opacity", 0.05, 1.0, 0.05, DEFAULT_OPACITY)
+            self.opacity.on_update(lambda _: self._apply_visibility())
+            self.size = gui.add_slider("Size", 0.25, 2.0, 0.05, 1.0, hint="marker scale about the TCP")
+            self.size.on_update(lambda _: self.render(force=True))
+            self.colour_by = gui.add_dropdown(
+                "Colour by",
+                COLOUR_BY,
+                initial_value="outcome",
+                hint="robustness: red 0 to green 1 (graspstudio robustness RUN_DIR); "
+                "similarity: S to the ground truth of the Author tab",
+            )
+            self.colour_by.on_update(lambda _: self.refresh())
+        with gui.add_folder("Filters", expand_by_default=False):
+            self.outcome_boxes: dict[str, viser.GuiCheckboxHandle] = {}
+            for name in CATEGORIES:
+                box = gui.add_checkbox(LABELS[name], True, hint=f"show {LABELS[name]} candidates")
+                box.on_update(lambda _: self.apply_filter())
+                self.outcome_boxes[name] = box
+            self.mode_filter = gui.add_dropdown("Show mode", MODE_FILTERS, initial_value="all")
+            self.mode_filter.on_update(lambda _: self.apply_filter())
+            self.min_score = gui.add_slider(
+                "Min score", 0.0, 1.0, 0.05, 0.0, hint="above 0, candidates without a score are hidden"
+            )
+            self.min_score.on_update(lambda _: self.apply_filter())
+
+    def on_session(self) -> None:
+        """The session's gripper: its marker mesh and full opening (the scale reference); the old highlight goes."""
+        fingers = self.context.session.gripper.finger_geometry
+        self.reference_opening_m = float(fingers.max_opening_m)
+        self.marker_vertices, self.marker_faces = gripper_marker_mesh(fingers)
+        if self.selected_frame is not None:
+            self.selected_frame.remove()
+            self.selected_frame = self.selected_handle = None
+
+    # ------------------------------------------------------------------ filter and drawing
 
     def current_filter(self) -> Filter:
         """The filter the GUI describes."""
@@ -102,12 +148,18 @@ class CandidateMarkers:
         """Re-filter (from the GUI, or the given filter) and redraw the markers."""
         with self.context.lock:
             self.filter = flt if flt is not None else self.current_filter()
-            self._render()
-            self._show_selection()
+            self.render()
+            self.show_selection()
+
+    def refresh(self) -> None:
+        """Redraw after results changed (colours, or the rows when a filter depends on outcomes)."""
+        with self.context.lock:
+            self.render()
+            self.show_selection()
 
     def drawn_rows(self) -> np.ndarray:
         """The rows to draw: the filter's, or (per the Draw control) the selection and its nearest (S)."""
-        mode, row = self.show_mode.value, self.selected_row
+        mode, row = self.show_mode.value, self.selected_row()
         if mode == SHOW_ALL:
             return self.rows
         if row is None or row not in set(self.rows.tolist()):
@@ -115,27 +167,33 @@ class CandidateMarkers:
         if mode == SHOW_SELECTED:
             return np.array([row], dtype=np.int64)
         where = int(np.flatnonzero(self.rows == row)[0])
-        nearest = most_similar(self.set.grasp_poses(self.rows), where, bounded_int(self.nearest))
+        nearest = most_similar(self.candidate_set().grasp_poses(self.rows), where, bounded_int(self.nearest))
         return np.sort(np.concatenate([[row], self.rows[nearest]])).astype(np.int64)
 
-    def _render(self, *, force: bool = False) -> None:
-        """Draw `set` through `filter` (unlit, one batch per colour); when the rows are unchanged only the
+    def selection_moved(self) -> None:
+        """The selected row changed: redraw when what is drawn depends on it (selected only, or + nearest)."""
+        if self.show_mode.value != SHOW_ALL:
+            self.render()
+
+    def render(self, *, force: bool = False) -> None:
+        """Draw the set through `filter` (unlit, one batch per colour); when the rows are unchanged only the
         batches whose members changed colour are sent."""
-        self.rows = self.set.rows(self.filter)
+        candidate_set = self.candidate_set()
+        self.rows = candidate_set.rows(self.filter)
         drawn = self.drawn_rows()
-        colours = self.set.colours(drawn, by=self.colour_by.value)
-        if not force and self.markers is not None and np.array_equal(drawn, self.drawn) and len(drawn):
-            self.markers.set_colours(colours)
+        colours = candidate_set.colours(drawn, by=self.colour_by.value)
+        if not force and self.batches is not None and np.array_equal(drawn, self.drawn) and len(drawn):
+            self.batches.set_colours(colours)
         elif len(drawn) == 0:
-            if self.markers is not None:
-                self.markers.remove()
-                self.markers = None
+            if self.batches is not None:
+                self.batches.remove()
+                self.batches = None
         else:
-            if self.markers is not None and not self.markers.draws(self.marker_vertices, self.marker_faces):
-                self.markers.remove()
-                self.markers = None
-            if self.markers is None:
-                self.markers = UnlitBatches(
+            if self.batches is not None and not self.batches.draws(self.marker_vertices, self.marker_faces):
+                self.batches.remove()
+                self.batches = None
+            if self.batches is None:
+                self.batches = UnlitBatches(
                     self.context.server,
                     MARKERS,
                     vertices=self.marker_vertices,
@@ -143,42 +201,66 @@ class CandidateMarkers:
                     opacity=self.marker_opacity(),
                     visible=self._shown(),
                 )
-                self.markers.on_click(self._on_marker_click)
-            self.markers.set_instances(
-                positions=self.set.positions[drawn],
-                wxyzs=self.set.wxyzs[drawn],
-                scales=self.set.instance_scales(drawn, self.reference_opening_m) * bounded(self.size),
+                self.batches.on_click(self.on_marker_click)
+            self.batches.set_instances(
+                positions=candidate_set.positions[drawn],
+                wxyzs=candidate_set.wxyzs[drawn],
+                scales=candidate_set.instance_scales(drawn, self.reference_opening_m) * bounded(self.size),
                 colours=colours,
             )
         self.drawn = drawn
-        self._update_slider()
+        self.on_drawn()
         self._update_status()
 
-    def refresh(self) -> None:
-        """Redraw after results changed (colours, or the rows when a filter depends on outcomes)."""
-        with self.context.lock:
-            self._render()
-            self._show_selection()
+    def on_marker_click(self, event: viser.SceneNodePointerEvent) -> None:
+        """A click on a marker (viser's callback): the clicked instance goes to `on_click`."""
+        if event.instance_index is None:
+            return
+        self.on_click(int(event.instance_index))
+
+    def highlight(self, row: int | None) -> None:
+        """Draw candidate `row` highlighted (None: hide the highlight)."""
+        if row is None:
+            for handle in (self.selected_handle, self.selected_frame):
+                if handle is not None:
+                    handle.visible = False
+            return
+        candidate_set = self.candidate_set()
+        position = tuple(float(v) for v in candidate_set.positions[row])
+        wxyz = tuple(float(v) for v in candidate_set.wxyzs[row])
+        scale = candidate_set.instance_scales(np.array([row]), self.reference_opening_m)[0] * bounded(self.size)
+        if self.selected_frame is None:
+            scene = self.context.server.scene
+            size = self.context.object_size()
+            self.selected_frame = scene.add_frame(SELECTED, axes_length=0.35 * size, axes_radius=0.008 * size)
+            self.selected_handle = scene.add_glb(  # unlit: exactly its colour, like the markers
+                SELECTED + "/marker",
+                glb_data=unlit_glb(self.marker_vertices, self.marker_faces, rgb=SELECTED_COLOUR),
+                cast_shadow=False,
+                receive_shadow=False,
+            )
+        assert self.selected_handle is not None
+        with self.context.server.atomic():
+            self.selected_frame.position, self.selected_frame.wxyz = position, wxyz
+            self.selected_handle.scale = tuple(float(v) for v in scale)
+            self.selected_frame.visible = self._shown()
+            self.selected_handle.visible = self._shown()
+
+    # ------------------------------------------------------------------ visibility
 
     def marker_opacity(self) -> float:
         """The markers' material opacity: the Opacity control's, fainter while a trial is loaded."""
         value = bounded(self.opacity)
-        return min(value, DIMMED_OPACITY) if self._trial is not None else value
+        return min(value, DIMMED_OPACITY) if self._dimmed else value
 
     def set_visible(self, visible: bool) -> None:
         """Show or hide the markers and the selection."""
         self._visible = visible
         self._apply_visibility()
 
-    def set_trial(self, candidate: Candidate | None) -> None:
-        """A trial of `candidate` is loaded in playback (None: unloaded): dim the markers, say so above."""
-        self._trial = candidate
-        if candidate is None:
-            self.banner.visible = self.back_button.visible = False
-        else:
-            what = "the authored grasp" if candidate.source == MANUAL else f"candidate {candidate.id}"
-            self.banner.content = f"**Trial loaded: {what}** (Play tab). Markers are dimmed."
-            self.banner.visible = self.back_button.visible = True
+    def set_dimmed(self, dimmed: bool) -> None:
+        """A trial is loaded in playback (True) or unloaded: the markers fade (they stay, faint)."""
+        self._dimmed = dimmed
         self._apply_visibility()
 
     def set_authoring(self, authoring: bool) -> None:
@@ -188,34 +270,28 @@ class CandidateMarkers:
 
     def _apply_visibility(self) -> None:
         shown = self._shown()
-        if self.markers is not None:
-            self.markers.visible = shown
-            self.markers.opacity = self.marker_opacity()
+        if self.batches is not None:
+            self.batches.visible = shown
+            self.batches.opacity = self.marker_opacity()
         for handle in (self.selected_handle, self.selected_frame):
             if handle is not None:
-                handle.visible = shown and self.selected_row is not None
+                handle.visible = shown and self.selected_row() is not None
 
     def _shown(self) -> bool:
         return self._visible and not self._authoring and bool(self.show_markers.value)
 
-    def counts(self) -> dict[str, int]:
-        """Candidates per category, over the whole set."""
-        return self.set.counts()
+    # ------------------------------------------------------------------ counts line
 
     def _update_status(self) -> None:
-        counts = self.set.counts()
+        candidate_set = self.candidate_set()
+        counts = candidate_set.counts()
         parts = [f"{swatch(name)} {LABELS[name]} {counts[name]}" for name in CATEGORIES if counts[name]]
-        text = f"**{len(self.set)} candidates**, {len(self.rows)} shown"
+        text = f"**{len(candidate_set)} candidates**, {len(self.rows)} shown"
         if len(self.drawn) != len(self.rows):
             text += f", {len(self.drawn)} drawn"
         if parts:
             text += "  \n" + " · ".join(parts)
-        comparison = self.truth_comparison
-        if comparison is not None:
-            precision = "-" if comparison.precision is None else f"{comparison.precision:.2f}"
-            n_system = comparison.matrix.shape[1]
-            text += (
-                f"  \nvs ground truth ({len(self.truth)} grasps, {n_system} good or discovery): "
-                f"coverage **{comparison.coverage:.2f}**, precision **{precision}**"
-            )
+        summary = self.truth_summary()
+        if summary is not None:
+            text += "  \n" + summary
         assign(self.status, "content", text)

@@ -1,8 +1,11 @@
 """The candidates panel's selection: one candidate selected by a click on its marker, its id or the
-index slider (which run over the filtered rows and always name the same candidate), drawn highlighted
-with its details, and published on the shared `Selection`; the camera turned to it on request.
+index slider (which run over the filtered rows and always name the same candidate), shown highlighted
+(by the markers) with its details, and published on the shared `Selection`; the camera turned to it on
+request.
 
-`CandidateSelection` is a part of `CandidatesPanel` (panels/candidates.py), which owns the widgets."""
+`CandidateSelection` is a part of `CandidatesPanel` (panels/candidates.py): it owns the selected row,
+the details, the id field, the index slider and the view buttons, and asks the markers part for the
+rows it shows and draws."""
 
 from __future__ import annotations
 
@@ -11,65 +14,86 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.studio.bounds import bounded, bounded_int
+from graspstudio.studio.bounds import bounded_int
 from graspstudio.studio.context import StudioContext
-from graspstudio.studio.markers import SELECTED_COLOUR, CandidateSet, describe_candidate
-from graspstudio.studio.panels.candidates_markers import SHOW_ALL, assign
+from graspstudio.studio.markers import CandidateSet, describe_candidate
+from graspstudio.studio.panels.candidates_markers import assign
 from graspstudio.studio.selection import Selection
-from graspstudio.studio.unlit import unlit_glb
-
-SELECTED = "/candidates/selected"
 
 
 class CandidateSelection:
-    """Selects a candidate of `set` (`selected_row`) and shows it."""
+    """Selects a candidate of the set (`selected_row`) and shows it.
 
-    context: StudioContext
-    selection: Selection
-    set: CandidateSet
-    rows: np.ndarray
-    drawn: np.ndarray
-    selected_row: int | None
-    selected_handle: viser.GlbHandle | None
-    selected_frame: viser.FrameHandle | None
-    marker_vertices: np.ndarray
-    marker_faces: np.ndarray
-    reference_opening_m: float
-    reset_view: Callable[[], None]
-    _syncing: bool
-    details: viser.GuiMarkdownHandle
-    id_field: viser.GuiNumberHandle
-    index_slider: viser.GuiSliderHandle
-    show_mode: viser.GuiDropdownHandle
-    size: viser.GuiSliderHandle
-    _render: Callable[..., None]
-    """CandidateMarkers._render."""
-    _shown: Callable[[], bool]
-    """CandidateMarkers._shown."""
+    `rows()` and `drawn()` are the markers' filtered and drawn rows; `redraw()` redraws the markers
+    when what they draw depends on the selection, `highlight(row)` draws the selected one;
+    `reset_view()` (the app's) frames the camera on the object.
+    """
 
-    def _update_slider(self) -> None:
+    def __init__(
+        self,
+        *,
+        context: StudioContext,
+        selection: Selection,
+        candidate_set: Callable[[], CandidateSet],
+        rows: Callable[[], np.ndarray],
+        drawn: Callable[[], np.ndarray],
+        redraw: Callable[[], None],
+        highlight: Callable[[int | None], None],
+        reset_view: Callable[[], None],
+    ) -> None:
+        self.context = context
+        self.selection = selection
+        self.candidate_set = candidate_set
+        self.rows = rows
+        self.drawn = drawn
+        self.redraw = redraw
+        self.highlight = highlight
+        self.reset_view = reset_view
+        self.selected_row: int | None = None
+        self._syncing = False
+        gui = context.server.gui
+        # The selected candidate's details first, then how to pick another.
+        self.details = gui.add_markdown("No candidate selected.")
+        self.id_field = gui.add_number(
+            "Candidate id", 0, min=0, max=2**63 - 1, step=1, hint="type an id to select that candidate"
+        )
+        self.id_field.on_update(lambda event: self._on_id(event.client))
+        self.index_slider = gui.add_slider(
+            "Index", 0, 1, 1, 0, hint="position among the shown candidates (the id field shows which one)"
+        )
+        self.index_slider.on_update(lambda _: self._on_index())
+        self.view_buttons = gui.add_button_group("View", ("Focus on selection", "Reset view"))
+        self.view_buttons.on_click(lambda event: self._on_view(event.target.value, event.client))
+
+    def reset(self) -> None:
+        """Select nothing (a new candidate set); `show_selection` publishes it."""
+        self.selected_row = None
+
+    def update_slider(self) -> None:
         """Index slider and id field after the rows or the selection changed; only changed values are
         sent (a steady stream of equal updates re-mounts the panel's controls, eating clicks)."""
         self._syncing = True
         try:
-            top = max(1, len(self.rows) - 1)
+            rows = self.rows()
+            top = max(1, len(rows) - 1)
             value = min(bounded_int(self.index_slider), top)
             if self.selected_row is not None:
-                where = np.flatnonzero(self.rows == self.selected_row)
+                where = np.flatnonzero(rows == self.selected_row)
                 if len(where):
                     value = int(where[0])
-                assign(self.id_field, "value", int(self.set.candidates[self.selected_row].id))
+                assign(self.id_field, "value", int(self.candidate_set().candidates[self.selected_row].id))
             assign(self.index_slider, "max", top)
             assign(self.index_slider, "value", value)
-            assign(self.index_slider, "disabled", len(self.rows) == 0)
+            assign(self.index_slider, "disabled", len(rows) == 0)
         finally:
             self._syncing = False
 
     def _on_index(self) -> None:
-        if self._syncing or len(self.rows) == 0:
+        rows = self.rows()
+        if self._syncing or len(rows) == 0:
             return
-        index = int(np.clip(bounded_int(self.index_slider), 0, len(self.rows) - 1))
-        self.select_row(int(self.rows[index]))
+        index = int(np.clip(bounded_int(self.index_slider), 0, len(rows) - 1))
+        self.select_row(int(rows[index]))
 
     def _on_id(self, client: viser.ClientHandle | None = None) -> None:
         if self._syncing:
@@ -90,7 +114,7 @@ class CandidateSelection:
         row = self.selected_row
         if row is None:
             return False
-        target = np.asarray(self.set.positions[row], dtype=float)
+        target = np.asarray(self.candidate_set().positions[row], dtype=float)
         distance = 0.8 * self.context.object_size()
         for client in self.context.server.get_clients().values():
             camera = client.camera
@@ -102,85 +126,66 @@ class CandidateSelection:
                 camera.position = tuple(target + distance * direction)
         return True
 
-    def _on_marker_click(self, event: viser.SceneNodePointerEvent) -> None:
-        if event.instance_index is None:
-            return
-        self.select_instance(int(event.instance_index))
-
     def select_instance(self, instance: int) -> int | None:
         """Select the candidate drawn as marker instance `instance`; returns its row."""
         with self.context.lock:
-            if not 0 <= instance < len(self.drawn):
+            drawn = self.drawn()
+            if not 0 <= instance < len(drawn):
                 return None
-            row = int(self.drawn[instance])
+            row = int(drawn[instance])
         self.select_row(row)
         return row
 
     def select_row(self, row: int | None) -> None:
         """Select candidate `row` of the set (None: nothing)."""
         with self.context.lock:
-            if row is not None and not 0 <= row < len(self.set):
-                raise IndexError(f"no candidate row {row} (there are {len(self.set)})")
+            candidate_set = self.candidate_set()
+            if row is not None and not 0 <= row < len(candidate_set):
+                raise IndexError(f"no candidate row {row} (there are {len(candidate_set)})")
             self.selected_row = row
-            if self.show_mode.value != SHOW_ALL:
-                self._render()
-            else:
-                self._update_slider()
-            self._show_selection()
+            self.redraw()  # the markers, when they draw only the selection (and its nearest)
+            self.update_slider()
+            self.show_selection()
 
     def select_id(self, candidate_id: int) -> None:
         """Select a candidate by its id."""
-        row = self.set.row_of_id.get(int(candidate_id))
+        row = self.candidate_set().row_of_id.get(int(candidate_id))
         if row is None:
             raise KeyError(f"no candidate with id {candidate_id}")
-        if row not in set(self.rows.tolist()):
+        if row not in set(self.rows().tolist()):
             raise KeyError(f"candidate {candidate_id} is hidden by the filters")
         self.select_row(row)
 
-    def _show_selection(self) -> None:
-        """Draw the selected marker and its details, and publish the selection (with its latest result).
+    def show_selection(self) -> None:
+        """Highlight the selected candidate, show its details, and publish the selection (with its latest
+        result).
 
         A selection the filters now hide moves to the candidate at the index slider, so that the id
         field, the slider and the details always name the same candidate."""
-        scene = self.context.server.scene
+        rows = self.rows()
         row = self.selected_row
-        if row is not None and row not in set(self.rows.tolist()):
-            row = self.selected_row = int(self.rows[bounded_int(self.index_slider)]) if len(self.rows) else None
+        if row is not None and row not in set(rows.tolist()):
+            row = self.selected_row = int(rows[bounded_int(self.index_slider)]) if len(rows) else None
             if row is not None:
-                self._update_slider()
+                self.update_slider()
         if row is None:
             self.selection.clear()
-            for handle in (self.selected_handle, self.selected_frame):
-                if handle is not None:
-                    handle.visible = False
+            self.highlight(None)
             assign(
                 self.details, "content", "No candidate selected: click a marker, type an id or move the index slider."
             )
             return
-        self.selection.set(self.set.candidates[row], self.set.results[row])
-        position = tuple(float(v) for v in self.set.positions[row])
-        wxyz = tuple(float(v) for v in self.set.wxyzs[row])
-        scale = self.set.instance_scales(np.array([row]), self.reference_opening_m)[0] * bounded(self.size)
-        if self.selected_frame is None:
-            size = self.context.object_size()
-            self.selected_frame = scene.add_frame(SELECTED, axes_length=0.35 * size, axes_radius=0.008 * size)
-            self.selected_handle = scene.add_glb(  # unlit: exactly its colour, like the markers
-                SELECTED + "/marker",
-                glb_data=unlit_glb(self.marker_vertices, self.marker_faces, rgb=SELECTED_COLOUR),
-                cast_shadow=False,
-                receive_shadow=False,
-            )
-        assert self.selected_handle is not None
-        with self.context.server.atomic():
-            self.selected_frame.position, self.selected_frame.wxyz = position, wxyz
-            self.selected_handle.scale = tuple(float(v) for v in scale)
-            self.selected_frame.visible = self._shown()
-            self.selected_handle.visible = self._shown()
+        candidate_set = self.candidate_set()
+        self.selection.set(candidate_set.candidates[row], candidate_set.results[row])
+        self.highlight(row)
         assign(self.details, "content", self.describe(row))
 
     def describe(self, row: int) -> str:
         """The details view of candidate `row` (pose, opening, outcome, scores, reason, robustness, S)."""
-        text = describe_candidate(self.set.candidates[row], self.set.results[row], float(self.set.robustness[row]))
-        if np.isfinite(self.set.similarity[row]):
-            text += f"\n- similarity to the ground truth: S {self.set.similarity[row]:.2f}"
+        candidate_set = self.candidate_set()
+        text = describe_candidate(
+            candidate_set.candidates[row], candidate_set.results[row], float(candidate_set.robustness[row])
+        )
+        if np.isfinite(candidate_set.similarity[row]):
+            text += f"\n- similarity to the ground truth: S {candidate_set.similarity[row]:.2f}"
         return text

@@ -3,7 +3,8 @@ thread (worker processes unless the studio has workers=1), after the asking tab 
 would be replaced; a progress bar while the markers recolour as results arrive (at most 4 times a
 second); Cancel stops it after the running trials with the finished results kept.
 
-`BackgroundValidation` is a part of `CandidatesPanel` (panels/candidates.py), which owns the widgets."""
+`BackgroundValidation` is a part of `CandidatesPanel` (panels/candidates.py): it owns the Validate all
+and Cancel buttons and the progress bar, and writes the results into the panel's candidate set."""
 
 from __future__ import annotations
 
@@ -28,32 +29,43 @@ class ValidationCancelled(Exception):
 
 
 class BackgroundValidation:
-    """Runs Validate all; `validating`, `cancelled` and `last_report` say how it stands."""
+    """Runs Validate all; `validating`, `cancelled` and `last_report` say how it stands.
 
-    context: StudioContext
-    set: CandidateSet
-    validating: bool
-    validate_thread: threading.Thread | None
-    last_report: RunReport | None
-    cancelled: bool
-    _cancel: threading.Event
-    _last_recolour: float
-    validate_button: viser.GuiButtonHandle
-    cancel_button: viser.GuiButtonHandle
-    progress: viser.GuiProgressBarHandle
-    refresh: Callable[[], None]
-    """CandidateMarkers.refresh."""
+    `candidate_set()` is the set the panel shows; `refresh()` redraws the panel as results arrive.
+    """
+
+    def __init__(
+        self, *, context: StudioContext, candidate_set: Callable[[], CandidateSet], refresh: Callable[[], None]
+    ) -> None:
+        self.context = context
+        self.candidate_set = candidate_set
+        self.refresh = refresh
+        self.validating = False
+        self.validate_thread: threading.Thread | None = None
+        self.last_report: RunReport | None = None
+        self.cancelled = False
+        self._cancel = threading.Event()
+        self._last_recolour = 0.0
+        gui = context.server.gui
+        self.validate_button = gui.add_button("Validate all", icon=viser.Icon.CHECKS, color="green")
+        self.validate_button.on_click(lambda event: self.request_validate_all(client=event.client))
+        self.cancel_button = gui.add_button(
+            "Cancel validation", icon=viser.Icon.X, color="red", visible=False, hint="keeps the finished results"
+        )
+        self.cancel_button.on_click(lambda _: self.cancel_validation())
+        self.progress = gui.add_progress_bar(0.0, visible=False)
 
     def request_validate_all(self, *, client: viser.ClientHandle | None = None) -> threading.Thread | None:
         """The Validate all button: straight away when nothing has a result yet, else after the tab that
         asked confirms that the existing results will be replaced."""
         with self.context.lock:
-            known = int(np.count_nonzero(self.set.codes))
+            candidate_set = self.candidate_set()
+            known = int(np.count_nonzero(candidate_set.codes))
         if known == 0 or client is None or self.validating:
             return self.validate_all(client=client)
         with client.gui.add_modal("Replace the results?") as modal:
             client.gui.add_markdown(
-                f"{known} of {len(self.set)} candidates have results. Validate all runs every candidate again "
+                f"{known} of {len(candidate_set)} candidates have results. Validate all runs every candidate again "
                 "and replaces them (candidates.jsonl is rewritten)."
             )
             replace = client.gui.add_button("Replace results", color="red")
@@ -87,7 +99,8 @@ class BackgroundValidation:
             if self.validating:
                 self.context.notify("Busy", "a validation is already running", client=client)
                 return None
-            if not len(self.set):
+            candidate_set = self.candidate_set()
+            if not len(candidate_set):
                 self.context.notify("Nothing to validate", "generate or load candidates first", client=client)
                 return None
             self.validating = True
@@ -98,8 +111,8 @@ class BackgroundValidation:
             self.cancel_button.visible = True
             self.last_report = None
             session = self.context.session
-            candidates = list(self.set.candidates)
-            self.set.clear_results()
+            candidates = list(candidate_set.candidates)
+            candidate_set.clear_results()
             self.progress.value = 0.0
             self.progress.animated = True
             self.progress.visible = True
@@ -111,7 +124,7 @@ class BackgroundValidation:
             finished.append(result)  # already appended to candidates.jsonl by core
             with self.context.lock:
                 if session is self.context.session:
-                    self.set.set_result(result)
+                    self.candidate_set().set_result(result)
                     now = time.monotonic()
                     if done == total or now - self._last_recolour >= RECOLOUR_INTERVAL_S:
                         self._last_recolour = now
@@ -137,8 +150,9 @@ class BackgroundValidation:
                 with self.context.lock:
                     session.results = list(report.results)
                     if session is self.context.session:
+                        shown = self.candidate_set()
                         for result in report.results:
-                            self.set.set_result(result)
+                            shown.set_result(result)
                         self.last_report = report
                         self.progress.value = 100.0
                         self.refresh()

@@ -53,7 +53,7 @@ def test_a_run_folder_opens_with_its_results(tmp_path):
     studio = Studio(source=session.folder.path, port=free_port(), workers=1)
     try:
         assert studio.out_root == tmp_path
-        assert studio.candidates.set.counts()["good"] == 3 and len(studio.candidates.rows) == 6
+        assert studio.candidates.set.counts()["good"] == 3 and len(studio.candidates.markers.rows) == 6
         # Loading from the GUI: the run folder list and the Load button.
         studio.sources.refresh_run_folders()
         assert studio.sources.run_folders.options == ("bar__parallel_jaw",)

@@ -42,7 +42,7 @@ def tab(browser, studio):
 
 
 def _validated(studio) -> None:
-    if studio.candidates.last_report is None:
+    if studio.candidates.validation.last_report is None:
         studio.candidates.validate_all().join(timeout=120)
 
 
@@ -58,12 +58,15 @@ def test_page_connects_and_the_canvas_is_not_blank(tab, studio):
 def test_validate_all_ends_with_the_runs_outcome_counts(tab, studio):
     tab.tab("Candidates")
     tab.button("Validate all").click()
-    wait_for(lambda: studio.candidates.validating, timeout=10)
-    report = wait_for(lambda: studio.candidates.last_report if not studio.candidates.validating else None, timeout=120)
+    wait_for(lambda: studio.candidates.validation.validating, timeout=10)
+    report = wait_for(
+        lambda: studio.candidates.validation.last_report if not studio.candidates.validation.validating else None,
+        timeout=120,
+    )
     assert report.summary["workers"] == 2
     assert [r.outcome for r in studio.candidates.set.results] == SMALL_SET_OUTCOMES
     assert studio.candidates.set.outcome_counts() == report.summary["outcomes"]
-    colours = studio.candidates.markers.batched_colors
+    colours = studio.candidates.markers.batches.batched_colors
     assert tuple(colours[0]) == COLOURS["good"] and tuple(colours[2]) == COLOURS["collision"]
     tab.page.get_by_text("good 3").first.wait_for(timeout=10_000)  # the counts reached the browser
 
@@ -79,7 +82,7 @@ def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
     on_finger = np.array([0.5 * fingers.max_opening_m * scale[0] + 0.001, 0.0, -0.8 * fingers.finger_length_m])
     point = tab.project(rotation @ on_finger + panel.set.positions[row])
     tab.page.mouse.click(*point)
-    wait_for(lambda: panel.selected_row == row, timeout=10)
+    wait_for(lambda: panel.picker.selected_row == row, timeout=10)
     tab.page.get_by_text(f"Candidate {panel.set.candidates[row].id}").first.wait_for(timeout=10_000)
     tab.tab("Play")
     tab.button("Play").click()
@@ -155,10 +158,10 @@ def test_two_tabs_share_the_session_and_a_closed_tab_is_harmless(browser, tab, s
     wait_for(lambda: len(studio.server.get_clients()) == 1, timeout=20)
     # The remaining tab still drives the server.
     tab.tab("Candidates")
-    shown = len(studio.candidates.rows)
+    shown = len(studio.candidates.markers.rows)
     tab.page.get_by_text("Filters", exact=True).click()  # the folder is collapsed by default
     tab.page.locator("label", has_text="not validated").click()  # any filter click round-trips
     tab.page.locator("label", has_text="good").first.click()
-    wait_for(lambda: len(studio.candidates.rows) != shown, timeout=10)
+    wait_for(lambda: len(studio.candidates.markers.rows) != shown, timeout=10)
     tab.page.locator("label", has_text="good").first.click()
-    wait_for(lambda: len(studio.candidates.rows) == shown, timeout=10)
+    wait_for(lambda: len(studio.candidates.markers.rows) == shown, timeout=10)

@@ -97,9 +97,9 @@ def test_typing_a_candidate_id_selects_it_and_shows_its_details(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
     type_into(tab, "Candidate id", [4])
-    wait_for(lambda: panel.selected_row == panel.set.row_of_id[4], timeout=20)
+    wait_for(lambda: panel.picker.selected_row == panel.set.row_of_id[4], timeout=20)
     assert studio.selection.candidate_id == 4
-    assert panel.index_slider.value == int(np.flatnonzero(panel.rows == panel.selected_row)[0])
+    assert panel.picker.index_slider.value == int(np.flatnonzero(panel.markers.rows == panel.picker.selected_row)[0])
     tab.page.get_by_text("Candidate 4").first.wait_for(timeout=20_000)  # the details, at the top of the tab
     tab.page.get_by_text("score 0.").first.wait_for(timeout=20_000)
 
@@ -108,24 +108,26 @@ def test_selected_only_leaves_one_marker_drawn(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
     panel.select_id(2)
-    assert len(panel.drawn) == 6
+    assert len(panel.markers.drawn) == 6
     choose(tab, "Draw", SHOW_SELECTED)
-    wait_for(lambda: list(panel.drawn) == [panel.set.row_of_id[2]], timeout=20)
-    assert len(panel.markers.batched_positions) == 1
-    assert np.allclose(panel.markers.batched_positions[0], panel.set.positions[panel.set.row_of_id[2]], atol=1e-6)
+    wait_for(lambda: list(panel.markers.drawn) == [panel.set.row_of_id[2]], timeout=20)
+    assert len(panel.markers.batches.batched_positions) == 1
+    assert np.allclose(
+        panel.markers.batches.batched_positions[0], panel.set.positions[panel.set.row_of_id[2]], atol=1e-6
+    )
     tab.page.get_by_text("1 drawn").first.wait_for(timeout=20_000)
     choose(tab, "Draw", SHOW_ALL)
-    wait_for(lambda: len(panel.drawn) == 6, timeout=20)
+    wait_for(lambda: len(panel.markers.drawn) == 6, timeout=20)
 
 
 def test_the_opacity_control_changes_the_markers_material(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
-    assert panel.markers.opacity == pytest.approx(0.35)
+    assert panel.markers.batches.opacity == pytest.approx(0.35)
     type_into(tab, "Opacity", [0.8])
-    wait_for(lambda: panel.markers.opacity == pytest.approx(0.8), timeout=20)
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.8), timeout=20)
     type_into(tab, "Opacity", [0.35])
-    wait_for(lambda: panel.markers.opacity == pytest.approx(0.35), timeout=20)
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.35), timeout=20)
 
 
 def legend_colours(tab: Tab) -> dict[str, tuple[int, int, int]]:
@@ -154,7 +156,7 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
     choose(tab, "Draw", SHOW_ALL)
     panel.select_id(0)  # a good candidate: the bad marker below is not the highlighted one
     type_into(tab, "Opacity", [1.0])
-    wait_for(lambda: panel.markers.opacity == pytest.approx(1.0), timeout=20)
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(1.0), timeout=20)
     wait_for(lambda: "bad" in legend_colours(tab), timeout=20)
     legend = legend_colours(tab)
     row = panel.set.row_of_id[1]  # the bad candidate: its marker stands apart from the others
@@ -184,7 +186,7 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
         close = np.abs(pixels - np.array(legend[label])).max(axis=-1) <= 3
         assert close.sum() >= 20, (label, legend[label], int(close.sum()))
     type_into(tab, "Opacity", [0.35])
-    wait_for(lambda: panel.markers.opacity == pytest.approx(0.35), timeout=20)
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.35), timeout=20)
 
 
 def test_numeric_pose_then_test_in_simulation_gives_the_outcome_of_validate(tab, studio, tmp_path):
@@ -318,13 +320,13 @@ def test_validate_all_asks_before_replacing_results(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
     assert np.count_nonzero(panel.set.codes)  # results from the fixture's validation
-    report = panel.last_report
+    report = panel.validation.last_report
     tab.button("Validate all").click()
     tab.page.get_by_text("Replace the results?").first.wait_for(timeout=20_000)
-    assert not panel.validating
+    assert not panel.validation.validating
     tab.button("Keep them").click()
     tab.page.get_by_text("Replace the results?").first.wait_for(state="hidden", timeout=20_000)
-    assert not panel.validating and panel.last_report is report
+    assert not panel.validation.validating and panel.validation.last_report is report
 
 
 def test_cancel_during_validate_all_keeps_the_finished_results(tab, studio):
@@ -336,9 +338,9 @@ def test_cancel_during_validate_all_keeps_the_finished_results(tab, studio):
     tab.page.get_by_text("400 candidates").first.wait_for(timeout=20_000)
     tab.button("Validate all").click()  # nothing validated yet: no question asked
     wait_for(lambda: np.count_nonzero(panel.set.codes) >= 2, timeout=120)
-    press(tab, "Cancel validation", lambda: panel._cancel.is_set() or not panel.validating)
-    wait_for(lambda: not panel.validating, timeout=120)
-    assert panel.cancelled and panel.last_report is None
+    press(tab, "Cancel validation", lambda: panel.validation._cancel.is_set() or not panel.validation.validating)
+    wait_for(lambda: not panel.validation.validating, timeout=120)
+    assert panel.validation.cancelled and panel.validation.last_report is None
     kept = {c.id for c, r in zip(panel.set.candidates, panel.set.results, strict=True) if r is not None}
     assert 2 <= len(kept) < 400
     records = list(read_jsonl(studio.session.folder.candidates_jsonl))

@@ -28,62 +28,66 @@ def studio(tmp_path_factory):
 def test_markers_are_one_batched_mesh_coloured_grey(studio):
     panel = studio.candidates
     panel.set_candidates(small_candidates())
-    assert panel.markers is not None and len(panel.rows) == 6
-    assert np.array_equal(panel.markers.batched_colors, np.tile(COLOURS["not_validated"], (6, 1)))
+    assert panel.markers.batches is not None and len(panel.markers.rows) == 6
+    assert np.array_equal(panel.markers.batches.batched_colors, np.tile(COLOURS["not_validated"], (6, 1)))
     expected = np.array([c.object_T_gripper.pos for c in panel.set.candidates])
-    assert np.allclose(panel.markers.batched_positions, expected, atol=1e-6)
-    assert "6 candidates" in panel.status.content
+    assert np.allclose(panel.markers.batches.batched_positions, expected, atol=1e-6)
+    assert "6 candidates" in panel.markers.status.content
 
 
 def test_validate_all_recolours_and_matches_the_run(studio):
     panel = studio.candidates
     panel.set_candidates(small_candidates())
-    panel.validate_button.value = True  # the button's click callback
-    wait_for(lambda: panel.last_report is not None and not panel.validating, timeout=60)
+    panel.validation.validate_button.value = True  # the button's click callback
+    wait_for(lambda: panel.validation.last_report is not None and not panel.validation.validating, timeout=60)
     outcomes = [r.outcome for r in panel.set.results]
     assert outcomes == SMALL_SET_OUTCOMES
     summary = json.loads(studio.session.folder.summary_json.read_text())
     assert panel.set.outcome_counts() == summary["outcomes"]
-    assert tuple(panel.markers.batched_colors[0]) == COLOURS["good"]
-    assert tuple(panel.markers.batched_colors[2]) == COLOURS["collision"]
+    assert tuple(panel.markers.batches.batched_colors[0]) == COLOURS["good"]
+    assert tuple(panel.markers.batches.batched_colors[2]) == COLOURS["collision"]
     assert len(read_grasps(studio.session.folder.grasps_xml).grasps) == 3  # 3 good
-    assert "good 3" in panel.status.content and not panel.progress.visible
+    assert "good 3" in panel.markers.status.content and not panel.validation.progress.visible
 
 
 def test_filters_from_the_gui(studio):
     panel = studio.candidates
-    if panel.last_report is None:
+    if panel.validation.last_report is None:
         test_validate_all_recolours_and_matches_the_run(studio)
-    panel.outcome_boxes["good"].value = False
-    assert [panel.set.results[r].outcome for r in panel.rows] == ["bad", "collision", "no_contact"]
-    assert len(panel.markers.batched_positions) == 3
-    panel.outcome_boxes["good"].value = True
-    panel.min_score.value = 0.9
+    panel.markers.outcome_boxes["good"].value = False
+    assert [panel.set.results[r].outcome for r in panel.markers.rows] == ["bad", "collision", "no_contact"]
+    assert len(panel.markers.batches.batched_positions) == 3
+    panel.markers.outcome_boxes["good"].value = True
+    panel.markers.min_score.value = 0.9
     expected = [i for i, r in enumerate(panel.set.results) if r.score >= 0.9]
-    assert [int(r) for r in panel.rows] == expected and 0 in expected and not {2, 3} & set(expected)
-    panel.min_score.value = 0.0
-    panel.mode_filter.value = "inner"
-    assert len(panel.rows) == 0 and panel.markers is None and panel.index_slider.disabled
-    panel.mode_filter.value = "all"
-    assert len(panel.rows) == 6
+    assert [int(r) for r in panel.markers.rows] == expected and 0 in expected and not {2, 3} & set(expected)
+    panel.markers.min_score.value = 0.0
+    panel.markers.mode_filter.value = "inner"
+    assert len(panel.markers.rows) == 0 and panel.markers.batches is None and panel.picker.index_slider.disabled
+    panel.markers.mode_filter.value = "all"
+    assert len(panel.markers.rows) == 6
 
 
 def test_select_by_slider_and_by_marker_click(studio):
     panel = studio.candidates
-    panel.outcome_boxes["good"].value = False  # shown: rows 1, 2, 3
+    panel.markers.outcome_boxes["good"].value = False  # shown: rows 1, 2, 3
     try:
-        panel.index_slider.value = 1
-        assert panel.selected_row == 2 and studio.selection.candidate.id == 2
-        assert "Candidate 2" in panel.details.content
-        panel._on_marker_click(FakeClickEvent(instance_index=2))  # instance 2 of the shown markers
-        assert panel.selected_row == 3 and panel.index_slider.value == 2 and studio.selection.candidate_id == 3
-        assert np.allclose(panel.selected_frame.position, panel.set.positions[3])
-        panel._on_marker_click(FakeClickEvent(instance_index=None))  # not a marker instance: ignored
-        assert panel.selected_row == 3
+        panel.picker.index_slider.value = 1
+        assert panel.picker.selected_row == 2 and studio.selection.candidate.id == 2
+        assert "Candidate 2" in panel.picker.details.content
+        panel.markers.on_marker_click(FakeClickEvent(instance_index=2))  # instance 2 of the shown markers
+        assert (
+            panel.picker.selected_row == 3
+            and panel.picker.index_slider.value == 2
+            and studio.selection.candidate_id == 3
+        )
+        assert np.allclose(panel.markers.selected_frame.position, panel.set.positions[3])
+        panel.markers.on_marker_click(FakeClickEvent(instance_index=None))  # not a marker instance: ignored
+        assert panel.picker.selected_row == 3
     finally:
-        panel.outcome_boxes["good"].value = True
+        panel.markers.outcome_boxes["good"].value = True
     if panel.set.results[3] is not None:
-        assert "no_contact" in panel.details.content and "reason" in panel.details.content
+        assert "no_contact" in panel.picker.details.content and "reason" in panel.picker.details.content
 
 
 def test_generate_with_gui_parameters(studio):
@@ -92,7 +96,9 @@ def test_generate_with_gui_parameters(studio):
     sources.max_candidates.value = 7
     sources.seed.value = 3
     n = sources.generate()
-    assert 0 < n <= 7 and len(panel.set) == n and panel.selected_row is None and studio.selection.candidate is None
+    assert (
+        0 < n <= 7 and len(panel.set) == n and panel.picker.selected_row is None and studio.selection.candidate is None
+    )
     assert (studio.session.folder.path / "candidates.json").is_file()
     assert panel.counts()["not_validated"] == n
 
@@ -135,25 +141,25 @@ def test_draw_modes_opacity_size_and_the_id_field(studio):
 
     panel = studio.candidates
     panel.set_candidates(small_candidates())
-    assert panel.markers.opacity == pytest.approx(DEFAULT_OPACITY)
-    panel.id_field.value = 5
-    panel.id_field.value = 3  # as typed in the browser (only a change runs the callback)
-    assert panel.selected_row == panel.set.row_of_id[3] and studio.selection.candidate_id == 3
-    assert panel.index_slider.value == 3 and panel.details.content.startswith("**Candidate 3**")
-    panel.show_mode.value = SHOW_SELECTED
-    assert list(panel.drawn) == [3] and len(panel.markers.batched_positions) == 1
+    assert panel.markers.batches.opacity == pytest.approx(DEFAULT_OPACITY)
+    panel.picker.id_field.value = 5
+    panel.picker.id_field.value = 3  # as typed in the browser (only a change runs the callback)
+    assert panel.picker.selected_row == panel.set.row_of_id[3] and studio.selection.candidate_id == 3
+    assert panel.picker.index_slider.value == 3 and panel.picker.details.content.startswith("**Candidate 3**")
+    panel.markers.show_mode.value = SHOW_SELECTED
+    assert list(panel.markers.drawn) == [3] and len(panel.markers.batches.batched_positions) == 1
     assert panel.select_instance(0) == 3  # instance 0 is now the selected candidate
-    panel.nearest.value = 2
-    panel.show_mode.value = SHOW_NEAREST
-    assert len(panel.drawn) == 3 and 3 in panel.drawn
-    panel.show_mode.value = SHOW_ALL
-    panel.opacity.value = 0.7
-    assert panel.markers.opacity == pytest.approx(0.7)
-    before = panel.markers.batched_scales.copy()
-    panel.size.value = 2.0
-    assert np.allclose(panel.markers.batched_scales, 2.0 * before)
-    panel.size.value = 1.0
-    panel.opacity.value = DEFAULT_OPACITY
+    panel.markers.nearest.value = 2
+    panel.markers.show_mode.value = SHOW_NEAREST
+    assert len(panel.markers.drawn) == 3 and 3 in panel.markers.drawn
+    panel.markers.show_mode.value = SHOW_ALL
+    panel.markers.opacity.value = 0.7
+    assert panel.markers.batches.opacity == pytest.approx(0.7)
+    before = panel.markers.batches.batched_scales.copy()
+    panel.markers.size.value = 2.0
+    assert np.allclose(panel.markers.batches.batched_scales, 2.0 * before)
+    panel.markers.size.value = 1.0
+    panel.markers.opacity.value = DEFAULT_OPACITY
 
 
 def test_a_loaded_trial_dims_the_markers_under_a_banner_and_authoring_hides_them(studio):
@@ -163,15 +169,17 @@ def test_a_loaded_trial_dims_the_markers_under_a_banner_and_authoring_hides_them
     panel.set_candidates(small_candidates())
     panel.select_row(1)
     studio.playback.load_selected()
-    assert panel.markers.visible and panel.markers.opacity == pytest.approx(DIMMED_OPACITY)  # dimmed, not gone
+    assert panel.markers.batches.visible and panel.markers.batches.opacity == pytest.approx(
+        DIMMED_OPACITY
+    )  # dimmed, not gone
     assert panel.banner.visible and "candidate 1" in panel.banner.content and panel.back_button.visible
     panel.back_button.value = True  # "Back to candidates"
     wait_for(lambda: studio.playback.candidate is None, timeout=10)
-    assert not panel.banner.visible and panel.markers.opacity == pytest.approx(panel.opacity.value)
+    assert not panel.banner.visible and panel.markers.batches.opacity == pytest.approx(panel.markers.opacity.value)
     studio.authoring.show.value = True
-    assert not panel.markers.visible  # out of the way while authoring
+    assert not panel.markers.batches.visible  # out of the way while authoring
     studio.authoring.show.value = False
-    assert panel.markers.visible
+    assert panel.markers.batches.visible
 
 
 def test_similarity_colouring_and_coverage_against_the_ground_truth(studio):
@@ -180,11 +188,11 @@ def test_similarity_colouring_and_coverage_against_the_ground_truth(studio):
     panel.set_ground_truth([panel.set.candidates[0].object_T_gripper])
     assert panel.set.similarity[0] == pytest.approx(1.0)
     assert np.all(panel.set.similarity[1:] < 1.0)
-    panel.colour_by.value = "similarity"
-    colours = panel.markers.batched_colors
+    panel.markers.colour_by.value = "similarity"
+    colours = panel.markers.batches.batched_colors
     assert tuple(colours[0]) == COLOURS["good"]  # S = 1: green end of the scale
-    assert "vs ground truth" in panel.status.content  # coverage/precision, over validated good/discovery only
-    assert panel.truth_comparison.matrix.shape == (1, 0)
-    panel.colour_by.value = "outcome"
+    assert "vs ground truth" in panel.markers.status.content  # coverage/precision, over validated good/discovery only
+    assert panel.truth.comparison.matrix.shape == (1, 0)
+    panel.markers.colour_by.value = "outcome"
     panel.set_ground_truth([])
-    assert panel.truth_comparison is None and np.all(np.isnan(panel.set.similarity))
+    assert panel.truth.comparison is None and np.all(np.isnan(panel.set.similarity))
