@@ -179,7 +179,7 @@ def bench_seek(*, seeks: int = 200, seed: int = 0) -> dict[str, Any]:
             for tick in rng.integers(0, player.end_tick + 1, size=seeks):
                 begin = time.perf_counter()
                 studio.playback.seek(int(tick))
-                studio.playback._redraw()  # the text and plots too, as for the last tick of a scrub
+                studio.playback.drawing.redraw()  # the text and plots too, as for the last tick of a scrub
                 times.append(time.perf_counter() - begin)
             return {
                 "seeks": seeks,

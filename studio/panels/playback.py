@@ -17,49 +17,44 @@ While playing, contact markers are hidden (they are drawn when paused), the plot
 wait for a pause, and the status and the scrubber update at most 10 times a second; each frame only
 sets body poses inside `server.atomic()`.
 
-This module holds the panel's widgets, the loading of a trial and the transport (play, pause, step,
-seek, the scrubber); the drawing of a tick is panels/playback_drawing.py, the re-trials and the
-comparison panels/playback_compare.py.
+This module composes the panel: it holds the loaded trial, its controls, the loading of a trial, the
+transport (play, pause, step, seek, the scrubber) and the verdict; its parts, each owning its state and
+controls and given what it needs, are the drawing of a tick (panels/playback_drawing.py) and the
+re-trials and the comparison (panels/playback_compare.py).
 """
 
 from __future__ import annotations
 
-import threading
-from pathlib import Path
 from typing import Callable
 
 import numpy as np
 import viser
 
-from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
-from graspstudio.core.sim.explain import definitions, largest_event
+from graspstudio.core.sim.explain import definitions, explain, largest_event
 from graspstudio.core.sim.timeline import Timeline
 from graspstudio.core.vocabulary import Candidate, TrialResult
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
-from graspstudio.studio.panels.playback_compare import NONE, TrialCompare
-from graspstudio.studio.panels.playback_drawing import TEXT_INTERVAL_S, TrialDrawing
+from graspstudio.studio.panels.playback_compare import NONE, CandidateList, TrialCompare
+from graspstudio.studio.panels.playback_drawing import GHOST, GHOST_OPACITY, SIM, TEXT_INTERVAL_S, TrialDrawing
 from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
 from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.selection import Selection
 from graspstudio.studio.share import SharedTrial
-from graspstudio.studio.trials import NOMINAL, TrialSource, trial_sources
-from graspstudio.studio.trialtext import bands_html
-from graspstudio.studio.trialview import VIEWS, TrialView, force_scale_m_per_n
+from graspstudio.studio.trials import NOMINAL, TrialSource
+from graspstudio.studio.trialtext import bands_html, verdict_markdown
 
-SIM = "/sim"
-GHOST = "/sim_b"
-GHOST_OPACITY = 0.35
 IDLE_TEXT = "No trial loaded: select a candidate, then **Play**."
 
 __all__ = ["GHOST", "GHOST_OPACITY", "IDLE_TEXT", "NONE", "SIM", "TEXT_INTERVAL_S", "PlaybackPanel"]
 
-CandidateList = Callable[[], list[tuple[Candidate, TrialResult | None]]]
 
-
-class PlaybackPanel(TrialDrawing, TrialCompare):
+class PlaybackPanel:
     """Plays one trial at a time; `player` is the current TrialPlayer (None when nothing is loaded).
+
+    Its parts are `drawing` (the views and the drawing of a tick) and `compare` (re-trials and a second
+    trial on the same timeline).
 
     `show_static(visible)` is the app's: it hides what inspection and authoring draw while a trial plays;
     `show_grid(visible)` shows or hides the app's floor grid (hidden while a trial plays, unless asked for);
@@ -78,9 +73,6 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self.context = context
         self.selection = selection
         self.show_static = show_static
-        self.show_grid = show_grid
-        self._grid_shown = True
-        self.list_candidates = candidates or (lambda: [])
         gui = context.server.gui
         self.player: TrialPlayer | None = None
         self.timeline: Timeline | None = None
@@ -88,18 +80,6 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self.candidate: Candidate | None = None
         self.batch_result: TrialResult | None = None
         self.last_result: TrialResult | None = None
-        self.compare_timeline: Timeline | None = None
-        self.compare_source: TrialSource | None = None
-        self.sources: list[TrialSource] = []
-        self.force_scale = 0.0
-        self.force_reference_n = 0.0
-        self.frames_sent = 0
-        self._last_text = 0.0
-        self._text_timer: threading.Timer | None = None
-        self._slider_echo = False
-        self._frame_lock = threading.Lock()
-        self.view_a: TrialView | None = None
-        self.view_b: TrialView | None = None
 
         self.title = gui.add_markdown(IDLE_TEXT)
         self.play_button = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY, color="green")
@@ -151,54 +131,28 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             "Plot time (s)", 0.0, 1.0, 0.02, 0.0, hint="the plots' time axis: click or drag to seek to that moment"
         )
         self.plot_time.on_update(lambda _: self._on_plot_time())
-        with gui.add_folder("View"):
-            self.view = gui.add_dropdown(
-                "View",
-                VIEWS,
-                initial_value="gripper",
-                hint="gripper: the gripper stays at the candidate's pose; world: as simulated",
-            )
-            self.view.on_update(lambda _: self._redraw(frame=True))
-            self.follow = gui.add_checkbox(
-                "Follow object", False, hint="world view: the camera keeps the object in view"
-            )
-            self.show_contacts = gui.add_checkbox("Show contacts", True)
-            self.show_forces = gui.add_checkbox("Force arrows", True)
-            self.show_normals = gui.add_checkbox("Contact normals", True)
-            self.markers_while_playing = gui.add_checkbox(
-                "Markers while playing", False, hint="off: contact markers are drawn only when paused (faster)"
-            )
-            self.grid_while_playing = gui.add_checkbox(
-                "Grid while playing",
-                False,
-                hint="off: the floor grid is hidden while a trial plays (its shader costs software WebGL a third "
-                "of its frames)",
-            )
-            self.full_lighting = gui.add_checkbox(
-                "Shadows and environment light",
-                False,
-                hint="off: one shadowless light (software WebGL draws several times more frames); a change takes "
-                "seconds there",
-            )
-            self.full_lighting.on_update(lambda _: self.context.configure_lighting(full=self.full_lighting.value))
-            for handle in (self.show_contacts, self.show_forces, self.show_normals):
-                handle.on_update(lambda _: self._redraw())
-            self.force_text = gui.add_markdown("")
-            self.frame_button = gui.add_button("Frame the trial", icon=viser.Icon.FOCUS_2)
-            self.frame_button.on_click(lambda _: self.frame_camera())
-        with gui.add_folder("Actuators and joints", expand_by_default=False):
-            self.actuators = gui.add_markdown("")
-        with gui.add_folder("Re-trials and compare"):
-            self.trial_choice = gui.add_dropdown(
-                "Trial", (NOMINAL,), hint="the candidate's own trial, a re-trial or a push"
-            )
-            self.trial_choice.on_update(lambda _: self._on_trial_choice())
-            self.perturbation_text = gui.add_markdown("")
-            self.compare_choice = gui.add_dropdown(
-                "Compare with", (NONE,), hint="a second trial on the same timeline (ghost)"
-            )
-            self.compare_choice.on_update(lambda _: self._on_compare_choice())
-            self.compare_text = gui.add_markdown("")
+        # The parts add their folders below, in this order; the drawing reaches the comparison, built
+        # after it, through `compared`.
+        self.drawing = TrialDrawing(
+            context=context,
+            timeline=lambda: self.timeline,
+            player=lambda: self.player,
+            compared=lambda: self.compare.timeline,
+            status=self.status,
+            scrubber=self.scrubber,
+            plots=self.plots,
+            plot_time=self.plot_time,
+            show_grid=show_grid,
+        )
+        self.compare = TrialCompare(
+            context=context,
+            candidates=candidates or (lambda: []),
+            loaded_timeline=lambda: self.timeline,
+            loaded_source=lambda: self.source,
+            reopen=self._reopen,
+            redraw=self.drawing.redraw,
+            show_ghost=self.drawing.show_ghost,
+        )
         with gui.add_folder("What the outcomes mean", expand_by_default=False):
             self.definitions = gui.add_markdown("")
         selection.subscribe(lambda _: self._update_idle_title())
@@ -209,40 +163,42 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
     def on_session(self) -> None:
         """(Re)build the trial views for the session's scene (meshes sent once)."""
         session = self.context.session
-        size = self.context.object_size()
-        server = self.context.server
-        self.view_a = TrialView(server, session.scene, session.prepared.mesh, name=SIM, object_size_m=size)
-        self.view_b = TrialView(
-            server, session.scene, session.prepared.mesh, name=GHOST, object_size_m=size, opacity=GHOST_OPACITY
-        )
+        self.drawing.on_session()
         self.definitions.content = "\n".join(f"- **{o}**: {d}" for o, d in definitions(session.scene.config))
 
     @property
     def root(self) -> viser.FrameHandle | None:
         """The `/sim` node."""
-        return None if self.view_a is None else self.view_a.root
+        view = self.drawing.view_a
+        return None if view is None else view.root
 
     @property
     def body_ids(self) -> np.ndarray:
         """MuJoCo ids of the bodies drawn."""
-        assert self.view_a is not None
-        return self.view_a.body_ids
+        assert self.drawing.view_a is not None
+        return self.drawing.view_a.body_ids
 
     @property
     def body_handles(self) -> list[viser.FrameHandle]:
         """One frame node per drawn body, in `body_ids` order."""
-        assert self.view_a is not None
-        return self.view_a.body_handles
+        assert self.drawing.view_a is not None
+        return self.drawing.view_a.body_handles
 
     @property
     def contacts(self) -> viser.PointCloudHandle | None:
         """The contact points of the trial shown."""
-        return None if self.view_a is None else self.view_a.contacts
+        view = self.drawing.view_a
+        return None if view is None else view.contacts
+
+    def root_pose(self, timeline: Timeline, tick: int) -> np.ndarray:
+        """viser_T_world, the pose of a trial's root node for the view at `tick` (4x4)."""
+        return self.drawing.root_pose(timeline, tick)
+
+    def frame_camera(self) -> None:
+        """Point every tab's camera at the trial (the gripper and the object at the tick shown)."""
+        self.drawing.frame_camera()
 
     # ------------------------------------------------------------------ loading
-
-    def _journal(self) -> Path:
-        return self.context.session.folder.path / ROBUSTNESS_JSONL
 
     def load(
         self,
@@ -261,24 +217,18 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             self.timeline, self.source, self.candidate = timeline, source, candidate
             self.batch_result = batch_result
             self.last_result = None
-            self.frames_sent = 0
-            self.force_scale, self.force_reference_n = force_scale_m_per_n(timeline, self.context.object_size())
+            self.drawing.start(timeline)
             self.player = TrialPlayer(
-                timeline, on_frame=self._on_frame, on_done=self._on_done, speed=bounded(self.speed)
+                timeline, on_frame=self.drawing.on_frame, on_done=self._on_done, speed=bounded(self.speed)
             )
             if source.label == NOMINAL:
-                grasp = timeline.labelled_result.is_grasp
-                self.sources = trial_sources(candidate, journal=self._journal(), grasp=grasp)
-                self._set_options(self.trial_choice, [s.label for s in self.sources], NOMINAL)
-                self._refresh_compare_options()
+                self.compare.list_trials(candidate, grasp=timeline.labelled_result.is_grasp)
             extra = f" · {source.label}" if source.label != NOMINAL else ""
             self.title.content = (
                 f"**Trial of candidate {candidate.id}**{extra} ({candidate.mode}"
                 f"{', ' + candidate.source if candidate.source else ''})"
             )
-            self.perturbation_text.content = (
-                f"**{source.label}**: {source.description}" if source.description else "the candidate's own trial"
-            )
+            self.compare.describe(source)
             self.verdict.content = ""
             self.scrubber.max = max(1, timeline.num_ticks)
             self.plot_time.step = timeline.tick_s
@@ -291,22 +241,26 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
                 else f"Seek to largest event ({event[0]:+.1f}° at {event[1]:.2f} s, {event[2]})"
             )
             self.bands.content = bands_html(timeline)
-            self.force_text.content = (
-                f"force arrows: {1e3 * self.force_reference_n * self.force_scale:.0f} mm = {self.force_reference_n:g} N "
-                "(orange: finger 0, blue: finger 1) · normals: green"
-            )
+            self.drawing.describe_forces()
             self.show_static(False)
-            assert self.view_a is not None
-            self.view_a.visible = True
-            self._update_compare_text()  # a comparison stays while another trial is opened
+            self.drawing.show_trial(True)
+            self.compare.update_table()  # a comparison stays while another trial is opened
             start = source.start_tick(timeline)
             self.player.seek(start)
             if self.player.done:  # decided before any step (collision)
                 self._on_done(timeline.labelled_result)
-        self.frame_camera()
+        self.drawing.frame_camera()
         if autoplay:
             self.player.play()
         return self.player
+
+    def _reopen(self, source: TrialSource, *, autoplay: bool = False) -> TrialPlayer | None:
+        """Another trial of the loaded candidate (its own, a re-trial, a push) in place of the one shown;
+        its own trial keeps the batch result to compare with."""
+        if self.candidate is None:
+            return None
+        batch = self.batch_result if source.label == NOMINAL else None
+        return self.load(self.candidate, batch_result=batch, autoplay=autoplay, source=source)
 
     def load_selected(self, *, autoplay: bool = False) -> TrialPlayer | None:
         """Load the selected candidate (with its batch result, to compare)."""
@@ -325,14 +279,12 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
     def unload(self) -> None:
         """Stop the trial and go back to the candidates view."""
         self.close()
-        if not self._grid_shown:  # stopped while playing
-            self._grid_shown = True
-            self.show_grid(True)
+        self.drawing.restore_grid()  # stopped while playing
         self.candidate = None
         self.timeline = None
-        self.clear_compare()
-        if self.view_a is not None:
-            self.view_a.visible = False
+        self.compare.clear_compare()
+        if self.drawing.view_a is not None:
+            self.drawing.show_trial(False)
         self.show_static(True)
         self.status.content = ""
         self._update_idle_title()
@@ -345,6 +297,14 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         self.title.content = (
             IDLE_TEXT if selected is None else f"Candidate {selected} selected: **Play** to watch its trial."
         )
+
+    def _on_done(self, result: TrialResult) -> None:
+        """The trial reached its end: its result and the verdict in words (core's `explain`)."""
+        self.last_result = result
+        timeline = self.timeline
+        verdict = explain(result, self.context.session.scene.config, timeline)
+        played = timeline.result if timeline is not None else None
+        self.verdict.content = verdict_markdown(result, verdict, self.batch_result, played=played)
 
     # ------------------------------------------------------------------ controls
 
@@ -368,7 +328,7 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         """Pause the trial (the markers of the tick shown are drawn)."""
         if self.player is not None:
             self.player.pause()
-            self._redraw()
+            self.drawing.redraw()
 
     def step(self, ticks: int = 1) -> None:
         """Move `ticks` ticks (negative: back), loading the selected candidate first if nothing is loaded."""
@@ -411,13 +371,13 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
             self.player.speed = bounded(self.speed)
 
     def _on_scrub(self) -> None:
-        if self._slider_echo:  # the panel moving the slider to the tick shown, not the user
+        if self.drawing.echoing:  # the drawing moving the slider to the tick shown, not the user
             return
         if self.player is not None and int(self.scrubber.value) != self.player.tick:
             self.player.seek(int(self.scrubber.value))
 
     def _on_plot_time(self) -> None:
-        if self._slider_echo or self.player is None or self.timeline is None:
+        if self.drawing.echoing or self.player is None or self.timeline is None:
             return
         tick = self.timeline.nearest_tick(float(self.plot_time.value))
         if tick != self.player.tick:
@@ -429,4 +389,4 @@ class PlaybackPanel(TrialDrawing, TrialCompare):
         """The trial loaded now, for the share panel (None when nothing is loaded)."""
         if self.timeline is None or self.source is None:
             return None
-        return SharedTrial(self.timeline, self.source.label, str(self.view.value))
+        return SharedTrial(self.timeline, self.source.label, str(self.drawing.view.value))

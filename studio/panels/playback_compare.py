@@ -3,68 +3,108 @@ re-trials (robustness.jsonl) and disturbance pushes, one of them opened by label
 (another candidate, a re-trial or a push) on the same timeline, drawn as a ghost with its plots overlaid
 and the details side by side, the differences marked (studio/compare.py).
 
-`TrialCompare` is a part of `PlaybackPanel` (panels/playback.py), which owns the widgets and the state
-it reads."""
+`TrialCompare` is a part of `PlaybackPanel` (panels/playback.py): it owns the loaded candidate's trials,
+the compared trial and the "Re-trials and compare" folder, reads the loaded trial from the panel and asks
+the panel to open another trial of the candidate and the drawing part to show the ghost."""
 
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Callable
 
 import viser
 
+from graspstudio.core.run.robustness import ROBUSTNESS_JSONL
 from graspstudio.core.sim.timeline import Timeline
 from graspstudio.core.vocabulary import Candidate, TrialResult
 from graspstudio.studio.compare import compare_table
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.player import TrialPlayer
-from graspstudio.studio.trials import NOMINAL, TrialSource
-from graspstudio.studio.trialview import TrialView
+from graspstudio.studio.trials import NOMINAL, TrialSource, trial_sources
 
 NONE = "none"
 """The Compare with choice of no second trial."""
 
+CandidateList = Callable[[], list[tuple[Candidate, TrialResult | None]]]
+
 
 class TrialCompare:
-    """Opens the loaded candidate's re-trials and compares a second trial with the loaded one."""
+    """Opens the loaded candidate's re-trials and compares a second trial (`timeline`, `source`) with the
+    loaded one.
 
-    context: StudioContext
-    list_candidates: Callable[[], list[tuple[Candidate, TrialResult | None]]]
-    timeline: Timeline | None
-    source: TrialSource | None
-    candidate: Candidate | None
-    batch_result: TrialResult | None
-    compare_timeline: Timeline | None
-    compare_source: TrialSource | None
-    sources: list[TrialSource]
-    view_b: TrialView | None
-    trial_choice: viser.GuiDropdownHandle
-    compare_choice: viser.GuiDropdownHandle
-    compare_text: viser.GuiMarkdownHandle
+    `candidates()` lists the session's candidates and results (what Compare offers); `loaded_timeline()`
+    and `loaded_source()` are the panel's loaded trial; `reopen(source, autoplay=...)` opens another
+    trial of the loaded candidate in its place; `redraw(frame=...)` and `show_ghost(visible)` are the
+    drawing part's.
+    """
 
-    load: Callable[..., TrialPlayer]
-    """PlaybackPanel.load."""
-    _redraw: Callable[..., None]
-    """TrialDrawing._redraw."""
+    def __init__(
+        self,
+        *,
+        context: StudioContext,
+        candidates: CandidateList,
+        loaded_timeline: Callable[[], Timeline | None],
+        loaded_source: Callable[[], TrialSource | None],
+        reopen: Callable[..., TrialPlayer | None],
+        redraw: Callable[..., None],
+        show_ghost: Callable[[bool], None],
+    ) -> None:
+        self.context = context
+        self.list_candidates = candidates
+        self.loaded_timeline = loaded_timeline
+        self.loaded_source = loaded_source
+        self.reopen = reopen
+        self.redraw = redraw
+        self.show_ghost = show_ghost
+        self.sources: list[TrialSource] = []
+        """The loaded candidate's trials: its own, its re-trials, its pushes."""
+        self.timeline: Timeline | None = None
+        """The trial compared with the loaded one (None: none)."""
+        self.source: TrialSource | None = None
+        gui = context.server.gui
+        with gui.add_folder("Re-trials and compare"):
+            self.trial_choice = gui.add_dropdown(
+                "Trial", (NOMINAL,), hint="the candidate's own trial, a re-trial or a push"
+            )
+            self.trial_choice.on_update(lambda _: self._on_trial_choice())
+            self.perturbation_text = gui.add_markdown("")
+            self.choice = gui.add_dropdown("Compare with", (NONE,), hint="a second trial on the same timeline (ghost)")
+            self.choice.on_update(lambda _: self._on_compare_choice())
+            self.table = gui.add_markdown("")
+
+    # ------------------------------------------------------------------ the loaded candidate's trials
+
+    def _journal(self) -> Path:
+        return self.context.session.folder.path / ROBUSTNESS_JSONL
+
+    def list_trials(self, candidate: Candidate, *, grasp: bool) -> None:
+        """A candidate's own trial was loaded: list its trials (re-trials, and pushes when it is a grasp)
+        and what it can be compared with."""
+        self.sources = trial_sources(candidate, journal=self._journal(), grasp=grasp)
+        self._set_options(self.trial_choice, [s.label for s in self.sources], NOMINAL)
+        self._refresh_compare_options(candidate)
+
+    def describe(self, source: TrialSource) -> None:
+        """State the perturbation of the trial loaded."""
+        self.perturbation_text.content = (
+            f"**{source.label}**: {source.description}" if source.description else "the candidate's own trial"
+        )
 
     def open_trial(self, label: str, *, autoplay: bool = False) -> TrialPlayer | None:
         """Open one of the loaded candidate's trials (its own, a re-trial, a push) by label."""
-        if self.candidate is None:
-            return None
         source = next((s for s in self.sources if s.label == label), None)
         if source is None:
             return None
-        candidate, batch = self.candidate, self.batch_result
         sources = self.sources
-        player = self.load(
-            candidate, batch_result=batch if label == NOMINAL else None, autoplay=autoplay, source=source
-        )
+        player = self.reopen(source, autoplay=autoplay)
         self.sources = sources
         return player
 
     def _on_trial_choice(self) -> None:
         label = str(self.trial_choice.value)
-        if self.source is not None and label != self.source.label:
+        loaded = self.loaded_source()
+        if loaded is not None and label != loaded.label:
             self.open_trial(label)
 
     @staticmethod
@@ -72,25 +112,23 @@ class TrialCompare:
         handle.options = tuple(options)
         handle.value = value
 
-    def _refresh_compare_options(self) -> None:
+    def _refresh_compare_options(self, candidate: Candidate) -> None:
         own = [f"this candidate: {s.label}" for s in self.sources if s.label != NOMINAL]
-        others = [
-            f"candidate {c.id}"
-            for c, _ in self.list_candidates()
-            if self.candidate is None or c.id != self.candidate.id
-        ]
-        self._set_options(self.compare_choice, [NONE, *own, *others], NONE)
+        others = [f"candidate {c.id}" for c, _ in self.list_candidates() if c.id != candidate.id]
+        self._set_options(self.choice, [NONE, *own, *others], NONE)
+
+    # ------------------------------------------------------------------ a second trial
 
     def _on_compare_choice(self) -> None:
-        choice = str(self.compare_choice.value)
+        choice = str(self.choice.value)
         if choice == NONE:
             self.clear_compare()
-        elif self.compare_source is None or self.compare_source.label != choice:
+        elif self.source is None or self.source.label != choice:
             self.compare_with(choice)
 
     def compare_with(self, choice: str | Candidate) -> Timeline | None:
         """Show a second trial beside the loaded one: a Candidate, "candidate N", or "this candidate: <trial>"."""
-        if self.timeline is None:
+        if self.loaded_timeline() is None:
             return None
         if isinstance(choice, Candidate):
             source = TrialSource(f"candidate {choice.id}", choice)
@@ -107,19 +145,20 @@ class TrialCompare:
                 return None
             source = TrialSource(choice, candidate)
         with self.context.lock:
-            self.compare_timeline = source.record(self.context.session.scene)
-            self.compare_source = source
-        assert self.view_b is not None and self.source is not None
-        self.view_b.visible = True
-        self._update_compare_text()
-        self._redraw(frame=True)
-        return self.compare_timeline
+            self.timeline = source.record(self.context.session.scene)
+            self.source = source
+        assert self.loaded_source() is not None
+        self.show_ghost(True)
+        self.update_table()
+        self.redraw(frame=True)
+        return self.timeline
 
-    def _update_compare_text(self) -> None:
-        a, b, source_a, source_b = self.timeline, self.compare_timeline, self.source, self.compare_source
+    def update_table(self) -> None:
+        """The loaded and the compared trial side by side, the differences marked (nothing when only one)."""
+        a, b, source_a, source_b = self.loaded_timeline(), self.timeline, self.loaded_source(), self.source
         if a is None or b is None or source_a is None or source_b is None:
             return
-        self.compare_text.content = compare_table(
+        self.table.content = compare_table(
             a,
             b,
             labels=(f"candidate {a.candidate.id} {source_a.label}", source_b.label),
@@ -128,10 +167,9 @@ class TrialCompare:
 
     def clear_compare(self) -> None:
         """Back to one trial."""
-        self.compare_timeline = None
-        self.compare_source = None
-        self.compare_text.content = ""
-        if self.view_b is not None:
-            self.view_b.visible = False
-        if self.timeline is not None:
-            self._redraw(frame=True)
+        self.timeline = None
+        self.source = None
+        self.table.content = ""
+        self.show_ghost(False)
+        if self.loaded_timeline() is not None:
+            self.redraw(frame=True)

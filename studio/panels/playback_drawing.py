@@ -1,10 +1,13 @@
-"""The playback panel's drawing of a trial: each tick's body poses (atomically, inside `server.atomic()`),
-the contact markers and force arrows when paused (studio/trialview.py draws them), the camera framing and
-following, and at most 10 times a second the status, the scrubber, the plots, the actuator table; the
-verdict in words (core's `explain`) when the trial ends; light rendering while playing.
+"""The playback panel's drawing of a trial: the trial views (the trial, and the compared one as a ghost),
+each tick's body poses (atomically, inside `server.atomic()`), the contact markers and force arrows
+when paused (studio/trialview.py draws them) with the force scale stated, the camera framing and
+following, the floor grid while playing, and at most 10 times a second the status, the scrubber, the
+plots and the actuator table; light rendering while playing.
 
-`TrialDrawing` is a part of `PlaybackPanel` (panels/playback.py), which owns the widgets and the state
-it reads."""
+`TrialDrawing` is a part of `PlaybackPanel` (panels/playback.py): it owns the views and the View and
+"Actuators and joints" folders, reads the loaded trial (and the compared one) from the panel, and is
+handed the status line, the scrubber, the plots and their time slider, which sit among the panel's
+controls."""
 
 from __future__ import annotations
 
@@ -15,53 +18,144 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.sim.explain import explain
 from graspstudio.core.sim.timeline import Timeline
-from graspstudio.core.vocabulary import TrialResult
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.player import TrialPlayer
 from graspstudio.studio.plots import TrialPlots
-from graspstudio.studio.trialtext import actuator_table, status_text, verdict_markdown
-from graspstudio.studio.trialview import TrialView, camera_framing, root_pose
+from graspstudio.studio.trialtext import actuator_table, status_text
+from graspstudio.studio.trialview import VIEWS, TrialView, camera_framing, force_scale_m_per_n, root_pose
 
+SIM = "/sim"
+GHOST = "/sim_b"
+GHOST_OPACITY = 0.35
 TEXT_INTERVAL_S = 0.1
 """The status, scrubber and plots follow a playing or scrubbed trial at most this often."""
 
 
 class TrialDrawing:
-    """Draws the loaded trial (and the compared one as a ghost) at a tick."""
+    """Draws the loaded trial (`view_a`) and the compared one as a ghost (`view_b`) at a tick.
 
-    context: StudioContext
-    player: TrialPlayer | None
-    timeline: Timeline | None
-    compare_timeline: Timeline | None
-    batch_result: TrialResult | None
-    last_result: TrialResult | None
-    view_a: TrialView | None
-    view_b: TrialView | None
-    force_scale: float
-    frames_sent: int
-    plots: TrialPlots
-    status: viser.GuiMarkdownHandle
-    verdict: viser.GuiMarkdownHandle
-    actuators: viser.GuiMarkdownHandle
-    scrubber: viser.GuiSliderHandle
-    plot_time: viser.GuiSliderHandle
-    view: viser.GuiDropdownHandle
-    follow: viser.GuiCheckboxHandle
-    show_contacts: viser.GuiCheckboxHandle
-    show_forces: viser.GuiCheckboxHandle
-    show_normals: viser.GuiCheckboxHandle
-    markers_while_playing: viser.GuiCheckboxHandle
-    grid_while_playing: viser.GuiCheckboxHandle
-    show_grid: Callable[[bool], None]
-    _grid_shown: bool
-    _last_text: float
-    _text_timer: threading.Timer | None
-    _slider_echo: bool
-    _frame_lock: threading.Lock
-    body_ids: np.ndarray
-    """PlaybackPanel.body_ids."""
+    `timeline()` and `player()` are the panel's loaded trial and its player, `compared()` the trial
+    compared with it (None: none); `show_grid(visible)` shows or hides the app's floor grid.
+    """
+
+    def __init__(
+        self,
+        *,
+        context: StudioContext,
+        timeline: Callable[[], Timeline | None],
+        player: Callable[[], TrialPlayer | None],
+        compared: Callable[[], Timeline | None],
+        status: viser.GuiMarkdownHandle,
+        scrubber: viser.GuiSliderHandle,
+        plots: TrialPlots,
+        plot_time: viser.GuiSliderHandle,
+        show_grid: Callable[[bool], None],
+    ) -> None:
+        self.context = context
+        self.timeline = timeline
+        self.player = player
+        self.compared = compared
+        self.status = status
+        self.scrubber = scrubber
+        self.plots = plots
+        self.plot_time = plot_time
+        self.show_grid = show_grid
+        self.view_a: TrialView | None = None
+        self.view_b: TrialView | None = None
+        self.force_scale = 0.0
+        self.force_reference_n = 0.0
+        self.frames_sent = 0
+        self._grid_shown = True
+        self._last_text = 0.0
+        self._text_timer: threading.Timer | None = None
+        self._slider_echo = False
+        self._frame_lock = threading.Lock()
+        gui = context.server.gui
+        with gui.add_folder("View"):
+            self.view = gui.add_dropdown(
+                "View",
+                VIEWS,
+                initial_value="gripper",
+                hint="gripper: the gripper stays at the candidate's pose; world: as simulated",
+            )
+            self.view.on_update(lambda _: self.redraw(frame=True))
+            self.follow = gui.add_checkbox(
+                "Follow object", False, hint="world view: the camera keeps the object in view"
+            )
+            self.show_contacts = gui.add_checkbox("Show contacts", True)
+            self.show_forces = gui.add_checkbox("Force arrows", True)
+            self.show_normals = gui.add_checkbox("Contact normals", True)
+            self.markers_while_playing = gui.add_checkbox(
+                "Markers while playing", False, hint="off: contact markers are drawn only when paused (faster)"
+            )
+            self.grid_while_playing = gui.add_checkbox(
+                "Grid while playing",
+                False,
+                hint="off: the floor grid is hidden while a trial plays (its shader costs software WebGL a third "
+                "of its frames)",
+            )
+            self.full_lighting = gui.add_checkbox(
+                "Shadows and environment light",
+                False,
+                hint="off: one shadowless light (software WebGL draws several times more frames); a change takes "
+                "seconds there",
+            )
+            self.full_lighting.on_update(lambda _: self.context.configure_lighting(full=self.full_lighting.value))
+            for handle in (self.show_contacts, self.show_forces, self.show_normals):
+                handle.on_update(lambda _: self.redraw())
+            self.force_text = gui.add_markdown("")
+            self.frame_button = gui.add_button("Frame the trial", icon=viser.Icon.FOCUS_2)
+            self.frame_button.on_click(lambda _: self.frame_camera())
+        with gui.add_folder("Actuators and joints", expand_by_default=False):
+            self.actuators = gui.add_markdown("")
+
+    # ------------------------------------------------------------------ scene
+
+    def on_session(self) -> None:
+        """(Re)build the trial views for the session's scene (meshes sent once)."""
+        session = self.context.session
+        size = self.context.object_size()
+        server = self.context.server
+        self.view_a = TrialView(server, session.scene, session.prepared.mesh, name=SIM, object_size_m=size)
+        self.view_b = TrialView(
+            server, session.scene, session.prepared.mesh, name=GHOST, object_size_m=size, opacity=GHOST_OPACITY
+        )
+
+    def start(self, timeline: Timeline) -> None:
+        """A new trial is loaded: frames are counted from 0 and its forces scaled to the object."""
+        self.frames_sent = 0
+        self.force_scale, self.force_reference_n = force_scale_m_per_n(timeline, self.context.object_size())
+
+    def describe_forces(self) -> None:
+        """State the force arrows' scale (and the colours) under the View controls."""
+        self.force_text.content = (
+            f"force arrows: {1e3 * self.force_reference_n * self.force_scale:.0f} mm = {self.force_reference_n:g} N "
+            "(orange: finger 0, blue: finger 1) · normals: green"
+        )
+
+    def show_trial(self, visible: bool) -> None:
+        """Show or hide the trial's view (it replaces the static one while a trial is loaded)."""
+        assert self.view_a is not None
+        self.view_a.visible = visible
+
+    def show_ghost(self, visible: bool) -> None:
+        """Show or hide the compared trial's ghost."""
+        if self.view_b is not None:
+            self.view_b.visible = visible
+
+    def restore_grid(self) -> None:
+        """The trial stopped: the floor grid comes back if playing had hidden it."""
+        if not self._grid_shown:
+            self._grid_shown = True
+            self.show_grid(True)
+
+    @property
+    def echoing(self) -> bool:
+        """Whether a slider is being moved to the tick shown (by the drawing, not the user: no seek)."""
+        return self._slider_echo
+
+    # ------------------------------------------------------------------ drawing
 
     def root_pose(self, timeline: Timeline, tick: int) -> np.ndarray:
         """viser_T_world, the pose of a trial's root node for the view at `tick` (4x4)."""
@@ -70,11 +164,13 @@ class TrialDrawing:
 
     def frame_camera(self) -> None:
         """Point every tab's camera at the trial (the gripper and the object at the tick shown)."""
-        if self.timeline is None or self.player is None:
+        timeline, player = self.timeline(), self.player()
+        if timeline is None or player is None:
             return
-        tick = self.player.tick
-        viser_T_world = self.root_pose(self.timeline, tick)
-        points = self.timeline.xpos[tick, self.body_ids] @ viser_T_world[:3, :3].T + viser_T_world[:3, 3]
+        assert self.view_a is not None
+        tick = player.tick
+        viser_T_world = self.root_pose(timeline, tick)
+        points = timeline.xpos[tick, self.view_a.body_ids] @ viser_T_world[:3, :3].T + viser_T_world[:3, 3]
         camera = camera_framing(points, self.context.object_size())
         for client in self.context.server.get_clients().values():
             with client.atomic():
@@ -82,16 +178,18 @@ class TrialDrawing:
                 client.camera.look_at = camera["look_at"]
                 client.camera.up_direction = camera["up"]
 
-    def _redraw(self, *, frame: bool = False) -> None:
-        if self.player is not None:
-            self._on_frame(self.player.tick, force_text=True)
+    def redraw(self, *, frame: bool = False) -> None:
+        """Show the tick shown again, with its text (and with `frame`, the camera framed on it)."""
+        player = self.player()
+        if player is not None:
+            self.on_frame(player.tick, force_text=True)
             if frame:
                 self.frame_camera()
 
-    def _on_frame(self, tick: int, *, force_text: bool = False) -> None:
+    def on_frame(self, tick: int, *, force_text: bool = False) -> None:
         """Show one stored tick: every body's pose (atomically), the markers when paused, and at most 10 Hz
         the text, the scrubber and the plots."""
-        timeline, player = self.timeline, self.player
+        timeline, player = self.timeline(), self.player()
         if timeline is None or self.view_a is None:
             return
         playing = player is not None and player.playing and not player.done
@@ -112,7 +210,7 @@ class TrialDrawing:
                     normals=markers and bool(self.show_normals.value),
                     force_scale=self.force_scale,
                 )
-                other = self.compare_timeline
+                other = self.compared()
                 if other is not None and self.view_b is not None:
                     k = min(tick, other.num_ticks)
                     self.view_b.show(other, k, self.root_pose(other, k), contacts=False, forces=False, normals=False)
@@ -132,14 +230,14 @@ class TrialDrawing:
     def _trailing_text(self) -> None:
         with self._frame_lock:
             self._text_timer = None
-            timeline, player = self.timeline, self.player
+            timeline, player = self.timeline(), self.player()
             if timeline is None or player is None or player.timeline is not timeline:
                 return
             self._last_text = time.monotonic()
             self._update_text(timeline, player.tick)
 
     def _set_slider(self, slider: viser.GuiSliderHandle, value: float) -> None:
-        """Move a slider to the tick shown (the panel moving it, not the user: no seek)."""
+        """Move a slider to the tick shown (the drawing moving it, not the user: no seek)."""
         self._slider_echo = True
         try:
             slider.value = value
@@ -150,11 +248,12 @@ class TrialDrawing:
         self.status.content = status_text(timeline, tick)
         if int(self.scrubber.value) != tick:
             self._set_slider(self.scrubber, tick)
-        player = self.player
+        player = self.player()
         if player is None or not player.playing or player.done:
             # Plots and the actuator table follow the tick when paused or scrubbing; while playing, redrawing
             # three plots ten times a second costs a software-rendered tab most of its frames.
-            timelines = [timeline] if self.compare_timeline is None else [timeline, self.compare_timeline]
+            other = self.compared()
+            timelines = [timeline] if other is None else [timeline, other]
             self.plots.update(timelines, tick)
             time_s = float(timeline.times_s[tick])
             if abs(float(self.plot_time.value) - time_s) > 0.5 * timeline.tick_s:  # the plots' time slider too
@@ -173,11 +272,3 @@ class TrialDrawing:
             with client.atomic():
                 client.camera.look_at = tuple(map(float, target))
                 client.camera.position = tuple(map(float, target + offset))
-
-    def _on_done(self, result: TrialResult) -> None:
-        self.last_result = result
-        timeline = self.timeline
-        verdict = explain(result, self.context.session.scene.config, timeline)
-        played = timeline.result if timeline is not None else None
-        text = verdict_markdown(result, verdict, self.batch_result, played=played)
-        self.verdict.content = text

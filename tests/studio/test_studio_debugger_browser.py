@@ -133,11 +133,11 @@ def _states(scene, candidate, ticks) -> dict:
 
 def _assert_shown(panel, tick, states) -> None:
     """The poses sent for the tick shown are the batch trial's after `tick` ticks (1e-9)."""
-    wait_for(lambda: panel.view_a.shown_tick == tick, timeout=30)
+    wait_for(lambda: panel.drawing.view_a.shown_tick == tick, timeout=30)
     xpos, xquat = states[tick]
     ids = panel.body_ids
-    assert np.allclose(panel.view_a.shown_positions, xpos[ids], atol=1e-9, rtol=0)
-    assert np.allclose(panel.view_a.shown_quats, xquat[ids], atol=1e-9, rtol=0)
+    assert np.allclose(panel.drawing.view_a.shown_positions, xpos[ids], atol=1e-9, rtol=0)
+    assert np.allclose(panel.drawing.view_a.shown_quats, xquat[ids], atol=1e-9, rtol=0)
 
 
 def _load(studio, candidate_id: int):
@@ -198,11 +198,11 @@ def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(page,
     lift = [b for b in timeline.phase_bands() if b[0] == "lift"][0]
     tick = _scrub(page, player, (lift[1] + lift[2]) / 2 / player.end_tick)  # lifting: both fingers squeeze
     forces = np.linalg.norm(timeline.contact_force_n[timeline.contacts(tick)], axis=1)
-    wait_for(lambda: len(panel.view_a.force_points) == len(forces) > 0, timeout=30)  # drawn a moment later
-    arrows = panel.view_a.force_points
-    assert panel.view_a.forces.visible
+    wait_for(lambda: len(panel.drawing.view_a.force_points) == len(forces) > 0, timeout=30)  # drawn a moment later
+    arrows = panel.drawing.view_a.force_points
+    assert panel.drawing.view_a.forces.visible
     lengths = np.linalg.norm(arrows[:, 1] - arrows[:, 0], axis=1)
-    assert np.allclose(lengths, forces * panel.force_scale, rtol=1e-6)
+    assert np.allclose(lengths, forces * panel.drawing.force_scale, rtol=1e-6)
     assert np.corrcoef(lengths, forces)[0, 1] > 0.999
     grip = panel.plots.handles["grip"].data
     assert np.nanmax(grip[1]) > 1.0 and np.nanmax(grip[2]) > 1.0
@@ -230,7 +230,7 @@ def test_the_verdict_of_a_bad_trial_names_the_rule_and_the_number(page, studio):
     button = page.get_by_role("button", name=re.compile(r"^Seek to largest event"))
     assert f"{change:+.1f}° at {time_s:.2f} s" in button.inner_text()
     button.click()
-    wait_for(lambda: player.tick == panel.timeline.tick_at(time_s) == panel.view_a.shown_tick, timeout=20)
+    wait_for(lambda: player.tick == panel.timeline.tick_at(time_s) == panel.drawing.view_a.shown_tick, timeout=20)
 
 
 def test_compare_two_candidates_and_open_a_retrial(page, studio):
@@ -238,8 +238,8 @@ def test_compare_two_candidates_and_open_a_retrial(page, studio):
     record = _write_retrial(studio, studio.candidates.set.candidates[0])
     player = _load(studio, 0)
     _choose(page, "Compare with", "candidate 1")
-    wait_for(lambda: panel.compare_timeline is not None and panel.view_b.visible, timeout=30)
-    assert panel.compare_timeline.candidate.id == 1
+    wait_for(lambda: panel.compare.timeline is not None and panel.drawing.view_b.visible, timeout=30)
+    assert panel.compare.timeline.candidate.id == 1
     # both trials' drift on one time axis, and the cursor (the plot follows the compare a moment later)
     wait_for(lambda: len(panel.plot.data) == 6, timeout=30)
     page.get_by_text("≠").first.wait_for(timeout=20_000)

@@ -45,8 +45,8 @@ def _shown_equals(panel, xpos, xquat) -> None:
     """The poses the panel sent for the tick shown equal the trial's (1e-9); the scene nodes hold them
     up to viser's own dedupe of pose updates within np.allclose of the last value."""
     ids = panel.body_ids
-    assert np.allclose(panel.view_a.shown_positions, xpos[ids], atol=1e-9, rtol=0)
-    assert np.allclose(panel.view_a.shown_quats, xquat[ids], atol=1e-9, rtol=0)
+    assert np.allclose(panel.drawing.view_a.shown_positions, xpos[ids], atol=1e-9, rtol=0)
+    assert np.allclose(panel.drawing.view_a.shown_quats, xquat[ids], atol=1e-9, rtol=0)
     for body, handle in zip(ids, panel.body_handles, strict=True):
         assert np.allclose(handle.position, xpos[body]) and np.allclose(handle.wxyz, xquat[body])
 
@@ -64,11 +64,11 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     assert panel.last_result.outcome == batch.outcome == "bad"
     assert panel.last_result.score == batch.score
     assert "the same" in panel.result.content and "bad: contact too close to the pad edge" in panel.result.content
-    assert panel.frames_sent > 0
+    assert panel.drawing.frames_sent > 0
     state = start_trial(studio.session.scene, player.candidate)
     while not state.done:
         step_trial(state)
-    assert panel.view_a.shown_tick == state.tick
+    assert panel.drawing.view_a.shown_tick == state.tick
     _shown_equals(panel, state.data.xpos, state.data.xquat)  # the last frame shown is the trial's final state
     x, translation, rotation = panel.plot.data[:3]
     assert np.isfinite(rotation).sum() > 50  # the rotation drift, in degrees, from two-finger contact on
@@ -91,19 +91,19 @@ def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):
             states[state.tick] = (np.array(state.data.xpos), np.array(state.data.xquat))
     for tick in (*chosen, *reversed(chosen)):  # forward, then backward
         panel.scrubber.value = tick
-        assert player.tick == panel.view_a.shown_tick == tick
+        assert player.tick == panel.drawing.view_a.shown_tick == tick
         _shown_equals(panel, *states[tick])
     panel.end_button.value = True
     while player.tick > 0:
         panel.back_button.value = True
         if player.tick in states:  # stepping back one tick at a time shows the same states
             _shown_equals(panel, *states[player.tick])
-    assert player.tick == panel.view_a.shown_tick == 0
+    assert player.tick == panel.drawing.view_a.shown_tick == 0
     wait_for(lambda: panel.scrubber.value == 0, timeout=5)
-    panel.view.value = "world"
+    panel.drawing.view.value = "world"
     panel.seek(31)
     assert panel.contacts.visible  # the fingers touch the bar by now
-    panel.view.value = "gripper"
+    panel.drawing.view.value = "gripper"
     g_ref = scene.g_ref_body
     root = panel.root_pose(panel.timeline, 31)
     world = np.eye(4)
@@ -124,7 +124,7 @@ def test_the_plot_time_slider_seeks_to_the_moment_and_follows_the_tick(studio):
     assert panel.plot_time.max == pytest.approx(timeline.times_s[-1])
     for tick in (40, 12, 90):
         panel.plot_time.value = float(timeline.times_s[tick]) + 0.3 * timeline.tick_s  # the page rounds
-        assert player.tick == panel.view_a.shown_tick == tick
+        assert player.tick == panel.drawing.view_a.shown_tick == tick
     panel.seek(55)
     wait_for(lambda: panel.plot_time.value == pytest.approx(timeline.times_s[55]), timeout=5)
     assert player.tick == 55
@@ -138,11 +138,11 @@ def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(studi
     panel.seek(100)  # lifting: both fingers squeeze
     timeline = panel.timeline
     forces = timeline.contact_force_n[timeline.contacts(100)]
-    arrows = panel.view_a.force_points
-    assert len(arrows) == len(forces) > 0 and panel.view_a.forces.visible
+    arrows = panel.drawing.view_a.force_points
+    assert len(arrows) == len(forces) > 0 and panel.drawing.view_a.forces.visible
     lengths = np.linalg.norm(arrows[:, 1] - arrows[:, 0], axis=1)
-    assert np.allclose(lengths, np.linalg.norm(forces, axis=1) * panel.force_scale, rtol=1e-6)
-    assert f"= {panel.force_reference_n:g} N" in panel.force_text.content
+    assert np.allclose(lengths, np.linalg.norm(forces, axis=1) * panel.drawing.force_scale, rtol=1e-6)
+    assert f"= {panel.drawing.force_reference_n:g} N" in panel.drawing.force_text.content
     grip = panel.plots.handles["grip"].data
     assert np.nanmax(grip[1]) > 1.0 and np.nanmax(grip[2]) > 1.0  # both fingers' grip force, in N
     panel.unload()
@@ -157,7 +157,7 @@ def test_seek_to_the_largest_event_shows_the_turn_the_verdict_names(heavy_studio
     assert abs(change) > 1.0 and f"{change:+.1f}° at {time_s:.2f} s" in panel.event_button.label
     panel.event_button.value = True  # a click
     tick = timeline.tick_at(time_s)
-    assert panel.player.tick == panel.view_a.shown_tick == tick and not panel.player.playing
+    assert panel.player.tick == panel.drawing.view_a.shown_tick == tick and not panel.player.playing
     # The shown tick sits inside the window of the largest change of rotation.
     window = round(EVENT_WINDOW_S / timeline.tick_s)
     rotation = np.degrees(timeline.drift_rad)
@@ -199,8 +199,8 @@ def test_playing_never_switches_the_lighting_and_the_checkbox_does(studio, monke
     panel.player.wait_done(timeout=30)
     panel.unload()
     assert calls == []
-    panel.full_lighting.value = True
-    panel.full_lighting.value = False
+    panel.drawing.full_lighting.value = True
+    panel.drawing.full_lighting.value = False
     assert calls == [True, False]
 
 
@@ -212,11 +212,11 @@ def test_the_grid_is_hidden_while_playing_unless_asked_for(studio):
     wait_for(lambda: panel.player.time_s > 0.1 and not grid.visible, timeout=5)
     panel.pause()
     assert grid.visible
-    panel.grid_while_playing.value = True
+    panel.drawing.grid_while_playing.value = True
     panel.play()
     wait_for(lambda: panel.player.time_s > 0.3, timeout=5)
     assert grid.visible
-    panel.grid_while_playing.value = False
+    panel.drawing.grid_while_playing.value = False
     wait_for(lambda: not grid.visible, timeout=5)
     panel.unload()  # stopped while playing: the grid comes back
     assert grid.visible
@@ -253,18 +253,18 @@ def test_compare_two_candidates_on_one_timeline(studio):
     panel = studio.playback
     studio.candidates.select_id(0)
     panel.load_selected()
-    assert "candidate 1" in panel.compare_choice.options
-    panel.compare_choice.value = "candidate 1"
-    assert panel.compare_timeline is not None and panel.view_b.visible
+    assert "candidate 1" in panel.compare.choice.options
+    panel.compare.choice.value = "candidate 1"
+    assert panel.compare.timeline is not None and panel.drawing.view_b.visible
     drift = panel.plot.data
     assert len(drift) == 1 + 4 + 1  # t, A's two series, B's two series, the cursor
-    assert "≠" in panel.compare_text.content and "| outcome | good | bad | ≠ |" in panel.compare_text.content
+    assert "≠" in panel.compare.table.content and "| outcome | good | bad | ≠ |" in panel.compare.table.content
     panel.seek(60)
-    b = panel.compare_timeline
-    for body, handle in zip(panel.view_b.body_ids, panel.view_b.body_handles, strict=True):
+    b = panel.compare.timeline
+    for body, handle in zip(panel.drawing.view_b.body_ids, panel.drawing.view_b.body_handles, strict=True):
         assert np.allclose(handle.position, b.xpos[60, body]) and np.allclose(handle.wxyz, b.xquat[60, body])
-    panel.compare_choice.value = "none"
-    assert panel.compare_timeline is None and not panel.view_b.visible
+    panel.compare.choice.value = "none"
+    assert panel.compare.timeline is None and not panel.drawing.view_b.visible
     panel.unload()
 
 
@@ -272,9 +272,9 @@ def test_a_push_opens_as_a_playable_trial_with_its_perturbation_stated(studio):
     panel = studio.playback
     studio.candidates.select_id(0)
     panel.load_selected()
-    assert "push +z" in panel.trial_choice.options
-    panel.trial_choice.value = "push +z"
-    assert panel.source.push == "+z" and "disturbance push +z" in panel.perturbation_text.content
+    assert "push +z" in panel.compare.trial_choice.options
+    panel.compare.trial_choice.value = "push +z"
+    assert panel.source.push == "+z" and "disturbance push +z" in panel.compare.perturbation_text.content
     assert panel.timeline.phases[panel.player.tick + 1] == "disturb"
     panel.unload()
 
