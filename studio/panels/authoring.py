@@ -4,9 +4,10 @@ normal), an opening slider, a live gripper/object collision indicator, "Test in 
 authored grasp played in real time), and the ground-truth list: add, select, delete, undo, save to and
 load from a grasps.xml (kind manual) in the run folder.
 
-This module holds the panel's widgets, the ghost's scene nodes and "Test in simulation"; its parts are
-the pose, ghost and numeric fields (panels/authoring_pose.py), the snap to the surface
-(panels/authoring_snap.py) and the ground-truth list (panels/authoring_truth.py)."""
+This module composes the panel: "Show ghost gripper" and "Test in simulation" are its own; its parts,
+each owning its state and controls and given what it needs, are the snap to the surface
+(panels/authoring_snap.py), the pose, ghost and numeric fields (panels/authoring_pose.py) and the
+ground-truth list (panels/authoring_truth.py)."""
 
 from __future__ import annotations
 
@@ -17,29 +18,27 @@ from typing import Callable
 
 import numpy as np
 import viser
+from numpy.typing import ArrayLike
 
-from graspstudio.core.render.visual import (
-    GraspProbe,
-    PoseCheck,
-    approach_pose,
-    body_meshes,
-    gripper_marker_mesh,
-    ray_cast,
-)
 from graspstudio.core.transforms import Pose
-from graspstudio.core.vocabulary import MODES, Candidate, Mode, Outcome, TrialResult
+from graspstudio.core.vocabulary import Candidate, Outcome, TrialResult
 from graspstudio.studio.context import StudioContext
-from graspstudio.studio.groundtruth import DEFAULT_FILE, MANUAL, GroundTruth
-from graspstudio.studio.panels.authoring_pose import GHOST_COLOURS, INDICATOR_COLOURS, ROTATIONS, GhostPose
+from graspstudio.studio.groundtruth import MANUAL
+from graspstudio.studio.panels.authoring_pose import (
+    GHOST_COLOURS,
+    GHOST_OPACITY,
+    GIZMO,
+    INDICATOR_COLOURS,
+    ROTATIONS,
+    GhostPose,
+)
 from graspstudio.studio.panels.authoring_snap import SurfaceSnap
 from graspstudio.studio.panels.authoring_truth import NONE_OPTION, TRUTH, TRUTH_COLOUR, GroundTruthList
 from graspstudio.studio.player import TrialPlayer
 from graspstudio.studio.selection import Selection
 
-GIZMO = "/author/gizmo"
 MANUAL_CANDIDATE_ID = -1
 """Id of the candidate a "Test in simulation" plays (not one of the set's)."""
-GHOST_OPACITY = 0.55
 
 __all__ = [
     "GHOST_COLOURS",
@@ -55,8 +54,11 @@ __all__ = [
 ]
 
 
-class AuthoringPanel(GhostPose, SurfaceSnap, GroundTruthList):
-    """Authoring state: the gizmo pose (object_T_gripper), the opening, the ground-truth list.
+class AuthoringPanel:
+    """Authoring state: the ghost's pose (object_T_gripper) and opening, the ground-truth list.
+
+    Its parts are `snapping` (the snap to the surface), `ghost` (the pose, the ghost and the numeric
+    fields) and `truth` (the ground-truth list).
 
     `play(candidate)` is the app's: it plays a candidate in the playback panel (for "Test in simulation").
     The app hands the object mesh to `attach_object` (clicks snap; in snap mode drags too, and the
@@ -78,174 +80,114 @@ class AuthoringPanel(GhostPose, SurfaceSnap, GroundTruthList):
         self.play = play
         self.selection = selection or Selection()
         self.on_ghost_shown = on_ghost_shown
-        self.on_ground_truth = on_ground_truth
-        self.object_handle: viser.MeshHandle | None = None
-        self.truth_markers: viser.BatchedMeshHandle | None = None
         self.test_thread: threading.Thread | None = None
-        self.last_export: str | None = None
-        self._syncing = False
-        self._editing_fields = False
-        gui = context.server.gui
-        self.ground_truth = GroundTruth()
-        self.check: PoseCheck | None = None
-        """Collision state at the gizmo pose and the slider's opening."""
-        self.start_check: PoseCheck | None = None
-        """Collision state at the gizmo pose as the trial starts (fingers open): the trial's pre-check."""
         self.last_test: tuple[Pose, TrialPlayer] | None = None
-        self.updates = 0
-        self._lock = threading.RLock()
         self._visible = True
-        self.gizmo: viser.TransformControlsHandle | None = None
-        self.ghost_frames: list[viser.FrameHandle] = []
-        self.ghost_meshes: list[viser.MeshHandle] = []
-        self.ghost_bodies = np.zeros(0, dtype=np.int64)
-        self._ghost_state = ""
-
+        gui = context.server.gui
         self.show = gui.add_checkbox("Show ghost gripper", False, hint="the ghost gripper and its gizmo")
         self.show.on_update(lambda _: self.set_visible(self._visible))
-        self.snap = gui.add_checkbox("Click on the object snaps the gripper", True, hint="while the ghost is shown")
-        self.snap_mode = gui.add_checkbox(
-            "Snap mode (camera stays)",
-            False,
-            hint="clicks and drags on the object always snap and never orbit the camera; the gizmo is hidden",
+        # The parts build their controls in the panel's order: the snap's, the pose's, (the test,) the
+        # list's; the snap reaches the ghost, built after it, through these lambdas.
+        self.snapping = SurfaceSnap(
+            context=context,
+            pose=lambda: self.ghost.pose,
+            set_pose=lambda pose: self.ghost.set_pose(pose),  # noqa: PLW0108 (built below)
+            ghost_shown=self._shown,
+            on_snap_mode=self._on_snap_mode,
         )
-        self.snap_mode.on_update(lambda _: self._on_snap_mode())
-        fingers = context.session.gripper.finger_geometry
-        finger_mm = round(fingers.finger_length_m * 1e3, 1)
-        self.depth = gui.add_slider(
-            "Snap depth (mm)",
-            0.0,
-            finger_mm,
-            0.5,
-            round(0.5 * finger_mm * 2) / 2,
-            hint="how far the TCP goes below the clicked point along the approach (default half a finger)",
-        )
-        max_mm = round(fingers.max_opening_m * 1e3, 1)
-        self.opening = gui.add_slider("Opening (mm)", 0.0, max_mm, 0.5, max_mm)
-        self.opening.on_update(lambda _: self.refresh())
-        self.mode = gui.add_dropdown("Mode", MODES, initial_value=Mode.OUTER)
-        self.mode.on_update(lambda _: self.refresh())
-        self.indicator = gui.add_markdown("")
-        self.position_mm = gui.add_vector3(
-            "TCP (mm)", (0.0, 0.0, 0.0), step=0.1, hint="object_T_gripper position: the TCP in the object frame"
-        )
-        self.position_mm.on_update(lambda _: self._on_fields())
-        self.rpy_deg = gui.add_vector3(
-            "Roll/pitch/yaw (°)",
-            (0.0, 0.0, 0.0),
-            step=0.1,
-            hint="object_T_gripper rotation R = Rz(yaw)·Ry(pitch)·Rx(roll); g_ref +z approach, +x closing",
-        )
-        self.rpy_deg.on_update(lambda _: self._on_fields())
-        self.copy_button = gui.add_button(
-            "Copy selected candidate", icon=viser.Icon.COPY, hint="put the ghost at the selected candidate's pose"
-        )
-        self.copy_button.on_click(lambda event: self._copy_clicked(event.client))
-        self.rotate = gui.add_button_group("Turn", ROTATIONS)
-        self.rotate.on_click(lambda event: self.turn(event.target.value))
+        self.ghost = GhostPose(context=context, selection=self.selection, show_ghost=self._show_ghost)
         self.test_button = gui.add_button("Test in simulation", icon=viser.Icon.FLASK)
         self.test_button.on_click(lambda _: self.test_in_simulation())
         self.test_text = gui.add_markdown("Not tested yet.")
-        self.add_button = gui.add_button("Add to ground truth", icon=viser.Icon.PLUS, color="green")
-        self.add_button.on_click(lambda _: self.add_current())
-        with gui.add_folder("Ground truth"):
-            self.list = gui.add_dropdown("Authored grasps", (NONE_OPTION,))
-            self.select_button = gui.add_button("Select", hint="move the ghost to this grasp")
-            self.select_button.on_click(lambda _: self.select(self.list_index()))
-            self.delete_button = gui.add_button("Delete", icon=viser.Icon.TRASH, color="red")
-            self.delete_button.on_click(lambda _: self.delete(self.list_index()))
-            self.undo_button = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, disabled=True)
-            self.undo_button.on_click(lambda _: self.undo())
-            self.file_name = gui.add_text("File (in the run folder)", DEFAULT_FILE)
-            self._confirm_overwrite: Path | None = None
-            self.save_button = gui.add_button("Save", icon=viser.Icon.DEVICE_FLOPPY)
-            self.save_button.on_click(lambda event: self._report(self.save, event.client, "Saved"))
-            self.load_button = gui.add_button("Load", icon=viser.Icon.FOLDER_OPEN)
-            self.load_button.on_click(lambda event: self._report(self.load, event.client, "Loaded"))
-            self.list_text = gui.add_markdown("")
-            self.export_button = gui.add_button(
-                "Export isaac_grasp (YAML)",
-                icon=viser.Icon.DOWNLOAD,
-                hint="the list as `graspstudio export --format isaac_grasp` writes it, as a download",
-            )
-            self.export_button.on_click(lambda event: self._export_clicked(event.client))
+        self.truth = GroundTruthList(
+            context=context,
+            authored=self.authored_candidate,
+            tested_score=self._tested_score,
+            place=self.ghost.place,
+            on_ground_truth=on_ground_truth,
+        )
         self.on_session()
 
-    # ------------------------------------------------------------------ session and scene
+    # ------------------------------------------------------------------ session and visibility
 
     def on_session(self) -> None:
         """New scene: a new probe, the ghost rebuilt, the gizmo over the object, the ground truth reloaded."""
-        context = self.context
-        session = context.session
-        with self._lock:
-            self.probe = GraspProbe(session.scene)
-            self.marker_vertices, self.marker_faces = gripper_marker_mesh(session.gripper.finger_geometry)
-            self.size = context.object_size()
-            scene = context.server.scene
-            self.gizmo = scene.add_transform_controls(
-                GIZMO, scale=max(0.02, 1.2 * self.size), line_width=3.0, depth_test=False, visible=self._shown()
-            )
-            self.gizmo.on_update(self._on_gizmo)
-            meshes = body_meshes(session.scene)
-            self.ghost_bodies = np.array(sorted({m.body for m in meshes}), dtype=np.int64)
-            self.ghost_frames = [
-                scene.add_frame(f"{GIZMO}/ghost_{body}", show_axes=False) for body in self.ghost_bodies
-            ]
-            self.ghost_meshes = [
-                scene.add_mesh_simple(
-                    f"{GIZMO}/ghost_{m.body}/mesh_{i}",
-                    vertices=m.vertices,
-                    faces=m.faces,
-                    color=GHOST_COLOURS["free"],
-                    opacity=GHOST_OPACITY,
-                    flat_shading=True,
-                    cast_shadow=False,
-                    receive_shadow=False,
-                )
-                for i, m in enumerate(meshes)
-            ]
-            self._ghost_state = "free"
-            self.ground_truth = GroundTruth()
-            saved = session.folder.path / DEFAULT_FILE
-            if saved.is_file():
-                try:
-                    self.ground_truth.load(saved, undoable=False)
-                except Exception as exc:
-                    context.error(exc, title="Cannot read the saved ground truth")
-            self.set_pose(self.default_pose())
-            self._update_list()
-            self.test_text.content = "Not tested yet."
-
-    def default_pose(self) -> Pose:
-        """From above onto the object's top, closing across its narrower side, the TCP half the object's
-        height (at most half a finger) below the top surface."""
-        bounds = self.context.object_bounds()
-        centre = 0.5 * (bounds[0] + bounds[1])
-        extent = bounds[1] - bounds[0]
-        hint = np.array([1.0, 0.0, 0.0]) if extent[0] <= extent[1] else np.array([0.0, 1.0, 0.0])
-        depth = min(0.5 * extent[2], 0.5 * self.context.session.gripper.finger_geometry.finger_length_m)
-        hit = ray_cast(self.context.prepared.mesh, [centre[0], centre[1], bounds[1][2] + self.size], [0.0, 0.0, -1.0])
-        if hit is None:
-            return approach_pose(
-                [centre[0], centre[1], bounds[1][2]], [0.0, 0.0, 1.0], closing_hint=hint, depth_m=depth
-            )
-        return approach_pose(hit.point, hit.normal, closing_hint=hint, depth_m=depth)
+        self.ghost.on_session(shown=self._shown())
+        self.truth.on_session()
+        self.test_text.content = "Not tested yet."
 
     def _shown(self) -> bool:
         return self._visible and bool(self.show.value)
+
+    def _show_ghost(self) -> None:
+        self.show.value = True  # runs set_visible
 
     def set_visible(self, visible: bool) -> None:
         """Show or hide the gizmo and ghost (hidden while a trial plays, or when unticked); in snap mode
         the ghost shows without its gizmo, so that the gizmo cannot catch clicks meant for the object."""
         self._visible = visible
-        if self.gizmo is not None:
-            self.gizmo.visible = self._shown()
-            self.gizmo.disable_axes = self.gizmo.disable_rotations = self.gizmo.disable_sliders = bool(
-                self.snap_mode.value
-            )
-        if self.truth_markers is not None:
-            self.truth_markers.visible = visible
+        self.ghost.show_gizmo(self._shown(), locked=bool(self.snapping.snap_mode.value))
+        self.truth.set_visible(visible)
         self.on_ghost_shown(self._shown())
+
+    def _on_snap_mode(self, snap_mode: bool) -> None:
+        """Snap mode shows the ghost; either way the gizmo's handles follow it."""
+        if snap_mode and not self.show.value:
+            self._show_ghost()
+        else:
+            self.set_visible(self._visible)
+
+    # ------------------------------------------------------------------ the parts' work, as the app and tests ask it
+
+    @property
+    def pose(self) -> Pose:
+        """The authored `object_T_gripper` (the gizmo's pose in the object frame)."""
+        return self.ghost.pose
+
+    @property
+    def opening_m(self) -> float:
+        """The opening slider's value in metres."""
+        return self.ghost.opening_m
+
+    def set_pose(self, object_T_gripper: Pose) -> None:
+        """Move the gizmo (and ghost) to a pose and re-check collisions."""
+        self.ghost.set_pose(object_T_gripper)
+
+    def turn(self, which: str) -> Pose:
+        """Turn the ghost 90° or 180° about its own approach or closing axis, about the TCP."""
+        return self.ghost.turn(which)
+
+    def copy_selected(self) -> Pose | None:
+        """Put the ghost at the selected candidate's pose (and its mode and opening); None when nothing is selected."""
+        return self.ghost.copy_selected()
+
+    def attach_object(self, handle: viser.MeshHandle) -> None:
+        """The object mesh of the current scene: clicks on it snap; in snap mode, so do drags."""
+        self.snapping.attach_object(handle)
+
+    def on_object_click(self, event: viser.SceneNodePointerEvent) -> None:
+        """A click on the object mesh: snap the gripper there (see `SurfaceSnap.on_object_click`)."""
+        self.snapping.on_object_click(event)
+
+    def snap_to(self, ray_origin: ArrayLike, ray_direction: ArrayLike) -> Pose | None:
+        """Ray-cast the object and put the TCP on the hit (see `SurfaceSnap.snap_to`); None when the ray misses."""
+        return self.snapping.snap_to(ray_origin, ray_direction)
+
+    def add_current(self) -> int:
+        """Add the authored grasp to the ground truth; returns its index."""
+        return self.truth.add_current()
+
+    def save(self, *, overwrite: bool = False) -> Path:
+        """Write the ground truth as grasps.xml (kind manual) in the run folder (see `GroundTruthList.save`)."""
+        return self.truth.save(overwrite=overwrite)
+
+    def ground_truth_path(self) -> Path:
+        """The file the Save and Load buttons use: the GUI's name, inside the run folder (checked)."""
+        return self.truth.ground_truth_path()
+
+    def export_isaac_grasp(self) -> tuple[str, str]:
+        """The ground truth as isaac_grasp YAML (file name, text); see `GroundTruthList.export_isaac_grasp`."""
+        return self.truth.export_isaac_grasp()
 
     # ------------------------------------------------------------------ simulate
 
@@ -253,7 +195,7 @@ class AuthoringPanel(GhostPose, SurfaceSnap, GroundTruthList):
         """The authored grasp as a candidate (id -1, source manual)."""
         return Candidate(
             id=MANUAL_CANDIDATE_ID,
-            mode=self.mode.value,
+            mode=self.ghost.mode.value,
             gripper_T_object=self.pose.inverse(),
             opening_m=self.opening_m,
             source=MANUAL,
@@ -299,6 +241,6 @@ class AuthoringPanel(GhostPose, SurfaceSnap, GroundTruthList):
         result, tested = player.result, player.candidate
         if result is None or not np.allclose(pose.matrix, self.pose.matrix, atol=1e-9):
             return None
-        if tested.mode != self.mode.value or tested.opening_m != self.opening_m:
+        if tested.mode != self.ghost.mode.value or tested.opening_m != self.opening_m:
             return None  # tested at this pose, but not with this opening and mode
         return float(result.score)

@@ -3,22 +3,26 @@ numeric TCP and roll/pitch/yaw fields in step with it (edits move the ghost to e
 opening, the turns about the approach and closing axes, "Copy selected candidate", and after every
 change the collision checks (core's `GraspProbe`) that colour the ghost and fill the indicator.
 
-`GhostPose` is a part of `AuthoringPanel` (panels/authoring.py), which owns the widgets and the ghost."""
+`GhostPose` is a part of `AuthoringPanel` (panels/authoring.py): it owns the gizmo, the ghost's scene
+nodes, the probe and the controls from the opening to the turns, and asks the panel to show the ghost."""
 
 from __future__ import annotations
 
 import threading
+from typing import Callable
 
 import numpy as np
 import viser
 
-from graspstudio.core.render.visual import GraspProbe, PoseCheck
+from graspstudio.core.render.visual import GraspProbe, PoseCheck, approach_pose, body_meshes, ray_cast
 from graspstudio.core.transforms import Pose, quat_from_axis_angle, quat_from_rpy_deg, quat_to_rpy_deg
-from graspstudio.core.vocabulary import Mode
+from graspstudio.core.vocabulary import MODES, Mode
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.selection import Selection
 
+GIZMO = "/author/gizmo"
+GHOST_OPACITY = 0.55
 GHOST_COLOURS = {"free": (235, 90, 200), "touching": (60, 190, 90), "colliding": (230, 50, 50)}
 """The ghost: its own pink when free (no outcome, the object or the selection uses it)."""
 ROTATIONS = ("90° approach", "180° approach", "90° closing", "180° closing")
@@ -39,28 +43,116 @@ def _state(check: PoseCheck) -> str:
 
 
 class GhostPose:
-    """The authored pose and opening, shown by the gizmo, the ghost and the numeric fields."""
+    """The authored pose and opening, shown by the gizmo, the ghost and the numeric fields.
 
-    context: StudioContext
-    selection: Selection
-    probe: GraspProbe
-    gizmo: viser.TransformControlsHandle | None
-    ghost_frames: list[viser.FrameHandle]
-    ghost_meshes: list[viser.MeshHandle]
-    ghost_bodies: np.ndarray
-    check: PoseCheck | None
-    start_check: PoseCheck | None
-    updates: int
-    _lock: threading.RLock
-    _syncing: bool
-    _editing_fields: bool
-    _ghost_state: str
-    show: viser.GuiCheckboxHandle
-    opening: viser.GuiSliderHandle
-    mode: viser.GuiDropdownHandle
-    indicator: viser.GuiMarkdownHandle
-    position_mm: viser.GuiVector3Handle
-    rpy_deg: viser.GuiVector3Handle
+    `show_ghost()` ticks the panel's "Show ghost gripper" (copying a candidate or placing a grasp shows it).
+    """
+
+    def __init__(self, *, context: StudioContext, selection: Selection, show_ghost: Callable[[], None]) -> None:
+        self.context = context
+        self.selection = selection
+        self.show_ghost = show_ghost
+        self.probe: GraspProbe | None = None
+        """The collision probe of the session's scene."""
+        self.gizmo: viser.TransformControlsHandle | None = None
+        self.frames: list[viser.FrameHandle] = []
+        """One frame node per ghost body, in `bodies` order."""
+        self.meshes: list[viser.MeshHandle] = []
+        self.bodies = np.zeros(0, dtype=np.int64)
+        """MuJoCo ids of the ghost's bodies."""
+        self.size = 0.0
+        """The object's size (what the gizmo is scaled by)."""
+        self.check: PoseCheck | None = None
+        """Collision state at the gizmo pose and the slider's opening."""
+        self.start_check: PoseCheck | None = None
+        """Collision state at the gizmo pose as the trial starts (fingers open): the trial's pre-check."""
+        self.updates = 0
+        self._lock = threading.RLock()
+        self._syncing = False
+        self._editing_fields = False
+        self._ghost_state = ""
+        gui = context.server.gui
+        max_mm = round(context.session.gripper.finger_geometry.max_opening_m * 1e3, 1)
+        self.opening = gui.add_slider("Opening (mm)", 0.0, max_mm, 0.5, max_mm)
+        self.opening.on_update(lambda _: self.refresh())
+        self.mode = gui.add_dropdown("Mode", MODES, initial_value=Mode.OUTER)
+        self.mode.on_update(lambda _: self.refresh())
+        self.indicator = gui.add_markdown("")
+        self.position_mm = gui.add_vector3(
+            "TCP (mm)", (0.0, 0.0, 0.0), step=0.1, hint="object_T_gripper position: the TCP in the object frame"
+        )
+        self.position_mm.on_update(lambda _: self._on_fields())
+        self.rpy_deg = gui.add_vector3(
+            "Roll/pitch/yaw (°)",
+            (0.0, 0.0, 0.0),
+            step=0.1,
+            hint="object_T_gripper rotation R = Rz(yaw)·Ry(pitch)·Rx(roll); g_ref +z approach, +x closing",
+        )
+        self.rpy_deg.on_update(lambda _: self._on_fields())
+        self.copy_button = gui.add_button(
+            "Copy selected candidate", icon=viser.Icon.COPY, hint="put the ghost at the selected candidate's pose"
+        )
+        self.copy_button.on_click(lambda event: self._copy_clicked(event.client))
+        self.rotate = gui.add_button_group("Turn", ROTATIONS)
+        self.rotate.on_click(lambda event: self.turn(event.target.value))
+
+    # ------------------------------------------------------------------ session and scene
+
+    def on_session(self, *, shown: bool) -> None:
+        """New scene: a new probe, the ghost rebuilt and the gizmo (`shown` or not) at the default pose over
+        the object."""
+        context = self.context
+        session = context.session
+        with self._lock:
+            self.probe = GraspProbe(session.scene)
+            self.size = context.object_size()
+            scene = context.server.scene
+            self.gizmo = scene.add_transform_controls(
+                GIZMO, scale=max(0.02, 1.2 * self.size), line_width=3.0, depth_test=False, visible=shown
+            )
+            self.gizmo.on_update(self._on_gizmo)
+            meshes = body_meshes(session.scene)
+            self.bodies = np.array(sorted({m.body for m in meshes}), dtype=np.int64)
+            self.frames = [scene.add_frame(f"{GIZMO}/ghost_{body}", show_axes=False) for body in self.bodies]
+            self.meshes = [
+                scene.add_mesh_simple(
+                    f"{GIZMO}/ghost_{m.body}/mesh_{i}",
+                    vertices=m.vertices,
+                    faces=m.faces,
+                    color=GHOST_COLOURS["free"],
+                    opacity=GHOST_OPACITY,
+                    flat_shading=True,
+                    cast_shadow=False,
+                    receive_shadow=False,
+                )
+                for i, m in enumerate(meshes)
+            ]
+            self._ghost_state = "free"
+            self.set_pose(self.default_pose())
+
+    def default_pose(self) -> Pose:
+        """From above onto the object's top, closing across its narrower side, the TCP half the object's
+        height (at most half a finger) below the top surface."""
+        bounds = self.context.object_bounds()
+        centre = 0.5 * (bounds[0] + bounds[1])
+        extent = bounds[1] - bounds[0]
+        hint = np.array([1.0, 0.0, 0.0]) if extent[0] <= extent[1] else np.array([0.0, 1.0, 0.0])
+        depth = min(0.5 * extent[2], 0.5 * self.context.session.gripper.finger_geometry.finger_length_m)
+        hit = ray_cast(self.context.prepared.mesh, [centre[0], centre[1], bounds[1][2] + self.size], [0.0, 0.0, -1.0])
+        if hit is None:
+            return approach_pose(
+                [centre[0], centre[1], bounds[1][2]], [0.0, 0.0, 1.0], closing_hint=hint, depth_m=depth
+            )
+        return approach_pose(hit.point, hit.normal, closing_hint=hint, depth_m=depth)
+
+    def show_gizmo(self, shown: bool, *, locked: bool) -> None:
+        """Show or hide the gizmo; `locked` (snap mode) disables its handles, so that it cannot catch
+        clicks meant for the object."""
+        if self.gizmo is not None:
+            self.gizmo.visible = shown
+            self.gizmo.disable_axes = self.gizmo.disable_rotations = self.gizmo.disable_sliders = locked
+
+    # ------------------------------------------------------------------ pose
 
     @property
     def pose(self) -> Pose:
@@ -111,18 +203,22 @@ class GhostPose:
         rpy = np.clip(np.nan_to_num(np.asarray(self.rpy_deg.value, dtype=float)), -360.0, 360.0)
         return Pose.from_arrays(position, quat_from_rpy_deg(rpy))
 
+    def place(self, object_T_gripper: Pose, *, mode: str, opening_m: float | None) -> None:
+        """Show the ghost at a pose with that mode and opening (to the slider's 0.5 mm; None: kept)."""
+        self.show_ghost()
+        self.mode.value = mode
+        if opening_m is not None:
+            self.opening.value = float(np.clip(round(opening_m * 1e3 * 2) / 2, 0.0, float(self.opening.max)))
+        self.set_pose(object_T_gripper)
+
     def copy_selected(self) -> Pose | None:
         """Put the ghost at the selected candidate's pose (and its mode and opening); None when nothing is
         selected."""
         candidate = self.selection.candidate
         if candidate is None:
             return None
-        self.show.value = True
-        self.mode.value = candidate.mode
-        if candidate.opening_m is not None:
-            self.opening.value = float(np.clip(round(candidate.opening_m * 1e3 * 2) / 2, 0.0, float(self.opening.max)))
         pose = candidate.object_T_gripper
-        self.set_pose(pose)
+        self.place(pose, mode=candidate.mode, opening_m=candidate.opening_m)
         return pose
 
     def _copy_clicked(self, client: viser.ClientHandle | None) -> None:
@@ -142,7 +238,7 @@ class GhostPose:
 
     def refresh(self) -> None:
         """Collision checks for the current pose and opening; ghost fingers, colour and indicator."""
-        if self.gizmo is None:
+        if self.gizmo is None or self.probe is None:
             return
         with self._lock:
             self.updates += 1
@@ -150,15 +246,15 @@ class GhostPose:
             gripper_T_object = pose.inverse()
             self.start_check = self.probe.trial_start_check(gripper_T_object, mode=self.mode.value)
             self.check = self.probe.check(gripper_T_object, self.opening_m)  # last: the ghost uses its joints
-            positions, quats = self.probe.body_poses_in_gref(self.ghost_bodies)
+            positions, quats = self.probe.body_poses_in_gref(self.bodies)
             with self.context.server.atomic():
-                for frame, position, quat in zip(self.ghost_frames, positions, quats, strict=True):
+                for frame, position, quat in zip(self.frames, positions, quats, strict=True):
                     frame.position = position
                     frame.wxyz = quat
                 state = _state(self.check)
                 if state != self._ghost_state:
                     self._ghost_state = state
-                    for mesh in self.ghost_meshes:
+                    for mesh in self.meshes:
                         mesh.color = GHOST_COLOURS[state]
             self.indicator.content = self._indicator_text()
             self._sync_fields(pose)

@@ -2,7 +2,8 @@
 snapping is on) ray-casts the object on the server and puts the TCP on the hit, the approach along the
 inward normal, the snap depth below it; snap mode also snaps on a drag there, so the camera stays put.
 
-`SurfaceSnap` is a part of `AuthoringPanel` (panels/authoring.py), which owns the widgets."""
+`SurfaceSnap` is a part of `AuthoringPanel` (panels/authoring.py): it owns the snap controls and the
+object mesh's click and drag bindings, and is given the ghost's pose to read and set."""
 
 from __future__ import annotations
 
@@ -19,23 +20,44 @@ from graspstudio.studio.context import StudioContext
 
 
 class SurfaceSnap:
-    """Clicks and (in snap mode) drags on the object mesh `object_handle` snap the ghost."""
+    """Clicks and (in snap mode) drags on the object mesh `object_handle` snap the ghost.
 
-    context: StudioContext
-    object_handle: viser.MeshHandle | None
-    _visible: bool
-    show: viser.GuiCheckboxHandle
-    snap: viser.GuiCheckboxHandle
-    snap_mode: viser.GuiCheckboxHandle
-    depth: viser.GuiSliderHandle
-    pose: Pose
-    """GhostPose.pose."""
-    set_pose: Callable[[Pose], None]
-    """GhostPose.set_pose."""
-    set_visible: Callable[[bool], None]
-    """AuthoringPanel.set_visible."""
-    _shown: Callable[[], bool]
-    """AuthoringPanel._shown."""
+    `pose()` and `set_pose(pose)` are the ghost's; `ghost_shown()` says whether the ghost is shown (only
+    then does a click snap); `on_snap_mode(on)` hears when snap mode is switched.
+    """
+
+    def __init__(
+        self,
+        *,
+        context: StudioContext,
+        pose: Callable[[], Pose],
+        set_pose: Callable[[Pose], None],
+        ghost_shown: Callable[[], bool],
+        on_snap_mode: Callable[[bool], None],
+    ) -> None:
+        self.context = context
+        self.pose = pose
+        self.set_pose = set_pose
+        self.ghost_shown = ghost_shown
+        self.on_snap_mode = on_snap_mode
+        self.object_handle: viser.MeshHandle | None = None
+        gui = context.server.gui
+        self.snap = gui.add_checkbox("Click on the object snaps the gripper", True, hint="while the ghost is shown")
+        self.snap_mode = gui.add_checkbox(
+            "Snap mode (camera stays)",
+            False,
+            hint="clicks and drags on the object always snap and never orbit the camera; the gizmo is hidden",
+        )
+        self.snap_mode.on_update(lambda _: self._on_snap_mode())
+        finger_mm = round(context.session.gripper.finger_geometry.finger_length_m * 1e3, 1)
+        self.depth = gui.add_slider(
+            "Snap depth (mm)",
+            0.0,
+            finger_mm,
+            0.5,
+            round(0.5 * finger_mm * 2) / 2,
+            hint="how far the TCP goes below the clicked point along the approach (default half a finger)",
+        )
 
     def attach_object(self, handle: viser.MeshHandle) -> None:
         """The object mesh of the current scene: clicks on it snap; in snap mode, so do drags."""
@@ -45,20 +67,17 @@ class SurfaceSnap:
 
     def _on_snap_mode(self) -> None:
         """Snap mode: a drag binding on the object makes the viewer lock its camera on every press there
-        (viser's own rule), and the gizmo's handles are disabled; the ghost is shown."""
+        (viser's own rule); the panel disables the gizmo's handles and shows the ghost."""
         handle = self.object_handle
         if handle is not None:
             handle.remove_drag_callback("all")
             if self.snap_mode.value:
                 handle.on_drag(self.on_object_drag)
-        if self.snap_mode.value and not self.show.value:
-            self.show.value = True  # runs set_visible
-        else:
-            self.set_visible(self._visible)
+        self.on_snap_mode(bool(self.snap_mode.value))
 
     def on_object_drag(self, event: viser.SceneNodeDragEvent) -> None:
         """A press on the object that moved (snap mode): snap where it was pressed, when released."""
-        if event.phase != "end" or not self._shown():
+        if event.phase != "end" or not self.ghost_shown():
             return
         origin = np.asarray(event.client.camera.position, dtype=float)
         self.snap_to(origin, np.asarray(event.start_position, dtype=float) - origin)
@@ -69,7 +88,7 @@ class SurfaceSnap:
         hit = ray_cast(self.context.prepared.mesh, np.asarray(ray_origin), np.asarray(ray_direction))
         if hit is None:
             return None
-        closing = self.pose.matrix[:3, 0]
+        closing = self.pose().matrix[:3, 0]
         pose = approach_pose(hit.point, hit.normal, closing_hint=closing, depth_m=bounded(self.depth) * 1e-3)
         self.set_pose(pose)
         return pose
@@ -77,7 +96,7 @@ class SurfaceSnap:
     def on_object_click(self, event: viser.SceneNodePointerEvent) -> None:
         """A click on the object mesh: snap the gripper there (while the ghost is shown and snapping is on,
         or always in snap mode)."""
-        if not (self.snap.value or self.snap_mode.value) or not self._shown():
+        if not (self.snap.value or self.snap_mode.value) or not self.ghost_shown():
             return
         if self.snap_to(event.ray_origin, event.ray_direction) is None:
             self.context.notify("Missed", "the click ray does not meet the object mesh", client=event.client)

@@ -3,7 +3,9 @@ click on their markers), deleted and undone, saved to and loaded from a grasps.x
 the run folder (a second Save overwrites), exported as isaac_grasp YAML, drawn as markers; the app
 hears of every change (`on_ground_truth`).
 
-`GroundTruthList` is a part of `AuthoringPanel` (panels/authoring.py), which owns the widgets."""
+`GroundTruthList` is a part of `AuthoringPanel` (panels/authoring.py): it owns the list, its file, its
+markers and the "Add to ground truth" button and Ground truth folder, and is given the authored grasp to
+add and a way to put the ghost at a listed one."""
 
 from __future__ import annotations
 
@@ -15,10 +17,12 @@ import viser
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.interop.isaac_grasp import isaac_grasp_text
+from graspstudio.core.render.visual import gripper_marker_mesh
 from graspstudio.core.run.claim import RUN_OUTPUTS
 from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import Candidate
 from graspstudio.studio.context import StudioContext
-from graspstudio.studio.groundtruth import GroundTruth
+from graspstudio.studio.groundtruth import DEFAULT_FILE, GroundTruth
 from graspstudio.studio.paths import inside
 
 TRUTH = "/author/truth"
@@ -28,37 +32,82 @@ NONE_OPTION = "(none)"
 
 
 class GroundTruthList:
-    """The authored grasps `ground_truth` and their list, file and markers."""
+    """The authored grasps `ground_truth` and their list, file and markers.
 
-    context: StudioContext
-    ground_truth: GroundTruth
-    truth_markers: viser.BatchedMeshHandle | None
-    last_export: str | None
-    marker_vertices: np.ndarray
-    marker_faces: np.ndarray
-    on_ground_truth: Callable[[list[Pose]], None]
-    _visible: bool
-    _confirm_overwrite: Path | None
-    show: viser.GuiCheckboxHandle
-    opening: viser.GuiSliderHandle
-    mode: viser.GuiDropdownHandle
-    list: viser.GuiDropdownHandle
-    undo_button: viser.GuiButtonHandle
-    file_name: viser.GuiTextHandle
-    list_text: viser.GuiMarkdownHandle
-    pose: Pose
-    """GhostPose.pose."""
-    opening_m: float
-    """GhostPose.opening_m."""
-    set_pose: Callable[[Pose], None]
-    """GhostPose.set_pose."""
-    _tested_score: Callable[[], float | None]
-    """AuthoringPanel._tested_score."""
+    `authored()` is the grasp the ghost shows now (as a candidate), `tested_score()` the score of its
+    last test when it still applies (None: untested); `place(object_T_gripper, mode=..., opening_m=...)`
+    puts the ghost at a listed grasp; `on_ground_truth(object_T_gripper poses)` hears of every change.
+    """
+
+    def __init__(
+        self,
+        *,
+        context: StudioContext,
+        authored: Callable[[], Candidate],
+        tested_score: Callable[[], float | None],
+        place: Callable[..., None],
+        on_ground_truth: Callable[[list[Pose]], None],
+    ) -> None:
+        self.context = context
+        self.authored = authored
+        self.tested_score = tested_score
+        self.place = place
+        self.on_ground_truth = on_ground_truth
+        self.ground_truth = GroundTruth()
+        self.truth_markers: viser.BatchedMeshHandle | None = None
+        self.last_export: str | None = None
+        self.marker_vertices = np.zeros((0, 3))
+        self.marker_faces = np.zeros((0, 3), dtype=np.int64)
+        self._visible = True
+        self._confirm_overwrite: Path | None = None
+        gui = context.server.gui
+        self.add_button = gui.add_button("Add to ground truth", icon=viser.Icon.PLUS, color="green")
+        self.add_button.on_click(lambda _: self.add_current())
+        with gui.add_folder("Ground truth"):
+            self.list = gui.add_dropdown("Authored grasps", (NONE_OPTION,))
+            self.select_button = gui.add_button("Select", hint="move the ghost to this grasp")
+            self.select_button.on_click(lambda _: self.select(self.list_index()))
+            self.delete_button = gui.add_button("Delete", icon=viser.Icon.TRASH, color="red")
+            self.delete_button.on_click(lambda _: self.delete(self.list_index()))
+            self.undo_button = gui.add_button("Undo", icon=viser.Icon.ARROW_BACK_UP, disabled=True)
+            self.undo_button.on_click(lambda _: self.undo())
+            self.file_name = gui.add_text("File (in the run folder)", DEFAULT_FILE)
+            self.save_button = gui.add_button("Save", icon=viser.Icon.DEVICE_FLOPPY)
+            self.save_button.on_click(lambda event: self._report(self.save, event.client, "Saved"))
+            self.load_button = gui.add_button("Load", icon=viser.Icon.FOLDER_OPEN)
+            self.load_button.on_click(lambda event: self._report(self.load, event.client, "Loaded"))
+            self.list_text = gui.add_markdown("")
+            self.export_button = gui.add_button(
+                "Export isaac_grasp (YAML)",
+                icon=viser.Icon.DOWNLOAD,
+                hint="the list as `graspstudio export --format isaac_grasp` writes it, as a download",
+            )
+            self.export_button.on_click(lambda event: self._export_clicked(event.client))
+
+    def on_session(self) -> None:
+        """New session: the gripper's marker mesh, and the ground truth saved in the run folder (if any)."""
+        session = self.context.session
+        self.marker_vertices, self.marker_faces = gripper_marker_mesh(session.gripper.finger_geometry)
+        self.ground_truth = GroundTruth()
+        saved = session.folder.path / DEFAULT_FILE
+        if saved.is_file():
+            try:
+                self.ground_truth.load(saved, undoable=False)
+            except Exception as exc:
+                self.context.error(exc, title="Cannot read the saved ground truth")
+        self._update_list()
+
+    def set_visible(self, visible: bool) -> None:
+        """Show or hide the authored grasps' markers (hidden while a trial plays)."""
+        self._visible = visible
+        if self.truth_markers is not None:
+            self.truth_markers.visible = visible
 
     def add_current(self) -> int:
-        """Add the current pose to the ground truth; returns its index."""
+        """Add the authored grasp (the ghost's pose, mode and opening) to the ground truth; returns its index."""
+        grasp = self.authored()
         self.ground_truth.add(
-            self.pose.inverse(), mode=self.mode.value, opening_m=self.opening_m, score=self._tested_score()
+            grasp.gripper_T_object, mode=grasp.mode, opening_m=grasp.opening_m, score=self.tested_score()
         )
         self._update_list(select=len(self.ground_truth) - 1)
         return len(self.ground_truth) - 1
@@ -75,12 +124,7 @@ class GroundTruthList:
         if index is None or not 0 <= index < len(self.ground_truth):
             return
         grasp = self.ground_truth.grasps[index]
-        self.show.value = True
-        self.mode.value = grasp.mode
-        if grasp.opening_m is not None:
-            top = float(self.opening.max)
-            self.opening.value = float(np.clip(round(grasp.opening_m * 1e3 * 2) / 2, 0.0, top))
-        self.set_pose(grasp.object_T_gripper)
+        self.place(grasp.object_T_gripper, mode=grasp.mode, opening_m=grasp.opening_m)
 
     def delete(self, index: int | None) -> None:
         """Remove an authored grasp."""

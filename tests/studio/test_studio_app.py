@@ -81,7 +81,7 @@ def test_switching_sessions_rebuilds_every_panel(tmp_path):
         studio.set_session(cylinder)
         assert studio.playback.player is None and studio.object_handle.visible
         assert studio.prepared.name == "cylinder" and len(studio.candidates.set) == 0
-        assert studio.authoring.probe.scene is cylinder.scene
+        assert studio.authoring.ghost.probe.scene is cylinder.scene
         assert "cylinder" in studio.sources.info.content
         assert studio.selection.candidate is None  # the old session's selection is gone
     finally:

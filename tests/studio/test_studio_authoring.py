@@ -26,69 +26,69 @@ def studio(tmp_path_factory):
 
 def test_default_pose_is_over_the_object_and_free(studio):
     panel = studio.authoring
-    assert not panel.gizmo.visible  # hidden until asked for
+    assert not panel.ghost.gizmo.visible  # hidden until asked for
     panel.show.value = True
-    assert panel.gizmo.visible
+    assert panel.ghost.gizmo.visible
     pose = panel.pose
     assert np.allclose(pose.matrix[:3, 2], [0.0, 0.0, -1.0])  # approaching down onto the bar's top
     assert pose.pos[2] == pytest.approx(0.0, abs=1e-6)  # TCP half the bar's 20 mm height below its top
-    assert not panel.check.colliding and not panel.start_check.colliding
-    assert "free" in panel.indicator.content
+    assert not panel.ghost.check.colliding and not panel.ghost.start_check.colliding
+    assert "free" in panel.ghost.indicator.content
 
 
 def test_click_on_the_object_snaps_the_tcp_with_inward_approach(studio):
     panel = studio.authoring
     panel.show.value = True
-    panel.depth.value = 0.0
+    panel.snapping.depth.value = 0.0
     panel.on_object_click(FakeClickEvent(ray_origin=(0.5, 0.004, 0.003), ray_direction=(-1.0, 0.0, 0.0)))
     pose = panel.pose
     assert np.allclose(pose.pos, [0.03, 0.004, 0.003], atol=1e-6)  # the bar's +x end face
     assert np.allclose(pose.matrix[:3, 2], [-1.0, 0.0, 0.0])  # approach along the inward normal
-    panel.depth.value = 5.0
+    panel.snapping.depth.value = 5.0
     panel.snap_to((0.0, 0.0, 0.5), (0.0, 0.0, -1.0))
     assert np.allclose(panel.pose.pos, [0.0, 0.0, 0.005], atol=1e-6)
     before = panel.pose
     assert panel.snap_to((0.0, 0.5, 0.5), (0.0, 0.0, -1.0)) is None  # missed: nothing moves
     assert np.allclose(panel.pose.matrix, before.matrix)
-    panel.snap.value = False
+    panel.snapping.snap.value = False
     panel.on_object_click(FakeClickEvent(ray_origin=(0.5, 0.0, 0.0), ray_direction=(-1.0, 0.0, 0.0)))
     assert np.allclose(panel.pose.matrix, before.matrix)  # snapping switched off
-    panel.snap.value = True
+    panel.snapping.snap.value = True
 
 
 def test_opening_and_pose_drive_the_collision_indicator(studio):
     panel = studio.authoring
     centred = bar_candidate([0.0, 0.0, -0.015])
     panel.set_pose(centred.object_T_gripper)
-    panel.opening.value = 40.0
-    assert not panel.check.in_contact and panel.ghost_meshes[0].color == GHOST_COLOURS["free"]
-    panel.opening.value = 15.0  # the bar is 20 mm wide
-    assert panel.check.colliding and panel.check.penetration_m == pytest.approx(0.0025, abs=2e-4)
-    assert panel.ghost_meshes[0].color == GHOST_COLOURS["colliding"]
-    assert "colliding" in panel.indicator.content and "no collision" in panel.indicator.content
+    panel.ghost.opening.value = 40.0
+    assert not panel.ghost.check.in_contact and panel.ghost.meshes[0].color == GHOST_COLOURS["free"]
+    panel.ghost.opening.value = 15.0  # the bar is 20 mm wide
+    assert panel.ghost.check.colliding and panel.ghost.check.penetration_m == pytest.approx(0.0025, abs=2e-4)
+    assert panel.ghost.meshes[0].color == GHOST_COLOURS["colliding"]
+    assert "colliding" in panel.ghost.indicator.content and "no collision" in panel.ghost.indicator.content
     # The ghost's fingers close with the slider (their poses in g_ref).
-    right = list(panel.ghost_bodies).index(studio.session.scene.model.body("right_finger").id)
-    assert panel.ghost_frames[right].position[0] == pytest.approx(0.0075, abs=1e-6)
+    right = list(panel.ghost.bodies).index(studio.session.scene.model.body("right_finger").id)
+    assert panel.ghost.frames[right].position[0] == pytest.approx(0.0075, abs=1e-6)
     panel.set_pose(bar_candidate([0.0425, 0.0, -0.015]).object_T_gripper)  # through the bar
-    assert panel.start_check.colliding and "trial would stop" in panel.indicator.content
+    assert panel.ghost.start_check.colliding and "trial would stop" in panel.ghost.indicator.content
 
 
 def test_gizmo_updates_from_the_browser_run_the_check(studio):
     panel = studio.authoring
-    panel.opening.value = 40.0
+    panel.ghost.opening.value = 40.0
     panel.set_pose(bar_candidate([0.0, 0.0, -0.015]).object_T_gripper)
-    count = panel.updates
+    count = panel.ghost.updates
     # What viser does with a TransformControlsUpdateMessage: set the pose, then call the gizmo's callback.
-    panel.gizmo.position = (0.0, 0.0, 0.05)
-    panel._on_gizmo(None)
-    assert panel.updates == count + 1 and panel.pose.pos[2] == pytest.approx(0.05)
-    assert panel.position_mm.value[2] == pytest.approx(50.0)  # the numeric fields follow the gizmo
+    panel.ghost.gizmo.position = (0.0, 0.0, 0.05)
+    panel.ghost._on_gizmo(None)
+    assert panel.ghost.updates == count + 1 and panel.pose.pos[2] == pytest.approx(0.05)
+    assert panel.ghost.position_mm.value[2] == pytest.approx(50.0)  # the numeric fields follow the gizmo
 
 
 def test_test_in_simulation_then_add_with_its_score(studio):
     panel = studio.authoring
-    panel.mode.value = "outer"
-    panel.opening.value = 30.0
+    panel.ghost.mode.value = "outer"
+    panel.ghost.opening.value = 30.0
     panel.set_pose(bar_candidate([0.0, 0.0, -0.015]).object_T_gripper)
     panel.test_button.value = True
     player = studio.playback.player
@@ -97,7 +97,7 @@ def test_test_in_simulation_then_add_with_its_score(studio):
     wait_for(lambda: player.result is not None)
     assert player.result.outcome == "good"
     index = panel.add_current()
-    grasp = panel.ground_truth.grasps[index]
+    grasp = panel.truth.ground_truth.grasps[index]
     assert grasp.kind == "manual" and grasp.score == player.result.score and grasp.opening_m == pytest.approx(0.03)
     assert np.allclose(grasp.object_T_gripper.matrix, panel.pose.matrix, atol=1e-9)
     studio.playback.unload()
@@ -105,41 +105,41 @@ def test_test_in_simulation_then_add_with_its_score(studio):
 
 def test_list_select_delete_undo_save_load(studio):
     panel = studio.authoring
-    panel.ground_truth.clear()
+    panel.truth.ground_truth.clear()
     poses = [bar_candidate([0.002 * i, 0.0, -0.015], yaw_deg=10.0 * i).object_T_gripper for i in range(3)]
     for pose in poses:
         panel.set_pose(pose)
-        panel.add_button.value = True
-    assert len(panel.list.options) == 3 and panel.list.value.startswith("2:")
-    panel.list.value = panel.list.options[0]
+        panel.truth.add_button.value = True
+    assert len(panel.truth.list.options) == 3 and panel.truth.list.value.startswith("2:")
+    panel.truth.list.value = panel.truth.list.options[0]
     panel.set_pose(Pose())
-    panel.select_button.value = True
+    panel.truth.select_button.value = True
     assert np.allclose(panel.pose.matrix, poses[0].matrix, atol=1e-9)
-    panel.list.value = panel.list.options[1]
-    panel.delete_button.value = True
-    assert len(panel.ground_truth) == 2
-    panel.undo_button.value = True
-    assert len(panel.ground_truth) == 3 and not panel.undo_button.disabled
-    panel.file_name.value = "gt_test.xml"
-    panel.save_button.value = True
+    panel.truth.list.value = panel.truth.list.options[1]
+    panel.truth.delete_button.value = True
+    assert len(panel.truth.ground_truth) == 2
+    panel.truth.undo_button.value = True
+    assert len(panel.truth.ground_truth) == 3 and not panel.truth.undo_button.disabled
+    panel.truth.file_name.value = "gt_test.xml"
+    panel.truth.save_button.value = True
     path = studio.session.folder.path / "gt_test.xml"
     saved = read_grasps(path)
     assert [g.kind for g in saved.grasps] == ["manual"] * 3
     assert np.allclose(saved.grasps[2].object_T_gripper.matrix, poses[2].matrix, atol=1e-9)
-    panel.ground_truth.clear()
-    panel.load_button.value = True
-    assert len(panel.ground_truth) == 3
+    panel.truth.ground_truth.clear()
+    panel.truth.load_button.value = True
+    assert len(panel.truth.ground_truth) == 3
 
 
 def test_names_from_the_gui_cannot_leave_the_run_folder(studio, tmp_path):
     panel = studio.authoring
     for name in ("../escape.xml", "/tmp/escape.xml", "sub/escape.xml", "escape.txt"):
-        panel.file_name.value = name
+        panel.truth.file_name.value = name
         with pytest.raises(InputError):
             panel.save()
-        panel.save_button.value = True  # in the GUI: a notification, no file, no crash
+        panel.truth.save_button.value = True  # in the GUI: a notification, no file, no crash
     assert not (studio.session.folder.path.parent / "escape.xml").exists()
-    panel.file_name.value = "ground_truth.xml"
+    panel.truth.file_name.value = "ground_truth.xml"
 
 
 def test_numeric_fields_turns_and_copying_a_candidate(studio):
@@ -147,8 +147,8 @@ def test_numeric_fields_turns_and_copying_a_candidate(studio):
 
     panel = studio.authoring
     panel.show.value = True
-    panel.position_mm.value = (1.0, 2.0, 3.0)
-    panel.rpy_deg.value = (180.0, 0.0, 45.0)
+    panel.ghost.position_mm.value = (1.0, 2.0, 3.0)
+    panel.ghost.rpy_deg.value = (180.0, 0.0, 45.0)
     assert np.allclose(panel.pose.pos, [0.001, 0.002, 0.003])
     assert np.allclose(
         panel.pose.matrix[:3, :3], Pose.from_arrays([0, 0, 0], quat_from_rpy_deg([180, 0, 45])).matrix[:3, :3]
@@ -170,14 +170,14 @@ def test_the_verdict_shows_in_the_tab_and_untested_grasps_say_so(studio):
     panel = studio.authoring
     panel.show.value = True
     panel.set_pose(bar_candidate([0.0015, 0.0, -0.015]).object_T_gripper)
-    panel.ground_truth.clear()
+    panel.truth.ground_truth.clear()
     panel.add_current()
-    assert "untested" in panel.list.value
+    assert "untested" in panel.truth.list.value
     player = panel.test_in_simulation()
     wait_for(lambda: "Tested:" in panel.test_text.content, timeout=60)
     assert f"Tested: {player.result.outcome}" in panel.test_text.content
     panel.add_current()
-    assert f"tested, score {player.result.score:.2f}" in panel.list.value
+    assert f"tested, score {player.result.score:.2f}" in panel.truth.list.value
     studio.playback.unload()
     name, text = panel.export_isaac_grasp()
     assert name.endswith(".yaml") and text.count("  confidence: ") == 2  # one entry per authored grasp

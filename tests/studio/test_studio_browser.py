@@ -106,11 +106,11 @@ def test_dragging_the_gizmo_changes_the_authored_pose(tab, studio):
     panel = studio.authoring
     tab.tab("Author")
     tab.page.locator("label", has_text="Show ghost gripper").click()
-    wait_for(lambda: panel.gizmo.visible, timeout=10)
+    wait_for(lambda: panel.ghost.gizmo.visible, timeout=10)
     time.sleep(1.0)
     before = panel.pose.matrix.copy()
-    updates = panel.updates
-    scale = panel.gizmo.scale
+    updates = panel.ghost.updates
+    scale = panel.ghost.gizmo.scale
     moved = False
     for axis in range(3):  # the gizmo's translation arrows
         matrix = panel.pose.matrix
@@ -125,7 +125,7 @@ def test_dragging_the_gizmo_changes_the_authored_pose(tab, studio):
         except AssertionError:
             continue
     assert moved, "no drag of the gizmo reached the server"
-    assert panel.updates > updates  # the collision check ran on the gizmo's updates
+    assert panel.ghost.updates > updates  # the collision check ran on the gizmo's updates
     assert np.linalg.norm(panel.pose.matrix[:3, 3] - before[:3, 3]) > 1e-3
 
 
@@ -134,13 +134,13 @@ def test_add_to_ground_truth_then_save_writes_grasps_xml(tab, studio):
     tab.tab("Author")
     authored = panel.pose
     tab.button("Add to ground truth").click()
-    wait_for(lambda: len(panel.ground_truth) == 1, timeout=10)
+    wait_for(lambda: len(panel.truth.ground_truth) == 1, timeout=10)
     field = tab.page.locator(
         "div.mantine-Flex-root", has=tab.page.locator("label", has_text="File (in the run folder)")
     )
     field.locator("input").last.fill("browser_truth.xml")
     tab.page.keyboard.press("Enter")
-    wait_for(lambda: panel.file_name.value == "browser_truth.xml", timeout=10)
+    wait_for(lambda: panel.truth.file_name.value == "browser_truth.xml", timeout=10)
     tab.button("Save").click()
     path = studio.session.folder.path / "browser_truth.xml"
     wait_for(path.is_file, timeout=10)

@@ -196,8 +196,8 @@ def test_numeric_pose_then_test_in_simulation_gives_the_outcome_of_validate(tab,
     position_mm = [round(1e3 * float(v), 3) for v in target.pos]
     rpy_deg = [round(float(v), 3) for v in quat_to_rpy_deg(target.quat)]
     typed = Pose.from_arrays(np.array(position_mm) * 1e-3, quat_from_rpy_deg(rpy_deg))
-    type_into(tab, "TCP (mm)", position_mm, panel.position_mm)
-    type_into(tab, "Roll/pitch/yaw", rpy_deg, panel.rpy_deg)
+    type_into(tab, "TCP (mm)", position_mm, panel.ghost.position_mm)
+    type_into(tab, "Roll/pitch/yaw", rpy_deg, panel.ghost.rpy_deg)
     wait_for(lambda: np.allclose(panel.pose.matrix, typed.matrix, atol=1e-12), timeout=60)
     tab.button("Test in simulation").click()
     tab.page.get_by_text("Tested:").first.wait_for(timeout=90_000)  # the verdict, in the Authoring tab
@@ -206,7 +206,7 @@ def test_numeric_pose_then_test_in_simulation_gives_the_outcome_of_validate(tab,
     candidates_file = tmp_path / "typed.json"
     write_candidates(
         candidates_file,
-        [Candidate(id=0, mode=panel.mode.value, gripper_T_object=typed.inverse(), opening_m=panel.opening_m)],
+        [Candidate(id=0, mode=panel.ghost.mode.value, gripper_T_object=typed.inverse(), opening_m=panel.opening_m)],
     )
     run_dir = tmp_path / "run"
     proc = graspstudio(
@@ -228,8 +228,8 @@ def test_copy_selected_candidate_puts_the_ghost_exactly_at_its_pose(tab, studio)
     tab.tab("Author")
     expected = candidate.object_T_gripper
     press(tab, "Copy selected candidate", lambda: np.array_equal(panel.pose.pos, expected.pos))
-    assert np.array_equal(panel.pose.quat, expected.quat) and panel.mode.value == candidate.mode
-    assert panel.position_mm.value == pytest.approx(
+    assert np.array_equal(panel.pose.quat, expected.quat) and panel.ghost.mode.value == candidate.mode
+    assert panel.ghost.position_mm.value == pytest.approx(
         tuple(1e3 * np.asarray(expected.pos)), abs=1e-3
     )  # the fields follow
 
@@ -270,7 +270,7 @@ def test_a_click_on_the_object_in_snap_mode_never_moves_the_camera(tab, studio):
     assert not np.allclose(camera(), before, atol=1e-6), "outside snap mode a sloppy press should orbit"
 
     tab.page.locator("label", has_text="Snap mode").click()
-    wait_for(lambda: panel.snap_mode.value and panel.show.value, timeout=20)
+    wait_for(lambda: panel.snapping.snap_mode.value and panel.show.value, timeout=20)
     time.sleep(0.5)  # the camera settles after the orbit above
     point = tab.project(on_top)
     for press in ("jittery", "plain"):
@@ -288,20 +288,20 @@ def test_a_click_on_the_object_in_snap_mode_never_moves_the_camera(tab, studio):
         assert np.allclose(camera(), camera_before, atol=1e-9), f"the camera moved after a {press} press"
         point = point + np.array([-6.0, 0.0])  # the next press lands elsewhere on the top face
     tab.page.locator("label", has_text="Snap mode").click()
-    wait_for(lambda: not panel.snap_mode.value, timeout=20)
+    wait_for(lambda: not panel.snapping.snap_mode.value, timeout=20)
 
 
 def test_the_gui_isaac_grasp_export_equals_graspstudio_export(tab, studio, tmp_path):
     panel = studio.authoring
     tab.tab("Author")
-    panel.ground_truth.clear()
+    panel.truth.ground_truth.clear()
     panel.set_pose(small_candidates()[0].object_T_gripper)
     tab.button("Add to ground truth").click()
-    wait_for(lambda: len(panel.ground_truth) == 1, timeout=20)
+    wait_for(lambda: len(panel.truth.ground_truth) == 1, timeout=20)
     tab.button("90° approach").click()
-    wait_for(lambda: not np.allclose(panel.pose.matrix, panel.ground_truth.grasps[0].object_T_gripper.matrix), 20)
+    wait_for(lambda: not np.allclose(panel.pose.matrix, panel.truth.ground_truth.grasps[0].object_T_gripper.matrix), 20)
     tab.button("Add to ground truth").click()
-    wait_for(lambda: len(panel.ground_truth) == 2, timeout=20)
+    wait_for(lambda: len(panel.truth.ground_truth) == 2, timeout=20)
     tab.button("Save").click()
     saved = panel.ground_truth_path()
     wait_for(saved.is_file, timeout=20)

@@ -135,10 +135,10 @@ def test_a_refused_re_upload_leaves_the_runs_mesh_and_results_byte_identical(tmp
 def test_ground_truth_is_never_saved_over_a_run_output_and_asks_before_overwriting(studio):
     panel = studio.authoring
     for name in ("grasps.xml", "GRASPS.XML", "summary.json", "run.json", "candidates.json"):
-        panel.file_name.value = name
+        panel.truth.file_name.value = name
         with pytest.raises(InputError):
             panel.save()
-    panel.file_name.value = "truth_once.xml"
+    panel.truth.file_name.value = "truth_once.xml"
     path = panel.save()
     first = path.read_bytes()
     with pytest.raises(InputError, match="press Save again"):
