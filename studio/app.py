@@ -12,8 +12,10 @@ notifications, background threads), the observable `Selection` where it needs th
 and callbacks for what it asks of the rest ("play this candidate", "show these candidates", "open this
 session"). No panel imports the app or another panel.
 
-Handles are kept as attributes of the panels, and every button's work is a public method, so tests
-drive the studio in-process (setting `handle.value` runs its callbacks) as well as in a browser.
+Each panel is composed of parts that own their state and controls (`studio.candidates.markers`,
+`studio.playback.drawing`); handles are kept as attributes of the panel or part that owns them, and every
+button's work is a public method, so tests drive the studio in-process (setting `handle.value` runs its
+callbacks) as well as in a browser.
 """
 
 from __future__ import annotations
