@@ -53,7 +53,7 @@ def test_a_run_folder_opens_with_its_results(tmp_path):
     studio = Studio(source=session.folder.path, port=free_port(), workers=1)
     try:
         assert studio.out_root == tmp_path
-        assert studio.candidates.set.counts()["good"] == 3 and len(studio.candidates.rows) == 6
+        assert studio.candidates.set.counts()["good"] == 3 and len(studio.candidates.markers.rows) == 6
         # Loading from the GUI: the run folder list and the Load button.
         studio.sources.refresh_run_folders()
         assert studio.sources.run_folders.options == ("bar__parallel_jaw",)
@@ -81,7 +81,7 @@ def test_switching_sessions_rebuilds_every_panel(tmp_path):
         studio.set_session(cylinder)
         assert studio.playback.player is None and studio.object_handle.visible
         assert studio.prepared.name == "cylinder" and len(studio.candidates.set) == 0
-        assert studio.authoring.probe.scene is cylinder.scene
+        assert studio.authoring.ghost.probe.scene is cylinder.scene
         assert "cylinder" in studio.sources.info.content
         assert studio.selection.candidate is None  # the old session's selection is gone
     finally:

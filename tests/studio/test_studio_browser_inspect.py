@@ -97,9 +97,9 @@ def test_typing_a_candidate_id_selects_it_and_shows_its_details(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
     type_into(tab, "Candidate id", [4])
-    wait_for(lambda: panel.selected_row == panel.set.row_of_id[4], timeout=20)
+    wait_for(lambda: panel.picker.selected_row == panel.set.row_of_id[4], timeout=20)
     assert studio.selection.candidate_id == 4
-    assert panel.index_slider.value == int(np.flatnonzero(panel.rows == panel.selected_row)[0])
+    assert panel.picker.index_slider.value == int(np.flatnonzero(panel.markers.rows == panel.picker.selected_row)[0])
     tab.page.get_by_text("Candidate 4").first.wait_for(timeout=20_000)  # the details, at the top of the tab
     tab.page.get_by_text("score 0.").first.wait_for(timeout=20_000)
 
@@ -108,24 +108,26 @@ def test_selected_only_leaves_one_marker_drawn(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
     panel.select_id(2)
-    assert len(panel.drawn) == 6
+    assert len(panel.markers.drawn) == 6
     choose(tab, "Draw", SHOW_SELECTED)
-    wait_for(lambda: list(panel.drawn) == [panel.set.row_of_id[2]], timeout=20)
-    assert len(panel.markers.batched_positions) == 1
-    assert np.allclose(panel.markers.batched_positions[0], panel.set.positions[panel.set.row_of_id[2]], atol=1e-6)
+    wait_for(lambda: list(panel.markers.drawn) == [panel.set.row_of_id[2]], timeout=20)
+    assert len(panel.markers.batches.batched_positions) == 1
+    assert np.allclose(
+        panel.markers.batches.batched_positions[0], panel.set.positions[panel.set.row_of_id[2]], atol=1e-6
+    )
     tab.page.get_by_text("1 drawn").first.wait_for(timeout=20_000)
     choose(tab, "Draw", SHOW_ALL)
-    wait_for(lambda: len(panel.drawn) == 6, timeout=20)
+    wait_for(lambda: len(panel.markers.drawn) == 6, timeout=20)
 
 
 def test_the_opacity_control_changes_the_markers_material(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
-    assert panel.markers.opacity == pytest.approx(0.35)
+    assert panel.markers.batches.opacity == pytest.approx(0.35)
     type_into(tab, "Opacity", [0.8])
-    wait_for(lambda: panel.markers.opacity == pytest.approx(0.8), timeout=20)
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.8), timeout=20)
     type_into(tab, "Opacity", [0.35])
-    wait_for(lambda: panel.markers.opacity == pytest.approx(0.35), timeout=20)
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.35), timeout=20)
 
 
 def legend_colours(tab: Tab) -> dict[str, tuple[int, int, int]]:
@@ -154,7 +156,7 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
     choose(tab, "Draw", SHOW_ALL)
     panel.select_id(0)  # a good candidate: the bad marker below is not the highlighted one
     type_into(tab, "Opacity", [1.0])
-    wait_for(lambda: panel.markers.opacity == pytest.approx(1.0), timeout=20)
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(1.0), timeout=20)
     wait_for(lambda: "bad" in legend_colours(tab), timeout=20)
     legend = legend_colours(tab)
     row = panel.set.row_of_id[1]  # the bad candidate: its marker stands apart from the others
@@ -184,7 +186,7 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
         close = np.abs(pixels - np.array(legend[label])).max(axis=-1) <= 3
         assert close.sum() >= 20, (label, legend[label], int(close.sum()))
     type_into(tab, "Opacity", [0.35])
-    wait_for(lambda: panel.markers.opacity == pytest.approx(0.35), timeout=20)
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.35), timeout=20)
 
 
 def test_numeric_pose_then_test_in_simulation_gives_the_outcome_of_validate(tab, studio, tmp_path):
@@ -194,8 +196,8 @@ def test_numeric_pose_then_test_in_simulation_gives_the_outcome_of_validate(tab,
     position_mm = [round(1e3 * float(v), 3) for v in target.pos]
     rpy_deg = [round(float(v), 3) for v in quat_to_rpy_deg(target.quat)]
     typed = Pose.from_arrays(np.array(position_mm) * 1e-3, quat_from_rpy_deg(rpy_deg))
-    type_into(tab, "TCP (mm)", position_mm, panel.position_mm)
-    type_into(tab, "Roll/pitch/yaw", rpy_deg, panel.rpy_deg)
+    type_into(tab, "TCP (mm)", position_mm, panel.ghost.position_mm)
+    type_into(tab, "Roll/pitch/yaw", rpy_deg, panel.ghost.rpy_deg)
     wait_for(lambda: np.allclose(panel.pose.matrix, typed.matrix, atol=1e-12), timeout=60)
     tab.button("Test in simulation").click()
     tab.page.get_by_text("Tested:").first.wait_for(timeout=90_000)  # the verdict, in the Authoring tab
@@ -204,7 +206,7 @@ def test_numeric_pose_then_test_in_simulation_gives_the_outcome_of_validate(tab,
     candidates_file = tmp_path / "typed.json"
     write_candidates(
         candidates_file,
-        [Candidate(id=0, mode=panel.mode.value, gripper_T_object=typed.inverse(), opening_m=panel.opening_m)],
+        [Candidate(id=0, mode=panel.ghost.mode.value, gripper_T_object=typed.inverse(), opening_m=panel.opening_m)],
     )
     run_dir = tmp_path / "run"
     proc = graspstudio(
@@ -226,8 +228,8 @@ def test_copy_selected_candidate_puts_the_ghost_exactly_at_its_pose(tab, studio)
     tab.tab("Author")
     expected = candidate.object_T_gripper
     press(tab, "Copy selected candidate", lambda: np.array_equal(panel.pose.pos, expected.pos))
-    assert np.array_equal(panel.pose.quat, expected.quat) and panel.mode.value == candidate.mode
-    assert panel.position_mm.value == pytest.approx(
+    assert np.array_equal(panel.pose.quat, expected.quat) and panel.ghost.mode.value == candidate.mode
+    assert panel.ghost.position_mm.value == pytest.approx(
         tuple(1e3 * np.asarray(expected.pos)), abs=1e-3
     )  # the fields follow
 
@@ -268,7 +270,7 @@ def test_a_click_on_the_object_in_snap_mode_never_moves_the_camera(tab, studio):
     assert not np.allclose(camera(), before, atol=1e-6), "outside snap mode a sloppy press should orbit"
 
     tab.page.locator("label", has_text="Snap mode").click()
-    wait_for(lambda: panel.snap_mode.value and panel.show.value, timeout=20)
+    wait_for(lambda: panel.snapping.snap_mode.value and panel.show.value, timeout=20)
     time.sleep(0.5)  # the camera settles after the orbit above
     point = tab.project(on_top)
     for press in ("jittery", "plain"):
@@ -286,20 +288,20 @@ def test_a_click_on_the_object_in_snap_mode_never_moves_the_camera(tab, studio):
         assert np.allclose(camera(), camera_before, atol=1e-9), f"the camera moved after a {press} press"
         point = point + np.array([-6.0, 0.0])  # the next press lands elsewhere on the top face
     tab.page.locator("label", has_text="Snap mode").click()
-    wait_for(lambda: not panel.snap_mode.value, timeout=20)
+    wait_for(lambda: not panel.snapping.snap_mode.value, timeout=20)
 
 
 def test_the_gui_isaac_grasp_export_equals_graspstudio_export(tab, studio, tmp_path):
     panel = studio.authoring
     tab.tab("Author")
-    panel.ground_truth.clear()
+    panel.truth.ground_truth.clear()
     panel.set_pose(small_candidates()[0].object_T_gripper)
     tab.button("Add to ground truth").click()
-    wait_for(lambda: len(panel.ground_truth) == 1, timeout=20)
+    wait_for(lambda: len(panel.truth.ground_truth) == 1, timeout=20)
     tab.button("90° approach").click()
-    wait_for(lambda: not np.allclose(panel.pose.matrix, panel.ground_truth.grasps[0].object_T_gripper.matrix), 20)
+    wait_for(lambda: not np.allclose(panel.pose.matrix, panel.truth.ground_truth.grasps[0].object_T_gripper.matrix), 20)
     tab.button("Add to ground truth").click()
-    wait_for(lambda: len(panel.ground_truth) == 2, timeout=20)
+    wait_for(lambda: len(panel.truth.ground_truth) == 2, timeout=20)
     tab.button("Save").click()
     saved = panel.ground_truth_path()
     wait_for(saved.is_file, timeout=20)
@@ -318,13 +320,13 @@ def test_validate_all_asks_before_replacing_results(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
     assert np.count_nonzero(panel.set.codes)  # results from the fixture's validation
-    report = panel.last_report
+    report = panel.validation.last_report
     tab.button("Validate all").click()
     tab.page.get_by_text("Replace the results?").first.wait_for(timeout=20_000)
-    assert not panel.validating
+    assert not panel.validation.validating
     tab.button("Keep them").click()
     tab.page.get_by_text("Replace the results?").first.wait_for(state="hidden", timeout=20_000)
-    assert not panel.validating and panel.last_report is report
+    assert not panel.validation.validating and panel.validation.last_report is report
 
 
 def test_cancel_during_validate_all_keeps_the_finished_results(tab, studio):
@@ -336,9 +338,9 @@ def test_cancel_during_validate_all_keeps_the_finished_results(tab, studio):
     tab.page.get_by_text("400 candidates").first.wait_for(timeout=20_000)
     tab.button("Validate all").click()  # nothing validated yet: no question asked
     wait_for(lambda: np.count_nonzero(panel.set.codes) >= 2, timeout=120)
-    press(tab, "Cancel validation", lambda: panel._cancel.is_set() or not panel.validating)
-    wait_for(lambda: not panel.validating, timeout=120)
-    assert panel.cancelled and panel.last_report is None
+    press(tab, "Cancel validation", lambda: panel.validation._cancel.is_set() or not panel.validation.validating)
+    wait_for(lambda: not panel.validation.validating, timeout=120)
+    assert panel.validation.cancelled and panel.validation.last_report is None
     kept = {c.id for c, r in zip(panel.set.candidates, panel.set.results, strict=True) if r is not None}
     assert 2 <= len(kept) < 400
     records = list(read_jsonl(studio.session.folder.candidates_jsonl))
