@@ -1,5 +1,10 @@
 """Configuration: frozen dataclasses with defaults, loadable from TOML, overridable as `section.field=value`.
 
+The one source of each setting's range or choices, default, command-line flag and help: a field's
+`bounded(...)` metadata holds the range, choices, flag and metavar, its docstring (the string right after
+it) is its help, and core/cli makes the options from them. Rules across fields (of one section or several)
+are `CONFIG_RULES`, checked whenever a Config is made.
+
 Units are in the field names (`_m`, `_s`, `_kg`, `_rad`, ...). The numbers are graspstudio's own
 choices (the paper's are not published); each one is backed by a physics test.
 """
@@ -8,12 +13,13 @@ from __future__ import annotations
 
 import dataclasses
 import tomllib
-import typing
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
-from graspstudio.core.checks import ID_LIMIT, Checked, bounded
+from graspstudio.core.checks import ID_LIMIT, Checked, bounded, dataclass_from_table
 from graspstudio.core.errors import ConfigError
+from graspstudio.core.vocabulary import PROTOCOLS
 
 MAX_CANDIDATES = 1_000_000
 """The most candidates one run (or one candidate file) may hold."""
@@ -33,8 +39,8 @@ class PhysicsConfig(Checked):
     cone: str = bounded("elliptic", choices=("elliptic", "pyramidal"))
     impratio: float | None = bounded(None, gt=0.0, le=1000.0)
     """Ratio of friction to normal constraint impedance (elliptic cones); None = the protocol's default:
-    100 under `default` (harder friction: MuJoCo's soft friction otherwise creeps, a ring held at its rim
-    turns 6-11° in the hold under a torque of 3 % of its torsional capacity), 10 under `paper`."""
+    1000 under `default` (harder friction: MuJoCo's soft friction otherwise creeps, a ring held at its rim
+    turns 6-11° in the hold at 10, 0.1° at 1000; core/sim/protocols.py), 10 under `paper`."""
     noslip_iterations: int = bounded(0, ge=0, le=1000)
     solver_iterations: int = bounded(50, ge=1, le=10000)
     """Upper bound on constraint-solver iterations per step (MuJoCo's default is 100)."""
@@ -45,17 +51,18 @@ class TrialConfig(Checked):
     """Phase schedule and pass/fail checks of one trial (docs/design.md §5)."""
 
     SECTION: ClassVar[str] = "trial"
-    RULES: ClassVar[tuple[tuple[str, ...], ...]] = (("close_end_s", "settle_end_s", "lift_end_s", "hold_end_s"),)
 
-    protocol: str = bounded("default", choices=("default", "paper"), flag="--protocol")
-    """default | paper. `paper` reproduces PBSS-GPD as graspstudio ran it before protocol presets
+    protocol: str = bounded("default", choices=PROTOCOLS, flag="--protocol")
+    """The trial protocol. `paper` reproduces PBSS-GPD as graspstudio ran it before protocol presets
     (condim 3, contact friction max(pad, object), the score of §6 alone, pushes optional and never in
     the label). `default` is the credible protocol: the pair friction rule, torsional friction, pushes
     in the label and the outcome rules v2 of core/sim/rules.py ([rules]). docs/design.md §5-§6."""
     close_end_s: float = bounded(0.5, gt=0.0, le=60.0)
+    """End of the close phase (the fingers ramp shut from t = 0); the phase ends increase (CONFIG_RULES)."""
     settle_end_s: float = bounded(0.7, gt=0.0, le=60.0)
     lift_end_s: float = bounded(1.7, gt=0.0, le=60.0)
     hold_end_s: float = bounded(2.7, gt=0.0, le=60.0)
+    """End of the hold, and of the trial (without pushes)."""
     lift_height_m: float = bounded(0.10, gt=0.0, le=1.0)
     record_every_steps: int = bounded(10, ge=1, le=10000)
     """Physics steps per tick: controls are updated and the pose recorded once per tick."""
@@ -63,7 +70,7 @@ class TrialConfig(Checked):
     max_initial_penetration_m: float = bounded(0.001, ge=0.0, le=0.1)
     """Gripper/object penetration at placement above this is outcome `collision` (no simulation); the
     penetration bounds during a trial are the rules' (rules.max_penetration_m)."""
-    disturb: bool = False
+    disturb: bool = bounded(False, flag="--disturb")
     """Under `paper`: the disturbance test after the hold (good and discovery trials only), pushing the object
     along ±x, ±y, ±z of g_ref in turn, each push from the state at the end of the hold; off by default, and it
     never changes a paper trial's outcome or score. Under `default` the pushes always run and count in the
@@ -71,8 +78,9 @@ class TrialConfig(Checked):
     disturb_force_mg: float = bounded(1.0, ge=0.0, le=1000.0)
     """Push force in units of the object's weight m·g (k in k·m·g), applied at its centre of mass."""
     disturb_duration_s: float = bounded(0.3, gt=0.0, le=10.0)
-    """Duration of each of the six pushes; a push fails when the object moves more than fall_distance_m
-    in the gripper (from its pose at the end of the hold)."""
+    """Duration of each of the six pushes; a push fails when the object moves in the gripper (from its pose
+    at the end of the hold) more than fall_distance_m under `paper`, more than rules.push_max_drift_m or
+    turns more than rules.push_max_rotation_deg under `default`."""
 
 
 @dataclass(frozen=True)
@@ -133,7 +141,7 @@ class ObjectConfig(Checked):
     SECTION: ClassVar[str] = "object"
 
     units: str = bounded("auto", choices=("auto", "m", "mm", "cm"), flag="--units")
-    """auto | m | mm | cm."""
+    """Units of the mesh file; `auto` decides from the size and says what it chose."""
     density_kg_m3: float = bounded(1000.0, gt=0.0, le=100000.0)
     mass_kg: float | None = bounded(None, gt=0.0, le=1000.0)
     """Explicit mass; overrides the density when set."""
@@ -166,19 +174,25 @@ class SamplerConfig(Checked):
 
     SECTION: ClassVar[str] = "sampler"
 
-    num_samples: int = bounded(200, ge=1, le=1_000_000, flag="--samples")
-    """Surface points sampled."""
-    num_orientations: int = bounded(8, ge=1, le=360, flag="--orientations")
+    num_samples: int = bounded(200, ge=1, le=1_000_000, flag="--samples", metavar="K")
+    """Surface points sampled (the grasp sites)."""
+    num_orientations: int = bounded(8, ge=1, le=360, flag="--orientations", metavar="K")
     """Hand rotations about the curvature axis over [-pi/2, pi/2)."""
-    num_placements: int = bounded(5, ge=1, le=100, flag="--placements")
+    num_placements: int = bounded(5, ge=1, le=100, flag="--placements", metavar="K")
     """Lateral finger placements tried per orientation."""
-    deepen_step_m: float = bounded(0.005, gt=0.0, le=0.1, flag="--deepen-step")
-    friction_angle_deg: float = bounded(20.0, gt=0.0, lt=90.0, flag="--friction-angle")
+    deepen_step_m: float = bounded(0.005, gt=0.0, le=0.1, flag="--deepen-step", metavar="M")
+    """Step in metres by which a hand is pushed deeper along its approach while the fingers and the palm
+    stay free (GPD's stepwise deepening)."""
+    friction_angle_deg: float = bounded(20.0, gt=0.0, lt=90.0, flag="--friction-angle", metavar="DEG")
+    """Half-angle in degrees of the friction cone of a candidate's `antipodal` flag: each jaw has contacts
+    whose surface normals lie within it about the closing axis (a flag, not a rejection)."""
     neighbour_radius_m: float = bounded(0.01, gt=0.0, le=1.0)
-    max_candidates: int = bounded(1000, ge=1, le=MAX_CANDIDATES, flag="--num")
+    max_candidates: int = bounded(1000, ge=1, le=MAX_CANDIDATES, flag="--num", metavar="N")
+    """At most this many candidates: an even spread of them (farthest-point order) is kept."""
     duplicate_distance_m: float = bounded(0.003, ge=0.0, le=1.0)
     duplicate_angle_deg: float = bounded(10.0, ge=0.0, le=180.0)
-    seed: int = bounded(0, ge=0, lt=ID_LIMIT, flag="--seed")
+    seed: int = bounded(0, ge=0, lt=ID_LIMIT, flag="--seed", metavar="S")
+    """Random seed of the sampler: the same seed gives the same candidates."""
     cloud_spacing_m: float = bounded(0.002, gt=0.0, le=0.1)
     """Mean spacing of the reference surface points (KD-tree) for local frames and the finger/palm
     collision checks: their number follows the object's area (1,000 to 20,000 points)."""
@@ -206,30 +220,33 @@ class RobustnessConfig(Checked):
 
     SECTION: ClassVar[str] = "robustness"
 
-    trials: int = bounded(0, ge=0, le=10000, flag="--robustness")
-    """K re-trials per grasp; 0 = no robustness figures."""
-    pose_noise_m: float = bounded(0.002, ge=0.0, le=0.1, flag="--pose-noise")
+    trials: int = bounded(0, ge=0, le=10000, flag="--robustness", metavar="K|auto")
+    """K re-trials per grasp with the gripper pose, friction and object mass perturbed; a grasp's robustness
+    is the fraction that stay good or discovery (0 = no robustness figures). With `adaptive`: the most
+    re-trials a grasp gets."""
+    pose_noise_m: float = bounded(0.002, ge=0.0, le=0.1, flag="--pose-noise", metavar="LEN,ANGLE")
     """σ of the Gaussian gripper-pose translation error, per axis of g_ref."""
-    pose_noise_deg: float = bounded(3.0, ge=0.0, le=180.0, flag="--pose-noise")
+    pose_noise_deg: float = bounded(3.0, ge=0.0, le=180.0, flag="--pose-noise", metavar="LEN,ANGLE")
     """σ of the Gaussian gripper-pose rotation error (rotation vector about the TCP), per axis of g_ref."""
-    param_noise_fraction: float = bounded(0.3, ge=0.0, lt=1.0, flag="--param-noise")
-    """Friction and object mass are each scaled by a factor drawn uniformly from [1 - f, 1 + f]."""
-    seed: int = bounded(0, ge=0, lt=ID_LIMIT, flag="--robustness-seed")
-    """Each re-trial's noise comes from (seed, candidate id, trial index): independent of workers and order."""
-    min_robustness: float = bounded(0.0, ge=0.0, le=1.0, flag="--min-robustness")
-    """Grasps whose robustness is below this are left out of grasps.xml (they stay in candidates.jsonl)."""
+    param_noise_fraction: float = bounded(0.3, ge=0.0, lt=1.0, flag="--param-noise", metavar="F")
+    """Friction and object mass are each scaled by a factor drawn uniformly from [1 - F, 1 + F]."""
+    seed: int = bounded(0, ge=0, lt=ID_LIMIT, flag="--robustness-seed", metavar="S")
+    """Seed of the re-trials' noise: each re-trial's comes from (seed, candidate id, trial index), whatever
+    the workers and their order."""
+    min_robustness: float = bounded(0.0, ge=0.0, le=1.0, flag="--min-robustness", metavar="R")
+    """Only grasps with at least this robustness go into grasps.xml (all stay in candidates.jsonl)."""
     adaptive: bool = False
     """`--robustness auto`: re-trials of a grasp stop once the Wilson interval of its robustness lies wholly
     above or below `min_robustness`; `trials` is then the most re-trials a grasp gets (core/run/adaptive.py)."""
     batch_trials: int = bounded(4, ge=1, le=10000)
     """Adaptive: re-trials are run and judged in fixed batches of this many per grasp (scheduling-independent)."""
-    confidence: float = bounded(0.95, gt=0.0, lt=1.0)
+    confidence: float = bounded(0.95, ge=0.5, lt=1.0)
     """Adaptive: the confidence level of the Wilson score interval."""
 
 
 @dataclass(frozen=True)
 class AuditConfig(Checked):
-    """The label audit of a run (core/evaluation/audit.py): `graspstudio audit`, `run` and `run --audit`."""
+    """The label audit of a run (core/run/audit.py): `graspstudio audit`, `run` and `run --audit`."""
 
     SECTION: ClassVar[str] = "audit"
 
@@ -246,7 +263,7 @@ class AuditConfig(Checked):
 
 @dataclass(frozen=True)
 class Config:
-    """The whole configuration of a run."""
+    """The whole configuration of a run; making one checks CONFIG_RULES (ConfigRuleError)."""
 
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     trial: TrialConfig = field(default_factory=TrialConfig)
@@ -257,6 +274,9 @@ class Config:
     robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
     audit: AuditConfig = field(default_factory=AuditConfig)
 
+    def __post_init__(self) -> None:
+        check_config(self)
+
     def to_dict(self) -> dict[str, dict[str, Any]]:
         """Plain nested dict (what TOML and the grasp file carry)."""
         return dataclasses.asdict(self)
@@ -264,6 +284,156 @@ class Config:
     def replace(self, **sections: Any) -> Config:
         """A copy with some sections replaced."""
         return dataclasses.replace(self, **sections)
+
+
+SECTIONS: dict[str, type] = {f.name: f.default_factory for f in dataclasses.fields(Config)}  # type: ignore[misc]
+"""The sections of a Config (TOML tables) and their classes, in order."""
+
+
+# ------------------------------------------------------------------------------------ cross-field rules
+
+
+@dataclass(frozen=True)
+class ConfigRule:
+    """A rule across fields, of one section or several, checked whenever a Config is made."""
+
+    name: str
+    keys: tuple[str, ...]
+    """The `section.key`s it reads (a broken rule is reported against the sources that set them)."""
+    problem: Callable[[Config], str | None]
+    """What is wrong with a config, as one line; None when the rule holds."""
+
+
+class ConfigRuleError(ConfigError):
+    """A Config breaks one of CONFIG_RULES."""
+
+    def __init__(self, rule: ConfigRule, problem: str) -> None:
+        super().__init__(problem)
+        self.rule = rule
+
+
+MAX_TRIAL_STEPS = 10_000_000
+"""The most physics steps a trial may take to the end of its hold (2.7 s at 0.27 µs): a finer timestep is
+a slip of the keyboard, and would run for hours per trial."""
+PHASES = (("close", "close_end_s"), ("settle", "settle_end_s"), ("lift", "lift_end_s"), ("hold", "hold_end_s"))
+"""The trial's phases, in order, and the trial key at which each ends (the close phase starts at 0)."""
+
+
+def key_text(key: str) -> str:
+    """`section.key`, with its flag when it has one: 'robustness.min_robustness (--min-robustness)'."""
+    section, name = key.split(".", 1)
+    meta = next(f.metadata for f in dataclasses.fields(SECTIONS[section]) if f.name == name)
+    return f"{key} ({meta['flag']})" if "flag" in meta else key
+
+
+def _phases_in_order(config: Config) -> str | None:
+    ends = [(f"trial.{key}", getattr(config.trial, key)) for _, key in PHASES]
+    if all(a < b for (_, a), (_, b) in zip(ends, ends[1:], strict=False)):
+        return None
+    return "must hold: " + " < ".join(f"{key} ({value!r})" for key, value in ends)
+
+
+def _a_tick_fits_every_phase(config: Config) -> str | None:
+    # Controls are set and the pose recorded once per tick, and each phase ends on a tick: a tick longer than
+    # a phase would leave it no tick at all (the lift ramp would divide by zero ticks).
+    steps, timestep = config.trial.record_every_steps, config.physics.timestep_s
+    tick_s = steps * timestep
+    start = 0.0
+    for phase, key in PHASES:
+        end = getattr(config.trial, key)
+        if tick_s > (end - start) * (1.0 + 1e-9):
+            return (
+                f"trial.record_every_steps × physics.timestep_s = {steps} × {timestep:g} s: records every "
+                f"{tick_s:g} s, longer than the {end - start:g} s {phase} phase (to trial.{key})"
+            )
+        start = end
+    return None
+
+
+def _a_trial_takes_a_sane_number_of_steps(config: Config) -> str | None:
+    steps = config.trial.hold_end_s / config.physics.timestep_s
+    if steps <= MAX_TRIAL_STEPS:
+        return None
+    return (
+        f"physics.timestep_s = {config.physics.timestep_s:g} s: the {config.trial.hold_end_s:g} s trial "
+        f"(to trial.hold_end_s) would take {steps:,.0f} physics steps, more than {MAX_TRIAL_STEPS:,}"
+    )
+
+
+def _min_robustness_needs_retrials(config: Config) -> str | None:
+    r = config.robustness
+    if r.min_robustness > 0.0 and r.trials == 0:
+        return (
+            f"{key_text('robustness.min_robustness')} = {r.min_robustness:g} needs robustness figures: "
+            "add --robustness K (robustness.trials > 0)"
+        )
+    return None
+
+
+def _adaptive_cap_holds_a_batch(config: Config) -> str | None:
+    r = config.robustness
+    if r.adaptive and r.trials < r.batch_trials:
+        return (
+            f"--robustness auto: robustness.trials (the cap, {r.trials}) must be >= robustness.batch_trials "
+            f"({r.batch_trials})"
+        )
+    return None
+
+
+def _adaptive_has_a_threshold(config: Config) -> str | None:
+    r = config.robustness
+    if r.adaptive and not 0.0 < r.min_robustness < 1.0:
+        return (
+            f"--robustness auto needs --min-robustness R in (0, 1) to decide against "
+            f"(robustness.min_robustness), got {r.min_robustness:g}"
+        )
+    return None
+
+
+CONFIG_RULES: tuple[ConfigRule, ...] = (
+    ConfigRule(
+        "phases in order",
+        ("trial.close_end_s", "trial.settle_end_s", "trial.lift_end_s", "trial.hold_end_s"),
+        _phases_in_order,
+    ),
+    ConfigRule(
+        "a tick fits every phase",
+        ("trial.record_every_steps", "physics.timestep_s", *(f"trial.{key}" for _, key in PHASES)),
+        _a_tick_fits_every_phase,
+    ),
+    ConfigRule(
+        "a trial takes at most MAX_TRIAL_STEPS steps",
+        ("physics.timestep_s", "trial.hold_end_s"),
+        _a_trial_takes_a_sane_number_of_steps,
+    ),
+    ConfigRule(
+        "min_robustness needs re-trials",
+        ("robustness.min_robustness", "robustness.trials"),
+        _min_robustness_needs_retrials,
+    ),
+    ConfigRule(
+        "the adaptive cap holds a batch",
+        ("robustness.adaptive", "robustness.trials", "robustness.batch_trials"),
+        _adaptive_cap_holds_a_batch,
+    ),
+    ConfigRule(
+        "adaptive re-trials decide against a threshold",
+        ("robustness.adaptive", "robustness.min_robustness"),
+        _adaptive_has_a_threshold,
+    ),
+)
+"""Every rule across config fields, in the order they are checked (Config.__post_init__)."""
+
+
+def check_config(config: Config) -> None:
+    """Raise ConfigRuleError for the first of CONFIG_RULES that `config` breaks."""
+    for rule in CONFIG_RULES:
+        problem = rule.problem(config)
+        if problem:
+            raise ConfigRuleError(rule, problem)
+
+
+# ------------------------------------------------------------------------------------ building a Config
 
 
 def without_robustness(config: Config) -> dict[str, Any]:
@@ -276,65 +446,86 @@ def without_robustness(config: Config) -> dict[str, Any]:
     return data
 
 
-def _coerce(value: Any, annotation: Any, where: str) -> Any:
-    """Check a TOML/CLI value against a field annotation; ints are accepted for floats."""
-    hints = typing.get_args(annotation) or (annotation,)
-    if value is None and type(None) in hints:
-        return None
-    for hint in hints:
-        if hint is float and isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-        if hint is int and isinstance(value, int) and not isinstance(value, bool):
-            return value
-        if hint is bool and isinstance(value, bool):
-            return value
-        if hint is str and isinstance(value, str):
-            return value
-    names = " or ".join(getattr(h, "__name__", str(h)) for h in hints)
-    raise ConfigError(f"{where} must be {names}, got {value!r}")
+class ConfigBuilder:
+    """A Config made in layers on a base (the defaults, a run's config): a file, --set, command-line flags.
 
+    Each layer's values are type- and range-checked as their section takes them (an error names that
+    layer's source); the rules across fields are checked once, by `build()`, on the whole result (an error
+    names the sources that set the rule's keys), so no layer is judged half-applied.
+    """
 
-def _section_types() -> dict[str, type]:
-    return {f.name: typing.get_type_hints(Config)[f.name] for f in dataclasses.fields(Config)}
+    def __init__(self, base: Config | None = None) -> None:
+        base = base or Config()
+        self._sections: dict[str, Any] = {name: getattr(base, name) for name in SECTIONS}
+        # `section.key` -> the source of the layer that last set it (layers without a source are left out).
+        self._sources: dict[str, str] = {}
 
+    def section(self, name: str) -> Any:
+        """The section `name` as the layers so far leave it."""
+        return self._sections[name]
 
-def config_from_dict(data: dict[str, Any], *, base: Config | None = None, source: str = "config") -> Config:
-    """A Config from a nested dict, unknown keys rejected, starting from `base` (default: defaults)."""
-    config = base or Config()
-    sections = _section_types()
-    replaced: dict[str, Any] = {}
-    for section_name, values in data.items():
-        if section_name not in sections:
-            raise ConfigError(f"{source}: unknown section [{section_name}] (known: {', '.join(sections)})")
-        if not isinstance(values, dict):
-            raise ConfigError(f"{source}: [{section_name}] must be a table")
-        cls = sections[section_name]
-        hints = {f.name: typing.get_type_hints(cls)[f.name] for f in dataclasses.fields(cls)}  # not ClassVars
-        current = getattr(config, section_name)
-        changes = {}
-        for key, value in values.items():
-            key = RENAMED_KEYS.get(f"{section_name}.{key}", f"{section_name}.{key}").split(".", 1)[1]
-            if key not in hints:
-                raise ConfigError(f"{source}: unknown key {section_name}.{key} (known: {', '.join(hints)})")
-            changes[key] = _coerce(value, hints[key], f"{source}: {section_name}.{key}")
+    def apply(self, data: Mapping[str, Any], *, source: str | None = None) -> ConfigBuilder:
+        """Lay `{section: {key: value}}` on (a TOML document's tables); `source` names it in errors."""
+        where = source or ""
+        for name, values in data.items():
+            if name not in SECTIONS:
+                problem = f"unknown section [{name}] (known: {', '.join(SECTIONS)})"
+                raise ConfigError(f"{where}: {problem}" if where else problem)
+            renamed = {
+                old.split(".", 1)[1]: new.split(".", 1)[1]
+                for old, new in RENAMED_KEYS.items()
+                if old.startswith(f"{name}.")
+            }
+            self._sections[name] = dataclass_from_table(
+                SECTIONS[name],
+                values,
+                base=self._sections[name],
+                prefix=f"{name}.",
+                where=where,
+                unknown="unknown key",
+                renamed=renamed,
+            )
+            if source:
+                for key in values:
+                    self._sources[f"{name}.{renamed.get(key, key)}"] = source
+        return self
+
+    def build(self) -> Config:
+        """The Config, checked against CONFIG_RULES."""
         try:
-            replaced[section_name] = dataclasses.replace(current, **changes)
-        except ConfigError as exc:  # the section's own checks (ranges, choices, phase order)
-            raise ConfigError(f"{source}: {exc}") from None
-    return config.replace(**replaced)
+            return Config(**self._sections)
+        except ConfigRuleError as exc:
+            sources = list(dict.fromkeys(self._sources[k] for k in exc.rule.keys if k in self._sources))
+            if not sources:
+                raise
+            raise ConfigRuleError(exc.rule, f"{', '.join(sources)}: {exc.problem}") from None
+
+
+def config_from_dict(data: Mapping[str, Any], *, base: Config | None = None, source: str = "config") -> Config:
+    """A Config from a nested dict, unknown keys rejected, starting from `base` (default: defaults)."""
+    return ConfigBuilder(base).apply(data, source=source).build()
+
+
+def overrides_table(items: Iterable[str]) -> dict[str, dict[str, Any]]:
+    """`section.key=value` overrides as one nested dict (a later one wins); each value is parsed as a TOML
+    value (bare words as strings)."""
+    table: dict[str, dict[str, Any]] = {}
+    for item in items:
+        if "=" not in item or "." not in item.split("=", 1)[0]:
+            raise ConfigError(f"override {item!r} must look like section.key=value")
+        dotted, raw = item.split("=", 1)
+        section, key = dotted.strip().split(".", 1)
+        try:
+            value = tomllib.loads(f"v = {raw.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw.strip()
+        table.setdefault(section, {})[key] = value
+    return table
 
 
 def apply_override(config: Config, item: str) -> Config:
     """Apply one `section.key=value` override; the value is parsed as a TOML value (bare words as strings)."""
-    if "=" not in item or "." not in item.split("=", 1)[0]:
-        raise ConfigError(f"override {item!r} must look like section.key=value")
-    dotted, raw = item.split("=", 1)
-    section, key = dotted.strip().split(".", 1)
-    try:
-        value = tomllib.loads(f"v = {raw.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = raw.strip()
-    return config_from_dict({section: {key: value}}, base=config, source="--set")
+    return config_from_dict(overrides_table([item]), base=config, source="--set")
 
 
 def config_to_toml(config: Config) -> str:

@@ -7,7 +7,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from graspstudio.core.config import Config, apply_override, config_from_dict
+from graspstudio.core.config import Config, ConfigBuilder, overrides_table
 from graspstudio.core.errors import ConfigError, GraspStudioError, InputError
 from graspstudio.core.formats.fileio import read_input_text
 
@@ -25,14 +25,22 @@ def read_toml(
         raise error(f"not valid TOML ({exc})", path=path) from None
 
 
+def config_builder(
+    path: str | Path | None = None, overrides: list[str] | None = None, *, base: Config | None = None
+) -> ConfigBuilder:
+    """`base` (default: the defaults) with the TOML file at `path` (if any), then the `section.key=value`
+    overrides, laid on; more layers may follow before `build()` makes (and checks) the Config."""
+    builder = ConfigBuilder(base)
+    if path is not None:
+        data = read_toml(path, expected="a TOML config file", missing="config file not found", error=ConfigError)
+        builder.apply(data, source=str(path))
+    if overrides:
+        builder.apply(overrides_table(overrides), source="--set")
+    return builder
+
+
 def load_config(
     path: str | Path | None = None, overrides: list[str] | None = None, *, base: Config | None = None
 ) -> Config:
     """`base` (default: the defaults), then the TOML file at `path` (if any), then `section.key=value` overrides."""
-    config = base or Config()
-    if path is not None:
-        data = read_toml(path, expected="a TOML config file", missing="config file not found", error=ConfigError)
-        config = config_from_dict(data, base=config, source=str(path))
-    for item in overrides or []:
-        config = apply_override(config, item)
-    return config
+    return config_builder(path, overrides, base=base).build()

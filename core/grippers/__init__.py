@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
-import tomllib
-import typing
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
-from graspstudio.core.errors import ConfigError, GripperError, InputError
-from graspstudio.core.formats.fileio import read_input_text
+from graspstudio.core.checks import dataclass_from_table
+from graspstudio.core.errors import GripperError
+from graspstudio.core.formats.tables import read_toml
 from graspstudio.core.grippers import menagerie
 from graspstudio.core.grippers.base import FingerGeometry, Gripper
 from graspstudio.core.grippers.mjcf import MjcfGripper
@@ -80,39 +78,19 @@ def load_gripper(name_or_path: str) -> Gripper:
 
 def gripper_from_toml(path: Path) -> Gripper:
     """A gripper from a description file; `type` picks the family, the other keys are its parameters."""
-    try:
-        data: dict[str, Any] = tomllib.loads(
-            read_input_text(path, expected="a gripper .toml file", missing="gripper file not found")
-        )
-    except InputError as exc:
-        raise GripperError(exc.problem, path=path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise GripperError(f"not valid TOML ({exc})", path=path) from None
+    data = read_toml(path, expected="a gripper .toml file", missing="gripper file not found", error=GripperError)
     kind = data.pop("type", None)
     name = str(data.pop("name", path.stem))
     if kind == "parallel_jaw":
-        return ParallelJawGripper(_params_from_dict(ParallelJawParams, data, path), name=name)
+        params = dataclass_from_table(
+            ParallelJawParams, data, path=path, error=GripperError, unknown="unknown gripper parameter(s)"
+        )
+        return ParallelJawGripper(params, name=name)
     if kind == "mjcf":
         return MjcfGripper(description_from_toml(data, path, name))
     if kind == "urdf":
         return UrdfGripper(urdf_description_from_toml(data, path, name))
     raise GripperError(f"unknown gripper type {kind!r} (known: parallel_jaw, mjcf, urdf)", path=path)
-
-
-def _params_from_dict(cls: type, data: dict[str, Any], path: Path) -> Any:
-    hints = {f.name: typing.get_type_hints(cls)[f.name] for f in dataclasses.fields(cls)}  # not ClassVars
-    unknown = sorted(set(data) - set(hints))
-    if unknown:
-        raise GripperError(f"unknown gripper parameter(s) {', '.join(unknown)} (known: {', '.join(hints)})", path=path)
-    values = {}
-    for key, value in data.items():
-        if not isinstance(value, (int, float)) or isinstance(value, bool) or value < 0:
-            raise GripperError(f"{key} must be a non-negative number, got {value!r}", path=path)
-        values[key] = float(value)
-    try:
-        return dataclasses.replace(cls(), **values)
-    except ConfigError as exc:  # the parameters' own ranges (core/checks.py)
-        raise GripperError(exc.problem, path=path) from None
 
 
 __all__ = [

@@ -17,6 +17,7 @@ contact softness or armature. So before the MJCF steps this module
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,15 +25,11 @@ from typing import Any
 
 import mujoco
 
+from graspstudio.core.checks import code_only, dataclass_from_table
 from graspstudio.core.errors import GripperError, one_line
 from graspstudio.core.grippers.base import CONTACT_SOLIMP, CONTACT_SOLREF
 from graspstudio.core.grippers.mjcf import MjcfGripper
-from graspstudio.core.grippers.mjcf_description import (
-    MjcfGripperDescription,
-    PadContact,
-    SolverOptions,
-    TomlFields,
-)
+from graspstudio.core.grippers.mjcf_description import MjcfGripperDescription, PadContact, SolverOptions
 
 URDF_ACTUATOR = "urdf_finger_servo"
 CLOSURE_TENDON = "closure"
@@ -65,11 +62,11 @@ class UrdfGripperDescription:
     couple_solref: tuple[float, float] = (0.005, 1.0)
     packages: dict[str, Path] = field(default_factory=dict)
     """package:// roots; an unknown package is looked for as a folder of that name above the URDF."""
-    name: str = ""
+    name: str = code_only("")
     pad_contact: PadContact = field(default_factory=lambda: PadContact(solref=CONTACT_SOLREF, solimp=CONTACT_SOLIMP))
     """URDF has no contact softness: the pads get the standard stiff contacts unless the description says."""
     options: SolverOptions = field(default_factory=SolverOptions)
-    described_in: Path | None = None
+    described_in: Path | None = code_only(None)
 
 
 def _resolve_package(pkg: str, urdf: Path, packages: dict[str, Path]) -> Path:
@@ -196,19 +193,6 @@ class UrdfGripper(MjcfGripper):
         return load_urdf_spec(self.urdf_description)[0]
 
 
-_REQUIRED = ("urdf", "finger_joints", "joint_open", "joint_closed", "left_pads", "right_pads", "base_body")
-_OPTIONAL = (
-    "grip_force_n",
-    "servo_kp",
-    "servo_kv",
-    "armature",
-    "couple",
-    "packages",
-    "pad_contact",
-    "options",
-)
-
-
 def urdf_description_from_toml(data: dict[str, Any], path: Path, name: str) -> UrdfGripperDescription:
     """A description from a gripper .toml with `type = "urdf"` (already parsed, `type`/`name` removed).
 
@@ -229,33 +213,12 @@ def urdf_description_from_toml(data: dict[str, Any], path: Path, name: str) -> U
         friction = [1.0, 0.005, 0.0001]
     """
     path = Path(path)
-    f = TomlFields(data, path)
-    f.check_keys(kind="urdf", required=_REQUIRED, optional=_OPTIONAL)
-    joints = f.strings("finger_joints", data["finger_joints"])
-    urdf = Path(f.text("urdf", data["urdf"]))
-    if not urdf.is_absolute():
-        urdf = path.parent / urdf
-    packages = f.table("packages", {k: f.text for k in data.get("packages", {}) if isinstance(k, str)})
-    couple = data.get("couple", True)
-    if not isinstance(couple, bool):
-        raise GripperError(f"couple must be true or false, got {couple!r}", path=path)
-    return UrdfGripperDescription(
-        urdf=urdf,
-        finger_joints=joints,
-        joint_open=f.numbers("joint_open", data["joint_open"], len(joints)),
-        joint_closed=f.numbers("joint_closed", data["joint_closed"], len(joints)),
-        left_pads=f.strings("left_pads", data["left_pads"]),
-        right_pads=f.strings("right_pads", data["right_pads"]),
-        base_body=f.text("base_body", data["base_body"]),
-        grip_force_n=f.optional("grip_force_n", f.number),
-        servo_kp=f.optional("servo_kp", f.number) or 2000.0,
-        servo_kv=f.optional("servo_kv", f.number) or 40.0,
-        armature=f.optional("armature", f.number) or 0.01,
-        couple=couple,
-        packages={k: (path.parent / v).resolve() for k, v in packages.items()},
+    description = dataclass_from_table(UrdfGripperDescription, data, path=path, error=GripperError)
+    return dataclasses.replace(
+        description,
+        urdf=description.urdf if description.urdf.is_absolute() else path.parent / description.urdf,
+        packages={k: (path.parent / v).resolve() for k, v in description.packages.items()},
         name=name,
-        pad_contact=PadContact(**{"solref": CONTACT_SOLREF, "solimp": CONTACT_SOLIMP, **f.pad_contact()}),
-        options=SolverOptions(**f.options()),
         described_in=path,
     )
 

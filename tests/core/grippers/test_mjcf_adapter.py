@@ -105,7 +105,10 @@ def test_gripper_from_a_toml_description(tmp_path):
         ({"fingers": '"x"'}, ["unknown key(s) fingers"]),
         ({"ctrl_open": "0"}, ["ctrl_open and ctrl_closed must be two different numbers"]),
         ({"ctrl_open": "300"}, ["ctrl_open = 300.0 is outside the ctrlrange"]),
-        ({"[options]": 'cone = "round"'}, ["options.cone must be one of elliptic, pyramidal"]),
+        (
+            {"[options]": 'cone = "round"'},
+            ["options.cone = 'round' is not allowed: must be one of elliptic, pyramidal"],
+        ),
     ],
 )
 def test_bad_descriptions_name_what_is_missing(tmp_path, overrides, fragments):
