@@ -65,7 +65,7 @@ def command_uses_workers(argv: Sequence[str]) -> bool:
     return available_cores() > 1 if "--workers" not in values else values["--workers"] != "1"
 
 
-_HELPER_MODULES = ("common", "inputs")
+_HELPER_MODULES = ("common", "config_options", "inputs")
 """Modules of core.cli that hold shared options and helpers, not commands."""
 
 

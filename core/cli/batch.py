@@ -13,6 +13,7 @@ from graspstudio.core.cli.common import (
     config_from_args,
     executor_from_args,
 )
+from graspstudio.core.cli.config_options import add_field_options
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
 from graspstudio.core.run.batch import check_jobs, run_batch
 from graspstudio.core.run.manifest import jobs_from_source
@@ -35,9 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="G",
         help=f"gripper name or .toml (repeatable; default: {DEFAULT_GRIPPER}; known: {', '.join(known_grippers())})",
     )
-    parser.add_argument(
-        "--units", choices=("auto", "m", "mm", "cm"), default=None, help="units of every mesh (default: auto)"
-    )
+    add_field_options(parser, ["object.units"])  # of every mesh (a manifest entry's `units` wins)
     add_sampler_arguments(parser)
     add_executor_arguments(parser)
     add_config_arguments(parser)

@@ -11,14 +11,15 @@ from typing import Any
 from tqdm import tqdm
 
 from graspstudio import assets
-from graspstudio.core.config import Config
+from graspstudio.core.cli.config_options import add_field_options, apply_field_options, flagged_keys
+from graspstudio.core.config import SECTIONS, Config
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.formats.tables import load_config
+from graspstudio.core.formats.tables import config_builder
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
 from graspstudio.core.run.executors import Executor, available_cores, make_executor
 from graspstudio.core.run.ray_executor import RayExecutor
-from graspstudio.core.vocabulary import OUTCOMES, PROTOCOLS, SAMPLING_MODES, SamplingMode, TrialResult
+from graspstudio.core.vocabulary import OUTCOMES, SAMPLING_MODES, SamplingMode, TrialResult
 
 DEFAULT_OBJECT = assets.object_path()
 
@@ -37,12 +38,7 @@ def add_object_argument(parser: argparse.ArgumentParser, *, optional: bool = Fal
         parser.add_argument(
             "object", metavar="OBJECT", help="mesh file (STL, OBJ, PLY, GLB/GLTF, OFF; STEP with cascadio)"
         )
-    parser.add_argument(
-        "--units",
-        choices=("auto", "m", "mm", "cm"),
-        default=None,
-        help="units of the mesh file; auto decides from the size and says what it chose (default: auto)",
-    )
+    add_field_options(parser, ["object.units"])
 
 
 def add_gripper_argument(parser: argparse.ArgumentParser) -> None:
@@ -56,9 +52,11 @@ def add_gripper_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
-    """--config FILE and repeatable --set section.key=value."""
+    """--config FILE, repeatable --set section.key=value, and --protocol."""
     parser.add_argument(
-        "--config", metavar="FILE", help="TOML configuration file (sections physics, trial, score, object, sampler)"
+        "--config",
+        metavar="FILE",
+        help=f"TOML configuration file (sections {', '.join(SECTIONS)}; unknown keys refused)",
     )
     parser.add_argument(
         "--set",
@@ -68,23 +66,18 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="SECTION.KEY=VALUE",
         help="override one configuration value, e.g. --set trial.fall_distance_m=0.02 (repeatable)",
     )
-    parser.add_argument(
-        "--protocol",
-        choices=PROTOCOLS,
-        default=None,
-        help="trial protocol (trial.protocol): default = pair friction, torsional friction, pushes and the "
-        "outcome rules v2; paper = PBSS-GPD's close/lift/hold and score as graspstudio first ran it (default: default)",
-    )
+    add_field_options(parser, ["trial.protocol"])
 
 
-def config_from_args(args: argparse.Namespace, *, base: Config | None = None) -> Config:
-    """`base` (default: the defaults), then --config, then --set, then the dedicated flags (--units)."""
-    overrides = list(args.overrides) + sampler_overrides(args)
-    if getattr(args, "units", None):
-        overrides.append(f'object.units="{args.units}"')
-    if getattr(args, "protocol", None):
-        overrides.append(f'trial.protocol="{args.protocol}"')
-    return load_config(args.config, overrides, base=base)
+def config_from_args(
+    args: argparse.Namespace, *, base: Config | None = None, default_trials: int | None = None
+) -> Config:
+    """`base` (default: the defaults), then --config, then --set, then the options of config fields (--units,
+    --protocol, --num, --robustness, ...); the rules across fields are checked once, on the result.
+    `default_trials`: robustness.trials when none of them gives any (`graspstudio robustness`)."""
+    builder = config_builder(getattr(args, "config", None), getattr(args, "overrides", None), base=base)
+    apply_field_options(builder, args, default_trials=default_trials)
+    return builder.build()
 
 
 def object_path(args: argparse.Namespace) -> Path:
@@ -154,51 +147,12 @@ def print_summary(summary: dict[str, Any], folder: Path) -> None:
 
 
 def add_sampler_arguments(parser: argparse.ArgumentParser) -> None:
-    """--mode, --num, --seed and the sampler's main parameters (all also settable as sampler.* in --config)."""
+    """--mode and the sampler fields' options (--num, --seed, --samples, ...; all also settable as sampler.*
+    in --config)."""
     parser.add_argument(
         "--mode", choices=SAMPLING_MODES, default=SamplingMode.OUTER.value, help="grasp mode (default: outer)"
     )
-    parser.add_argument("--num", type=int, metavar="N", help="at most N candidates (sampler.max_candidates)")
-    parser.add_argument(
-        "--seed", type=int, metavar="S", help="random seed (sampler.seed); the same seed gives the same candidates"
-    )
-    parser.add_argument("--samples", type=int, metavar="K", help="surface points sampled (sampler.num_samples)")
-    parser.add_argument(
-        "--orientations",
-        type=int,
-        metavar="K",
-        help="hand rotations about the curvature axis (sampler.num_orientations)",
-    )
-    parser.add_argument(
-        "--placements", type=int, metavar="K", help="lateral finger placements (sampler.num_placements)"
-    )
-    parser.add_argument("--deepen-step", type=float, metavar="M", help="deepening step in m (sampler.deepen_step_m)")
-    parser.add_argument(
-        "--friction-angle",
-        type=float,
-        metavar="DEG",
-        help="antipodal friction cone in degrees (sampler.friction_angle_deg)",
-    )
-
-
-_SAMPLER_FLAGS = {
-    "num": "max_candidates",
-    "seed": "seed",
-    "samples": "num_samples",
-    "orientations": "num_orientations",
-    "placements": "num_placements",
-    "deepen_step": "deepen_step_m",
-    "friction_angle": "friction_angle_deg",
-}
-
-
-def sampler_overrides(args: argparse.Namespace) -> list[str]:
-    """The sampler flags that were given, as sampler.* overrides."""
-    return [
-        f"sampler.{key}={getattr(args, flag)}"
-        for flag, key in _SAMPLER_FLAGS.items()
-        if getattr(args, flag, None) is not None
-    ]
+    add_field_options(parser, flagged_keys("sampler"))
 
 
 def add_executor_arguments(parser: argparse.ArgumentParser) -> None:

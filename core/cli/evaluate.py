@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from graspstudio.core.cli.config_options import add_field_options
 from graspstudio.core.cli.inputs import add_import_arguments
 from graspstudio.core.evaluation.evaluate import evaluate
 from graspstudio.core.evaluation.report import DEFAULT_EVALUATION_DIR, summary_rows, write_report
@@ -25,12 +26,7 @@ def add_evaluation_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="the object mesh, for its centre of mass (default: object_path in the run folder's run.json)",
     )
-    parser.add_argument(
-        "--units",
-        choices=("auto", "m", "mm", "cm"),
-        default=None,
-        help="units of the mesh file (default: those the run used, from its config)",
-    )
+    add_field_options(parser, ["object.units"], inherited="the run's")
     parser.add_argument(
         "--asymmetric",
         action="store_true",

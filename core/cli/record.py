@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 
 from graspstudio.core.cli.common import add_config_arguments, config_from_args
+from graspstudio.core.cli.config_options import add_field_options
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
 from graspstudio.core.errors import ConfigError, InputError
 from graspstudio.core.formats.fileio import read_jsonl
@@ -95,12 +96,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="G",
         help=f"gripper name ({', '.join(known_grippers())}) or .toml file (default: the run's, else {DEFAULT_GRIPPER})",
     )
-    parser.add_argument(
-        "--units",
-        choices=("auto", "m", "mm", "cm"),
-        default=None,
-        help="units of the mesh file (default: the run's, else auto)",
-    )
+    add_field_options(parser, ["object.units"], inherited="the run's")
     add_config_arguments(parser)
     add_recording_arguments(parser)
     parser.add_argument(

@@ -4,103 +4,25 @@ folder; also the robustness flags that `graspstudio run` shares."""
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 from typing import Any
 
-from graspstudio.core.cli.common import Progress, executor_from_args
-from graspstudio.core.config import Config
+from graspstudio.core.cli.common import Progress, config_from_args, executor_from_args
+from graspstudio.core.cli.config_options import add_field_options, flagged_keys
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.run.adaptive import AUTO_MAX_TRIALS
 from graspstudio.core.run.folder import RunFolder
 from graspstudio.core.run.pipeline import add_robustness
-from graspstudio.core.run.retrials import parse_pose_noise
-from graspstudio.core.run.robustness import DEFAULT_TRIALS, check_robustness_config
-
-AUTO = "auto"
+from graspstudio.core.run.robustness import DEFAULT_TRIALS
 
 
-def robustness_trials(text: str) -> int | str:
-    """--robustness: a whole number K, or `auto` (adaptive: stop once the Wilson interval is decided)."""
-    if text.strip().lower() == AUTO:
-        return AUTO
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number K or 'auto', got {text!r}") from None
-
-
-def add_robustness_arguments(parser: argparse.ArgumentParser, *, trials_default: str) -> None:
-    """--robustness K, --pose-noise, --param-noise, --robustness-seed, --disturb, --min-robustness."""
+def add_robustness_arguments(
+    parser: argparse.ArgumentParser, *, inherited: str | None = None, default_trials: int | None = None
+) -> None:
+    """--robustness K|auto, --pose-noise, --param-noise, --robustness-seed, --min-robustness and --disturb
+    (`inherited`, `default_trials`: what --help shows as their defaults, when not the fields')."""
     group = parser.add_argument_group("robustness (perturbed re-trials of each good/discovery grasp)")
-    group.add_argument(
-        "--robustness",
-        type=robustness_trials,
-        metavar="K|auto",
-        default=None,
-        help=f"K re-trials per grasp with the gripper pose, friction and mass perturbed; the grasp's robustness is "
-        f"the fraction that stay good or discovery ({trials_default}). 'auto': re-trials in batches of "
-        f"robustness.batch_trials until the 95%% Wilson interval lies wholly above or below --min-robustness "
-        f"(at most robustness.trials, default {AUTO_MAX_TRIALS})",
-    )
-    group.add_argument(
-        "--pose-noise",
-        metavar="LEN,ANGLE",
-        default=None,
-        help="σ of the gripper pose error per axis of g_ref, units mm|m and deg|rad (default: 2mm,3deg)",
-    )
-    group.add_argument(
-        "--param-noise",
-        type=float,
-        metavar="F",
-        default=None,
-        help="friction and object mass each scaled by a factor uniform in [1-F, 1+F] (default: 0.3)",
-    )
-    group.add_argument(
-        "--robustness-seed", type=int, metavar="S", default=None, help="seed of the re-trials' noise (default: 0)"
-    )
-    group.add_argument(
-        "--disturb",
-        action="store_true",
-        help="disturbance test after the hold: push the object with m·g along ±x, ±y, ±z of the gripper for 0.3 s each "
-        "(trial.disturb_force_mg, trial.disturb_duration_s); record which directions let it move more than fall_distance_m",
-    )
-    group.add_argument(
-        "--min-robustness",
-        type=float,
-        metavar="R",
-        default=None,
-        help="only grasps with robustness >= R go into grasps.xml (all stay in candidates.jsonl; default: 0)",
-    )
-
-
-def apply_robustness_arguments(
-    config: Config, args: argparse.Namespace, *, default_trials: int | None = None
-) -> Config:
-    """The config with the robustness flags that were given put in (checked)."""
-    changes: dict[str, Any] = {}
-    if args.robustness == AUTO:
-        changes["adaptive"] = True
-        # The cap: one set for an adaptive run before (run.json, --set robustness.trials=N), else the default.
-        keep = config.robustness.adaptive and config.robustness.trials > 0
-        changes["trials"] = config.robustness.trials if keep else AUTO_MAX_TRIALS
-    elif args.robustness is not None:
-        changes["trials"] = args.robustness
-        changes["adaptive"] = False
-    elif default_trials is not None and config.robustness.trials == 0:
-        changes["trials"] = default_trials
-    if args.pose_noise is not None:
-        changes["pose_noise_m"], changes["pose_noise_deg"] = parse_pose_noise(args.pose_noise)
-    if args.param_noise is not None:
-        changes["param_noise_fraction"] = args.param_noise
-    if args.robustness_seed is not None:
-        changes["seed"] = args.robustness_seed
-    if args.min_robustness is not None:
-        changes["min_robustness"] = args.min_robustness
-    robustness = dataclasses.replace(config.robustness, **changes)
-    check_robustness_config(robustness)
-    trial = dataclasses.replace(config.trial, disturb=True) if args.disturb else config.trial
-    return config.replace(robustness=robustness, trial=trial)
+    defaults = {"--robustness": default_trials} if default_trials is not None else None
+    add_field_options(group, [*flagged_keys("robustness"), "trial.disturb"], inherited=inherited, defaults=defaults)
 
 
 def retrial_progress() -> Progress:
@@ -149,7 +71,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "it already holds.",
     )
     parser.add_argument("run_dir", metavar="RUN_DIR", help="a run folder (made by run or validate)")
-    add_robustness_arguments(parser, trials_default=f"default: the run's own, else {DEFAULT_TRIALS}")
+    add_robustness_arguments(parser, inherited="the run's", default_trials=DEFAULT_TRIALS)
     parser.add_argument(
         "--workers",
         type=int,
@@ -173,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     spec = folder.read_run_info()
     if isinstance(args.robustness, int) and args.robustness < 1:
         raise ConfigError(f"--robustness must be at least 1, got {args.robustness}")
-    config = apply_robustness_arguments(spec.config, args, default_trials=DEFAULT_TRIALS)
+    config = config_from_args(args, base=spec.config, default_trials=DEFAULT_TRIALS)
     executor, _ = executor_from_args(args)
     progress = retrial_progress()
     try:

@@ -19,12 +19,7 @@ from graspstudio.core.cli.common import (
     object_path,
     print_summary,
 )
-from graspstudio.core.cli.robustness import (
-    add_robustness_arguments,
-    apply_robustness_arguments,
-    print_robustness,
-    retrial_progress,
-)
+from graspstudio.core.cli.robustness import add_robustness_arguments, print_robustness, retrial_progress
 from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.claim import precheck_run_folder
@@ -49,7 +44,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_sampler_arguments(parser)
     add_executor_arguments(parser)
     add_config_arguments(parser)
-    add_robustness_arguments(parser, trials_default="default: 0, none")
+    add_robustness_arguments(parser)
     parser.add_argument("--out", metavar="DIR", help="run folder (default: out/<object>__<gripper>/)")
     parser.add_argument(
         "--audit",
@@ -62,7 +57,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Sample and validate; an empty candidate set is a normal outcome (exit 0, empty grasps.xml)."""
-    config = apply_robustness_arguments(config_from_args(args), args)
+    config = config_from_args(args)
     path = object_path(args)
     check_input_file(path, expected="a mesh file")
     gripper = load_gripper(args.gripper)
