@@ -6,6 +6,7 @@ re-trials are run and judged in fixed batches (`batch_trials`): after each whole
 the trials so far is computed and the grasp either stops or gets its next batch. Which re-trials a grasp
 gets therefore depends on their outcomes only, never on the number of workers or the order they finish.
 A grasp whose interval still straddles the threshold after `trials` re-trials (the cap) is `undecided`.
+What the settings must satisfy (a threshold in (0, 1), a cap of at least one batch) is in config.CONFIG_RULES.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import math
 from statistics import NormalDist
 
 from graspstudio.core.config import RobustnessConfig
-from graspstudio.core.errors import ConfigError
 
 ABOVE = "above"
 """The interval lies wholly above min_robustness: the grasp is certified robust."""
@@ -26,25 +26,6 @@ VERDICTS = (ABOVE, BELOW, UNDECIDED)
 AUTO_MAX_TRIALS = 32
 """The cap `--robustness auto` sets: a 95 % Wilson bound above 0.8 needs 16 clean re-trials, twice that
 leaves room for a failure or two."""
-
-
-def check_adaptive_config(config: RobustnessConfig) -> None:
-    """One-line ConfigError for adaptive settings that cannot be run."""
-    if not config.adaptive:
-        return
-    if config.batch_trials < 1:
-        raise ConfigError(f"robustness.batch_trials must be >= 1, got {config.batch_trials}")
-    if config.trials < config.batch_trials:
-        raise ConfigError(
-            f"--robustness auto: robustness.trials (the cap, {config.trials}) must be >= robustness.batch_trials "
-            f"({config.batch_trials})"
-        )
-    if not (0.5 <= config.confidence < 1.0):
-        raise ConfigError(f"robustness.confidence must be in [0.5, 1), got {config.confidence!r}")
-    if not (0.0 < config.min_robustness < 1.0):
-        raise ConfigError(
-            f"--robustness auto needs --min-robustness R in (0, 1) to decide against, got {config.min_robustness!r}"
-        )
 
 
 def z_value(confidence: float) -> float:

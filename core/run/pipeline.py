@@ -30,7 +30,6 @@ from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
 from graspstudio.core.run.folder import RunFolder, candidate_record, open_run_folder
 from graspstudio.core.run.robustness import (
     RobustnessStage,
-    check_robustness_config,
     needs_robustness_stage,
     robustness_stage,
 )
@@ -254,7 +253,6 @@ def add_robustness(
     the rest must be the run's own. Re-trials already in robustness.jsonl are not run again. Rewrites
     candidates.jsonl, run.json, grasps.xml and summary.json, each atomically.
     """
-    check_robustness_config(config.robustness)
     folder.read_run_info()  # a folder that is not a run is refused before it is locked (locking makes it)
     with lock_run_folder(folder.path):
         return _add_robustness_locked(folder, config=config, executor=executor, progress=progress)

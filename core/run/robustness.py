@@ -29,14 +29,12 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from graspstudio.core.config import Config, RobustnessConfig, without_robustness
-from graspstudio.core.errors import ConfigError
 from graspstudio.core.formats.fileio import JsonlAppender, read_jsonl, truncate_partial_jsonl, write_jsonl
 from graspstudio.core.run import adaptive
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
@@ -50,32 +48,6 @@ DEFAULT_TRIALS = 8
 ROBUSTNESS_JSONL = "robustness.jsonl"
 DISTURB_TRIAL = "disturb"
 """`trial` of a journal line that holds a nominal re-run with the disturbance test (not a re-trial)."""
-
-# ------------------------------------------------------------------------------------ settings
-
-
-def check_robustness_config(config: RobustnessConfig) -> None:
-    """One-line ConfigError for settings that cannot be run."""
-    if config.trials < 0:
-        raise ConfigError(f"robustness.trials (--robustness) must be >= 0, got {config.trials}")
-    for name in ("pose_noise_m", "pose_noise_deg"):
-        value = getattr(config, name)
-        if not (math.isfinite(value) and value >= 0.0):
-            raise ConfigError(f"robustness.{name} must be a finite number >= 0, got {value!r}")
-    if not (0.0 <= config.param_noise_fraction < 1.0):
-        raise ConfigError(
-            f"robustness.param_noise_fraction (--param-noise) must be in [0, 1), got {config.param_noise_fraction!r}"
-        )
-    if config.seed < 0:
-        raise ConfigError(f"robustness.seed must be >= 0, got {config.seed}")
-    if not (0.0 <= config.min_robustness <= 1.0):
-        raise ConfigError(
-            f"robustness.min_robustness (--min-robustness) must be in [0, 1], got {config.min_robustness!r}"
-        )
-    if config.min_robustness > 0.0 and config.trials == 0:
-        raise ConfigError("--min-robustness needs robustness figures: add --robustness K")
-    adaptive.check_adaptive_config(config)
-
 
 # ------------------------------------------------------------------------------------ run folders
 
@@ -156,7 +128,6 @@ def robustness_stage(
     """
     begin = time.perf_counter()
     config: Config = spec.config
-    check_robustness_config(config.robustness)
     retrial_fp, disturb_fp = retrial_fingerprint(config), disturbance_fingerprint(config)
     bases: dict[int, Candidate] = {}
     for candidate in candidates:

@@ -69,7 +69,6 @@ def sample_candidates(
     if mode not in SAMPLING_MODES:
         raise ConfigError(f"sampler mode must be one of {', '.join(SAMPLING_MODES)}, got {mode!r}")
     mode = SamplingMode(mode)
-    check_config(config)
     hand = hand_geometry(fingers, config, object_friction=obj.friction)
     seeds = np.random.SeedSequence(config.seed).spawn(3)
     mesh = obj.mesh
@@ -112,33 +111,6 @@ def rules_line(stats: dict[str, int]) -> str:
     rules = ", ".join(f"{rule} {stats.get(rule, 0)}" for rule in GRASP_RULES)
     others = ", ".join(f"{k} {v}" for k, v in sorted(stats.items()) if k not in GRASP_RULES)
     return f"rejected hand poses by rule: {rules} (other: {others or 'none'})"
-
-
-def check_config(c: SamplerConfig) -> None:
-    """Raise ConfigError listing every out-of-range sampler setting."""
-    problems = []
-    if c.num_samples < 1:
-        problems.append(f"num_samples must be >= 1, got {c.num_samples}")
-    if c.num_orientations < 1:
-        problems.append(f"num_orientations must be >= 1, got {c.num_orientations}")
-    if c.num_placements < 1:
-        problems.append(f"num_placements must be >= 1, got {c.num_placements}")
-    if not c.deepen_step_m > 0:
-        problems.append(f"deepen_step_m must be > 0, got {c.deepen_step_m}")
-    if not c.neighbour_radius_m > 0:
-        problems.append(f"neighbour_radius_m must be > 0, got {c.neighbour_radius_m}")
-    if not 0 < c.friction_angle_deg < 90:
-        problems.append(f"friction_angle_deg must be in (0, 90), got {c.friction_angle_deg}")
-    if not 0 < c.max_contact_angle_deg <= 90:
-        problems.append(f"max_contact_angle_deg must be in (0, 90], got {c.max_contact_angle_deg}")
-    if c.max_candidates < 0:
-        problems.append(f"max_candidates must be >= 0, got {c.max_candidates}")
-    if not c.cloud_spacing_m > 0:
-        problems.append(f"cloud_spacing_m must be > 0, got {c.cloud_spacing_m}")
-    if c.clearance_m < 0 or c.min_bite_m < 0 or c.antipodal_band_m <= 0 or c.contact_band_m <= 0:
-        problems.append("clearance_m, min_bite_m must be >= 0 and antipodal_band_m, contact_band_m > 0")
-    if problems:
-        raise ConfigError("sampler: " + "; ".join(problems))
 
 
 def _finish(per_mode: dict[Mode, HandPoses], config: SamplerConfig, stats: dict[str, int]) -> list[Candidate]:

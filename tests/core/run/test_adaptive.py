@@ -12,11 +12,11 @@ import pytest
 from conftest import PAPER
 from helpers import bar_candidate, bundled, trial_fields
 
-from graspstudio.core.config import RobustnessConfig
+from graspstudio.core.config import Config, RobustnessConfig
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.run import adaptive
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
-from graspstudio.core.run.robustness import check_robustness_config, journal_retrials, robustness_stage
+from graspstudio.core.run.robustness import journal_retrials, robustness_stage
 from graspstudio.core.run.robustness_figures import grasp_attributes, robustness_summary
 from graspstudio.core.sim.trial import run_trial
 from graspstudio.core.vocabulary import GRASP_OUTCOMES
@@ -60,10 +60,10 @@ def test_verdicts_stop_as_soon_as_the_interval_clears_the_threshold():
 
 def test_auto_needs_a_threshold_to_decide_against():
     with pytest.raises(ConfigError, match="--min-robustness") as info:
-        check_robustness_config(dataclasses.replace(AUTO, min_robustness=0.0))
+        Config(robustness=dataclasses.replace(AUTO, min_robustness=0.0))
     assert "\n" not in str(info.value)
     with pytest.raises(ConfigError, match="batch_trials"):
-        check_robustness_config(dataclasses.replace(AUTO, trials=2))
+        Config(robustness=dataclasses.replace(AUTO, trials=2))
 
 
 def test_auto_stops_each_grasp_at_a_batch_boundary_when_decided(tmp_path, paper_bar_scene):
