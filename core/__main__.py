@@ -1,4 +1,4 @@
-"""`python -m core` runs the graspstudio command line."""
+"""`python -m graspstudio.core` runs the graspstudio command line."""
 
 import sys
 

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from graspstudio.core.cli.common import add_config_arguments, add_gripper_argument, config_from_args
+from graspstudio.core.cli.config_options import add_field_options
 from graspstudio.core.errors import ConfigError, InputError
 from graspstudio.studio.serving import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, DEFAULT_PORT, LOCAL_HOSTS
 
@@ -30,15 +31,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="OBJECT | RUN_DIR",
         help="mesh file or run folder (default: the bundled bar.stl)",
     )
-    parser.add_argument(
-        "--units", choices=("auto", "m", "mm", "cm"), default=None, help="units of the mesh file (default: auto)"
-    )
+    add_field_options(parser, ["object.units"])
     add_gripper_argument(parser)
     parser.add_argument(
         "--host",
         default=DEFAULT_HOST,
-        help=f"address to bind (default: {DEFAULT_HOST}); anything else exposes the studio, "
-        "which has no authentication",
+        help=f"address to bind (default: {DEFAULT_HOST}); any other address serves the studio to the network, "
+        "behind a token printed in its URL",
     )
     parser.add_argument(
         "--port",
@@ -63,8 +62,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--max-upload-mb",
         type=float,
         metavar="MB",
-        default=DEFAULT_MAX_UPLOAD_BYTES / 1e6,
-        help=f"largest mesh the browser may upload (default: {DEFAULT_MAX_UPLOAD_BYTES / 1e6:.0f} MB)",
+        default=DEFAULT_MAX_UPLOAD_BYTES / 2**20,
+        help=f"largest mesh the browser may upload, in MiB (default: {DEFAULT_MAX_UPLOAD_BYTES / 2**20:.0f})",
     )
     add_config_arguments(parser)
     parser.set_defaults(handler=run)
@@ -97,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         port=args.port,
         out_root=args.out,
         workers=args.workers,
-        max_upload_bytes=int(args.max_upload_mb * 1e6),
+        max_upload_bytes=int(args.max_upload_mb * 2**20),
     )
     session = studio.session
     print(f"graspstudio studio: {session.prepared.name} with {session.gripper.name}, run folder {session.folder.path}")

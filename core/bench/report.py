@@ -18,7 +18,7 @@ _LABELS = {
     "scaling_10k_over_1k": ("10,000 candidates / 1,000 candidates", "≤ {}×"),
     "peak_rss_mb_per_worker": ("peak RSS per worker (MB)", "≤ {}"),
     "sampler_s": ("sampler time for up to 1,000 candidates (1,000 surface samples), one core, worst object", "≤ {} s"),
-    "recording_s": ("recording a full 2.7 s trial, 30 fps, 640×480", "≤ {} s"),
+    "recording_s": ("recording a full trial (hold and pushes), 30 fps, 640×480", "≤ {} s"),
     "run_time_per_validated_grasp_s": (
         "whole `run` wall / validated grasps, all workers (sampling, start-up included)",
         "≤ {} s",

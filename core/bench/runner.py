@@ -50,7 +50,7 @@ TARGETS = {
     "peak_rss_mb_per_worker": 400.0,
     "sampler_s": 2.0,
     "recording_s": 3.0,
-    # Issue 17: the whole job (a fresh `graspstudio run`), every stage against its floor, certified grasps.
+    # The whole job (a fresh `graspstudio run`), every stage against its floor, certified grasps.
     "run_time_per_validated_grasp_s": 0.03,
     "run_speedup": 1.85,
     "retrials_overhead": 1.10,

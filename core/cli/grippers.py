@@ -1,5 +1,5 @@
 """`graspstudio grippers`: the known grippers, where they come from, their opening, whether usable offline;
-`graspstudio grippers check G`: whether a gripper is fit for labelling (core/grippers/check.py)."""
+`graspstudio grippers check G`: whether a gripper is fit for labelling (core/run/gripper_check.py)."""
 
 from __future__ import annotations
 

@@ -18,7 +18,8 @@ def add_import_arguments(parser: argparse.ArgumentParser, *, format_option: str 
             choices=FORMATS,
             default="auto",
             help="format of the grasp file: candidates (graspstudio JSON), grasps_xml, isaac_grasp (YAML v1.0), "
-            "mgg (MultiGripperGrasp JSON); default auto: from the suffix and the content",
+            "mgg (MultiGripperGrasp JSON), acronym (HDF5), graspgen (JSON); default auto: from the suffix and the "
+            "content",
         )
     parser.add_argument(
         "--base-to-tcp",

@@ -1,7 +1,7 @@
 """`graspstudio record (RUN_DIR | OBJECT) --candidate ID`: replay one trial and write it as an MP4.
 
 The trial runs through the engine's single stepping function and is rendered offscreen between ticks
-(core.render.recording), so the video shows exactly the trial that validation computed.
+(core.run.recording), so the video shows exactly the trial that validation computed.
 """
 
 from __future__ import annotations

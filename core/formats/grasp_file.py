@@ -1,6 +1,6 @@
 """grasps.xml: the deliverable of a run (docs/design.md §9): the validated, discovered and manual grasps of one object.
 
-The layout is specified and documented in `core/schemas/grasps.xsd`, which ships with the package;
+The layout is specified and documented in `core/formats/schemas/grasps.xsd`, which ships with the package;
 `write_grasps` validates its own output against it before the file appears, and `read_grasps`
 rejects any file that does not validate (or whose poses are not consistent) with a one-line
 GraspFileError naming the file and the line.

@@ -95,14 +95,14 @@ def _robotiq_2f85(folder: Path) -> MjcfGripperDescription:
         base_body="base",
         # Elliptic cones and impratio 10 come from the MJCF's own <option> (attach drops them; the
         # adapter puts them on the scene). No noslip: with them a centred 0.5 kg box moves 0.3 mm over
-        # the whole trial; noslip 2 only keeps a few marginal grasps (README "Grippers") at ~15% more time.
+        # the whole trial; noslip 2 only keeps a few marginal grasps at more cost per trial.
         options=SolverOptions(),
         # The genuine pads have priority 1, so their friction (0.7 / 0.6) would replace the object's
         # whatever the object config says. Priority 0 lets MuJoCo mix as for every other gripper (the
         # larger friction wins): the pad values stay, the object's `friction` setting keeps its meaning.
         pad_contact=PadContact(priority=0),
-        # The genuine actuator (kp 100, forcerange ±5 on the driver tendon: ~45 N per pad) holds an 8 kg
-        # box; it is left as it is.
+        # The genuine actuator (kp 100, forcerange ±5 on the driver tendon: ~45 N per pad) is left as it is
+        # (`graspstudio grippers check robotiq_2f85`: a 2 kg cube held, 5 kg fails a push).
         source="menagerie",
     )
 
@@ -130,7 +130,7 @@ def _panda_hand(folder: Path) -> MjcfGripperDescription:
     )
 
 
-# Settings of the built-in entries (see the descriptions above and the README's "Grippers" section).
+# Settings of the built-in entries (see the descriptions above and docs/design.md §3).
 PANDA_SERVO_KP = 2000.0
 PANDA_SERVO_KV = 40.0
 

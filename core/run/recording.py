@@ -213,7 +213,7 @@ class RecordingExecutor(Executor):
 def bench_recording(
     *, repeats: int = 3, options: RecordOptions | None = None, out_dir: str | Path | None = None
 ) -> float:
-    """Median wall time (s) of recording one full 2.7 s trial to MP4 (default 30 fps, 640x480).
+    """Median wall time (s) of recording one full trial (with its pushes) to MP4 (default 30 fps, 640x480).
 
     The trial is the bundled bar grasped in the centre (outcome good, so it runs to the end of the
     hold). The scene is built first and not timed; each timed recording creates and closes its own
