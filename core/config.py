@@ -78,9 +78,13 @@ class TrialConfig(Checked):
     disturb_force_mg: float = bounded(1.0, ge=0.0, le=1000.0)
     """Push force in units of the object's weight m·g (k in k·m·g), applied at its centre of mass."""
     disturb_duration_s: float = bounded(0.3, gt=0.0, le=10.0)
-    """Duration of each of the six pushes; a push fails when the object moves in the gripper (from its pose
-    at the end of the hold) more than fall_distance_m under `paper`, more than rules.push_max_drift_m or
-    turns more than rules.push_max_rotation_deg under `default`."""
+    """Duration of each of the six pushes. Under `paper` a push is a step load of disturb_force_mg · m·g and
+    fails when the object moves more than fall_distance_m in the gripper; under `default` it is a ramp from 0
+    to load_ramp_max_g · m·g over this time, and the load at which it first breaks the rules' drift or
+    rotation bound is that direction's load margin."""
+    load_ramp_max_g: float = bounded(10.0, gt=0.0, le=1000.0)
+    """`default`: the load a push ramps up to (in g, k in k·m·g at the centre of mass): the cap of the load
+    margin (a grasp that survives every ramp reports it)."""
 
 
 @dataclass(frozen=True)
@@ -121,6 +125,9 @@ class RulesConfig(Checked):
     """A push (trial.disturb_force_mg · m·g, trial.disturb_duration_s) fails above this drift..."""
     push_max_rotation_deg: float = bounded(10.0, gt=0.0, le=180.0)
     """...or above this rotation of the object in the gripper."""
+    min_load_margin_g: float = bounded(1.0, ge=0.0, le=1000.0)
+    """`good` survives this load (in g) in every push direction: a push that breaks the drift or rotation
+    bound below it fails the grasp (`bad`)."""
     fall_contact_loss_s: float = bounded(0.1, gt=0.0, le=10.0)
     """`fall`: at the end of the lift or in the hold, the object has touched at most one finger this long..."""
     min_lift_fraction: float = bounded(0.5, ge=0.0, le=1.0)
@@ -234,7 +241,8 @@ class RobustnessConfig(Checked):
     """Seed of the re-trials' noise: each re-trial's comes from (seed, candidate id, trial index), whatever
     the workers and their order."""
     min_robustness: float = bounded(0.0, ge=0.0, le=1.0, flag="--min-robustness", metavar="R")
-    """Only grasps with at least this robustness go into grasps.xml (all stay in candidates.jsonl)."""
+    """Only grasps with at least this robustness count: in a run's grasps.xml (all stay in candidates.jsonl), and
+    in what `export` and `evaluate` take from a run."""
     adaptive: bool = False
     """`--robustness auto`: re-trials of a grasp stop once the Wilson interval of its robustness lies wholly
     above or below `min_robustness`; `trials` is then the most re-trials a grasp gets (core/run/adaptive.py)."""

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import pytest
-from helpers import HEAVY_BAR, bundled
+from helpers import UNSETTLED_CASE, bundled
 
 from graspstudio.core.config import Config, ObjectConfig, TrialConfig
 from graspstudio.core.formats.tables import load_config
 from graspstudio.core.geometry.objects import prepare_object
-from graspstudio.core.grippers import ParallelJawGripper
+from graspstudio.core.grippers import ParallelJawGripper, load_gripper
 from graspstudio.core.sim.scene import build_scene
 
 PAPER = Config().replace(trial=TrialConfig(protocol="paper"))
@@ -30,10 +30,15 @@ def bar_scene(bar_object):
 
 
 @pytest.fixture(scope="session")
-def heavy_bar_scene():
-    """The bar made 1 kg (helpers.HEAVY_BAR): where UNSETTLED_DISCOVERY is a discovery that fails re-validation."""
-    config = load_config(None, list(HEAVY_BAR))
-    return build_scene(prepare_object(bundled("bar"), config.object), ParallelJawGripper(), config)
+def unsettled_scene():
+    """The scene of helpers.UNSETTLED_CASE: where UNSETTLED_DISCOVERY is a discovery that fails re-validation."""
+    name, gripper, overrides = UNSETTLED_CASE
+    config = load_config(None, list(overrides))
+    try:
+        hand = load_gripper(gripper)
+    except Exception as exc:  # the Menagerie files come from test-only packages
+        pytest.skip(f"{gripper} is not available here ({exc})")
+    return build_scene(prepare_object(bundled(name), config.object), hand, config)
 
 
 @pytest.fixture(scope="session")

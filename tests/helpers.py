@@ -43,15 +43,16 @@ def bar_candidate(pos, yaw_deg: float = 0.0, *, id: int = 0, mode: str = Mode.OU
 
 
 UNSETTLED_DISCOVERY = Candidate(
-    id=47,
+    id=4,
     mode=Mode.OUTER,
     gripper_T_object=Pose.from_arrays(
-        [-1.98747567188573e-09, -0.01813628997800236, -0.027924521287498474],
-        [0.13794968964147156, 0.6935199226610738, -0.6935199226610738, -0.13794968964147156],
+        [2.7836116764905086e-06, 0.0027497767226395543, -0.020836807980632605],
+        [0.7069949478524137, 0.7069949478524138, -0.01257552031379845, 0.01257552031379845],
     ),
 )
-"""A candidate on the bar made 1 kg (HEAVY_BAR; the sampler's, seed 3, id 47) that the default protocol
-first finds a discovery (it turns in the lift and settles) whose settled pose, re-run, fails a push:
-labelled bad. The bundled 24 g bar is held still by nearly every sampled pose."""
-HEAVY_BAR = ("object.mass_kg=1.0",)
-"""Config overrides of the bar that UNSETTLED_DISCOVERY belongs to."""
+"""A candidate on the bundled cylinder made 0.5 kg in the Robotiq 2F-85 (UNSETTLED_CASE; the sampler's, seed 4,
+id 4) that the default protocol first finds a discovery (it turns in the lift and settles) whose settled
+pose, re-run, fails a push (its load margin is below 1 g): labelled bad. Under ramped pushes a settled pose
+of the parallel jaw's bar holds as its discovery did."""
+UNSETTLED_CASE = ("cylinder", "robotiq_2f85", ("object.mass_kg=0.5",))
+"""(bundled object, gripper, config overrides) of UNSETTLED_DISCOVERY."""

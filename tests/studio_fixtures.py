@@ -46,7 +46,8 @@ def make_studio(out_root: Path, **kwargs: Any):
     from graspstudio.studio.app import Studio
 
     kwargs.setdefault("workers", 1)
-    return Studio(source=bundled("bar"), port=free_port(), out_root=out_root, **kwargs)
+    kwargs.setdefault("source", bundled("bar"))
+    return Studio(port=free_port(), out_root=out_root, **kwargs)
 
 
 def wait_for(predicate: Callable[[], Any], timeout: float = 30.0, interval: float = 0.02) -> Any:

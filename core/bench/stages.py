@@ -24,12 +24,11 @@ from graspstudio.core.bench.floor import trial_controls
 from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.run.executors import ProcessExecutor, SceneSpec, SerialExecutor
 from graspstudio.core.run.retrials import draw_retrial, retrial_base
-from graspstudio.core.sim.disturbance import DISTURB_AXES
 from graspstudio.core.sim.perturbation import TrialRequest, perturbed
 from graspstudio.core.sim.scene import Scene
 from graspstudio.core.sim.schedule import Schedule
 from graspstudio.core.sim.trial import trial_schedule
-from graspstudio.core.vocabulary import Candidate, TrialResult
+from graspstudio.core.vocabulary import DISTURB_AXES, Candidate, TrialResult
 
 Log = Callable[[str], None]
 PATH = "process"
@@ -68,7 +67,7 @@ def push_forces_n(scene: Scene, model: mujoco.MjModel, data: mujoco.MjData, held
     mujoco.mj_kinematics(model, data)
     world_R_gripper = data.xmat[scene.g_ref_body].reshape(3, 3).copy()
     force_n = scene.object_weight_n * Schedule.from_scene(scene, disturb=True).disturb_force_mg
-    return [force_n * (world_R_gripper @ axis) for axis in DISTURB_AXES]
+    return [force_n * (world_R_gripper @ np.asarray(axis)) for axis in DISTURB_AXES]
 
 
 def request_floor_s(

@@ -20,7 +20,7 @@ from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
 from graspstudio.core.run.executors import Executor, available_cores, make_executor
 from graspstudio.core.run.ray_executor import RayExecutor
 from graspstudio.core.run.summary import RunSummary
-from graspstudio.core.vocabulary import OUTCOMES, SAMPLING_MODES, SamplingMode, TrialResult
+from graspstudio.core.vocabulary import OUTCOMES, RANKINGS, SAMPLING_MODES, SamplingMode, TrialResult
 
 DEFAULT_OBJECT = assets.object_path()
 
@@ -213,3 +213,23 @@ def executor_from_args(args: argparse.Namespace, *, job_size: int | None = None)
     if job_size is not None:
         workers = max(1, min(workers, job_size))
     return make_executor(workers), workers
+
+
+def add_selection_arguments(parser: argparse.ArgumentParser) -> None:
+    """--min-load-margin, --min-robustness and --rank-by: which of a run's grasps count, best first (shared with
+    `evaluate`)."""
+    parser.add_argument(
+        "--min-load-margin",
+        type=float,
+        default=None,
+        metavar="G",
+        help="only grasps whose load margin (the smallest load, in g, at which a push broke the grasp; "
+        "grasps.xml load_margin_g) is at least G: size them against your robot's accelerations",
+    )
+    add_field_options(parser, ["robustness.min_robustness"])
+    parser.add_argument(
+        "--rank-by",
+        choices=RANKINGS,
+        default="id",
+        help="order of the grasps: load margin, robustness or score, best first; or id (default: id)",
+    )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from graspstudio.core.cli.common import add_selection_arguments
 from graspstudio.core.cli.config_options import add_field_options
 from graspstudio.core.cli.inputs import add_import_arguments
 from graspstudio.core.evaluation.evaluate import evaluate
@@ -57,6 +58,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"where to write the report (default: RUN_DIR/{DEFAULT_EVALUATION_DIR}/)",
     )
     parser.add_argument("--no-render", action="store_true", help="skip the 3D picture of the object with its grasps")
+    add_selection_arguments(parser)
     parser.set_defaults(handler=run)
 
 
@@ -69,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
         units=args.units,
         symmetric=not args.asymmetric,
         base_to_tcp=args.base_to_tcp,
+        min_load_margin_g=args.min_load_margin,
+        min_robustness=args.min_robustness,
     )
     run_path = Path(args.run)
     default_out = (

@@ -6,13 +6,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from graspstudio.core.cli.common import add_selection_arguments
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.interop.isaac_grasp import OPENING_JOINT, write_isaac_grasp
 from graspstudio.core.interop.npz import export_npz
 from graspstudio.core.run.folder import RunFolder, RunInfo
-from graspstudio.core.vocabulary import GRASP_KINDS, GRASP_OUTCOMES
+from graspstudio.core.vocabulary import GRASP_KINDS, GRASP_OUTCOMES, select_grasps
 
 EXPORT_FORMATS = ("isaac_grasp", "npz", "acronym", "graspgen")
 
@@ -41,6 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="K,...",
         help=f"isaac_grasp: which grasp kinds to export (default: {','.join(GRASP_KINDS)})",
     )
+    add_selection_arguments(parser)
     parser.add_argument(
         "--object-frame",
         default=None,
@@ -143,7 +145,12 @@ def run(args: argparse.Namespace) -> int:
     unknown = sorted(set(kinds) - set(GRASP_KINDS))
     if unknown:
         raise InputError(f"--kinds: unknown kind(s) {', '.join(unknown)} (known: {', '.join(GRASP_KINDS)})")
-    grasps = [g for g in grasp_set.grasps if g.kind in kinds]
+    grasps = select_grasps(
+        [g for g in grasp_set.grasps if g.kind in kinds],
+        min_load_margin_g=args.min_load_margin,
+        min_robustness=args.min_robustness,
+        rank_by=args.rank_by,
+    )
     pregrasp = args.pregrasp_opening if args.pregrasp_opening is not None else _max_opening(grasp_set.gripper)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_isaac_grasp(out, grasps, object_frame=args.object_frame or grasp_set.object_file, pregrasp_opening_m=pregrasp)

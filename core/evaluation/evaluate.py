@@ -195,9 +195,18 @@ def evaluate(
     symmetric: bool = True,
     base_to_tcp: Pose | str | None = None,
     name: str | None = None,
+    min_load_margin_g: float | None = None,
+    min_robustness: float | None = None,
 ) -> Evaluation:
-    """Load a run folder (or grasp file), find its object, and evaluate it."""
-    source = load_source(path, name=name, base_to_tcp=base_to_tcp)
+    """Load a run folder (or grasp file), find its object, and evaluate it (of a run folder, the grasps with at
+    least the load margin and robustness asked for)."""
+    source = load_source(
+        path,
+        name=name,
+        base_to_tcp=base_to_tcp,
+        min_load_margin_g=min_load_margin_g,
+        min_robustness=min_robustness,
+    )
     truth = None if ground_truth is None else load_ground_truth(ground_truth, base_to_tcp=base_to_tcp)
     mesh_path, found_by = find_object(source, object_path)
     obj = load_object_info(mesh_path, units=units or source.units, found_by=found_by)

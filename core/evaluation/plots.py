@@ -76,6 +76,20 @@ def plot_scores(path: str | Path, series: Sequence[tuple[str, np.ndarray]]) -> N
     _save(fig, path)
 
 
+def plot_margins(path: str | Path, margins_g: np.ndarray, robustness: np.ndarray, *, cap_g: float) -> None:
+    """Histograms of the grasps' load margins (g, up to the ramp's cap) and robustness (where measured)."""
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(2 * FIGSIZE[0], FIGSIZE[1]))
+    _hist(left, [("load margin", margins_g[np.isfinite(margins_g)])], np.linspace(0.0, cap_g, 21))
+    left.set_xlabel("load margin (g)")
+    left.set_ylabel("grasps")
+    left.set_title("the load at which a push first broke the grasp", fontsize=10)
+    _hist(right, [("robustness", robustness[np.isfinite(robustness)])], np.linspace(0.0, 1.0, 11))
+    right.set_xlabel("robustness")
+    right.set_title("held fraction of perturbed re-trials", fontsize=10)
+    _save(fig, path)
+
+
 def plot_outcomes(path: str | Path, series: Sequence[tuple[str, Mapping[str, int]]]) -> None:
     """Bar chart of outcome counts, one group of bars per outcome."""
     plt = _pyplot()

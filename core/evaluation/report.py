@@ -18,6 +18,7 @@ from graspstudio.core.evaluation.evaluate import Evaluation
 from graspstudio.core.formats.fileio import atomic_write_text, write_json
 from graspstudio.core.geometry.similarity import GraspPoses
 from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import GRASP_OUTCOMES
 
 REPORT_MD = "report.md"
 EVALUATION_JSON = "evaluation.json"
@@ -30,6 +31,7 @@ PLOTS = {
     "centering": "centering.png",
     "similarity": "similarity.png",
     "grasps": "grasps.png",
+    "margins": "margins.png",
 }
 
 
@@ -109,6 +111,14 @@ def write_report(e: Evaluation, out_dir: str | Path, *, render: bool = True) -> 
     plots.append(("Outcomes", PLOTS["outcomes"]))
     eval_plots.plot_centering(out / PLOTS["centering"], [_centering_series(e)])
     plots.append(("Centering: the distance to the closing line, and its lateral and depth parts", PLOTS["centering"]))
+    grasps_held = [r for r in e.source.records if r.get("outcome") in GRASP_OUTCOMES]
+    margins = np.array([np.nan if r.get("load_margin_g") is None else r["load_margin_g"] for r in grasps_held])
+    robustness = np.array([np.nan if r.get("robustness") is None else r["robustness"] for r in grasps_held])
+    cap = float(np.nanmax(margins)) if np.isfinite(margins).any() else 1.0
+    eval_plots.plot_margins(out / PLOTS["margins"], margins, robustness, cap_g=cap)
+    plots.append(
+        ("Load margin and robustness of the grasps (rank and filter with --rank-by, --min-*)", PLOTS["margins"])
+    )
     if e.similarity is not None:
         eval_plots.plot_similarity(
             out / PLOTS["similarity"], [(e.source.name, e.similarity.best_for_truth, e.similarity.best_for_system)]

@@ -15,6 +15,7 @@ prepared it (no collision decomposition is needed), so the centre of mass is the
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +31,7 @@ from graspstudio.core.interop.imported import ImportedGrasps
 from graspstudio.core.interop.readers import read_grasp_source
 from graspstudio.core.run.folder import RunFolder
 from graspstudio.core.transforms import Pose
-from graspstudio.core.vocabulary import Candidate
+from graspstudio.core.vocabulary import Candidate, select_grasps
 
 
 @dataclass(eq=False)
@@ -69,22 +70,40 @@ def grasp_poses_from_candidates(candidates: Sequence[Candidate]) -> tuple[GraspP
     return GraspPoses.from_poses(poses, [c.id for c in candidates]), openings
 
 
-def load_source(path: str | Path, *, name: str | None = None, base_to_tcp: Pose | str | None = None) -> Source:
-    """A run folder or a grasp file as a Source (InputError/GraspFileError on any problem)."""
+def load_source(
+    path: str | Path,
+    *,
+    name: str | None = None,
+    base_to_tcp: Pose | str | None = None,
+    min_load_margin_g: float | None = None,
+    min_robustness: float | None = None,
+) -> Source:
+    """A run folder or a grasp file as a Source (InputError/GraspFileError on any problem); of a run folder,
+    only the grasps with at least the load margin and robustness asked for."""
     path = Path(path)
     if path.is_dir():
-        return _load_run_folder(path, name)
+        return _load_run_folder(path, name, min_load_margin_g=min_load_margin_g, min_robustness=min_robustness)
+    if min_load_margin_g is not None or min_robustness is not None:
+        raise InputError("--min-load-margin and --min-robustness select among a run folder's grasps", path=path)
     if not path.exists():
         raise InputError("no such run folder or grasp file", path=path)
     imported = read_grasp_source(path, base_to_tcp=base_to_tcp)
     return _source_from_file(imported, name or path.stem)
 
 
-def _load_run_folder(path: Path, name: str | None) -> Source:
+def _load_run_folder(
+    path: Path, name: str | None, *, min_load_margin_g: float | None, min_robustness: float | None
+) -> Source:
     folder = RunFolder(path)
     if not folder.grasps_xml.exists():
         raise InputError("not a run folder (no grasps.xml)", path=path)
     grasp_set = folder.read_grasps()
+    grasp_set = dataclasses.replace(
+        grasp_set,
+        grasps=tuple(
+            select_grasps(grasp_set.grasps, min_load_margin_g=min_load_margin_g, min_robustness=min_robustness)
+        ),
+    )
     records = folder.read_record_dicts()
     summary = folder.read_summary()
     summary = None if summary is None else summary.to_dict()

@@ -71,6 +71,7 @@ def write_acronym(
         ours.create_dataset("outcome", data=[str(o) for o in arrays["outcome"]], dtype=h5py.string_dtype())
         ours.create_dataset("score", data=arrays["score"])
         ours.create_dataset("robustness", data=arrays["robustness"])
+        ours.create_dataset("load_margin_g", data=arrays["load_margin_g"])
         grasps.attrs["frame"] = frame.name
         grasps.attrs["gref_T_frame"] = frame.gref_T_frame
         grasps.attrs["convention"] = (

@@ -51,6 +51,7 @@ def graspgen_document(
             "ids": [int(i) for i in arrays["ids"]],
             "outcome": [str(o) for o in arrays["outcome"]],
             "score": [None if not np.isfinite(s) else float(s) for s in arrays["score"]],
+            "load_margin_g": [None if not np.isfinite(m) else float(m) for m in arrays["load_margin_g"]],
         },
     }
 

@@ -11,7 +11,7 @@ import numpy as np
 from graspstudio.core.formats.documents import number
 from graspstudio.core.formats.fileio import atomic_write_bytes
 from graspstudio.core.transforms import Pose, invert_transform
-from graspstudio.core.vocabulary import OUTCOMES, Outcome
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, OUTCOMES, Outcome
 
 
 def _pose_matrix(value: Any) -> np.ndarray:
@@ -55,6 +55,14 @@ def _robustness_arrays(records: Sequence[dict[str, Any]]) -> dict[str, np.ndarra
         "load_test_failed": np.array(
             [" ".join(r.get("disturbance_failed") or ()) for r in records], dtype="U32"
         ).reshape(n),
+        "load_margin_g": np.array([_float_or_nan(r.get("load_margin_g")) for r in records], dtype=float).reshape(n),
+        "load_margin_by_direction_g": np.array(
+            [
+                [_float_or_nan((r.get("load_margin_by_direction_g") or {}).get(d)) for d in DISTURB_DIRECTIONS]
+                for r in records
+            ],
+            dtype=float,
+        ).reshape(n, len(DISTURB_DIRECTIONS)),
     }
 
 
@@ -107,6 +115,8 @@ NPZ_KEYS = {
     "robustness_low": "(N,) float64 lower end of the 95 % Wilson interval of robustness (NaN where K = 0)",
     "robustness_high": "(N,) float64 upper end of that interval (NaN where K = 0)",
     "load_test": "(N,) int8 disturbance (load) test: 1 passed, 0 failed, -1 not run",
+    "load_margin_g": "(N,) float64 load margin in g, the smallest over the six ramped pushes (NaN where none ran)",
+    "load_margin_by_direction_g": "(N, 6) float64 each push direction's load margin (+x -x +y -y +z -z of g_ref)",
     "load_test_failed": "(N,) str the push directions that failed, space-separated (e.g. '+x -z')",
 }
 """What export_npz writes (plus string scalars frame, units, quaternion_order, object_file, gripper)."""

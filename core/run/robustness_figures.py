@@ -99,6 +99,12 @@ def grasp_attributes(result: TrialResult, figure: RobustnessFigure | None) -> di
     if result.disturbance_passed is not None:
         extra["disturbance_passed"] = "true" if result.disturbance_passed else "false"
         extra["disturbance_failed"] = " ".join(result.disturbance_failed or ())
+    if result.load_margin_g is not None:
+        extra["load_margin_g"] = repr(float(result.load_margin_g))
+        extra["load_margin_by_direction_g"] = " ".join(
+            f"{d}:{margin!r}"
+            for d, margin in zip(DISTURB_DIRECTIONS, result.load_margin_by_direction_g or (), strict=True)
+        )
     return extra
 
 

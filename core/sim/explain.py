@@ -71,7 +71,12 @@ def largest_event(timeline: Timeline) -> tuple[float, float, str] | None:
 
 def _pushes(result: TrialResult, values: dict[str, Any], rule: str) -> list[str]:
     drifts = result.disturbance_drift_m or ()
-    if result.disturbance_passed:
+    margins = result.load_margin_by_direction_g
+    if margins is not None:  # ramped pushes: every direction's margin
+        shown = ", ".join(f"{d} {margin:.2f} g" for d, margin in zip(DISTURB_DIRECTIONS, margins, strict=True))
+        verdict = "passed" if result.disturbance_passed else f"failed ({', '.join(result.disturbance_failed or ())})"
+        lines = [f"load test {verdict}: load margin {result.load_margin_g:.2f} g; by direction {shown}"]
+    elif result.disturbance_passed:
         lines = [f"load test passed: all {len(DISTURB_DIRECTIONS)} pushes held"]
     else:
         failed = ", ".join(

@@ -78,6 +78,9 @@ class TrialProtocol:
     """Results carry a structured `Verdict` (candidates.jsonl `verdict`)."""
     revalidates_discoveries: bool
     """A discovery is re-run from its settled pose and kept only if that is `good` (label.py)."""
+    ramped_pushes: bool
+    """The pushes ramp their load (the scene gets push actuators) and measure each direction's load margin;
+    else a push is a step load."""
 
     def judge(self, scene: Scene) -> Judge:
         """A fresh judge for one trial in `scene`."""
@@ -119,6 +122,7 @@ class PaperProtocol(TrialProtocol):
     pushes_always = False
     records_verdicts = False
     revalidates_discoveries = False
+    ramped_pushes = False
 
     def judge(self, scene: Scene) -> Judge:
         """A judge by the score (score.classify)."""
@@ -156,6 +160,7 @@ class DefaultProtocol(TrialProtocol):
     pushes_always = True
     records_verdicts = True
     revalidates_discoveries = True
+    ramped_pushes = True
     torsional_friction_m = 0.002
     """condim 4 torsional coefficient, (3π/16)·μ·a with a ≈ 3.7 mm, μ ≈ 0.9 (contact.py)."""
 
@@ -322,21 +327,26 @@ class DefaultJudge(Judge):
             rules.describe(hold),
             fail_drift_m=bounds.push_max_drift_m,
             fail_rotation_rad=math.radians(bounds.push_max_rotation_deg),
+            ramp_to_g=scene.config.trial.load_ramp_max_g,
+            fail_penetration_m=bounds.max_penetration_m,
         )
 
     def end_of_pushes(self, state: TrialState) -> None:
-        """A grasp that failed any push is `bad`; penetration during the pushes counts too."""
+        """A grasp whose load margin is below rules.min_load_margin_g in any direction is `bad` (`unstable` when
+        the pads sank past rules.max_penetration_m there)."""
         test, bounds = state.disturbance, self.rules
-        now = float(state.data.time)
-        if state.peak_penetration_m > bounds.max_penetration_m:
-            decided = rules.verdict(
-                Rule.PENETRATION, state.peak_penetration_m, bounds.max_penetration_m, now, Phase.DISTURB
-            )
-        else:
-            failed = [d for d in DISTURB_DIRECTIONS if d in test.failed]
-            decided = rules.judge_pushes(
-                state.verdict, failed, test.drift_m, test.rotation_rad, bounds, time_s=now, phase=Phase.DISTURB
-            )
+        test.failed = [
+            d for d, margin in zip(DISTURB_DIRECTIONS, test.margin_g, strict=True) if margin < bounds.min_load_margin_g
+        ]
+        decided = rules.judge_pushes(
+            state.verdict,
+            test.margin_g,
+            test.broke,
+            bounds,
+            penetration_m=state.peak_penetration_m,
+            time_s=float(state.data.time),
+            phase=Phase.DISTURB,
+        )
         finish(state, decided.outcome, rules.describe(decided), decided)
 
     @staticmethod

@@ -32,7 +32,7 @@ import numpy as np
 
 from graspstudio.core.config import RulesConfig, TrialConfig
 from graspstudio.core.transforms import quat_angle
-from graspstudio.core.vocabulary import Outcome, TrialResult, Verdict
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, Outcome, TrialResult, Verdict
 
 
 class Rule(StrEnum):
@@ -146,18 +146,20 @@ class Rule(StrEnum):
     PUSH = (
         "push",
         Outcome.BAD,
-        "mm",
-        ("rules.push_max_drift_m",),
-        "largest centre-of-mass drift in the gripper during the six pushes",
-        "failed pushes, drift",
+        "g",
+        ("rules.min_load_margin_g", "rules.push_max_drift_m"),
+        "the load margin: the smallest load over the six ramped pushes at which the object first moved more than "
+        "rules.push_max_drift_m in the gripper",
+        "a push moved it past the drift bound at a load of",
     )
     PUSH_ROTATION = (
         "push_rotation",
         Outcome.BAD,
-        "deg",
-        ("rules.push_max_rotation_deg",),
-        "largest rotation in the gripper during the failed pushes",
-        "failed pushes, rotation",
+        "g",
+        ("rules.min_load_margin_g", "rules.push_max_rotation_deg"),
+        "the load margin: the smallest load over the six ramped pushes at which the object first turned more than "
+        "rules.push_max_rotation_deg in the gripper",
+        "a push turned it past the rotation bound at a load of",
     )
     SETTLED_POSE = (
         "settled_pose",
@@ -240,6 +242,8 @@ def show(rule: str, value: float) -> str:
         return f"{math.degrees(value):.1f}°"
     if unit == "s":
         return f"{value:.2f} s"
+    if unit == "g":
+        return f"{value:.2f} g"
     return f"{value:.3g}"
 
 
@@ -249,14 +253,15 @@ OUTCOME_RULES: dict[str, str] = {
         "(by the contact centroid or the part's surface within {pad_engagement_depth_mm:g} mm of the pad), at rest "
         "over its last {rest_window_s:g} s (≤ {rest_speed_mm_s:g} mm/s, ≤ {rest_angular_speed_rad_s:g} rad/s), "
         "turned ≤ {max_rotation_deg:g}° and slipped ≤ {max_slip_mm:g} mm in the gripper over lift and hold, and "
-        "all six pushes held"
+        "a load margin of at least {min_load_margin_g:g} g in all six pushes"
     ),
     Outcome.DISCOVERY: (
         "as good, but it turned more than {max_rotation_deg:g}° or slipped more than {max_slip_mm:g} mm in lift "
         "and hold before it came to rest; kept only if its settled pose, re-run as a candidate, is good (else bad)"
     ),
     Outcome.BAD: (
-        "held, but a pad not engaged, still moving at the end of the hold, a failed push, or a discovery whose "
+        "held, but a pad not engaged, still moving at the end of the hold, a push that broke its drift or rotation "
+        "bound below {min_load_margin_g:g} g, or a discovery whose "
         "settled pose did not re-run as good"
     ),
     Outcome.FALL: (
@@ -279,8 +284,10 @@ OUTCOME_RULES: dict[str, str] = {
 `trial_`; a field in metres is also offered in mm, `..._mm`, and in m/s as `..._mm_s`)."""
 
 PUSH_RULE = (
-    "a push of {trial_disturb_force_mg:g} × m·g for {trial_disturb_duration_s:g} s fails above "
-    "{push_max_drift_mm:g} mm of drift or {push_max_rotation_deg:g}° of rotation in the gripper"
+    "each of the six pushes ramps from 0 to {trial_load_ramp_max_g:g} × m·g over {trial_disturb_duration_s:g} s; "
+    "its load margin is the load at which the object first moves more than {push_max_drift_mm:g} mm or turns "
+    "more than {push_max_rotation_deg:g}° in the gripper (the cap if never), and a push fails below "
+    "{min_load_margin_g:g} g"
 )
 """The load test's rule under the `default` protocol (disturbance.push_tick applies the bounds)."""
 
@@ -365,25 +372,26 @@ def judge_hold(
 
 def judge_pushes(
     hold: Verdict,
-    failed: list[str],
-    drift_m: list[float],
-    rotation_rad: list[float],
+    margin_g: list[float],
+    broke: list[str],
     rules: RulesConfig,
     *,
+    penetration_m: float,
     time_s: float,
     phase: str,
 ) -> Verdict:
-    """The hold's verdict if every push passed; else `bad` naming the failed directions and the bound broken:
-    drift when a push drifted past its bound, else the rotation of the pushes that failed on it."""
+    """The hold's verdict if every push's load margin reaches rules.min_load_margin_g; else the weakest push's:
+    `bad` by the bound it broke (drift or rotation), its margin against the required one, the failed directions
+    named; `unstable` where the pads sank past rules.max_penetration_m (`penetration_m`, the deepest) below it."""
+    failed = [i for i, margin in enumerate(margin_g) if margin < rules.min_load_margin_g]
     if not failed:
         return hold
-    worst = max(drift_m)
-    detail = ", ".join(failed)
-    if worst > rules.push_max_drift_m:
-        return verdict(Rule.PUSH, worst, rules.push_max_drift_m, time_s, phase, detail=detail)
-    return verdict(
-        Rule.PUSH_ROTATION, max(rotation_rad), math.radians(rules.push_max_rotation_deg), time_s, phase, detail=detail
-    )
+    weakest = min(failed, key=lambda i: margin_g[i])
+    detail = ", ".join(f"{DISTURB_DIRECTIONS[i]} {margin_g[i]:.2f} g ({broke[i]})" for i in failed)
+    if broke[weakest] == "penetration":
+        return verdict(Rule.PENETRATION, penetration_m, rules.max_penetration_m, time_s, phase, detail=detail)
+    rule = Rule.PUSH_ROTATION if broke[weakest] == "rotation" else Rule.PUSH
+    return verdict(rule, margin_g[weakest], rules.min_load_margin_g, time_s, phase, detail=detail)
 
 
 def judge_revalidation(hold: Verdict, rerun_outcome: str, rerun_reason: str) -> Verdict:

@@ -33,6 +33,7 @@ from graspstudio.core.grippers.base import (
 from graspstudio.core.sim.contact import ObjectContact, check_contact_options, surface_samples_m
 from graspstudio.core.sim.protocols import DEFAULT, TrialProtocol, protocol_of
 from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import DISTURB_AXES, DISTURB_DIRECTIONS
 
 if TYPE_CHECKING:
     pass
@@ -43,6 +44,9 @@ FINGER_CONTACT = "finger_contact_"
 OBJECT_COM = "object_com_in_g_ref"
 OBJECT_QUAT = "object_quat_in_g_ref"
 OBJECT_DEEPEST_CONTACT = "object_deepest_contact"
+PUSH_SITE = "object_push"
+PUSH_REFERENCE_SITE = "push_reference"
+PUSH_ACTUATOR = "push_"
 # Where the object waits while the empty gripper's open/closed joint values are measured.
 PARKED_POS = (0.0, 0.0, 10.0)
 _REDUCE_MINDIST = 1
@@ -89,6 +93,9 @@ class Scene:
     """Object-frame points on the mesh surface, about 1 mm apart (the pad engagement rule)."""
     protocol: TrialProtocol = DEFAULT
     """The protocol (trial.protocol) its trials are judged by (protocols.py)."""
+    push_actuators: tuple[int, ...] = ()
+    """Where the protocol ramps its pushes: the actuator of each push direction (DISTURB_DIRECTIONS order), a
+    force at the object's centre of mass along that axis of g_ref whose size is its integrated control."""
 
     @property
     def object_weight_n(self) -> float:
@@ -264,6 +271,8 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
         smooth_lift(spec, tick_s=config.physics.timestep_s * config.trial.record_every_steps)
     add_finger_contact_sensors(spec, gripper)
     add_object_sensors(spec)
+    if protocol.ramped_pushes:
+        add_push_actuators(spec, obj)
     model = spec.compile()
     check_contact_options(model)
     object_body = model.body(OBJECT_BODY).id
@@ -296,9 +305,46 @@ def build_scene(obj: PreparedObject, gripper: Gripper, config: Config | None = N
         surface_points_m=surface_samples_m(obj.mesh),
         protocol=protocol,
     )
+    if protocol.ramped_pushes:
+        scene.push_actuators = aim_push_actuators(model)
     scene.qpos_open = settle_empty_gripper(scene, CTRL_OPEN)
     scene.qpos_closed = settle_empty_gripper(scene, CTRL_CLOSED)
     return scene
+
+
+def add_push_actuators(spec: mujoco.MjSpec, obj: PreparedObject) -> None:
+    """The ramped pushes' actuators (`aim_push_actuators` gives their directions once compiled): one per push
+    direction, a force at the object's centre of mass whose size is its activation, which integrates its
+    control (a push sets the control to the ramp's rate, so MuJoCo ramps the load in every step, with no
+    Python per step). The force's direction is fixed in the world (a site of the world body is the reference),
+    so the reaction does not load the gripper: the push is the inertial load of the arm accelerating."""
+    spec.body(OBJECT_BODY).add_site(name=PUSH_SITE, pos=[float(v) for v in obj.com_m])
+    spec.worldbody.add_site(name=PUSH_REFERENCE_SITE)
+    for direction in DISTURB_DIRECTIONS:
+        actuator = spec.add_actuator(
+            name=f"{PUSH_ACTUATOR}{direction}",
+            trntype=mujoco.mjtTrn.mjTRN_SITE,
+            target=PUSH_SITE,
+            refsite=PUSH_REFERENCE_SITE,
+            dyntype=mujoco.mjtDyn.mjDYN_INTEGRATOR,
+            gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+            biastype=mujoco.mjtBias.mjBIAS_NONE,
+        )
+        actuator.gainprm[0] = 1.0
+
+
+def aim_push_actuators(model: mujoco.MjModel) -> tuple[int, ...]:
+    """Point each push actuator along its axis of g_ref in the world (the gripper only ever translates) and
+    return their ids in DISTURB_DIRECTIONS order."""
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    world_R_gripper = data.xmat[model.body(G_REF).id].reshape(3, 3)
+    ids = []
+    for direction, axis in zip(DISTURB_DIRECTIONS, DISTURB_AXES, strict=True):
+        index = model.actuator(f"{PUSH_ACTUATOR}{direction}").id
+        model.actuator_gear[index] = [*(world_R_gripper @ np.asarray(axis, dtype=float)), 0.0, 0.0, 0.0]
+        ids.append(index)
+    return tuple(ids)
 
 
 def smooth_lift(spec: mujoco.MjSpec, *, tick_s: float) -> None:

@@ -224,6 +224,9 @@ def trial_result(state: TrialState) -> TrialResult:
         disturbance_passed=not test.failed,
         disturbance_failed=tuple(d for d in DISTURB_DIRECTIONS if d in test.failed),
         disturbance_drift_m=tuple(test.drift_m),
+        disturbance_rotation_rad=tuple(test.rotation_rad) if test.ramp_to_g is not None else None,
+        load_margin_g=min(test.margin_g) if test.ramp_to_g is not None else None,
+        load_margin_by_direction_g=tuple(test.margin_g) if test.ramp_to_g is not None else None,
     )
 
 

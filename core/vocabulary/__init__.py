@@ -8,9 +8,10 @@ and everything may import it. Files that carry these nouns are written and read 
 from __future__ import annotations
 
 from graspstudio.core.vocabulary.candidate import CANDIDATE_FIELDS, Candidate, Fail, parse_pose, unit_quat
-from graspstudio.core.vocabulary.grasp import GRASP_ATTRIBUTES, Grasp, GraspSet
+from graspstudio.core.vocabulary.grasp import GRASP_ATTRIBUTES, RANKINGS, Grasp, GraspSet, grasp_figure, select_grasps
 from graspstudio.core.vocabulary.result import TrialResult
 from graspstudio.core.vocabulary.terms import (
+    DISTURB_AXES,
     DISTURB_DIRECTIONS,
     GRASP_KINDS,
     GRASP_OUTCOMES,
@@ -30,6 +31,7 @@ from graspstudio.core.vocabulary.verdict import Verdict
 
 __all__ = [
     "CANDIDATE_FIELDS",
+    "DISTURB_AXES",
     "DISTURB_DIRECTIONS",
     "GRASP_ATTRIBUTES",
     "GRASP_KINDS",
@@ -37,6 +39,7 @@ __all__ = [
     "MODES",
     "OUTCOMES",
     "PROTOCOLS",
+    "RANKINGS",
     "SAMPLING_MODES",
     "SCORED_OUTCOMES",
     "Candidate",
@@ -51,6 +54,8 @@ __all__ = [
     "SamplingMode",
     "TrialResult",
     "Verdict",
+    "grasp_figure",
     "parse_pose",
+    "select_grasps",
     "unit_quat",
 ]

@@ -72,3 +72,45 @@ class GraspSet:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "grasps", tuple(self.grasps))
+
+
+RANKINGS: tuple[str, ...] = ("margin", "robustness", "score", "id")
+"""What grasps can be ranked by: the load margin, the robustness, the trial score (best first), or the id."""
+
+
+def grasp_figure(grasp: Grasp, name: str) -> float | None:
+    """A grasp's robustness or load margin (`name`: "robustness", "load_margin_g") from its attributes, or None."""
+    text = grasp.extra.get(name)
+    try:
+        return None if text is None else float(text)
+    except ValueError:
+        return None
+
+
+def select_grasps(
+    grasps: tuple[Grasp, ...] | list[Grasp],
+    *,
+    min_load_margin_g: float | None = None,
+    min_robustness: float | None = None,
+    rank_by: str = "id",
+) -> list[Grasp]:
+    """The grasps with at least the load margin and the robustness asked for (a grasp without the figure is
+    left out when it is asked for), ranked by `rank_by` (RANKINGS; best first, ties by id)."""
+    if rank_by not in RANKINGS:
+        raise ValueError(f"rank_by must be one of {', '.join(RANKINGS)}, got {rank_by!r}")
+    kept = []
+    for grasp in grasps:
+        margin, robustness = grasp_figure(grasp, "load_margin_g"), grasp_figure(grasp, "robustness")
+        if min_load_margin_g is not None and (margin is None or margin < min_load_margin_g):
+            continue
+        if min_robustness is not None and (robustness is None or robustness < min_robustness):
+            continue
+        kept.append(grasp)
+    if rank_by == "id":
+        return sorted(kept, key=lambda g: g.id)
+    figure = {
+        "margin": lambda g: grasp_figure(g, "load_margin_g"),
+        "robustness": lambda g: grasp_figure(g, "robustness"),
+    }
+    value = figure.get(rank_by, lambda g: g.score)
+    return sorted(kept, key=lambda g: (-(value(g) if value(g) is not None else -float("inf")), g.id))

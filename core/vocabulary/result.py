@@ -40,6 +40,13 @@ class TrialResult:
     """The push directions (DISTURB_DIRECTIONS) that failed, e.g. ("+x", "-z")."""
     disturbance_drift_m: tuple[float, ...] | None = None
     """Largest centre-of-mass displacement in the gripper during each push, in DISTURB_DIRECTIONS order."""
+    disturbance_rotation_rad: tuple[float, ...] | None = None
+    """Ramped pushes: the largest rotation in the gripper during each push, in DISTURB_DIRECTIONS order."""
+    load_margin_g: float | None = None
+    """Ramped pushes: the smallest load (g) at which a push broke the drift or rotation bound (the ramp's cap
+    when none did); None where no ramped pushes ran."""
+    load_margin_by_direction_g: tuple[float, ...] | None = None
+    """Ramped pushes: each direction's load margin (g), in DISTURB_DIRECTIONS order."""
     max_penetration_m: float | None = None
     """Deepest gripper/object penetration at any tick of the trial (None: results from before it was tracked)."""
     verdict: Verdict | None = None
@@ -93,12 +100,13 @@ class TrialResult:
         if self.disturbance_passed is not None:  # only when the test ran: plain results stay as they were
             out["disturbance_passed"] = self.disturbance_passed
             out["disturbance_failed"] = list(self.disturbance_failed or ())
-            if self.disturbance_drift_m is not None:
-                # null for a push that blew up numerically (JSON has no inf)
-                out["disturbance_drift_m"] = {
-                    d: (v if math.isfinite(v) else None)
-                    for d, v in zip(DISTURB_DIRECTIONS, self.disturbance_drift_m, strict=True)
-                }
+            # null for a push that blew up numerically (JSON has no inf)
+            for name in ("disturbance_drift_m", "disturbance_rotation_rad", "load_margin_by_direction_g"):
+                values = getattr(self, name)
+                if values is not None:
+                    out[name] = _by_direction(values)
+            if self.load_margin_g is not None:
+                out["load_margin_g"] = self.load_margin_g
         return out
 
     @staticmethod
@@ -115,11 +123,14 @@ class TrialResult:
         if record.get("disturbance_passed") is not None:
             fields["disturbance_passed"] = bool(record["disturbance_passed"])
             fields["disturbance_failed"] = tuple(str(d) for d in record.get("disturbance_failed") or ())
-            drift = record.get("disturbance_drift_m")
-            if isinstance(drift, dict):
-                fields["disturbance_drift_m"] = tuple(
-                    math.inf if drift.get(d) is None else float(drift[d]) for d in DISTURB_DIRECTIONS
-                )
+            for name in ("disturbance_drift_m", "disturbance_rotation_rad", "load_margin_by_direction_g"):
+                values = record.get(name)
+                if isinstance(values, dict):
+                    fields[name] = tuple(
+                        math.inf if values.get(d) is None else float(values[d]) for d in DISTURB_DIRECTIONS
+                    )
+            if record.get("load_margin_g") is not None:
+                fields["load_margin_g"] = float(record["load_margin_g"])
         return TrialResult(
             candidate_id=int(record["id"]),
             mode=record["mode"],
@@ -151,3 +162,8 @@ _RESULT_FIELDS = (
     "slip_m",
     "pad_margin_m",
 )
+
+
+def _by_direction(values: tuple[float, ...]) -> dict[str, float | None]:
+    """Per-push figures keyed by direction (null for inf: JSON has none)."""
+    return {d: (v if math.isfinite(v) else None) for d, v in zip(DISTURB_DIRECTIONS, values, strict=True)}

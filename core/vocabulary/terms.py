@@ -80,6 +80,15 @@ SCORED_OUTCOMES: frozenset[Outcome] = frozenset({Outcome.GOOD, Outcome.DISCOVERY
 """The outcomes of a trial that reached the end of the hold and was scored."""
 DISTURB_DIRECTIONS: tuple[str, ...] = ("+x", "-x", "+y", "-y", "+z", "-z")
 """The six push directions of the disturbance test, in g_ref axes, in the order they are applied."""
+DISTURB_AXES: tuple[tuple[float, float, float], ...] = (
+    (1.0, 0.0, 0.0),
+    (-1.0, 0.0, 0.0),
+    (0.0, 1.0, 0.0),
+    (0.0, -1.0, 0.0),
+    (0.0, 0.0, 1.0),
+    (0.0, 0.0, -1.0),
+)
+"""The unit vector in g_ref of each push direction (DISTURB_DIRECTIONS order)."""
 
 # The same lists as plain strings, for messages, argparse choices and file checks.
 OUTCOMES: tuple[str, ...] = tuple(o.value for o in Outcome)

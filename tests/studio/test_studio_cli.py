@@ -38,7 +38,8 @@ def test_help_lists_the_studio():
     proc = graspstudio("--help")
     assert proc.returncode == 0 and "studio" in proc.stdout
     proc = graspstudio("studio", "--help")
-    assert proc.returncode == 0 and "--host" in proc.stdout and "behind a token printed in its URL" in proc.stdout
+    words = " ".join(proc.stdout.split())  # argparse wraps the help to the terminal's width
+    assert proc.returncode == 0 and "--host" in words and "behind a token printed in its URL" in words
 
 
 def test_serves_on_localhost_and_stops_on_ctrl_c(tmp_path):

@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from helpers import HEAVY_BAR, UNSETTLED_DISCOVERY
+from helpers import UNSETTLED_CASE, UNSETTLED_DISCOVERY, bundled
 from studio_fixtures import make_studio, small_candidates, wait_for
 
 from graspstudio.core.formats.tables import load_config
@@ -33,8 +33,14 @@ def studio(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def heavy_studio(tmp_path_factory):
-    """A studio on the bar made 1 kg, with the candidate whose discovery fails its re-validation."""
-    studio = make_studio(tmp_path_factory.mktemp("heavy"), config=load_config(None, list(HEAVY_BAR)))
+    """A studio on helpers.UNSETTLED_CASE, with the candidate whose discovery fails its re-validation."""
+    name, gripper, overrides = UNSETTLED_CASE
+    studio = make_studio(
+        tmp_path_factory.mktemp("heavy"),
+        source=bundled(name),
+        gripper=gripper,
+        config=load_config(None, list(overrides)),
+    )
     studio.candidates.set_candidates([UNSETTLED_DISCOVERY])
     studio.candidates.validate_all().join()
     yield studio
@@ -150,7 +156,7 @@ def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(studi
 
 def test_seek_to_the_largest_event_shows_the_turn_the_verdict_names(heavy_studio):
     panel = heavy_studio.playback
-    heavy_studio.candidates.select_id(UNSETTLED_DISCOVERY.id)  # the 1 kg bar turns in the lift
+    heavy_studio.candidates.select_id(UNSETTLED_DISCOVERY.id)  # the 0.5 kg cylinder turns in the lift
     panel.load_selected()
     timeline = panel.timeline
     change, time_s, phase = largest_event(timeline)

@@ -4,11 +4,12 @@ bound), under `paper` the score rule; thresholds and outcome definitions from th
 from __future__ import annotations
 
 import dataclasses
-import math
 
+import pytest
 from helpers import UNSETTLED_DISCOVERY, bar_candidate
 
-from graspstudio.core.config import Config, TrialConfig
+from graspstudio.core.config import Config
+from graspstudio.core.formats.tables import load_config
 from graspstudio.core.grippers import ParallelJawGripper
 from graspstudio.core.sim import rules
 from graspstudio.core.sim.explain import explain
@@ -38,7 +39,10 @@ def test_a_bad_trial_names_the_v2_rule_and_the_number_that_failed_it(bar_scene):
     assert f"pad engagement margin {margin_mm:.2f} mm (rules.min_pad_margin_m {bound_mm:.2f} mm)" in text
     assert "largest event: rotation" in text
     assert [o for o, _ in verdict.definitions] == list(OUTCOMES)
-    assert dict(verdict.definitions)["bad"] == rules.OUTCOME_RULES["bad"]
+    assert (
+        dict(verdict.definitions)["bad"]
+        == dict(rules.definitions(bar_scene.config.rules, bar_scene.config.trial))["bad"]
+    )
 
 
 def test_under_paper_a_bad_trial_names_the_score_rule(paper_bar_scene):
@@ -67,30 +71,32 @@ def test_the_thresholds_and_definitions_are_the_configs(bar_scene, paper_bar_sce
     assert "τ_good 0.33" in verdict.headline and "τ_good 0.80" not in verdict.text()
 
 
-def test_a_failed_load_test_names_the_push_directions(bar_object):
-    config = Config().replace(trial=TrialConfig(disturb_force_mg=200.0))  # tears the 24 g bar out
+def test_a_failed_load_test_names_the_push_directions_and_their_margins(bar_object):
+    # The 24 g bar holds about 120 g (2 · 20 N · 0.71 of friction): asked to hold 200 g, it fails every push.
+    config = load_config(None, ["trial.load_ramp_max_g=300", "rules.min_load_margin_g=200"])
     scene = build_scene(bar_object, ParallelJawGripper(), config)
     result = label_candidate(scene, CENTRED)
-    assert result.verdict.rule == Rule.PUSH and result.disturbance_failed
+    assert result.verdict.rule in (Rule.PUSH, Rule.PUSH_ROTATION) and result.disturbance_failed
+    assert result.verdict.value == pytest.approx(result.load_margin_g) and result.verdict.bound == 200.0
     verdict = explain(result, config)
-    assert verdict.headline.startswith("bad: failed pushes, drift ")
-    assert result.verdict.detail in verdict.headline and "rules.push_max_drift_m" in verdict.headline
+    assert verdict.headline.startswith("bad: a push ")
+    assert f"{result.load_margin_g:.2f} g (bound 200.00 g)" in verdict.headline
+    assert result.verdict.detail in verdict.headline and "rules.min_load_margin_g" in verdict.headline
     text = verdict.text()
     for direction in result.disturbance_failed:
         assert direction in result.verdict.detail
-    first = result.disturbance_failed[0]
-    drift = result.disturbance_drift_m[("+x", "-x", "+y", "-y", "+z", "-z").index(first)]
-    shown = "blew up" if not math.isfinite(drift) else f"{1e3 * drift:.0f} mm"
-    assert f"load test failed: pushes {first} ({shown}" in text
-    assert "a push of 200 × m·g for 0.3 s fails above 5 mm of drift" in text
+    assert (
+        f"load test failed ({', '.join(result.disturbance_failed)}): load margin {result.load_margin_g:.2f} g" in text
+    )
+    assert "each of the six pushes ramps from 0 to 300 × m·g over 0.3 s" in text and "fails below 200 g" in text
 
 
-def test_a_discovery_whose_settled_pose_fails_names_the_rerun(heavy_bar_scene):
-    first = run_trial(heavy_bar_scene, UNSETTLED_DISCOVERY)
+def test_a_discovery_whose_settled_pose_fails_names_the_rerun(unsettled_scene):
+    first = run_trial(unsettled_scene, UNSETTLED_DISCOVERY)
     assert first.outcome == "discovery"
-    result = label_candidate(heavy_bar_scene, UNSETTLED_DISCOVERY)
+    result = label_candidate(unsettled_scene, UNSETTLED_DISCOVERY)
     assert result.outcome == "bad" and result.verdict.rule == Rule.SETTLED_POSE
-    verdict = explain(result, heavy_bar_scene.config)
+    verdict = explain(result, unsettled_scene.config)
     assert verdict.headline.startswith("bad: did not settle into a stable grasp: its settled pose re-ran as ")
     assert f"re-ran as {result.revalidation_outcome} (" in verdict.headline
     assert f"its settled pose, re-run as a candidate: {result.revalidation_outcome}" in verdict.text()

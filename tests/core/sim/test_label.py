@@ -1,9 +1,10 @@
-"""A candidate's label (label_candidate): the reference candidates keep the labels graspstudio gave them before
-the code was reorganised, under both protocols, in both modes, with the parallel jaw and the Menagerie grippers.
+"""A candidate's label (label_candidate): the reference candidates keep their recorded labels, under both
+protocols, in both modes, with the parallel jaw and the Menagerie grippers.
 
 The reference (tests/data/labels_reference.json) holds, per case (object, gripper, config overrides), a few
-candidates of each (outcome, mode, rule) class of a whole run, with what that run wrote for them. A change that
-moves a label on purpose regenerates the reference and says which labels moved.
+candidates of each (outcome, mode, rule) class of a whole run made before the code was reorganised, with what
+that run wrote for them. A change that moves a label on purpose relabels the reference and lists, in its
+`history`, which labels moved and why.
 """
 
 from __future__ import annotations
@@ -22,8 +23,6 @@ from graspstudio.core.sim.scene import build_scene
 from graspstudio.core.vocabulary import Candidate
 
 REFERENCE = json.loads((Path(__file__).resolve().parents[2] / "data" / "labels_reference.json").read_text())
-_RENAMED_RULES = {"push_rotation": "push"}
-"""A push that failed on rotation alone was reported by the drift rule before the rules became one table."""
 
 
 def _gripper(name: str):
@@ -43,11 +42,10 @@ def test_the_reference_candidates_keep_their_labels(case):
         result = label_candidate(scene, Candidate.from_record(record), data=data).to_dict()
         assert (result["outcome"], result["steps"]) == (record["outcome"], record["steps"]), where
         if "rule" in record:
-            rule = result["verdict"]["rule"]
-            assert _RENAMED_RULES.get(rule, rule) == record["rule"], where
+            assert result["verdict"]["rule"] == record["rule"], where
         else:
             assert "verdict" not in result, where  # `paper` results carry no verdict
-        for key in ("score", "score_second_half", "pad_margin_m", "rotation_rad", "slip_m"):
+        for key in ("score", "score_second_half", "pad_margin_m", "rotation_rad", "slip_m", "load_margin_g"):
             # To a few ulps: numpy picks its SIMD kernels by CPU, which moves the last bit between machines.
             expected = record.get(key)
             if expected is None:

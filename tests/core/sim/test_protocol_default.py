@@ -137,10 +137,11 @@ def test_off_centre_rule_follows_the_torsional_capacity(lemon_path):
 
 
 def test_lowering_object_friction_turns_a_marginal_grasp_bad():
-    # 1 kg bar, 20 N per pad: the pair friction 0.89 (object 0.8) holds it, 0.45 (object 0.2) does not.
+    # 1 kg bar, 20 N per pad: the pair friction 0.89 (object 0.8) holds it with margin to spare; 0.32 (object
+    # 0.1) holds 12.6 N, against its 9.8 N weight plus a 1 g push along the approach: it slips below 1 g.
     high = label_candidate(scene_for(bundled("bar"), "object.mass_kg=1.0", "object.friction=0.8"), CENTRED)
-    low = label_candidate(scene_for(bundled("bar"), "object.mass_kg=1.0", "object.friction=0.2"), CENTRED)
-    assert high.outcome == Outcome.GOOD, high.reason
+    low = label_candidate(scene_for(bundled("bar"), "object.mass_kg=1.0", "object.friction=0.1"), CENTRED)
+    assert high.outcome == Outcome.GOOD and high.load_margin_g > 2.0, high.reason
     assert low.outcome != Outcome.GOOD, low.reason
 
 
@@ -169,12 +170,13 @@ def test_heavy_bar_centred_survives_the_pushes_and_held_by_its_top_2mm_fails(hea
 
 
 def test_failed_push_makes_a_grasp_bad_and_names_the_directions(bar):
-    # 1 m·g pushes pass on the 24 g bar (test above); 200 m·g (47 N against 2 · 20 N · 0.71 of
-    # friction) tear it out: the label must follow.
-    strong = scene_for(bundled("bar"), "trial.disturb_force_mg=200.0")
+    # The 24 g bar holds about 120 g (2 · 20 N · 0.71 of friction over its 0.24 N weight): a grasp asked to
+    # survive 200 g fails, and the label follows.
+    strong = scene_for(bundled("bar"), "trial.load_ramp_max_g=300", "rules.min_load_margin_g=200")
     result = label_candidate(strong, CENTRED)
     assert result.outcome == Outcome.BAD
-    assert result.verdict.rule == Rule.PUSH and result.disturbance_failed
+    assert result.verdict.rule in (Rule.PUSH, Rule.PUSH_ROTATION) and result.disturbance_failed
+    assert 60.0 < result.load_margin_g < 200.0, result.load_margin_g
     for direction in result.disturbance_failed:
         assert direction in result.reason
 

@@ -69,9 +69,9 @@ def test_the_disturbance_pushes_are_rows_named_by_direction(bar_scene):
     assert timeline.result.disturbance_passed is not None
 
 
-def test_a_labelled_timeline_holds_the_batch_label_of_a_discovery(heavy_bar_scene, bar_scene):
-    timeline = record_timeline(heavy_bar_scene, UNSETTLED_DISCOVERY, label=True)
-    batch = label_candidate(heavy_bar_scene, UNSETTLED_DISCOVERY)
+def test_a_labelled_timeline_holds_the_batch_label_of_a_discovery(unsettled_scene, bar_scene):
+    timeline = record_timeline(unsettled_scene, UNSETTLED_DISCOVERY, label=True)
+    batch = label_candidate(unsettled_scene, UNSETTLED_DISCOVERY)
     assert timeline.result.outcome == "discovery"  # the trial played
     assert batch.outcome == "bad" and batch.revalidation_outcome is not None
     assert timeline.labelled_result == batch
