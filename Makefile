@@ -7,7 +7,7 @@ DEBIAN_RENDER := libegl1 libegl-mesa0 libgl1-mesa-dri libosmesa6
 DEBIAN_TEST := $(DEBIAN_RENDER) chromium
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
-.PHONY: demo test lint format install install-test debian-render debian-test clean
+.PHONY: demo test test-fast test-sim test-browser test-tiers lint format install install-test debian-render debian-test clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -39,8 +39,28 @@ debian-test:
 demo: debian-render install
 	$(BIN)/graspstudio run
 
+# The tests, on every core (pytest-xdist) with a time limit per test (pytest-timeout, [tool.pytest.ini_options]).
+# Each test has one tier, a marker tests/conftest.py gives it: fast (no MuJoCo trial, no browser), sim (MuJoCo
+# trials, tests/tiers.toml lists them) or browser (Playwright + chromium). `loadgroup`: the tests that share a
+# module-scoped fixture run on one worker, the others are spread one by one.
+PYTEST := $(BIN)/python -m pytest -q -n auto --dist loadgroup
+
 test: debian-test install-test
-	$(BIN)/python -m pytest -q
+	$(PYTEST)
+
+test-fast: install-test
+	$(PYTEST) -m fast
+
+test-sim: install-test
+	$(PYTEST) -m sim
+
+test-browser: debian-test install-test
+	$(PYTEST) -m browser
+
+# Rewrite tests/tiers.toml from the trials each test runs (after adding tests that run trials to a module
+# that has fast ones: a fast test that runs a trial fails and says so).
+test-tiers: debian-test install-test
+	$(PYTEST) --record-tiers
 
 # The [tool.ruff] rules and formatting, and the layer contracts of [tool.importlinter] (CI runs this first).
 lint: install-test
