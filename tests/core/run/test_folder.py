@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import shutil
+import signal
 import subprocess
 import time
 from pathlib import Path
@@ -43,7 +44,7 @@ def tree(root: Path) -> dict[str, str]:
 def test_a_second_process_on_a_running_folder_is_refused_and_the_first_finishes_intact(tmp_path):
     out = tmp_path / "run"
     first = subprocess.Popen(
-        [GRASPSTUDIO, "run", bundled("bar"), "--num", "400", "--workers", "1", "--out", out],
+        [GRASPSTUDIO, "run", bundled("bar"), "--num", "60", "--workers", "1", "--out", out],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -53,10 +54,17 @@ def test_a_second_process_on_a_running_folder_is_refused_and_the_first_finishes_
         while not ((out / "candidates.jsonl").exists() and (out / "candidates.jsonl").stat().st_size > 0):
             assert first.poll() is None and time.monotonic() < deadline, first.communicate()
             time.sleep(0.05)
-        for flag in ("--overwrite", "--resume"):  # even the flags that allow an existing run are refused
-            second = graspstudio("run", bundled("bar"), "--num", "400", "--workers", "1", "--out", out, flag)
-            assert_one_line_error(second, "another graspstudio process is using this run folder")
-            assert first.poll() is None, "the first run ended before the second was refused: make it longer"
+        # Stopped mid-run, the first process keeps the folder (and its lock) for as long as the second takes,
+        # however loaded the machine; it goes on from where it was once continued.
+        first.send_signal(signal.SIGSTOP)
+        written = len((out / "candidates.jsonl").read_bytes().splitlines())
+        try:
+            for flag in ("--overwrite", "--resume"):  # even the flags that allow an existing run are refused
+                second = graspstudio("run", bundled("bar"), "--num", "60", "--workers", "1", "--out", out, flag)
+                assert_one_line_error(second, "another graspstudio process is using this run folder")
+                assert first.poll() is None
+        finally:
+            first.send_signal(signal.SIGCONT)
         stdout, stderr = first.communicate(timeout=300)
     finally:
         if first.poll() is None:
@@ -64,7 +72,7 @@ def test_a_second_process_on_a_running_folder_is_refused_and_the_first_finishes_
     assert first.returncode == 0, stderr
     ids = [r["id"] for r in read_jsonl(out / "candidates.jsonl", strict=True)]
     expected = [c.id for c in read_candidates(out / "candidates.json")]
-    assert sorted(ids) == expected and len(set(ids)) == len(ids) == len(expected) > 100
+    assert sorted(ids) == expected and len(set(ids)) == len(ids) == len(expected) > written  # written after, too
     assert json.loads((out / "summary.json").read_text())["candidates"] == len(expected)
 
 
@@ -92,20 +100,26 @@ def test_validate_then_run_resume_is_refused_and_the_folder_is_byte_identical(tm
     assert tree(out) == before
 
 
-def _half_run(tmp_path: Path, num: int = 12) -> Path:
-    """A finished run with its last results cut off, as a killed run leaves it."""
-    out = tmp_path / "run"
-    assert graspstudio("run", bundled("bar"), "--num", str(num), "--workers", "1", "--out", out).returncode == 0
+@pytest.fixture(scope="module")
+def half_run(tmp_path_factory) -> Path:
+    """A finished run of 12 candidates with its last 6 results cut off, as a killed run leaves it (made once;
+    each test takes a copy)."""
+    out = tmp_path_factory.mktemp("half") / "run"
+    assert graspstudio("run", bundled("bar"), "--num", "12", "--workers", "1", "--out", out).returncode == 0
     lines = (out / "candidates.jsonl").read_text().splitlines(keepends=True)
-    (out / "candidates.jsonl").write_text("".join(lines[: num // 2]))
+    (out / "candidates.jsonl").write_text("".join(lines[:6]))
     (out / "summary.json").unlink()
     (out / "grasps.xml").unlink()
     return out
 
 
+def _copy(folder: Path, tmp_path: Path) -> Path:
+    return Path(shutil.copytree(folder, tmp_path / "run"))
+
+
 @pytest.mark.parametrize("damage", ["pose", "mode", "duplicate"])
-def test_resume_refuses_a_result_line_that_is_not_this_runs_candidate(tmp_path, damage):
-    out = _half_run(tmp_path)
+def test_resume_refuses_a_result_line_that_is_not_this_runs_candidate(tmp_path, half_run, damage):
+    out = _copy(half_run, tmp_path)
     lines = [json.loads(line) for line in (out / "candidates.jsonl").read_text().splitlines()]
     if damage == "pose":
         lines[1]["gripper_T_object"]["pos"][0] += 0.001
@@ -120,8 +134,8 @@ def test_resume_refuses_a_result_line_that_is_not_this_runs_candidate(tmp_path, 
     assert tree(out) == before
 
 
-def test_resume_finishes_a_killed_run_and_removes_stale_temp_files(tmp_path):
-    out = _half_run(tmp_path)
+def test_resume_finishes_a_killed_run_and_removes_stale_temp_files(tmp_path, half_run):
+    out = _copy(half_run, tmp_path)
     stale = out / ".summary.json.deadbeef.tmp"
     stale.write_text("{half")
     proc = graspstudio("run", bundled("bar"), "--num", "12", "--workers", "1", "--resume", "--out", out)
