@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from pathlib import Path
 
@@ -203,12 +204,22 @@ def test_open_top_cup_mass_is_its_shell_not_its_hull(tmp_path):
     assert np.all(np.linalg.eigvalsh(inertia) > 0)
 
 
+def _thick_cup(step_m: float = 0.005) -> trimesh.Trimesh:
+    """A closed 60 x 60 mm cup, 48-sided: a 6 mm wall and a 10 mm floor round a 48 mm bore, revolved from its
+    cross-section cut into steps of `step_m` (short faces: the voxeliser subdivides every face below its pitch,
+    which for a face as long as the cup takes seconds)."""
+    corners = np.array([(0.0, -0.03), (0.03, -0.03), (0.03, 0.03), (0.024, 0.03), (0.024, -0.02), (0.0, -0.02)])
+    profile = []
+    for a, b in itertools.pairwise(corners):
+        steps = max(1, math.ceil(np.linalg.norm(b - a) / step_m))
+        profile += [a + (b - a) * k / steps for k in range(steps)]
+    return trimesh.creation.revolve(np.array([*profile, corners[-1]]), sections=48)
+
+
 def test_voxelised_mass_of_a_thick_cup_is_near_its_volume():
     # The voxel fallback, checked on a closed thick cup (outer cylinder minus a bore) against its volume.
-    outer = trimesh.creation.cylinder(radius=0.03, height=0.06, sections=48)
-    bore = trimesh.creation.cylinder(radius=0.024, height=0.06, sections=48)
-    bore.apply_translation([0, 0, 0.01])
-    cup = outer.difference(bore, engine="manifold")
+    cup = _thick_cup()
+    assert cup.is_watertight and cup.volume == pytest.approx(math.pi * (0.03**2 * 0.06 - 0.024**2 * 0.05), rel=0.01)
     volume, com, inertia = mesh_loading.voxel_mass_properties(cup, 0.06 / mesh_loading.MASS_VOXELS_ACROSS)
     assert volume == pytest.approx(cup.volume, rel=0.1)
     assert com == pytest.approx(cup.center_mass, abs=1e-3)
@@ -330,9 +341,10 @@ def test_zero_volume_plane(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def bundled(tmp_path_factory) -> dict[str, PreparedObject]:
-    cache = tmp_path_factory.mktemp("coacd")
-    return {name: prepare_object(ASSETS / f"{name}.stl", ObjectConfig(cache_dir=str(cache))) for name in BUNDLED}
+def bundled() -> dict[str, PreparedObject]:
+    """Every bundled object as a run prepares it: the default cache, shared with the other tests (its key is
+    the mesh, the CoACD parameters and version, so a hit is the decomposition CoACD gives)."""
+    return {name: prepare_object(ASSETS / f"{name}.stl", ObjectConfig()) for name in BUNDLED}
 
 
 @pytest.mark.parametrize("name", BUNDLED)
