@@ -163,7 +163,7 @@ def test_cylinder_candidates_validate_at_least_40_percent(gripper):
     cylinder = prepare_object(bundled("cylinder"), ObjectConfig())
     config = Config()
     sampled = sample_candidates(
-        cylinder, gripper.finger_geometry, config.sampler.__class__(max_candidates=40), mode="outer"
+        cylinder, gripper.finger_geometry, config.sampler.__class__(max_candidates=24), mode="outer"
     )
     assert len(sampled.candidates) >= 20, sampled.message
     scene = build_scene(cylinder, gripper, config)

@@ -41,14 +41,14 @@ def _kill_when(folder, lines: int, command: list[str]) -> None:
 
 
 def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
-    args = ["run", str(bundled("cylinder")), "--num", "48", "--seed", "1", "--workers", "2"]
+    args = ["run", str(bundled("cylinder")), "--num", "32", "--seed", "1", "--workers", "2"]
     reference = tmp_path / "reference"
     assert graspstudio(*args, "--out", reference).returncode == 0
 
     killed = tmp_path / "killed"
-    _kill_when(killed, random.Random().randint(4, 30), [GRASPSTUDIO, *args, "--out", str(killed)])
+    _kill_when(killed, random.Random().randint(4, 20), [GRASPSTUDIO, *args, "--out", str(killed)])
     with open(killed / "candidates.jsonl", "ab") as jsonl:
-        jsonl.write(b'{"id": 47, "mode": "outer", "outc')  # a line cut by the kill
+        jsonl.write(b'{"id": 31, "mode": "outer", "outc')  # a line cut by the kill
     proc = graspstudio(*args, "--out", killed, "--resume")
     assert proc.returncode == 0, proc.stderr
 

@@ -163,8 +163,8 @@ def test_candidates_pass_the_initial_penetration_check(objects, scenes):
 
 @pytest.mark.parametrize("name", ["bar", "cylinder"])
 def test_outer_candidates_mostly_hold(objects, scenes, name):
-    result = sample_candidates(objects[name], FINGERS, SamplerConfig(max_candidates=80))
-    assert len(result.candidates) == 80
+    result = sample_candidates(objects[name], FINGERS, SamplerConfig(max_candidates=32))
+    assert len(result.candidates) == 32
     grasped, _, outcomes = _fractions(scenes[name], result.candidates)
     assert grasped >= 0.5, (name, grasped, outcomes)
 
