@@ -152,6 +152,10 @@ class ObjectConfig(Checked):
     density_kg_m3: float = bounded(1000.0, gt=0.0, le=100000.0)
     mass_kg: float | None = bounded(None, gt=0.0, le=1000.0)
     """Explicit mass; overrides the density when set."""
+    com_m: tuple[float, float, float] | None = None
+    """The part's own centre of mass, in metres in the mesh file's frame (after `units`), e.g. a hammer's
+    near its head; unset: the volume centroid (uniform density). Set, the inertia is moved to it (parallel
+    axis); it must lie within the mesh's bounding box."""
     friction: float = bounded(0.5, gt=0.0, le=10.0)
     """Sliding friction coefficient of the object's surface (0.5: a rigid plastic or metal part). Under the
     `default` protocol the contact uses sqrt(pad · object) (core/sim/contact.py); under `paper` MuJoCo's

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -332,9 +333,11 @@ def weigh(
     *,
     density_kg_m3: float = 1000.0,
     mass_kg: float | None = None,
+    com_m: Sequence[float] | None = None,
     path: str | Path | None = None,
 ) -> tuple[float, np.ndarray, np.ndarray, list[str], str]:
-    """mass_properties plus how the mass was found (see mass_body): mesh, repaired, voxelised or hull."""
+    """mass_properties plus how the mass was found (see mass_body): mesh, repaired, voxelised or hull; with
+    `com_m`, the centre of mass given and the inertia moved to it."""
     if not density_kg_m3 > 0:
         raise ConfigError(f"object density must be > 0 kg/m³, got {density_kg_m3!r}")
     if mass_kg is not None and not mass_kg > 0:
@@ -370,5 +373,37 @@ def weigh(
         mass = float(mass_kg)
     else:
         lines.append(f"mass: {mass:.4g} kg (volume {volume * 1e6:.3f} cm³ at {density_kg_m3:g} kg/m³)")
+    if com_m is not None:
+        com, inertia, line = _given_com(mesh, np.asarray(com, dtype=np.float64), inertia, mass, com_m, path)
+        lines.append(line)
     inertia = 0.5 * (inertia + inertia.T)
     return float(mass), np.asarray(com, dtype=np.float64), inertia, lines, source
+
+
+def _given_com(
+    mesh: trimesh.Trimesh,
+    centroid_m: np.ndarray,
+    inertia: np.ndarray,
+    mass: float,
+    com_m: Sequence[float],
+    path: str | Path | None,
+) -> tuple[np.ndarray, np.ndarray, str]:
+    """The given centre of mass and the uniform body's inertia about it (parallel axis: what a uniform
+    part would have there, the best estimate without the part's own inertia), with the report's line."""
+    com = np.asarray(com_m, dtype=np.float64)
+    low, high = mesh.bounds
+    slack = 1e-6 * float(np.max(mesh.extents))
+    if com.shape != (3,) or not np.all(np.isfinite(com)) or np.any(com < low - slack) or np.any(com > high + slack):
+        shown = ", ".join(f"{1e3 * v:g}" for v in np.ravel(com))
+        raise ObjectError(
+            f"object.com_m ({shown}) mm lies outside the mesh's bounding box "
+            f"({', '.join(f'{1e3 * v:.1f}' for v in low)}) to ({', '.join(f'{1e3 * v:.1f}' for v in high)}) mm",
+            path=path,
+        )
+    offset = com - centroid_m
+    moved = inertia + mass * (float(offset @ offset) * np.eye(3) - np.outer(offset, offset))
+    line = (
+        f"centre of mass: ({', '.join(f'{1e3 * v:.1f}' for v in com)}) mm as given, "
+        f"{1e3 * float(np.linalg.norm(offset)):.1f} mm from the volume centroid; inertia moved to it"
+    )
+    return com, moved, line

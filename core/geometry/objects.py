@@ -83,7 +83,7 @@ def prepare_object(path: str | Path, config: ObjectConfig | None = None) -> Prep
     mesh, lines = repair_mesh(mesh, path=path)
     report += lines
     mass, com, inertia, lines, mass_source = weigh(
-        mesh, density_kg_m3=config.density_kg_m3, mass_kg=config.mass_kg, path=path
+        mesh, density_kg_m3=config.density_kg_m3, mass_kg=config.mass_kg, com_m=config.com_m, path=path
     )
     report += lines
     try:

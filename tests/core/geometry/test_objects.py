@@ -95,6 +95,24 @@ def test_explicit_mass_and_cad_frame_kept(tmp_path):
     assert any("as given" in line for line in obj.report)
 
 
+def test_a_given_centre_of_mass_is_kept_with_the_inertia_moved_to_it(tmp_path):
+    box = trimesh.creation.box(extents=[0.02, 0.02, 0.10])
+    path = _write(box, tmp_path / "handle.stl")
+    uniform = prepare_object(path, _config(tmp_path, mass_kg=0.5))
+    headed = prepare_object(path, _config(tmp_path, mass_kg=0.5, com_m=(0.0, 0.0, 0.04)))
+    np.testing.assert_allclose(headed.com_m, [0.0, 0.0, 0.04], atol=1e-12)
+    # Parallel axis: 0.5 kg · (40 mm)² more about x and y, nothing more about z.
+    extra = np.diag(headed.inertia_kg_m2) - np.diag(uniform.inertia_kg_m2)
+    np.testing.assert_allclose(extra, [0.5 * 0.04**2, 0.5 * 0.04**2, 0.0], atol=1e-12)
+    assert any(line.startswith("centre of mass: (0.0, 0.0, 40.0) mm as given") for line in headed.report)
+
+
+def test_a_centre_of_mass_outside_the_part_is_refused_naming_the_file(tmp_path):
+    path = _write(trimesh.creation.box(extents=[0.02, 0.02, 0.10]), tmp_path / "handle.stl")
+    with pytest.raises(ObjectError, match=r"handle\.stl.*object\.com_m \(0, 0, 80\) mm lies outside"):
+        prepare_object(path, _config(tmp_path, com_m=(0.0, 0.0, 0.08)))
+
+
 def test_explicit_units(tmp_path):
     path = _write(trimesh.creation.box(extents=[4, 4, 6]), tmp_path / "box.obj")
     mesh, scale, units, report = load_mesh(path, units="cm")

@@ -29,14 +29,9 @@ CORNER_SLIVER_2MM = bar_candidate([0.0, 0.038, 0.008])  # 2 mm along y and 2 mm 
 TOP_2MM = bar_candidate([0.0, 0.0, 0.008])  # centred along y, only its top 2 mm between the pads
 
 
-def scene_for(path, *overrides: str, com_offset_m=None):
+def scene_for(path, *overrides: str):
     config = load_config(None, list(overrides))
-    obj = prepare_object(path, config.object)
-    if com_offset_m is not None:
-        # A convex symmetric part always meets the pads at its widest line, so "held off its centre of
-        # mass" is made by moving the centre of mass along the long axis instead.
-        obj = dataclasses.replace(obj, com_m=np.asarray(obj.com_m) + np.asarray(com_offset_m))
-    return build_scene(obj, ParallelJawGripper(), config)
+    return build_scene(prepare_object(path, config.object), ParallelJawGripper(), config)
 
 
 @pytest.fixture(scope="module")
@@ -128,12 +123,31 @@ def test_lemon_held_through_its_centre_is_good_and_does_not_spin(lemon_path):
 
 
 def test_off_centre_rule_follows_the_torsional_capacity(lemon_path):
+    # A convex symmetric part always meets the pads at its widest line, so "held off its centre of mass" is
+    # made by giving it its own centre of mass along the long axis (the lemon's centroid is the origin).
     # 0.5 kg, 25 mm off: gravity torque 0.12 N·m against ~0.08 N·m (2 pads · 0.002 m · 20 N): turns.
-    far = label_candidate(scene_for(lemon_path, "object.mass_kg=0.5", com_offset_m=[0.025, 0, 0]), lemon_candidate())
+    far = label_candidate(scene_for(lemon_path, "object.mass_kg=0.5", "object.com_m=[0.025, 0, 0]"), lemon_candidate())
     assert far.outcome != Outcome.GOOD, far.reason
     # 50 g, 2 mm off: 0.001 N·m, far inside the capacity: held still.
-    near = label_candidate(scene_for(lemon_path, "object.mass_kg=0.05", com_offset_m=[0.002, 0, 0]), lemon_candidate())
+    near = label_candidate(
+        scene_for(lemon_path, "object.mass_kg=0.05", "object.com_m=[0.002, 0, 0]"), lemon_candidate()
+    )
     assert near.outcome == Outcome.GOOD, near.reason
+
+
+def test_a_parts_own_centre_of_mass_decides_where_its_grasps_are_strongest():
+    # A 0.3 kg bar whose centre of mass sits 22 mm along its length from the volume centroid (a hammer's
+    # head): held at that point every push reaches the cap; held at the centroid its weight's lever makes
+    # it weaker, about as much as a uniform bar held 22 mm off its centre.
+    cap = load_config(None, []).trial.load_ramp_max_g
+    own = scene_for(bundled("bar"), "object.mass_kg=0.3", "object.com_m=[0.022, 0, 0]")
+    uniform = scene_for(bundled("bar"), "object.mass_kg=0.3")
+    at_com = label_candidate(own, bar_candidate([0.0, -0.022, -0.015]))
+    at_centroid = label_candidate(own, CENTRED)
+    uniform_off = label_candidate(uniform, bar_candidate([0.0, -0.022, -0.015]))
+    assert at_com.outcome == Outcome.GOOD and at_com.load_margin_g == cap, at_com.reason
+    assert at_centroid.load_margin_g < 0.75 * cap, at_centroid.load_margin_g
+    assert at_centroid.load_margin_g == pytest.approx(uniform_off.load_margin_g, abs=1.0)
 
 
 def test_lowering_object_friction_turns_a_marginal_grasp_bad():
