@@ -111,6 +111,12 @@ class RulesConfig(Checked):
     """`good`: total rotation of the object in the gripper over lift and hold (from the start of the lift)."""
     max_slip_m: float = bounded(0.003, ge=0.0, le=0.1)
     """`good`: centre-of-mass displacement in the gripper over the same span."""
+    max_seating_m: float = bounded(0.005, ge=0.0, le=1.0)
+    """`good`: centre-of-mass displacement in the gripper from the commanded pose to the start of the lift (the
+    jaws closing and squeezing): beyond it the grasp stored would not be the one made (a discovery, re-run at
+    its settled pose). 5 mm: what a part centring between the jaws moves, not one pushed across the hand."""
+    max_seating_deg: float = bounded(5.0, ge=0.0, le=180.0)
+    """`good`: rotation in the gripper over the same span as max_seating_m (5°, as max_rotation_deg)."""
     rest_window_s: float = bounded(0.2, gt=0.0, le=10.0)
     """At rest at the end of the hold: mean speeds over this last stretch of the hold..."""
     rest_speed_m_s: float = bounded(0.001, ge=0.0, le=1.0)

@@ -302,7 +302,12 @@ class DefaultJudge(Judge):
         scene, data, bounds = state.scene, state.data, self.rules
         state.score_hold()
         state.motion = rules.hold_motion(
-            state.times_s, state.positions_m, state.quats, bounds, lift_start_s=scene.config.trial.settle_end_s
+            state.times_s,
+            state.positions_m,
+            state.quats,
+            bounds,
+            lift_start_s=scene.config.trial.settle_end_s,
+            commanded=state.commanded_pose(),
         )
         approach = data.xmat[scene.g_ref_body].reshape(3, 3)[:, 2] if state.inner else None
         state.pad_margins_m = pad_margins_m(

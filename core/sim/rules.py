@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import StrEnum
 from typing import Any
@@ -126,6 +127,23 @@ class Rule(StrEnum):
         ("rules.rest_angular_speed_rad_s", "rules.rest_window_s"),
         "mean angular speed in the gripper over the last rules.rest_window_s of the hold",
         "still turning at the end of the hold:",
+    )
+    SEATING = (
+        "seating",
+        Outcome.DISCOVERY,
+        "mm",
+        ("rules.max_seating_m",),
+        "centre-of-mass displacement in the gripper from the commanded pose to the start of the lift (closing "
+        "and settling)",
+        "seated away from the commanded pose: moved",
+    )
+    SEATING_ROTATION = (
+        "seating_rotation",
+        Outcome.DISCOVERY,
+        "deg",
+        ("rules.max_seating_deg",),
+        "rotation in the gripper from the commanded pose to the start of the lift (closing and settling)",
+        "seated away from the commanded pose: turned",
     )
     ROTATION = (
         "rotation",
@@ -252,12 +270,15 @@ OUTCOME_RULES: dict[str, str] = {
         "held at the end of the hold with both pads engaged ≥ {min_pad_margin_mm:.1f} mm inside each pad's edges "
         "(by the contact centroid or the part's surface within {pad_engagement_depth_mm:g} mm of the pad), at rest "
         "over its last {rest_window_s:g} s (≤ {rest_speed_mm_s:g} mm/s, ≤ {rest_angular_speed_rad_s:g} rad/s), "
+        "seated ≤ {max_seating_mm:g} mm and ≤ {max_seating_deg:g}° from its commanded pose while the jaws closed, "
         "turned ≤ {max_rotation_deg:g}° and slipped ≤ {max_slip_mm:g} mm in the gripper over lift and hold, and "
         "a load margin of at least {min_load_margin_g:g} g in all six pushes"
     ),
     Outcome.DISCOVERY: (
-        "as good, but it turned more than {max_rotation_deg:g}° or slipped more than {max_slip_mm:g} mm in lift "
-        "and hold before it came to rest; kept only if its settled pose, re-run as a candidate, is good (else bad)"
+        "as good, but it seated more than {max_seating_mm:g} mm or {max_seating_deg:g}° away from its commanded "
+        "pose while the jaws closed, or turned more than {max_rotation_deg:g}° or slipped more than "
+        "{max_slip_mm:g} mm in lift and hold before it came to rest; kept only if its settled pose, re-run as a "
+        "candidate, is good (else bad)"
     ),
     Outcome.BAD: (
         "held, but a pad not engaged, still moving at the end of the hold, a push that broke its drift or rotation "
@@ -329,13 +350,24 @@ class HoldMotion:
     rest_speed_m_s: float
     """Mean speed over the last rest_window_s."""
     rest_angular_speed_rad_s: float
+    seating_m: float = 0.0
+    """Centre-of-mass displacement from the commanded pose to the start of the lift (0: no commanded pose given)."""
+    seating_rad: float = 0.0
+    """Rotation over the same span."""
 
 
 def hold_motion(
-    times_s: np.ndarray, positions_m: np.ndarray, quats: np.ndarray, rules: RulesConfig, *, lift_start_s: float = 0.0
+    times_s: np.ndarray,
+    positions_m: np.ndarray,
+    quats: np.ndarray,
+    rules: RulesConfig,
+    *,
+    lift_start_s: float = 0.0,
+    commanded: tuple[Sequence[float], Sequence[float]] | None = None,
 ) -> HoldMotion:
     """Rotation and slip over lift and hold (from the last record at or before `lift_start_s`) and the
-    end-of-hold speeds, from the trial's records (object in g_ref)."""
+    end-of-hold speeds, from the trial's records (object in g_ref); with the `commanded` (centre of mass,
+    orientation) in g_ref, how far the part seated from it by the start of the lift."""
     last = len(times_s) - 1
     first = min(max(0, int(np.searchsorted(times_s, lift_start_s + 1e-9)) - 1), last)
     start = int(np.searchsorted(times_s, times_s[last] - rules.rest_window_s - 1e-9))
@@ -346,6 +378,8 @@ def hold_motion(
         slip_m=float(np.linalg.norm(positions_m[last] - positions_m[first])),
         rest_speed_m_s=float(np.linalg.norm(positions_m[last] - positions_m[start])) / span,
         rest_angular_speed_rad_s=float(quat_angle(quats[last], quats[start])) / span,
+        seating_m=0.0 if commanded is None else float(np.linalg.norm(positions_m[first] - np.asarray(commanded[0]))),
+        seating_rad=0.0 if commanded is None else float(quat_angle(quats[first], commanded[1])),
     )
 
 
@@ -362,6 +396,12 @@ def judge_hold(
         return verdict(
             Rule.AT_REST_ANGULAR, motion.rest_angular_speed_rad_s, rules.rest_angular_speed_rad_s, time_s, phase
         )
+    # The trial meets the seating first (closing and settling), then the lift and hold.
+    if motion.seating_m > rules.max_seating_m:
+        return verdict(Rule.SEATING, motion.seating_m, rules.max_seating_m, time_s, phase)
+    max_seating = math.radians(rules.max_seating_deg)
+    if motion.seating_rad > max_seating:
+        return verdict(Rule.SEATING_ROTATION, motion.seating_rad, max_seating, time_s, phase)
     max_rotation = math.radians(rules.max_rotation_deg)
     if motion.rotation_rad > max_rotation:
         return verdict(Rule.ROTATION, motion.rotation_rad, max_rotation, time_s, phase)
@@ -417,6 +457,13 @@ def explain_outcome(result: TrialResult, bounds: RulesConfig) -> tuple[str, list
     fields = rule.fields if rule is not None else ()
     headline = f"{result.outcome}: {result.reason} [rule {decided.rule}{''.join(', ' + f for f in fields)}]"
     lines = []
+    if result.seating_m is not None and result.seating_rad is not None:
+        lines.append(
+            f"seated from the commanded pose {show(Rule.SEATING, result.seating_m)}, "
+            f"{show(Rule.SEATING_ROTATION, result.seating_rad)} (rules.max_seating_m "
+            f"{show(Rule.SEATING, bounds.max_seating_m)}, rules.max_seating_deg "
+            f"{show(Rule.SEATING_ROTATION, math.radians(bounds.max_seating_deg))})"
+        )
     if result.rotation_rad is not None:
         lines.append(
             f"rotation in the gripper {show(Rule.ROTATION, result.rotation_rad)} "

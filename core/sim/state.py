@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from graspstudio.core.sim.score import MotionScore, score_motion
-from graspstudio.core.transforms import Pose, quat_angle
+from graspstudio.core.transforms import Pose, quat_angle, quat_to_matrix
 from graspstudio.core.vocabulary import Candidate, Mode, Phase, Verdict
 
 if TYPE_CHECKING:
@@ -108,6 +108,13 @@ class TrialState:
     def gripper_T_object(self) -> Pose:
         """The object's current pose in g_ref."""
         return self.scene.gripper_T_object(self.data)
+
+    def commanded_pose(self) -> tuple[list[float], list[float]]:
+        """(centre of mass, orientation wxyz) of the object in g_ref at the candidate's commanded pose, as the
+        records hold them."""
+        pose = self.candidate.gripper_T_object
+        com = quat_to_matrix(pose.quat) @ np.asarray(self.scene.object.com_m) + np.asarray(pose.pos)
+        return com.tolist(), list(pose.quat)
 
     def drift(self) -> tuple[float, float]:
         """(translation m, rotation rad) of the object in the gripper since recording began."""

@@ -210,6 +210,8 @@ def trial_result(state: TrialState) -> TrialResult:
         verdict=state.verdict,
         rotation_rad=None if state.motion is None else state.motion.rotation_rad,
         slip_m=None if state.motion is None else state.motion.slip_m,
+        seating_m=None if state.motion is None else state.motion.seating_m,
+        seating_rad=None if state.motion is None else state.motion.seating_rad,
         pad_margin_m=None if state.pad_margins_m is None else min(state.pad_margins_m),
     )
     test = state.disturbance

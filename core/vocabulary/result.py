@@ -55,6 +55,11 @@ class TrialResult:
     """`default` protocol: total rotation of the object in the gripper, two-finger contact -> end of hold."""
     slip_m: float | None = None
     """`default` protocol: centre-of-mass displacement in the gripper over the same span."""
+    seating_m: float | None = None
+    """`default` protocol: centre-of-mass displacement in the gripper from the commanded pose to the start of
+    the lift (the jaws closing and squeezing)."""
+    seating_rad: float | None = None
+    """`default` protocol: rotation in the gripper over the same span."""
     pad_margin_m: float | None = None
     """`default` protocol: the smaller pad engagement margin at the end of the hold (contact.py)."""
     revalidation_outcome: str | None = None
@@ -89,7 +94,7 @@ class TrialResult:
             out["settled_gripper_T_object"] = self.settled_gripper_T_object.to_dict()
         if self.max_penetration_m is not None:
             out["max_penetration_m"] = self.max_penetration_m
-        for name in ("rotation_rad", "slip_m", "pad_margin_m"):
+        for name in ("rotation_rad", "slip_m", "seating_m", "seating_rad", "pad_margin_m"):
             value = getattr(self, name)
             if value is not None:
                 out[name] = value if math.isfinite(value) else None
@@ -160,6 +165,8 @@ _RESULT_FIELDS = (
     "max_penetration_m",
     "rotation_rad",
     "slip_m",
+    "seating_m",
+    "seating_rad",
     "pad_margin_m",
 )
 

@@ -64,7 +64,7 @@ def test_the_thresholds_and_definitions_are_the_configs(bar_scene, paper_bar_sce
     config = dataclasses.replace(config, rules=dataclasses.replace(config.rules, max_rotation_deg=7.5))
     verdict = explain(result, config)
     assert "turned ≤ 7.5°" in dict(verdict.definitions)["good"]
-    assert "rules.max_rotation_deg 7.5°" in verdict.text() and "5.0°)" not in verdict.text()
+    assert "rules.max_rotation_deg 7.5°" in verdict.text() and "rules.max_rotation_deg 5.0°" not in verdict.text()
     paper = paper_bar_scene.config
     paper = dataclasses.replace(paper, score=dataclasses.replace(paper.score, tau_good=0.33))
     verdict = explain(run_trial(paper_bar_scene, EDGE_2MM), paper)

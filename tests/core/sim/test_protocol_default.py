@@ -104,7 +104,9 @@ HEX_FACE_ON_THE_PAD = Candidate(
 def test_a_face_on_the_whole_pad_is_engaged_whatever_contact_mujoco_keeps():
     scene = scene_for(bundled("hex_nut"))
     held = label_candidate(scene, HEX_FACE_ON_THE_PAD)
-    assert held.outcome == Outcome.GOOD, held.reason
+    # (The jaws seat this sampled candidate 18 mm from where it was put: a discovery, held where it settled.)
+    assert held.outcome in (Outcome.GOOD, Outcome.DISCOVERY), held.reason
+    assert held.verdict.rule != Rule.PAD_ENGAGEMENT and held.revalidation_outcome in (None, Outcome.GOOD)
     # Without the surface measure the rule reads MuJoCo's one edge contact and fails the grasp.
     contacts_only = label_candidate(dataclasses.replace(scene, surface_points_m=None), HEX_FACE_ON_THE_PAD)
     assert contacts_only.verdict.rule == Rule.PAD_ENGAGEMENT, contacts_only.reason

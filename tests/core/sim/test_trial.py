@@ -9,6 +9,7 @@ import pytest
 from helpers import bar_candidate, trial_fields
 
 from graspstudio.core.grippers.base import CTRL_CLOSED
+from graspstudio.core.sim.rules import Rule
 from graspstudio.core.sim.schedule import Schedule
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial, trial_result
 from graspstudio.core.transforms import Pose
@@ -49,13 +50,24 @@ def test_tilted_bar_turns_parallel_to_the_pads_and_is_discovered_under_paper(pap
     assert _flat_against_the_pads_deg(result) <= 5.0
 
 
-def test_tilted_bar_seated_by_the_closing_jaws_then_held_still_is_good(bar_scene):
-    # default: rotation and slip count over lift and hold; the 25° seating happens while the jaws
-    # close, and the achieved pose (flat against the pads) is what the result stores.
+def test_tilted_bar_turned_by_the_closing_jaws_is_a_discovery_by_its_seating(bar_scene):
+    # default: the jaws turn a bar commanded 25° off flat against the pads; then it is held still (rotation
+    # over lift and hold stays small). The grasp made is not the one commanded: a discovery by the seating
+    # rule, whose settled pose (flat against the pads) is what the result stores.
     result = run_trial(bar_scene, TILTED_25)
-    assert result.outcome == "good", result.reason
+    assert result.outcome == "discovery" and result.verdict.rule == Rule.SEATING_ROTATION, result.reason
+    assert np.degrees(result.seating_rad) == pytest.approx(25.0, abs=3.0)
     assert _flat_against_the_pads_deg(result) <= 5.0
     assert np.degrees(result.rotation_rad) <= bar_scene.config.rules.max_rotation_deg
+
+
+def test_a_centred_bar_seats_where_it_was_commanded_and_a_shifted_one_is_centred_by_the_jaws(bar_scene):
+    centred = run_trial(bar_scene, CENTRED)
+    assert centred.outcome == "good" and centred.seating_m < 1e-4 and centred.seating_rad < 1e-3
+    # 8 mm toward one finger: the first finger to touch pushes it to the middle, 8 mm from where it was put.
+    shifted = run_trial(bar_scene, bar_candidate([0.008, 0.0, -0.015]))
+    assert shifted.outcome == "discovery" and shifted.verdict.rule == Rule.SEATING, shifted.reason
+    assert shifted.seating_m == pytest.approx(0.008, abs=0.002)
 
 
 def test_finger_through_the_bar_is_collision_without_stepping(bar_scene):
