@@ -18,6 +18,8 @@ import dataclasses
 import functools
 import inspect
 import math
+import reprlib
+import sys
 import textwrap
 import types
 import typing
@@ -83,6 +85,23 @@ def number_text(value: float) -> str:
     return str(int(value)) if float(value).is_integer() and abs(value) < 1e15 else f"{value:g}"
 
 
+_VALUE_REPR = reprlib.Repr()
+_VALUE_REPR.maxlevel, _VALUE_REPR.maxstring, _VALUE_REPR.maxother, _VALUE_REPR.maxlist = 3, 40, 40, 6
+
+
+def value_text(value: Any) -> str:
+    """A value as a message shows it: its repr, cut short (a 400-digit number, a 10,000-deep list, a
+    megabyte of text stay one short line)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**20:
+        digits = len(str(abs(value))) if abs(value) < 10**4000 else None
+        sign = "-" if value < 0 else ""
+        return f"{sign}{str(abs(value))[:6]}...({digits} digits)" if digits else f"{sign}a number of over 4000 digits"
+    try:
+        return _VALUE_REPR.repr(value)
+    except RecursionError:
+        return f"a {type(value).__name__} nested too deep to show"
+
+
 def value_problem(value: Any, meta: Mapping[str, Any]) -> bool:
     """True when `value` breaks the field's metadata (None is left to the type check)."""
     if value is None or isinstance(value, bool):
@@ -91,6 +110,8 @@ def value_problem(value: Any, meta: Mapping[str, Any]) -> bool:
         return value not in meta["choices"]
     if isinstance(value, float) and not math.isfinite(value):
         return True
+    if isinstance(value, int) and abs(value) > sys.float_info.max:
+        return True  # beyond any double: no field of graspstudio takes it
     if not isinstance(value, (int, float)):
         return False
     return (
@@ -109,7 +130,7 @@ def field_problem(obj: Any, *, prefix: str = "") -> str | None:
         if value_problem(value, f.metadata):
             kind = "is not allowed" if "choices" in f.metadata else "is out of range"
             flag = f" ({f.metadata['flag']})" if "flag" in f.metadata else ""
-            return f"{prefix}{f.name}{flag} = {value!r} {kind}: must be {allowed_text(f.metadata)}"
+            return f"{prefix}{f.name}{flag} = {value_text(value)} {kind}: must be {allowed_text(f.metadata)}"
     return None
 
 
@@ -128,7 +149,7 @@ class Checked:
 def check_id(value: Any, *, what: str = "id") -> int:
     """`value` as an id: an integer in [0, 2**63), else a one-line ConfigError."""
     if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < ID_LIMIT:
-        raise ConfigError(f"{what} = {value!r} is out of range: must be an integer in [0, 2**63)")
+        raise ConfigError(f"{what} = {value_text(value)} is out of range: must be an integer in [0, 2**63)")
     return value
 
 
@@ -222,7 +243,7 @@ def dataclass_from_table(
         try:
             coerced[key] = _coerce(value, hint)
         except _WrongType as wrong:
-            fail(f"{prefix}{key} = {value!r} is the wrong type: must be {wrong.expected}")
+            fail(f"{prefix}{key} = {value_text(value)} is the wrong type: must be {wrong.expected}")
     try:
         made = dataclasses.replace(base, **coerced) if base is not None else cls(**coerced)  # type: ignore[type-var]
     except ConfigError as exc:  # a Checked class's own field checks
@@ -283,7 +304,8 @@ def _coerce(value: Any, hint: Any) -> Any:
             raise _WrongType(_type_text(hint))
         return {k: _coerce(v, value_hint) for k, v in value.items()}
     if hint is float and _is_number(value):
-        return float(value)
+        # An integer beyond any double stays as it is, for the range check to name it (float() would raise).
+        return float(value) if abs(value) <= sys.float_info.max else value
     if hint is int and isinstance(value, int) and not isinstance(value, bool):
         return value
     if hint in (bool, str) and isinstance(value, hint):

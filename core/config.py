@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 
 from graspstudio.core.checks import ID_LIMIT, Checked, bounded, dataclass_from_table
 from graspstudio.core.errors import ConfigError
-from graspstudio.core.vocabulary import PROTOCOLS
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, PROTOCOLS
 
 MAX_CANDIDATES = 1_000_000
 """The most candidates one run (or one candidate file) may hold."""
@@ -350,14 +350,52 @@ def _a_tick_fits_every_phase(config: Config) -> str | None:
     return None
 
 
+def pushes_run(trial: TrialConfig) -> bool:
+    """Whether trials end with the six disturbance pushes: always under `default`, with trial.disturb under
+    `paper` (TrialConfig.disturb)."""
+    return trial.disturb or trial.protocol == "default"
+
+
+def trial_steps(config: Config) -> float:
+    """Physics steps of the longest trial a config runs: to the end of the hold, then the pushes if they run."""
+    trial = config.trial
+    length_s = trial.hold_end_s + (len(DISTURB_DIRECTIONS) * trial.disturb_duration_s if pushes_run(trial) else 0.0)
+    return length_s / config.physics.timestep_s
+
+
+def _trial_length_text(config: Config) -> str:
+    trial = config.trial
+    pushes = f" and {len(DISTURB_DIRECTIONS)} pushes of {trial.disturb_duration_s:g} s" if pushes_run(trial) else ""
+    return f"the trial (to trial.hold_end_s = {trial.hold_end_s:g} s{pushes})"
+
+
 def _a_trial_takes_a_sane_number_of_steps(config: Config) -> str | None:
-    steps = config.trial.hold_end_s / config.physics.timestep_s
+    steps = trial_steps(config)
     if steps <= MAX_TRIAL_STEPS:
         return None
     return (
-        f"physics.timestep_s = {config.physics.timestep_s:g} s: the {config.trial.hold_end_s:g} s trial "
-        f"(to trial.hold_end_s) would take {steps:,.0f} physics steps, more than {MAX_TRIAL_STEPS:,}"
+        f"physics.timestep_s = {config.physics.timestep_s:g} s: {_trial_length_text(config)} would take "
+        f"{steps:,.0f} physics steps, more than {MAX_TRIAL_STEPS:,}"
     )
+
+
+def _the_audit_can_halve_the_timestep(config: Config) -> str | None:
+    # Every run ends with a label audit that re-runs trials at half the timestep with twice the steps per
+    # tick (core/run/audit.py): a config that cannot be halved would fail only after its outputs are written.
+    steps_per_tick = 2 * config.trial.record_every_steps
+    most = next(f.metadata["le"] for f in dataclasses.fields(TrialConfig) if f.name == "record_every_steps")
+    if steps_per_tick > most:
+        return (
+            f"trial.record_every_steps = {config.trial.record_every_steps}: the label audit re-runs trials at half "
+            f"the timestep with twice the steps per tick ({steps_per_tick}), more than {most}"
+        )
+    if 2 * trial_steps(config) > MAX_TRIAL_STEPS:
+        return (
+            f"physics.timestep_s = {config.physics.timestep_s:g} s: the label audit re-runs trials at half the "
+            f"timestep, where {_trial_length_text(config)} would take {2 * trial_steps(config):,.0f} physics steps, "
+            f"more than {MAX_TRIAL_STEPS:,}"
+        )
+    return None
 
 
 def _min_robustness_needs_retrials(config: Config) -> str | None:
@@ -390,6 +428,15 @@ def _adaptive_has_a_threshold(config: Config) -> str | None:
     return None
 
 
+_TRIAL_LENGTH_KEYS = (
+    "physics.timestep_s",
+    "trial.hold_end_s",
+    "trial.disturb_duration_s",
+    "trial.disturb",
+    "trial.protocol",
+)
+"""What the number of physics steps of a trial depends on."""
+
 CONFIG_RULES: tuple[ConfigRule, ...] = (
     ConfigRule(
         "phases in order",
@@ -403,8 +450,13 @@ CONFIG_RULES: tuple[ConfigRule, ...] = (
     ),
     ConfigRule(
         "a trial takes at most MAX_TRIAL_STEPS steps",
-        ("physics.timestep_s", "trial.hold_end_s"),
+        _TRIAL_LENGTH_KEYS,
         _a_trial_takes_a_sane_number_of_steps,
+    ),
+    ConfigRule(
+        "the audit can halve the timestep",
+        ("trial.record_every_steps", *_TRIAL_LENGTH_KEYS),
+        _the_audit_can_halve_the_timestep,
     ),
     ConfigRule(
         "min_robustness needs re-trials",
@@ -506,6 +558,10 @@ def config_from_dict(data: Mapping[str, Any], *, base: Config | None = None, sou
     return ConfigBuilder(base).apply(data, source=source).build()
 
 
+MAX_OVERRIDE_CHARS = 10_000
+"""The longest value a `--set` may give (no setting needs more than a path)."""
+
+
 def overrides_table(items: Iterable[str]) -> dict[str, dict[str, Any]]:
     """`section.key=value` overrides as one nested dict (a later one wins); each value is parsed as a TOML
     value (bare words as strings)."""
@@ -515,10 +571,19 @@ def overrides_table(items: Iterable[str]) -> dict[str, dict[str, Any]]:
             raise ConfigError(f"override {item!r} must look like section.key=value")
         dotted, raw = item.split("=", 1)
         section, key = dotted.strip().split(".", 1)
+        if len(raw) > MAX_OVERRIDE_CHARS:
+            raise ConfigError(
+                f"--set {dotted.strip()}: the value is {len(raw):,} characters, more than {MAX_OVERRIDE_CHARS:,}"
+            )
         try:
             value = tomllib.loads(f"v = {raw.strip()}")["v"]
         except tomllib.TOMLDecodeError:
             value = raw.strip()
+        except (ValueError, RecursionError) as exc:  # more digits than Python converts, lists nested too deep
+            reason = (
+                "nested too deep" if isinstance(exc, RecursionError) else "a number of more digits than Python reads"
+            )
+            raise ConfigError(f"--set {dotted.strip()}: not a value graspstudio can read ({reason})") from None
         table.setdefault(section, {})[key] = value
     return table
 

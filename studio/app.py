@@ -38,6 +38,7 @@ from graspstudio.core.vocabulary import Candidate, TrialResult
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.guard import guard_port, release_port
 from graspstudio.studio.markers import OBJECT_COLOUR
+from graspstudio.studio.messages import guard_messages
 from graspstudio.studio.panels.authoring import AuthoringPanel
 from graspstudio.studio.panels.candidates import CandidatesPanel
 from graspstudio.studio.panels.playback import PlaybackPanel
@@ -115,6 +116,7 @@ class Studio:
             server = viser.ViserServer(host=host, port=port, label="graspstudio", verbose=False)
         if server.get_port() != port:  # another process took the port in between
             guard_port(server.get_port(), host=host, token=self.token)
+        self.messages = guard_messages(server)  # every client message checked before viser applies it
         self.context = StudioContext(
             server=server, session=session, out_root=out_root, workers=workers, max_upload_bytes=int(max_upload_bytes)
         )

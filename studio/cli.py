@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import socket
 import sys
 import time
 from pathlib import Path
@@ -69,6 +70,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.set_defaults(handler=run)
 
 
+def check_host(host: str) -> None:
+    """--host must resolve to an address of this machine that a server can bind (one ConfigError line otherwise:
+    viser binds in a thread of its own, and a host it cannot bind would leave a studio that never serves)."""
+    try:
+        addresses = socket.getaddrinfo(host.strip("[]"), None, type=socket.SOCK_STREAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        reason = exc.strerror if isinstance(exc, socket.gaierror) else "not a host name"
+        raise ConfigError(f"--host {host!r} does not resolve ({reason})") from None
+    problem = "no address"
+    for family, kind, _, _, address in addresses:
+        try:
+            with socket.socket(family, kind) as probe:
+                probe.bind((address[0], 0))
+            return
+        except OSError as exc:
+            problem = exc.strerror or str(exc)
+    raise ConfigError(f"--host {host!r} is not an address of this machine ({problem})")
+
+
 def run(args: argparse.Namespace) -> int:
     """Start the studio and serve until interrupted."""
     from graspstudio.studio.app import Studio  # lazy: viser is slow to import; other commands never need it
@@ -79,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     if not args.max_upload_mb > 0:
         raise ConfigError(f"--max-upload-mb must be positive, got {args.max_upload_mb}")
+    check_host(args.host)
     config = config_from_args(args)
     if args.source is not None and not Path(args.source).exists():
         raise InputError("no such mesh file or run folder", path=args.source)

@@ -1,5 +1,6 @@
 """Who may drive the studio: websocket handshakes from another site's page, or without the token, are refused;
-uploads declared larger than the limit are refused before any of their bytes are kept.
+uploads are limited as they arrive (declared size, part size, the bytes so far, one per tab), before viser
+keeps their bytes. What a connected client's messages may change is studio/messages.py's.
 
 viser 1.1.1 has no public hook on the websocket handshake (its `process_request` is a closure inside
 `WebsockServer._background_worker`, and `on_client_connect` runs only after the connection is open,
@@ -26,6 +27,7 @@ from dataclasses import dataclass
 from typing import Callable
 from urllib.parse import urlsplit
 
+import viser
 import websockets.asyncio.server as _ws_server
 from viser import _messages
 
@@ -104,21 +106,70 @@ def _guarded_serve(handler, *args, **kwargs):
     return _ORIGINAL_SERVE(handler, *args, **kwargs)
 
 
-def limit_uploads(server, *, max_bytes: Callable[[], int], refused: Callable[[int, str, int], None]) -> None:
-    """Refuse uploads whose declared size is over `max_bytes()` when they start, before any byte is kept.
+MAX_PART_BYTES = 1 << 20
+"""The largest part of an upload (viser's browser client sends 512 KiB parts)."""
+MAX_UPLOADS_AT_ONCE = 4
+"""Uploads in flight over all tabs, each at most the limit (one per tab)."""
 
-    viser buffers an upload's parts only for transfers its start handler registered, so the start
-    handler is wrapped: a transfer declared too large is never registered and its parts are dropped
-    as they arrive (viser's own `_handle_file_transfer_part` ignores unknown transfers).
+
+def limit_uploads(server, *, max_bytes: Callable[[], int], refused: Callable[[int, str, int], None]) -> None:
+    """Limit uploads as they arrive, before viser keeps any of their bytes.
+
+    A start is refused when its declared size is over `max_bytes()`, when its part count cannot make that size
+    (at least a byte, at most MAX_PART_BYTES each), when the tab already has an upload in flight, when
+    MAX_UPLOADS_AT_ONCE are in flight, or when it names no upload button. A part is dropped when it belongs to
+    another tab's upload or names another control, and the whole upload is dropped (its buffer freed) when a
+    part is larger than MAX_PART_BYTES or the parts so far exceed the declared size: viser itself compares the
+    sizes only once every part has arrived, and keeps them all until then.
+
+    viser buffers an upload's parts only for transfers its start handler registered, so both handlers are
+    wrapped (viser's own `_handle_file_transfer_part` ignores unknown transfers).
     `refused(client_id, filename, size_bytes)` is told, to say so to that tab."""
     interface = server._websock_server  # viser's handler registry (register_handler is its public method)
-    original = server.gui._handle_file_transfer_start
+    gui = server.gui
+    states = gui._current_file_upload_states
+    original_start, original_part = gui._handle_file_transfer_start, gui._handle_file_transfer_part
+    owners: dict[str, tuple[int, str]] = {}
+    """transfer -> (client, upload button) of every upload this guard let start."""
+
+    def in_flight(client_id: int | None = None) -> list[str]:
+        for transfer in [t for t in owners if t not in states]:  # finished or dropped
+            del owners[transfer]
+        return [t for t, (owner, _) in owners.items() if client_id is None or owner == client_id]
 
     def start(client_id, message: _messages.FileTransferStartUpload) -> None:
-        if message.size_bytes > max_bytes():
-            refused(client_id, message.filename, message.size_bytes)
+        size, parts = message.size_bytes, message.part_count
+        handle = gui._gui_input_handle_from_uuid.get(message.source_component_uuid)
+        if not isinstance(handle, viser.GuiUploadButtonHandle):
+            return  # an upload into a control that takes none
+        if (
+            size > max_bytes()
+            or (size == 0) != (parts == 0)
+            or parts > size
+            or parts * MAX_PART_BYTES < size
+            or in_flight(client_id)
+            or len(in_flight()) >= MAX_UPLOADS_AT_ONCE
+        ):
+            refused(client_id, message.filename, size)
             return
-        original(client_id, message)
+        original_start(client_id, message)
+        if message.transfer_uuid in states:
+            owners[message.transfer_uuid] = (client_id, message.source_component_uuid)
 
-    interface.unregister_handler(_messages.FileTransferStartUpload, original)
+    def part(client_id, message: _messages.FileTransferPart) -> None:
+        state = states.get(message.transfer_uuid)
+        if state is None:
+            return
+        if owners.get(message.transfer_uuid) != (client_id, message.source_component_uuid):
+            return  # another tab's upload, or another control
+        content = message.content
+        if len(content) > MAX_PART_BYTES or state["transferred_bytes"] + len(content) > state["total_bytes"]:
+            states.pop(message.transfer_uuid, None)  # every part kept so far goes with it
+            refused(client_id, state["filename"], state["total_bytes"])
+            return
+        original_part(client_id, message)
+
+    interface.unregister_handler(_messages.FileTransferStartUpload, original_start)
     interface.register_handler(_messages.FileTransferStartUpload, start)
+    interface.unregister_handler(_messages.FileTransferPart, original_part)
+    interface.register_handler(_messages.FileTransferPart, part)

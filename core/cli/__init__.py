@@ -66,7 +66,7 @@ def command_uses_workers(argv: Sequence[str]) -> bool:
     return available_cores() > 1 if "--workers" not in values else values["--workers"] != "1"
 
 
-_HELPER_MODULES = ("common", "config_options", "inputs")
+_HELPER_MODULES = ("common", "config_options", "inputs", "run_folders")
 """Modules of core.cli that hold shared options and helpers, not commands."""
 
 
@@ -131,7 +131,12 @@ def main(argv: list[str] | None = None) -> int:
             raise
         return exc.code if isinstance(exc.code, int) else 2
     try:
-        return int(args.handler(args) or 0)
+        from graspstudio.core.cli.run_folders import run_folder_locks  # the engine is imported by now (the parser)
+        from graspstudio.core.run.mujoco_log import route_mujoco_warnings
+
+        route_mujoco_warnings()
+        with run_folder_locks(args):
+            return int(args.handler(args) or 0)
     except GraspStudioError as exc:
         if debug:
             traceback.print_exc()

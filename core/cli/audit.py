@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from graspstudio.core.cli.common import executor_from_args
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.run.audit import CHECKS, audit_dir, audit_run
 from graspstudio.core.run.folder import RunFolder
@@ -37,7 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--executor", choices=("process", "ray"), default="process", help="where re-trials run")
     parser.add_argument("--ray-address", metavar="ADDR", help="Ray cluster to join (default: start a local one)")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, run_folders=RunFolders(writes=("run_dir",)))
 
 
 def print_audit(audit: dict[str, Any]) -> None:

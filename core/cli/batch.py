@@ -14,6 +14,7 @@ from graspstudio.core.cli.common import (
     executor_from_args,
 )
 from graspstudio.core.cli.config_options import add_field_options
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
 from graspstudio.core.run.batch import check_jobs, run_batch
 from graspstudio.core.run.manifest import jobs_from_source
@@ -46,7 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="when one object fails at run time, run the rest; the combined summary lists each failure and why",
     )
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, run_folders=RunFolders(outputs=("out",)))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -15,9 +15,10 @@ from graspstudio.core.cli.config_options import add_field_options, apply_field_o
 from graspstudio.core.config import SECTIONS, Config
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.formats.tables import config_builder
-from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers
 from graspstudio.core.run.executors import Executor, available_cores, make_executor
+from graspstudio.core.run.mesh_input import MeshInput
 from graspstudio.core.run.ray_executor import RayExecutor
 from graspstudio.core.run.summary import RunSummary
 from graspstudio.core.vocabulary import OUTCOMES, SAMPLING_MODES, SamplingMode, TrialResult
@@ -88,12 +89,21 @@ def object_path(args: argparse.Namespace) -> Path:
 
 def prepare(args: argparse.Namespace, config: Config, stage_wall_s: dict[str, float]) -> PreparedObject:
     """Prepare the object (timed as stage `prepare`) and print what preparation reported."""
+    return read_and_prepare(args, config, stage_wall_s)[1]
+
+
+def read_and_prepare(
+    args: argparse.Namespace, config: Config, stage_wall_s: dict[str, float]
+) -> tuple[MeshInput, PreparedObject]:
+    """The mesh's bytes, read once, and the object prepared from them (timed as stage `prepare`; what
+    preparation reported is printed)."""
     begin = time.perf_counter()
-    prepared = prepare_object(object_path(args), config.object)
+    mesh = MeshInput.read(object_path(args))
+    prepared = mesh.prepare(config.object)
     stage_wall_s["prepare"] = time.perf_counter() - begin
     for line in prepared.report:
         print(f"  {line}")
-    return prepared
+    return mesh, prepared
 
 
 class Progress:

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from graspstudio.core.cli.evaluate import add_evaluation_arguments
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.evaluation.agreement import label_agreements
 from graspstudio.core.evaluation.evaluate import compare
 from graspstudio.core.evaluation.report import comparison_rows, write_comparison
@@ -37,7 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default="comparison",
         help="where to write comparison.md and the plots (default: ./comparison/)",
     )
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, run_folders=RunFolders(reads=("runs", "ground_truth", "object"), outputs=("out",)))
 
 
 def run(args: argparse.Namespace) -> int:

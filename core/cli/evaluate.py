@@ -7,6 +7,7 @@ from pathlib import Path
 
 from graspstudio.core.cli.config_options import add_field_options
 from graspstudio.core.cli.inputs import add_import_arguments
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.evaluation.evaluate import evaluate
 from graspstudio.core.evaluation.report import DEFAULT_EVALUATION_DIR, summary_rows, write_report
 
@@ -57,7 +58,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"where to write the report (default: RUN_DIR/{DEFAULT_EVALUATION_DIR}/)",
     )
     parser.add_argument("--no-render", action="store_true", help="skip the 3D picture of the object with its grasps")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(
+        handler=run, run_folders=RunFolders(reads=("run", "ground_truth", "object"), outputs=(report_folder,))
+    )
+
+
+def report_folder(args: argparse.Namespace) -> Path:
+    """--out, or RUN_DIR/evaluation/ (beside a grasp file: FILE_evaluation/)."""
+    if args.out:
+        return Path(args.out)
+    run_path = Path(args.run)
+    if run_path.is_dir():
+        return run_path / DEFAULT_EVALUATION_DIR
+    return run_path.with_name(run_path.stem + "_evaluation")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,12 +83,7 @@ def run(args: argparse.Namespace) -> int:
         symmetric=not args.asymmetric,
         base_to_tcp=args.base_to_tcp,
     )
-    run_path = Path(args.run)
-    default_out = (
-        run_path / DEFAULT_EVALUATION_DIR if run_path.is_dir() else run_path.with_name(run_path.stem + "_evaluation")
-    )
-    out = Path(args.out) if args.out else default_out
-    report = write_report(evaluation, out, render=not args.no_render)
+    report = write_report(evaluation, report_folder(args), render=not args.no_render)
     for warning in evaluation.warnings:
         print(f"warning: {warning}")
     rows = summary_rows(evaluation)

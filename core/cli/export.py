@@ -4,9 +4,11 @@ learning pipelines (every format names grasps by candidate id)."""
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
-from graspstudio.core.errors import InputError
+from graspstudio.core.cli.run_folders import RunFolders
+from graspstudio.core.errors import ConfigError, InputError
 from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.interop.isaac_grasp import OPENING_JOINT, write_isaac_grasp
@@ -68,7 +70,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="S",
         help="acronym/graspgen: object/scale, mesh units to metres (default: the scale the run used)",
     )
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, run_folders=RunFolders(reads=("source",), outputs=("out",)))
 
 
 def _object_scale(source: Path, run_info: RunInfo | None) -> float:
@@ -81,7 +83,10 @@ def _object_scale(source: Path, run_info: RunInfo | None) -> float:
         return fixed[units]
     if run_info is None or not (source / run_info.object_path).exists():
         raise InputError("cannot tell the object's scale (its mesh is gone): pass --object-scale", path=source)
-    return float(load_mesh(source / run_info.object_path, units)[1])
+    scale = float(load_mesh(source / run_info.object_path, units)[1])
+    if not (math.isfinite(scale) and scale > 0):
+        raise InputError(f"the run's mesh gives no usable scale ({scale!r}): pass --object-scale", path=source)
+    return scale
 
 
 def _run_records(source: Path, what: str) -> tuple[RunFolder, list[dict]]:
@@ -122,8 +127,18 @@ def _max_opening(gripper_name: str) -> float | None:
         return None
 
 
+def _check_numbers(args: argparse.Namespace) -> None:
+    """--object-scale must be a finite number > 0, --pregrasp-opening finite and >= 0 (one line otherwise)."""
+    if args.object_scale is not None and not (math.isfinite(args.object_scale) and args.object_scale > 0):
+        raise ConfigError(f"--object-scale = {args.object_scale!r} must be a finite number > 0 (mesh units to metres)")
+    opening = args.pregrasp_opening
+    if opening is not None and not (math.isfinite(opening) and 0 <= opening <= 10):
+        raise ConfigError(f"--pregrasp-opening = {opening!r} must be a finite number of metres in [0, 10]")
+
+
 def run(args: argparse.Namespace) -> int:
     """Write the export."""
+    _check_numbers(args)
     source = Path(args.source)
     out = Path(args.out)
     if args.format in ("acronym", "graspgen"):

@@ -14,6 +14,7 @@ from graspstudio.core.cli.common import (
     prepare,
 )
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.errors import InputError
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.folder import RunFolder
@@ -48,7 +49,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "folder (its candidates.jsonl)",
     )
     add_import_arguments(parser)
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, run_folders=RunFolders(reads=("object", "candidates"), outputs=("out",)))
 
 
 def _candidate(args: argparse.Namespace) -> Candidate | None:

@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from graspstudio.core.cli.common import add_config_arguments, config_from_args
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.errors import GripperError
 from graspstudio.core.grippers import gripper_source, known_grippers, load_gripper
 
@@ -38,7 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     check.add_argument("--out", metavar="DIR", help="folder for the report (default: out/gripper_check/NAME)")
     check.add_argument("--no-picture", action="store_true", help="skip the rendered picture")
     add_config_arguments(check)
-    check.set_defaults(handler=run_check)
+    check.set_defaults(handler=run_check, run_folders=RunFolders(outputs=("out",)))
 
 
 def gripper_rows() -> list[dict[str, Any]]:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from graspstudio.core.formats.candidates import check_reach
+from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.interop.imported import BASE_TO_TCP
 from graspstudio.core.interop.readers import FORMATS, read_candidate_file
 from graspstudio.core.vocabulary import Candidate
@@ -32,9 +34,12 @@ def add_import_arguments(parser: argparse.ArgumentParser, *, format_option: str 
 
 
 def candidates_from_args(path: str | Path, args: argparse.Namespace) -> list[Candidate]:
-    """read_candidate_file with the --candidates-format and --base-to-tcp options of `args`."""
-    return read_candidate_file(
+    """read_candidate_file with the --candidates-format and --base-to-tcp options of `args`: a regular file
+    (no FIFO or device, whatever reader its format has), every candidate within reach of the gripper."""
+    check_input_file(path, expected="a grasp file")
+    candidates = read_candidate_file(
         path,
         format=getattr(args, "candidates_format", "auto") or "auto",
         base_to_tcp=getattr(args, "base_to_tcp", None),
     )
+    return [check_reach(c, where=f"candidate {c.id}", path=path) for c in candidates]

@@ -13,6 +13,7 @@ from pathlib import Path
 from graspstudio.core.cli.common import add_config_arguments, config_from_args
 from graspstudio.core.cli.config_options import add_field_options
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.errors import ConfigError, InputError
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.grippers import DEFAULT_GRIPPER, known_grippers, load_gripper
@@ -103,7 +104,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="FILE.mp4",
         help=f"MP4 to write (default: {DEFAULT_RECORDINGS_DIR}/<object>__<gripper>__c<ID>__<outcome>.mp4)",
     )
-    parser.set_defaults(handler=run)
+    parser.set_defaults(
+        handler=run,
+        run_folders=RunFolders(reads=("source", "candidates"), outputs=("out", lambda args: DEFAULT_RECORDINGS_DIR)),
+    )
 
 
 def _from_run_folder(folder: RunFolder, candidate_id: int) -> tuple[Candidate | None, TrialResult | None]:
@@ -180,5 +184,24 @@ def run(args: argparse.Namespace) -> int:
                 f"note: the run folder has {stored.outcome} (score {stored.score:.3f}) for this candidate; "
                 "the configuration, the mesh or the software changed since that run"
             )
+    check_video(Path(recording.path), frames=recording.frames)
     print(f"wrote {recording.path}")
     return 0
+
+
+def check_video(path: Path, *, frames: int) -> None:
+    """Read the MP4 just written back: it must open and hold `frames` frames, the first one readable (a full
+    disk or a killed encoder leaves a file that will not play). A bad one is removed; one InputError line."""
+    import cv2  # lazy, like the renderer: only recording needs it
+
+    capture = cv2.VideoCapture(str(path))
+    try:
+        readable = capture.isOpened() and capture.read()[0]
+        count = int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) if readable else 0
+    finally:
+        capture.release()
+    if readable and count == frames:
+        return
+    path.unlink(missing_ok=True)
+    found = f"{count} of its {frames} frames" if readable else "no frame"
+    raise InputError(f"the MP4 written cannot be played back ({found} read; a full disk?): removed it", path=path)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from graspstudio.core.cli.common import Progress, config_from_args, executor_from_args
 from graspstudio.core.cli.config_options import add_field_options, flagged_keys
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.errors import ConfigError
 from graspstudio.core.run.folder import RunFolder
 from graspstudio.core.run.pipeline import add_robustness
@@ -86,7 +87,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="where trials run: worker processes on this machine, or a Ray cluster (pip install 'graspstudio[ray]')",
     )
     parser.add_argument("--ray-address", metavar="ADDR", help="Ray cluster to join (default: start a local one)")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, run_folders=RunFolders(writes=("run_dir",)))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -20,6 +20,7 @@ from graspstudio.core.cli.common import (
     print_summary,
 )
 from graspstudio.core.cli.robustness import add_robustness_arguments, print_robustness, retrial_progress
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.claim import precheck_run_folder
@@ -52,7 +53,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="full label audit: re-run audit.sample candidates (default 50) at half the timestep and perturbed, "
         "instead of the audit.run_sample (10) of every run; see `graspstudio audit`",
     )
-    parser.set_defaults(handler=run)
+    # The run folder itself is claimed by the job; an --out inside another run's own files is refused first.
+    parser.set_defaults(handler=run, run_folders=RunFolders(reads=("object",), outputs=("out",)))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -14,6 +14,7 @@ from graspstudio.core.cli.common import (
     config_from_args,
     prepare,
 )
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.formats.candidates import write_candidates
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.sampling.sampler import rules_line, sample_candidates
@@ -33,7 +34,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     add_sampler_arguments(parser)
     add_config_arguments(parser)
     parser.add_argument("--out", required=True, metavar="FILE", help="candidate file to write (JSON)")
-    parser.set_defaults(handler=run)
+    parser.set_defaults(handler=run, run_folders=RunFolders(reads=("object",), outputs=("out",)))
 
 
 def run(args: argparse.Namespace) -> int:

@@ -13,10 +13,11 @@ from graspstudio.core.cli.common import (
     add_object_argument,
     check_workers,
     config_from_args,
-    prepare,
     print_summary,
+    read_and_prepare,
 )
 from graspstudio.core.cli.inputs import add_import_arguments, candidates_from_args
+from graspstudio.core.cli.run_folders import RunFolders
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.fileio import check_input_file
 from graspstudio.core.grippers import load_gripper
@@ -68,7 +69,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"worker processes (default 1: this process only, HST; {available_cores()} cores here); the same "
         "results whatever N (candidates.jsonl lists them as they finish)",
     )
-    parser.set_defaults(handler=run)
+    parser.set_defaults(
+        handler=run,
+        run_folders=RunFolders(reads=("object", "candidates"), outputs=("out", "record_dir")),
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -87,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     if args.record_dir:
         check_output_folder(args.record_dir)
     stage_wall_s: dict[str, float] = {}
-    prepared = prepare(args, config, stage_wall_s)
+    mesh, prepared = read_and_prepare(args, config, stage_wall_s)
     scene = build_scene(prepared, gripper, config)
     executor = SerialExecutor(scene) if args.workers == 1 else ProcessExecutor(min(args.workers, len(candidates) or 1))
     if args.record:
@@ -101,7 +105,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         # The same staging as `run` (the run folder claimed, the mesh kept, candidates.json written), with the
         # candidates given instead of sampled; no audit (validate re-labels what it is given).
-        staged = stage_job(job, folder=folder, overwrite=args.overwrite, executor=executor, prepared=prepared)
+        staged = stage_job(
+            job, folder=folder, overwrite=args.overwrite, executor=executor, prepared=prepared, mesh=mesh
+        )
         staged.stage_wall_s.update(stage_wall_s)
         report = validate_job(staged, executor=executor, workers=args.workers, progress=progress, audit=False)
     finally:

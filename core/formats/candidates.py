@@ -13,13 +13,31 @@ the frame/units/quaternion_order keys, when present, must have exactly these val
 
 from __future__ import annotations
 
-import json
+import math
 from pathlib import Path
 from typing import Iterable
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.fileio import read_input_text, write_json
+from graspstudio.core.formats.parsing import parse_json
 from graspstudio.core.vocabulary.candidate import Candidate, _is_int, _type_name
+
+MAX_CANDIDATE_DISTANCE_M = 1000.0
+"""The farthest a candidate's object may be from the gripper (|gripper_T_object.pos|): objects are at most a metre
+across, so a kilometre is no grasp but a typo (10³⁰⁰ m would be simulated, and blow MuJoCo up)."""
+
+
+def check_reach(candidate: Candidate, *, where: str, path: str | Path | None) -> Candidate:
+    """`candidate`, or a one-line InputError when its object is absurdly far from the gripper."""
+    distance = math.hypot(*candidate.gripper_T_object.pos)
+    if not distance <= MAX_CANDIDATE_DISTANCE_M:
+        raise InputError(
+            f"{where}: gripper_T_object.pos is {distance:.3g} m from the gripper, more than "
+            f"{MAX_CANDIDATE_DISTANCE_M:g} m (metres are expected)",
+            path=path,
+        )
+    return candidate
+
 
 # The metadata a file may state about itself; anything else would be silently misread, so refuse it.
 _FILE_CONVENTIONS = {"frame": "g_ref", "units": "m", "quaternion_order": "wxyz"}
@@ -29,10 +47,7 @@ def read_candidates(path: str | Path) -> list[Candidate]:
     """Candidates from a JSON candidate file, strictly validated (InputError naming the file and the entry)."""
     path = Path(path)
     text = read_input_text(path, expected="a JSON candidate file", missing="candidate file not found")
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path=path) from None
+    data = parse_json(text, path)
     if not isinstance(data, dict):
         raise InputError(f'top level must be an object {{"candidates": [...]}}, got {_type_name(data)}', path=path)
     if "candidates" not in data:
@@ -49,7 +64,7 @@ def read_candidates(path: str | Path) -> list[Candidate]:
         where = f"candidate {index}"
         if isinstance(entry, dict) and _is_int(entry.get("id")):
             where += f" (id {entry['id']})"
-        candidate = Candidate.from_dict(entry, where=where, path=path)
+        candidate = check_reach(Candidate.from_dict(entry, where=where, path=path), where=where, path=path)
         if candidate.id in first_index:
             raise InputError(
                 f"{where}: duplicate id {candidate.id} (also candidate {first_index[candidate.id]})", path=path

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from graspstudio.core.errors import InputError
 from graspstudio.core.formats.fileio import read_input_text
+from graspstudio.core.formats.parsing import parse_json, parse_yaml
 
 
 def type_name(value: Any) -> str:
@@ -52,19 +49,11 @@ def read_text(path: Path, what: str) -> str:
 
 
 def load_json(text: str, path: Path) -> Any:
-    """Parsed JSON (InputError with the line and column of a syntax error)."""
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path=path) from None
+    """Parsed JSON (InputError with the line and column of a syntax error, or nested too deep)."""
+    return parse_json(text, path)
 
 
 def load_yaml(text: str, path: Path) -> Any:
-    """Parsed YAML, safely (InputError with the line and column of a syntax error)."""
-    try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        problem = getattr(exc, "problem", None) or type(exc).__name__
-        where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
-        raise InputError(f"not valid YAML: {' '.join(str(problem).split())}{where}", path=path) from None
+    """Parsed YAML, safely: safe tags only, bounded nesting and alias expansion (InputError with the line and
+    column of the problem)."""
+    return parse_yaml(text, path)

@@ -8,8 +8,12 @@ from pathlib import Path
 from typing import Any
 
 from graspstudio.core.config import Config, ConfigBuilder, overrides_table
-from graspstudio.core.errors import ConfigError, GraspStudioError, InputError
+from graspstudio.core.errors import ConfigError, GraspStudioError, InputError, one_line
 from graspstudio.core.formats.fileio import read_input_text
+from graspstudio.core.formats.parsing import MAX_NESTING
+
+MAX_TOML_BYTES = 16 << 20
+"""The largest TOML file read (16 MiB: config files, gripper descriptions and manifests are a few kB)."""
 
 
 def read_toml(
@@ -18,11 +22,13 @@ def read_toml(
     """The tables of a TOML file; a missing, unreadable or malformed file is one `error` line naming it."""
     path = Path(path)
     try:
-        return tomllib.loads(read_input_text(path, expected=expected, missing=missing))
+        return tomllib.loads(read_input_text(path, expected=expected, missing=missing, max_bytes=MAX_TOML_BYTES))
     except InputError as exc:
         raise error(exc.problem, path=path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise error(f"not valid TOML ({exc})", path=path) from None
+    except ValueError as exc:  # TOMLDecodeError, and an integer of more digits than Python converts
+        raise error(f"not valid TOML ({one_line(exc, max_chars=160)})", path=path) from None
+    except RecursionError:
+        raise error(f"not valid TOML (nested more than {MAX_NESTING} levels deep)", path=path) from None
 
 
 def config_builder(

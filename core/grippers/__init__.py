@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Callable
 
 from graspstudio.core.checks import dataclass_from_table
-from graspstudio.core.errors import GripperError
+from graspstudio.core.errors import GripperError, one_line
 from graspstudio.core.formats.tables import read_toml
 from graspstudio.core.grippers import menagerie
 from graspstudio.core.grippers.base import FingerGeometry, Gripper
@@ -83,7 +83,18 @@ def load_gripper(name_or_path: str) -> Gripper:
 
 
 def gripper_from_toml(path: Path) -> Gripper:
-    """A gripper from a description file; `type` picks the family, the other keys are its parameters."""
+    """A gripper from a description file; `type` picks the family, the other keys are its parameters. The
+    gripper is compiled once here, so a description MuJoCo refuses is one line naming the file, before any
+    output exists."""
+    gripper = _gripper_from_description(path)
+    try:
+        gripper.build_spec().compile()
+    except ValueError as exc:  # MuJoCo's compiler: masses or inertias it cannot step, ...
+        raise GripperError(f"MuJoCo cannot build this gripper ({one_line(exc, max_chars=160)})", path=path) from None
+    return gripper
+
+
+def _gripper_from_description(path: Path) -> Gripper:
     data = read_toml(path, expected="a gripper .toml file", missing="gripper file not found", error=GripperError)
     kind = data.pop("type", None)
     name = str(data.pop("name", path.stem))

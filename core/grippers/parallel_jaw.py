@@ -41,9 +41,10 @@ class ParallelJawParams(Checked):
     grip_force_n: float = bounded(20.0, gt=0.0, le=10000.0)
     """Squeeze force of each finger on the object (actuator force limit)."""
     pad_friction: float = bounded(1.0, gt=0.0, le=10.0)
-    finger_mass_kg: float = bounded(0.03, gt=0.0, le=100.0)
-    palm_mass_kg: float = bounded(0.4, gt=0.0, le=100.0)
-    servo_kp_n_m: float = bounded(2000.0, gt=0.0, le=1e7)
+    finger_mass_kg: float = bounded(0.03, ge=0.001, le=100.0)
+    """At least a gram: lighter fingers have inertias MuJoCo cannot step (below its mjMINVAL)."""
+    palm_mass_kg: float = bounded(0.4, ge=0.001, le=100.0)
+    servo_kp_n_m: float = bounded(2000.0, ge=1.0, le=1e7)
     """Stiffness of the finger position servo; the force saturates at grip_force_n."""
     servo_kv_n_s_m: float = bounded(40.0, ge=0.0, le=1e6)
 

@@ -31,13 +31,13 @@ from graspstudio.core.formats.fileio import atomic_write_text, write_json
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.analytic import analytic_verdicts
+from graspstudio.core.run.claim import lock_run_folder
 from graspstudio.core.run.executors import Executor, SceneSpec, SerialExecutor
-from graspstudio.core.run.folder import RunFolder
+from graspstudio.core.run.folder import AUDIT_DIR, RunFolder
 from graspstudio.core.run.retrials import draw_retrial, retrial_base
 from graspstudio.core.sim.contact import pair_friction
 from graspstudio.core.vocabulary import GRASP_OUTCOMES, Candidate, Outcome, TrialResult
 
-AUDIT_DIR = "audit"
 CHECKS = ("analytic", "half_timestep", "perturbed")
 
 
@@ -133,7 +133,18 @@ def audit_run(
     sample: int | None = None,
     prepared: PreparedObject | None = None,
 ) -> dict[str, Any]:
-    """Audit a finished run folder: write audit/audit.json, audit/report.md and summary.json's `audit`."""
+    """Audit a finished run folder: write audit/audit.json, audit/report.md and summary.json's `audit`, with
+    the folder's lock held (exclusive: no audit beside a run that is still writing it)."""
+    if not folder.path.is_dir():
+        raise InputError("not a run folder (no such directory)", path=folder.path)
+    folder.read_info()  # a folder that is not a run is refused before it is locked
+    with lock_run_folder(folder.path):
+        return _audit_locked(folder, executor=executor, sample=sample, prepared=prepared)
+
+
+def _audit_locked(
+    folder: RunFolder, *, executor: Executor | None, sample: int | None, prepared: PreparedObject | None
+) -> dict[str, Any]:
     started = time.perf_counter()
     spec, candidates, results = _load_run(folder)
     config = spec.config
@@ -197,15 +208,15 @@ def audit_run(
         },
     }
     audit = {"label": "held = good or discovery", "model": model, **{k: v.to_dict() for k, v in checks.items()}}
-    out = folder.path / AUDIT_DIR
+    out = folder.own(folder.path / AUDIT_DIR)
     out.mkdir(parents=True, exist_ok=True)
     detail = {
         **audit,
         "notes": {k: {str(i): v.notes[i] for i in v.disagreeing} for k, v in checks.items()},
         "sampled_ids": chosen,
     }
-    write_json(out / "audit.json", detail)
-    atomic_write_text(out / "report.md", report_markdown(prepared.name, spec.gripper, audit, checks))
+    write_json(folder.own(out / "audit.json"), detail)
+    atomic_write_text(folder.own(out / "report.md"), report_markdown(prepared.name, spec.gripper, audit, checks))
     summary = folder.read_summary()
     if summary is not None:
         summary.audit = audit

@@ -5,6 +5,11 @@ output exists), takes an exclusive `fcntl.flock` on `run.lock` inside it (a seco
 folder is refused, whatever its flags), refuses a folder that already holds a run unless the caller
 resumes it or overwrites it, and removes temporary files that a killed atomic write left behind.
 The lock is per process and re-entrant (run_job and validate_into_folder both claim the folder).
+
+Every command that reads a run folder holds its lock shared (`lock_run_folder(path, shared=True)`: readers
+together, never beside a writer), every command that writes one holds it exclusive; `check_output_target`
+refuses an output (`--out`) aimed at a run folder's own files, which only `RunFolder` writes. run.lock is
+opened without following a symbolic link (a dangling link would otherwise create its target).
 """
 
 from __future__ import annotations
@@ -19,10 +24,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.fileio import fsync_directory
-from graspstudio.core.run.folder import OBJECT_DIR, RUN_FILES
+from graspstudio.core.formats.fileio import SYMLINK_PROBLEM, fsync_directory
+from graspstudio.core.run.folder import LOCK_FILE, OBJECT_DIR, OWN_ENTRIES, RUN_FILES, RUN_JSON
 
-LOCK_FILE = "run.lock"
 _TEMP_NAME = re.compile(r"^\..+\.[0-9a-f]{8}\.tmp$")
 """What fileio.atomic_write_bytes names its temporary files."""
 
@@ -35,6 +39,7 @@ class RunFolderError(InputError):
 class _Held:
     fd: int
     count: int = 1
+    shared: bool = False
 
 
 _HELD: dict[Path, _Held] = {}
@@ -68,8 +73,46 @@ _HOLDS_RUN = "already holds a run: add --resume to continue it, --overwrite to r
 
 
 def holds_run(path: Path) -> bool:
-    """True when the folder holds files of a run."""
-    return any((path / name).exists() for name in RUN_FILES)
+    """True when the folder holds files of a run (a link named as one counts: it is refused, not ignored)."""
+    return any(os.path.lexists(path / name) for name in RUN_FILES)
+
+
+def started_whole(path: Path) -> bool:
+    """The folder's run started whole: its run.json, written last of the files that start a run, is there."""
+    return os.path.lexists(path / RUN_JSON)
+
+
+def is_run_folder(path: Path) -> bool:
+    """A folder that holds a run, or its lock (a run being started)."""
+    return path.is_dir() and (holds_run(path) or os.path.lexists(path / LOCK_FILE))
+
+
+def run_folder_of(path: str | Path) -> Path | None:
+    """The run folder `path` is in or is (the nearest), else None."""
+    path = Path(os.path.abspath(path))
+    for candidate in (path, *path.parents):
+        if is_run_folder(candidate):
+            return candidate
+    return None
+
+
+def check_output_target(path: str | Path) -> Path | None:
+    """Refuse (RunFolderError) an output aimed at a run folder's own files, which only RunFolder writes, also
+    through a symbolic link; returns the run folder the output lands in (its lock is the writer's to take),
+    or None."""
+    for where in dict.fromkeys((Path(os.path.abspath(path)), Path(path).resolve())):
+        folder = run_folder_of(where)
+        if folder is None:
+            continue
+        parts = where.relative_to(folder).parts
+        if parts and parts[0] in OWN_ENTRIES:
+            raise RunFolderError(
+                f"is a file of the run folder {folder} (written only by graspstudio's run, validate, robustness and "
+                "audit): choose another --out",
+                path=path,
+            )
+    folder = run_folder_of(path)
+    return folder
 
 
 @dataclass
@@ -99,47 +142,92 @@ class RunLock:
         self.release()
 
 
-def lock_run_folder(path: str | Path) -> RunLock:
-    """Make the folder (and its parents) and take its lock; RunFolderError when another process holds it."""
+def lock_run_folder(path: str | Path, *, shared: bool = False) -> RunLock:
+    """Take the folder's lock: exclusive (the default: make the folder and its parents first) for a writer,
+    `shared` for a reader (nothing is made; a folder that is not there is left to the reader to report).
+    RunFolderError when another process holds it in a way that excludes this one."""
+    if shared and not Path(path).is_dir():
+        return RunLock(Path(path).absolute(), released=True)
     path = check_output_folder(path)
     key = path.resolve()
     held = _HELD.get(key)
     if held is not None:
+        if held.shared and not shared:
+            _flock(held.fd, shared=False, path=path)  # a reader of this process becomes the writer
+            held.shared = False
         held.count += 1
         return RunLock(key)
-    missing = [p for p in (path, *path.parents) if not p.exists()]
-    path.mkdir(parents=True, exist_ok=True)
+    missing = [] if shared else [p for p in (path, *path.parents) if not p.exists()]
+    if not shared:
+        path.mkdir(parents=True, exist_ok=True)
     try:
-        fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o666)
+        fd = _open_lock_file(path, shared=shared)
     except OSError:
         for made in missing:  # leave no empty folder behind (full disk, read-only place, ...)
             with contextlib.suppress(OSError):
                 made.rmdir()
         raise
+    if fd is None:  # a reader in a folder it may not write: no lock file can be made, nor any run written
+        return RunLock(key, released=True)
     if missing:
         fsync_directory(missing[-1].parent)
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError as exc:
+        _flock(fd, shared=shared, path=path)
+    except BaseException:
         os.close(fd)
-        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-            raise RunFolderError(
-                "another graspstudio process is using this run folder (wait for it to finish, or use another --out)",
-                path=path,
-            ) from None
         raise
-    _HELD[key] = _Held(fd)
-    remove_stale_temp_files(path)
+    _HELD[key] = _Held(fd, shared=shared)
+    if not shared:
+        remove_stale_temp_files(path)
     return RunLock(key)
 
 
+def _open_lock_file(path: Path, *, shared: bool) -> int | None:
+    """The descriptor of run.lock (made when missing), never through a symbolic link; None for a reader that
+    may not make it."""
+    lock_path = path / LOCK_FILE
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC
+    try:
+        return os.open(lock_path, flags, 0o666)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise RunFolderError(SYMLINK_PROBLEM, path=lock_path) from None
+        if not shared or exc.errno not in (errno.EACCES, errno.EPERM, errno.EROFS):
+            raise
+    try:
+        return os.open(lock_path, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise RunFolderError(SYMLINK_PROBLEM, path=lock_path) from None
+        raise
+
+
+def _flock(fd: int, *, shared: bool, path: Path) -> None:
+    try:
+        fcntl.flock(fd, (fcntl.LOCK_SH if shared else fcntl.LOCK_EX) | fcntl.LOCK_NB)
+    except OSError as exc:
+        if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+            doing = "writing" if shared else "using"
+            raise RunFolderError(
+                f"another graspstudio process is {doing} this run folder (wait for it to finish, or use another "
+                "folder)",
+                path=path,
+            ) from None
+        raise
+
+
 def claim_run_folder(path: str | Path, *, resume: bool, overwrite: bool) -> RunLock:
-    """Lock the folder; refuse one that holds a run unless `resume` or `overwrite` (which clears the run's files)."""
+    """Lock the folder; refuse one that holds a run unless `resume` or `overwrite` (which clears the run's files).
+    Resuming a start that was killed before its run.json was written clears it too: nothing was validated."""
     lock = lock_run_folder(path)
     try:
         if holds_run(lock.path) and not resume:
             if not overwrite:
                 raise RunFolderError(_HOLDS_RUN, path=Path(path))
+            clear_run_outputs(lock.path)
+        elif resume and not started_whole(lock.path):
             clear_run_outputs(lock.path)
     except BaseException:
         lock.release()
@@ -148,9 +236,12 @@ def claim_run_folder(path: str | Path, *, resume: bool, overwrite: bool) -> RunL
 
 
 def clear_run_outputs(path: Path) -> None:
-    """Remove a run's files (only those: anything else in the folder is the user's)."""
-    for name in RUN_FILES:
-        (path / name).unlink(missing_ok=True)
+    """Remove a run's files (only those: anything else in the folder is the user's); run.json first, so a
+    kill in between leaves no run that looks started."""
+    for name in (RUN_JSON, *RUN_FILES):
+        (path / name).unlink(missing_ok=True)  # a link is removed, never followed
+    if os.path.islink(path / OBJECT_DIR):
+        (path / OBJECT_DIR).unlink()
     shutil.rmtree(path / OBJECT_DIR, ignore_errors=True)
     fsync_directory(path)
 
@@ -162,6 +253,6 @@ def remove_stale_temp_files(path: Path) -> list[str]:
         if _TEMP_NAME.match(entry.name) and entry.is_file():
             entry.unlink(missing_ok=True)
             removed.append(entry.name)
-    if (path / OBJECT_DIR).is_dir():
+    if (path / OBJECT_DIR).is_dir() and not os.path.islink(path / OBJECT_DIR):
         removed += remove_stale_temp_files(path / OBJECT_DIR)
     return removed

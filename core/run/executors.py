@@ -28,6 +28,7 @@ from graspstudio.core.config import Config
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.forkserver import available_cores, worker_context
+from graspstudio.core.run.mujoco_log import route_mujoco_warnings
 from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.perturbation import TrialRequest, run_request
 from graspstudio.core.sim.scene import Scene, build_scene
@@ -190,7 +191,9 @@ class ProcessExecutor(Executor):
         the object, then with the spec before it samples, so the workers compile while it samples."""
         if self._pool_future is None:
             self._starter = ThreadPoolExecutor(max_workers=1, thread_name_prefix="graspstudio-pool")
-            self._pool_future = self._starter.submit(worker_context().Pool, self.workers)
+            self._pool_future = self._starter.submit(
+                worker_context().Pool, self.workers, initializer=route_mujoco_warnings
+            )
         if spec is not None:
             self._starter.submit(self._warm, spec, prepared)
 

@@ -13,13 +13,21 @@ from typing import Callable
 
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
-from graspstudio.core.geometry.objects import PreparedObject, prepare_object
+from graspstudio.core.formats.fileio import read_input
+from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.grippers import load_gripper
 from graspstudio.core.run.audit import audit_run
-from graspstudio.core.run.claim import RunLock, check_output_folder, claim_run_folder, clear_run_outputs, holds_run
+from graspstudio.core.run.claim import (
+    RunLock,
+    check_output_folder,
+    claim_run_folder,
+    clear_run_outputs,
+    started_whole,
+)
 from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
-from graspstudio.core.run.folder import RunFolder, check_resume
+from graspstudio.core.run.folder import RunFolder, Sampling, check_resume, open_run_folder
 from graspstudio.core.run.forkserver import available_cores
+from graspstudio.core.run.mesh_input import MAX_MESH_BYTES, MeshInput
 from graspstudio.core.run.pipeline import RunReport, validate_into_folder
 from graspstudio.core.sampling.sampler import rules_line, sample_candidates
 from graspstudio.core.vocabulary import Candidate, SamplingMode
@@ -69,53 +77,51 @@ def stage_job(
     executor: Executor | None = None,
     sampler_threads: int = 1,
     prepared: PreparedObject | None = None,
+    mesh: MeshInput | None = None,
 ) -> StagedJob:
     """Prepare the object, claim the run folder and sample its candidates (or take the job's own; resuming:
-    reload them and check the folder is this job's run, before writing anything); writes candidates.json.
+    reload them and check the folder is this job's run, before writing anything); starts the run folder whole:
+    the mesh's copy, candidates.json, an empty candidates.jsonl, and run.json last.
     Once the scene is known, before sampling, `executor.start(spec)` has the workers compile it while this
     process samples (in `sampler_threads` threads: the cores that the waiting workers leave idle; the same
-    candidates). `prepared`: the object already prepared by the caller (not prepared again).
+    candidates). `mesh`: the mesh's bytes, read once (read here when not given); `prepared`: the object the
+    caller prepared from them (not prepared again). The run folder's copy of the mesh, which the workers
+    read, is written from the same bytes.
 
     Touches nothing but this job's run folder, so it may run (in a thread) while another job validates."""
     stage_wall_s: dict[str, float] = {}
     lines: list[str] = []
     gripper = load_gripper(job.gripper)
     check_output_folder(folder.path)
+    if mesh is None:
+        mesh = MeshInput.read(job.object_path)
     if prepared is None:
         begin = time.perf_counter()
-        prepared = prepare_object(job.object_path, job.config.object)
+        prepared = mesh.prepare(job.config.object)
         stage_wall_s["prepare"] = time.perf_counter() - begin
         lines += [f"  {line}" for line in prepared.report]
+    elif prepared.sha256 != mesh.sha256:
+        raise ValueError("stage_job: `prepared` was not prepared from `mesh`")
+    restart = resume and folder.path.is_dir() and not started_whole(folder.path)
     lock = claim_run_folder(folder.path, resume=resume, overwrite=overwrite)
     try:
-        resuming = resume and holds_run(folder.path)
-        message = ""
-        sampler_stats = None
+        resuming = resume and started_whole(folder.path)
         if resuming:
-            if not folder.run_json.exists() or not folder.candidates_json.exists():
-                raise InputError(
-                    "cannot resume: the folder has no run.json or candidates.json (it was not made by `run`); "
-                    "use --overwrite to start over",
-                    path=folder.path,
-                )
-            candidates = folder.read_candidates()
-            object_copy = folder.object_dir / Path(job.object_path).name
-            spec = SceneSpec(
-                object_path=str(object_copy if object_copy.exists() else Path(job.object_path).resolve()),
-                gripper=job.gripper,
-                config=job.config,
-            )
-            check_resume(folder, spec=spec, prepared=prepared, candidates=candidates)  # before any write
+            spec, candidates, sampling = _reload(job, folder, mesh, prepared)
+            stage_wall_s.update({"sample": sampling.wall_s} if sampling is not None else {})
             if executor is not None:
                 executor.start(spec, prepared=prepared)
             lines.append(f"resuming {folder.path}: {len(candidates)} candidates from {folder.candidates_json.name}")
         else:
+            if restart:
+                lines.append(f"{folder.path}: its run was killed before it had started whole; starting it again")
             clear_run_outputs(folder.path)  # claim_run_folder refused a run unless --overwrite
             spec = SceneSpec(
-                object_path=str(folder.keep_object(job.object_path)), gripper=job.gripper, config=job.config
+                object_path=str(folder.keep_object(mesh.name, mesh.data)), gripper=job.gripper, config=job.config
             )
             if executor is not None:
                 executor.start(spec, prepared=prepared)
+            sampling = None
             if job.candidates is not None:
                 candidates = list(job.candidates)
             else:
@@ -125,19 +131,67 @@ def stage_job(
                 )
                 stage_wall_s["sample"] = time.perf_counter() - begin
                 candidates = list(sampled.candidates)
-                message = sampled.message
-                sampler_stats = dict(sampled.stats)
+                sampling = Sampling(
+                    mode=str(job.mode),
+                    rejections={k: int(v) for k, v in sampled.stats.items()},
+                    message=sampled.message,
+                    wall_s=stage_wall_s["sample"],
+                )
                 lines.append(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
-                lines.append(f"  {rules_line(sampler_stats)}")
-                if message:
-                    lines.append(message)
+                lines.append(f"  {rules_line(sampling.rejections)}")
+                if sampling.message:
+                    lines.append(sampling.message)
             folder.write_candidates(candidates)
+            # Last: run.json, the mark of a run that started whole.
+            open_run_folder(
+                folder, spec=spec, prepared=prepared, candidates=candidates, resume=False, sampling=sampling
+            )
     except BaseException:
         lock.release()
         raise
     return StagedJob(
-        job, folder, lock, prepared, spec, candidates, message, resuming, stage_wall_s, sampler_stats, lines
+        job,
+        folder,
+        lock,
+        prepared,
+        spec,
+        candidates,
+        sampling.message if sampling is not None else "",
+        resuming,
+        stage_wall_s,
+        None if sampling is None else dict(sampling.rejections),
+        lines,
     )
+
+
+def _reload(
+    job: Job, folder: RunFolder, mesh: MeshInput, prepared: PreparedObject
+) -> tuple[SceneSpec, list[Candidate], Sampling | None]:
+    """A started run's spec, candidates and sampling, after checking (writing nothing) that it is this job's."""
+    if not folder.candidates_json.exists():
+        raise InputError(
+            "cannot resume: the folder has no candidates.json (it was not made by `run`); use --overwrite to start over",
+            path=folder.path,
+        )
+    candidates = folder.read_candidates()
+    object_copy = folder.object_dir / mesh.name
+    spec = SceneSpec(
+        object_path=str(object_copy if object_copy.exists() else Path(job.object_path).resolve()),
+        gripper=job.gripper,
+        config=job.config,
+    )
+    check_resume(folder, spec=spec, prepared=prepared, candidates=candidates)  # before any write
+    if object_copy.exists():
+        copy = read_input(
+            folder.own(object_copy), expected="a mesh file", max_bytes=MAX_MESH_BYTES, follow_symlinks=False
+        )
+        if copy != mesh.data:  # the workers read the copy: it must be the mesh the labels are about
+            raise InputError(
+                "cannot resume: the run folder's copy of the mesh differs from its run.json "
+                "(use --overwrite to start over)",
+                path=object_copy,
+            )
+    return spec, candidates, folder.read_info().sampling
 
 
 def validate_job(
@@ -164,7 +218,7 @@ def validate_job(
             executor=executor,
             stage_wall_s=staged.stage_wall_s,
             progress=progress,
-            resume=staged.resuming,
+            resume=True,  # the folder holds this run's start (staged), or its resumed run
             workers=workers,
             note=staged.message,
             robustness_progress=robustness_progress,

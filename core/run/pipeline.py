@@ -102,6 +102,11 @@ def _validate_locked(
 ) -> RunReport:
     stage_wall_s = dict(stage_wall_s or {})
     done = open_run_folder(folder, spec=spec, prepared=prepared, candidates=candidates, resume=resume)
+    sampling = folder.read_info().sampling  # what this run's sampling said, also when it began in another process
+    if sampling is not None:
+        sampler_stats = dict(sampling.rejections) if sampler_stats is None else sampler_stats
+        note = note or sampling.message
+        stage_wall_s.setdefault("sample", sampling.wall_s)
     resumed = len(done)
     todo = [c for c in candidates if c.id not in done]
     by_id = {c.id: c for c in candidates}
@@ -282,7 +287,7 @@ def _add_robustness_locked(
     previous = folder.read_summary()
     executor = executor or SerialExecutor()
     stage = _robustness_stage(spec, folder, candidates, done, executor, progress)
-    folder.write_info(spec, prepared)
+    folder.write_info(spec, prepared, sampling=folder.read_info().sampling)
     if previous is not None:
         previous.robustness = previous.disturbance = None
 

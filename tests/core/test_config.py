@@ -104,6 +104,10 @@ BROKEN = {
     "phases in order": {"trial": TrialConfig(lift_end_s=0.6)},
     "a tick fits every phase": {"trial": TrialConfig(record_every_steps=6000)},
     "a trial takes at most MAX_TRIAL_STEPS steps": {"physics": PhysicsConfig(timestep_s=1e-7)},
+    "the audit can halve the timestep": {  # 60 ms ticks fit, but the audit's 12000 steps per tick do not
+        "physics": PhysicsConfig(timestep_s=1e-5),
+        "trial": TrialConfig(record_every_steps=6000),
+    },
     "min_robustness needs re-trials": {"robustness": RobustnessConfig(min_robustness=0.5)},
     "the adaptive cap holds a batch": {
         "robustness": RobustnessConfig(trials=2, adaptive=True, batch_trials=4, min_robustness=0.5)
