@@ -179,3 +179,63 @@ def test_the_studios_generate_on_a_half_finished_run_then_cli_resume_is_refused(
     proc = graspstudio("run", bundled("bar"), "--num", "12", "--workers", "1", "--resume", "--out", out)
     assert_one_line_error(proc, "cannot resume: candidates.jsonl line")
     assert _tree(out) == before
+
+
+def _send(ws, message: _messages.Message) -> None:
+    ws.send(msgspec.msgpack.encode(message.as_serializable_dict()))
+
+
+def test_a_number_field_set_to_1e300_by_a_script_is_refused_and_every_tab_is_still_served(studio):
+    """A script (no Origin) sends a value no number field holds: it is refused before viser stores it (viser
+    would keep it, and every tab would then be dropped when sent the state), and new tabs still get the scene."""
+    port, field = studio.port, studio.sources.num_samples
+    before, refused = field.value, len(studio.messages.refused)
+    with _connect(port, origin=None) as script:
+        _send(script, _messages.GuiUpdateMessage(field._impl.uuid, {"value": 1e300}))
+        wait_for(lambda: len(studio.messages.refused) > refused, timeout=10)
+    assert field.value == before and field._impl.value == before
+    assert "number" in studio.messages.refused[-1][1]
+    with _connect(port, origin=f"http://127.0.0.1:{port}") as tab:
+        assert tab.recv(timeout=10)
+
+
+def test_a_client_cannot_empty_the_save_buttons_callbacks_or_enable_a_disabled_button(studio):
+    truth = studio.authoring.truth
+    callbacks = list(truth.save_button._impl.update_cb)
+    refused = len(studio.messages.refused)
+    assert callbacks and truth.undo_button.disabled
+    with _connect(studio.port, origin=None) as script:
+        _send(script, _messages.GuiUpdateMessage(truth.save_button._impl.uuid, {"update_cb": []}))
+        _send(script, _messages.GuiUpdateMessage(truth.undo_button._impl.uuid, {"disabled": False}))
+        _send(script, _messages.GuiUpdateMessage(truth.undo_button._impl.uuid, {"value": True}))  # a press
+        wait_for(lambda: len(studio.messages.refused) >= refused + 3, timeout=10)
+    assert truth.save_button._impl.update_cb == callbacks
+    assert truth.undo_button.disabled
+
+
+def test_an_upload_that_sends_more_than_it_declared_is_dropped_as_its_parts_arrive(studio):
+    """Declared at 10 bytes, sent as a 2 MB part: the transfer and its buffer go at that part, not once every
+    part has arrived (viser compares the sizes only then, keeping every part until then)."""
+    panel = studio.sources
+    states = studio.server.gui._current_file_upload_states
+    transfer = str(uuid.uuid4())
+    upload = panel.upload._impl.uuid
+    start = _messages.FileTransferStartUpload(
+        source_component_uuid=upload,
+        transfer_uuid=transfer,
+        filename="small.stl",
+        mime_type="model/stl",
+        part_count=1,
+        size_bytes=10,
+    )
+    part = _messages.FileTransferPart(
+        source_component_uuid=upload, transfer_uuid=transfer, part_index=0, content=b"x" * (2 << 20)
+    )
+    refused = len(panel.refused_uploads)
+    with _connect(studio.port, origin=f"http://127.0.0.1:{studio.port}") as ws:
+        _send(ws, start)
+        wait_for(lambda: transfer in states, timeout=10)  # a 10-byte upload may start
+        _send(ws, part)
+        wait_for(lambda: len(panel.refused_uploads) > refused, timeout=10)
+        assert transfer not in states
+    assert panel.refused_uploads[-1] == ("small.stl", 10)

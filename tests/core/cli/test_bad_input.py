@@ -12,9 +12,11 @@ import errno
 import hashlib
 import json
 import os
+import re
 import shutil
 import stat
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -32,6 +34,12 @@ GOOD_CANDIDATES = {
         {"id": 0, "mode": "outer", "gripper_T_object": {"pos": [0.0, 0.0, -0.015], "quat": [1.0, 0.0, 0.0, 0.0]}}
     ]
 }
+
+
+# A "billion laughs": nine levels of nine aliases each, 10⁹ nodes from a few hundred bytes.
+ALIAS_BOMB = "a0: &a0 [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]\n" for i in range(1, 10)
+)
 
 
 def _candidate_file(entry_changes: dict | None = None, **top) -> str:
@@ -108,6 +116,10 @@ def workspace(tmp_path_factory):
         "m_second_bad.toml": f"[[objects]]\npath = '{BOX}'\n[[objects]]\npath = 'garbage.stl'\n",
         "m_missing.toml": "[[objects]]\npath = 'nowhere.stl'\n",
         "m_syntax.toml": "[[objects]\n",
+        "c_deep.json": '{"candidates": ' + "[" * 100_000 + "]" * 100_000 + "}",
+        "c_far.json": _candidate_file({"gripper_T_object": {"pos": [1e300, 0, 0], "quat": [1, 0, 0, 0]}}),
+        "isaac_bomb.yaml": ALIAS_BOMB,
+        "g_light.toml": "type = 'parallel_jaw'\nfinger_mass_kg = 1e-12\n",
     }
     for name, text in files.items():
         (ws / name).write_text(text)
@@ -125,6 +137,14 @@ def workspace(tmp_path_factory):
     shutil.copytree(ws / "run", negative)
     lines = (negative / "candidates.jsonl").read_text().splitlines(keepends=True)
     (negative / "candidates.jsonl").write_text(lines[0].replace('"id": 0', '"id": -1', 1) + "".join(lines[1:]))
+    bad_score = ws / "run_badscore"  # a hand-edited candidates.jsonl with a score that is no number
+    shutil.copytree(ws / "run", bad_score)
+    record = json.loads(lines[0])
+    record["score"] = "high"
+    (bad_score / "candidates.jsonl").write_text(json.dumps(record) + "\n" + "".join(lines[1:]))
+    twice = ws / "run_dupline"  # a candidates.jsonl with one line twice
+    shutil.copytree(ws / "run", twice)
+    (twice / "candidates.jsonl").write_text(lines[0] + "".join(lines))
     return ws
 
 
@@ -261,6 +281,31 @@ CASES = [
         "run {ws}/box.stl --num 4 --set trial.fall_distance_m=0.02 --resume --out {ws}/run",
         "different config",
     ),
+    # huge and deep values: one line each, never an internal error
+    ("set-400-digits", "run --set trial.fall_distance_m=" + "9" * 400 + " --out {ws}/new", "(400 digits)"),
+    ("set-too-long", "run --set sampler.seed=" + "1" * 10_001 + " --out {ws}/new", "characters, more than"),
+    ("set-deep-list", "run --set trial.fall_distance_m=" + "[" * 3000 + "]" * 3000 + " --out {ws}/new", "too deep"),
+    ("set-beyond-float", "run --set trial.fall_distance_m=1e400 --out {ws}/new", "fall_distance_m = inf"),
+    ("cand-deep", "validate {ws}/box.stl --candidates {ws}/c_deep.json --out {ws}/new", "nested more than 64"),
+    ("cand-far", "validate {ws}/box.stl --candidates {ws}/c_far.json --out {ws}/new", "m from the gripper"),
+    ("isaac-alias-bomb", "validate {ws}/box.stl --candidates {ws}/isaac_bomb.yaml --out {ws}/new", "expand to more"),
+    ("gripper-featherweight-finger", "run --gripper {ws}/g_light.toml --out {ws}/new", "finger_mass_kg"),
+    ("resume-score-not-a-number", "run {ws}/box.stl --num 4 --resume --out {ws}/run_badscore", "'score' must be"),
+    ("robustness-line-twice", "robustness {ws}/run_dupline --robustness 1 --workers 1", "appears twice"),
+    ("export-scale-zero", "export {ws}/run --format acronym --object-scale 0 --out {ws}/new.h5", "--object-scale"),
+    # settings valid alone, broken together: refused before anything runs
+    ("physics-timestep-tiny", "run --set physics.timestep_s=1e-9 --out {ws}/new", "physics steps, more than"),
+    (
+        "trial-record-audit",
+        "run --set physics.timestep_s=1e-5 --set trial.record_every_steps=6000 --out {ws}/new",
+        "the label audit re-runs trials",
+    ),
+    # outputs aimed at a run folder's own files
+    ("export-out-onto-run", "export {ws}/run --format npz --out {ws}/run/grasps.xml", "is a file of the run folder"),
+    ("sample-out-onto-run", "sample {ws}/box.stl --out {ws}/run/candidates.json", "is a file of the run folder"),
+    ("export-scene-out-onto-run", "export-scene {ws}/box.stl --out {ws}/run/run.json", "is a file of the run folder"),
+    ("record-out-into-run", "record {ws}/run --candidate 0 --out {ws}/run/object/c.mp4", "is a file of the run folder"),
+    ("studio-host-unresolvable", "studio --host 999.1.1.1", "does not resolve"),
 ]
 
 
@@ -419,3 +464,186 @@ def test_large_inputs_are_refused_with_a_clear_line(
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and fragment in err[0], err
     assert snapshot(workspace) == before
+
+
+# -- special files, links, locks and crashes: each case in a folder of its own (a FIFO or a link in the shared
+# workspace would block or follow its snapshot)
+
+
+def _one_line(err: str, *fragments: str) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("graspstudio: error: "), err
+    assert "Traceback" not in err and "internal error" not in err
+    for fragment in fragments:
+        assert fragment in lines[0], (fragment, lines[0])
+    return lines[0]
+
+
+@pytest.mark.timeout(120)  # a FIFO read the ordinary way blocks for ever: the timeout is the failure
+def test_a_config_that_is_a_fifo_is_one_line_not_a_hang(tmp_path, capsys):
+    fifo = tmp_path / "config.toml"
+    os.mkfifo(fifo)
+    assert main(["run", "--config", str(fifo), "--out", str(tmp_path / "new")]) == 2
+    _one_line(capsys.readouterr().err, "config.toml", "is a FIFO")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["config.toml"]
+
+
+@pytest.mark.timeout(120)  # /dev/zero read whole fills the memory
+def test_a_candidate_file_that_is_a_device_is_one_line(workspace, tmp_path, capsys):
+    argv = ["validate", str(workspace / BOX), "--candidates", "/dev/zero", "--out", str(tmp_path / "new")]
+    assert main(argv) == 2
+    _one_line(capsys.readouterr().err, "/dev/zero", "is a device")
+    assert not (tmp_path / "new").exists()
+
+
+def _copy_run(workspace: Path, tmp_path: Path) -> Path:
+    run = tmp_path / "run"
+    shutil.copytree(workspace / "run", run)
+    return run
+
+
+def test_a_resume_through_a_symlinked_journal_is_refused_and_the_linked_file_is_left_alone(workspace, tmp_path, capsys):
+    run = _copy_run(workspace, tmp_path)
+    outside = tmp_path / "elsewhere.jsonl"
+    outside.write_text((run / "candidates.jsonl").read_text().splitlines(keepends=True)[0])  # one result: unfinished
+    (run / "candidates.jsonl").unlink()
+    (run / "candidates.jsonl").symlink_to(outside)
+    before = outside.read_bytes()
+    assert main(["run", str(workspace / BOX), "--num", "4", "--workers", "1", "--resume", "--out", str(run)]) == 2
+    _one_line(capsys.readouterr().err, "candidates.jsonl", "symbolic link")
+    assert outside.read_bytes() == before
+
+
+def test_a_dangling_run_lock_link_is_refused_and_its_target_is_not_made(workspace, tmp_path, capsys):
+    run = _copy_run(workspace, tmp_path)
+    target = tmp_path / "made_through_the_link"
+    (run / "run.lock").unlink()
+    (run / "run.lock").symlink_to(target)
+    assert main(["run", str(workspace / BOX), "--num", "4", "--workers", "1", "--resume", "--out", str(run)]) == 2
+    _one_line(capsys.readouterr().err, "run.lock", "symbolic link")
+    assert not os.path.lexists(target)
+
+
+_HOLD_LOCK = (
+    "import sys, time\n"
+    "from graspstudio.core.run.claim import lock_run_folder\n"
+    "lock = lock_run_folder(sys.argv[1], shared=sys.argv[2] == 'shared')\n"
+    "print('held', flush=True)\n"
+    "time.sleep(600)\n"
+)
+
+
+@pytest.fixture
+def held_run(workspace, tmp_path, request):
+    """A copy of the finished run whose lock another process holds (request.param: 'shared' or 'exclusive')."""
+    run = _copy_run(workspace, tmp_path)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLD_LOCK, str(run), request.param], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        yield run
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+@pytest.mark.parametrize("held_run", ["exclusive"], indirect=True)
+@pytest.mark.parametrize(
+    "argv",
+    [
+        "audit {run} --sample 1 --workers 1",  # writes the run's audit
+        "robustness {run} --robustness 1 --workers 1",  # rewrites the run's files
+        "export {run} --format npz --out {tmp}/grasps.npz",  # reads them
+    ],
+    ids=["audit", "robustness", "export"],
+)
+def test_no_command_reads_or_writes_a_run_folder_beside_a_running_run(held_run, tmp_path, capsys, argv):
+    before = snapshot(held_run)
+    assert main(argv.format(run=held_run, tmp=tmp_path).split()) == 2
+    _one_line(capsys.readouterr().err, "another graspstudio process")
+    assert snapshot(held_run) == before
+    assert not (tmp_path / "grasps.npz").exists()
+
+
+@pytest.mark.parametrize("held_run", ["shared"], indirect=True)
+def test_two_readers_share_a_run_folder_but_a_writer_waits_for_them(held_run, tmp_path, capsys):
+    assert main(["export", str(held_run), "--format", "npz", "--out", str(tmp_path / "grasps.npz")]) == 0
+    assert (tmp_path / "grasps.npz").is_file()
+    capsys.readouterr()
+    assert main(["audit", str(held_run), "--sample", "1", "--workers", "1"]) == 2
+    _one_line(capsys.readouterr().err, "another graspstudio process is using")
+
+
+def test_a_mesh_replaced_while_run_reads_it_gives_the_hash_and_copy_of_the_bytes_read(workspace, tmp_path, monkeypatch):
+    """A CAD tool re-exports the mesh just after `run` read it: everything after that (the hash, the
+    preparation, the folder's copy the workers read) is of the bytes read, never of the new file."""
+    from graspstudio.core.run import mesh_input
+
+    mesh = tmp_path / BOX
+    shutil.copy(workspace / BOX, mesh)
+    original = mesh.read_bytes()
+    real_read = mesh_input.read_input
+
+    def read_then_reexport(path, **kwargs):
+        data = real_read(path, **kwargs)
+        shutil.copy(workspace / "box2.stl", path)  # 5 cm tall instead of 4
+        return data
+
+    monkeypatch.setattr(mesh_input, "read_input", read_then_reexport)
+    assert main(["run", str(mesh), "--num", "2", "--workers", "1", "--out", str(tmp_path / "run")]) == 0
+    run = tmp_path / "run"
+    info = json.loads((run / "run.json").read_text())
+    assert info["object_sha256"] == hashlib.sha256(original).hexdigest()
+    assert (run / "object" / BOX).read_bytes() == original
+    assert info["object"]["mass_kg"] == pytest.approx(0.03 * 0.02 * 0.04 * 1000)  # the box read, not box2
+
+
+class _Killed(BaseException):
+    """The process dies here (a BaseException: no handler of graspstudio's takes it for an error)."""
+
+
+def _result_files(run: Path) -> dict[str, object]:
+    """What a run folder says, less what differs between two runs of one job (times, paths)."""
+    records = [json.loads(line) for line in (run / "candidates.jsonl").read_text().splitlines()]
+    summary = json.loads((run / "summary.json").read_text())
+    return {
+        "records": sorted(({k: v for k, v in r.items() if k != "wall_time_s"} for r in records), key=str),
+        "grasps.xml": re.sub(r'created="[^"]*"', "", (run / "grasps.xml").read_text()),
+        "summary keys": sorted(summary),
+        "sampler_rejections": summary["sampler_rejections"],
+        "counts": {k: summary[k] for k in summary if k.startswith("n_")},
+    }
+
+
+def test_a_run_killed_between_any_two_file_writes_resumes_to_the_uninterrupted_result(workspace, tmp_path, monkeypatch):
+    """Every atomic replacement and every journal line is a file write; the run is killed before each in
+    turn (in-process: the write does not happen, nothing after it runs) and resumed with --resume."""
+    from graspstudio.core.formats import fileio
+
+    real_replace, real_append = fileio._atomic_replace, fileio.JsonlAppender.append
+    writes = {"done": 0, "kill_at": None}
+
+    def counted(real):
+        def write(*args, **kwargs):
+            if writes["done"] == writes["kill_at"]:
+                raise _Killed
+            writes["done"] += 1
+            return real(*args, **kwargs)
+
+        return write
+
+    monkeypatch.setattr(fileio, "_atomic_replace", counted(real_replace))
+    monkeypatch.setattr(fileio.JsonlAppender, "append", counted(real_append))
+    argv = ["run", str(workspace / BOX), "--num", "2", "--workers", "1", "--out"]
+    assert main([*argv, str(tmp_path / "whole")]) == 0
+    expected, total = _result_files(tmp_path / "whole"), writes["done"]
+    assert total >= 8  # the mesh's copy, candidates.json, the journal, run.json, its lines, grasps, summary, audit
+    for kill_at in range(total):
+        run = tmp_path / f"killed_{kill_at}"
+        writes.update(done=0, kill_at=kill_at)
+        with pytest.raises(_Killed):
+            main([*argv, str(run)])
+        writes["kill_at"] = None
+        assert main([*argv, str(run), "--resume"]) == 0, f"killed before write {kill_at}"
+        assert _result_files(run) == expected, f"killed before write {kill_at}"
