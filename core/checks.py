@@ -102,6 +102,13 @@ def value_text(value: Any) -> str:
         return f"a {type(value).__name__} nested too deep to show"
 
 
+def is_finite_number(value: Any) -> bool:
+    """An int or float (not a bool) that a double holds as a finite number (an integer of 400 digits is not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return False
+    return abs(value) <= sys.float_info.max if isinstance(value, int) else math.isfinite(value)
+
+
 def value_problem(value: Any, meta: Mapping[str, Any]) -> bool:
     """True when `value` breaks the field's metadata (None is left to the type check)."""
     if value is None or isinstance(value, bool):

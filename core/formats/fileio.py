@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterable
 
 from graspstudio.core.errors import InputError
-from graspstudio.core.formats.parsing import MAX_NESTING, json_nesting
+from graspstudio.core.formats.parsing import MAX_NESTING, TOO_MANY_DIGITS, json_nesting
 
 
 def fsync_directory(directory: str | Path) -> None:
@@ -243,6 +243,8 @@ def _scan_jsonl(data: bytes, path: Path, *, strict: bool) -> tuple[list[dict[str
                 problem, parse_failed = f"not UTF-8 ({exc.reason})", True
             except json.JSONDecodeError as exc:
                 problem, parse_failed = f"not valid JSON ({exc.msg} at column {exc.colno})", True
+            except ValueError:
+                problem = f"not valid JSON ({TOO_MANY_DIGITS})"
             except RecursionError:
                 problem = f"nested more than {MAX_NESTING} levels deep"
             else:

@@ -21,6 +21,8 @@ from graspstudio.core.errors import InputError
 
 MAX_NESTING = 64
 """The deepest nesting of lists and tables a JSON or YAML file may have (graspstudio's own go 5 deep)."""
+TOO_MANY_DIGITS = "a number of more digits than Python reads (4300)"
+"""The problem of an integer longer than Python's int/str conversion takes (`sys.get_int_max_str_digits`)."""
 MAX_YAML_NODES = 1_000_000
 """The most nodes a YAML document may expand to, every alias counted as the nodes it stands for."""
 
@@ -57,6 +59,8 @@ def parse_json(text: str, path: str | Path | None) -> Any:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"not valid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path=path) from None
+    except ValueError:  # json reads integers of any length but Python converts at most 4300 digits
+        raise InputError(f"not valid JSON: {TOO_MANY_DIGITS}", path=path) from None
     except RecursionError:
         raise InputError(too_deep("JSON"), path=path) from None
     # The parser recursed once per level without complaint below Python's recursion limit: whatever walks
@@ -118,6 +122,8 @@ def parse_yaml(text: str, path: str | Path | None) -> Any:
         problem = getattr(exc, "problem", None) or type(exc).__name__
         where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
         raise InputError(f"not valid YAML: {' '.join(str(problem).split())}{where}", path=path) from None
+    except ValueError:  # an integer of more digits than Python converts
+        raise InputError(f"not valid YAML: {TOO_MANY_DIGITS}", path=path) from None
     except RecursionError:
         raise InputError(too_deep("YAML"), path=path) from None
     finally:

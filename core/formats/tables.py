@@ -10,7 +10,7 @@ from typing import Any
 from graspstudio.core.config import Config, ConfigBuilder, overrides_table
 from graspstudio.core.errors import ConfigError, GraspStudioError, InputError, one_line
 from graspstudio.core.formats.fileio import read_input_text
-from graspstudio.core.formats.parsing import MAX_NESTING
+from graspstudio.core.formats.parsing import MAX_NESTING, TOO_MANY_DIGITS
 
 MAX_TOML_BYTES = 16 << 20
 """The largest TOML file read (16 MiB: config files, gripper descriptions and manifests are a few kB)."""
@@ -25,8 +25,10 @@ def read_toml(
         return tomllib.loads(read_input_text(path, expected=expected, missing=missing, max_bytes=MAX_TOML_BYTES))
     except InputError as exc:
         raise error(exc.problem, path=path) from None
-    except ValueError as exc:  # TOMLDecodeError, and an integer of more digits than Python converts
+    except tomllib.TOMLDecodeError as exc:
         raise error(f"not valid TOML ({one_line(exc, max_chars=160)})", path=path) from None
+    except ValueError:  # an integer of more digits than Python converts
+        raise error(f"not valid TOML ({TOO_MANY_DIGITS})", path=path) from None
     except RecursionError:
         raise error(f"not valid TOML (nested more than {MAX_NESTING} levels deep)", path=path) from None
 

@@ -9,7 +9,7 @@ from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from graspstudio.core.checks import ID_LIMIT
+from graspstudio.core.checks import ID_LIMIT, is_finite_number, value_text
 from graspstudio.core.errors import InputError
 from graspstudio.core.transforms import QUAT_NORM_TOLERANCE, Pose
 from graspstudio.core.vocabulary.terms import MODES
@@ -66,23 +66,23 @@ class Candidate:
             raise fail(f"unknown field(s) {', '.join(map(repr, unknown))} (known: {', '.join(CANDIDATE_FIELDS)})")
         cid = d["id"]
         if not _is_int(cid):
-            raise fail(f"'id' must be an integer, got {_type_name(cid)} {cid!r}")
+            raise fail(f"'id' must be an integer, got {_type_name(cid)} {value_text(cid)}")
         if not 0 <= cid < ID_LIMIT:
-            raise fail(f"'id' = {cid} is out of range: must be an integer in [0, 2**63)")
+            raise fail(f"'id' = {value_text(cid)} is out of range: must be an integer in [0, 2**63)")
         mode = d["mode"]
         if not isinstance(mode, str):
             raise fail(f"'mode' must be a string, got {_type_name(mode)}")
         if mode not in MODES:
-            raise fail(f"'mode' must be 'outer' or 'inner', got {mode!r}")
+            raise fail(f"'mode' must be 'outer' or 'inner', got {value_text(mode)}")
         pose = parse_pose(d["gripper_T_object"], fail=fail, name="gripper_T_object")
         opening = d.get("opening_m")
         if opening is not None:
-            if not _is_number(opening) or not math.isfinite(opening) or opening < 0:
-                raise fail(f"'opening_m' must be a finite number >= 0 or null, got {opening!r}")
+            if not is_finite_number(opening) or opening < 0:
+                raise fail(f"'opening_m' must be a finite number >= 0 or null, got {value_text(opening)}")
             opening = float(opening)
         antipodal = d.get("antipodal")
         if antipodal is not None and not isinstance(antipodal, bool):
-            raise fail(f"'antipodal' must be true, false or null, got {antipodal!r}")
+            raise fail(f"'antipodal' must be true, false or null, got {value_text(antipodal)}")
         source = d.get("source", "")
         if not isinstance(source, str):
             raise fail(f"'source' must be a string, got {_type_name(source)}")
@@ -133,10 +133,10 @@ def parse_pose(value: Any, *, fail: Fail, name: str) -> Pose:
     if extra:
         raise fail(f"{name!r} has unknown field(s) {', '.join(map(repr, extra))}")
     pos, quat = value["pos"], value["quat"]
-    if not (isinstance(pos, list) and len(pos) == 3 and all(_is_number(v) and math.isfinite(v) for v in pos)):
-        raise fail(f"{name}.pos must be 3 finite numbers [x, y, z] in metres, got {pos!r}")
-    if not (isinstance(quat, list) and len(quat) == 4 and all(_is_number(v) and math.isfinite(v) for v in quat)):
-        raise fail(f"{name}.quat must be 4 finite numbers [w, x, y, z], got {quat!r}")
+    if not (isinstance(pos, list) and len(pos) == 3 and all(is_finite_number(v) for v in pos)):
+        raise fail(f"{name}.pos must be 3 finite numbers [x, y, z] in metres, got {value_text(pos)}")
+    if not (isinstance(quat, list) and len(quat) == 4 and all(is_finite_number(v) for v in quat)):
+        raise fail(f"{name}.quat must be 4 finite numbers [w, x, y, z], got {value_text(quat)}")
     return Pose(tuple(float(v) for v in pos), unit_quat(quat, fail=fail, name=f"{name}.quat"))
 
 

@@ -8,9 +8,12 @@ write anywhere, so a chmod'ed folder proves nothing for root).
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import errno
 import hashlib
 import json
+import math
 import os
 import re
 import shutil
@@ -23,8 +26,18 @@ from pathlib import Path
 import pytest
 import trimesh
 from cli_helpers import GRASPSTUDIO, assert_one_line_error, graspstudio
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-from graspstudio.core.cli import main
+from graspstudio.core.cli import build_parser, main
+from graspstudio.core.cli.common import config_from_args
+from graspstudio.core.config import Config
+from graspstudio.core.errors import GraspStudioError
+from graspstudio.core.formats.candidates import read_candidates
+from graspstudio.core.formats.tables import load_config
+from graspstudio.core.grippers import load_gripper
+from graspstudio.core.grippers.parallel_jaw import ParallelJawParams
+from graspstudio.core.run.folder import RunFolder
 
 pytestmark = pytest.mark.filterwarnings("ignore")
 
@@ -119,6 +132,8 @@ def workspace(tmp_path_factory):
         "c_deep.json": '{"candidates": ' + "[" * 100_000 + "]" * 100_000 + "}",
         "c_far.json": _candidate_file({"gripper_T_object": {"pos": [1e300, 0, 0], "quat": [1, 0, 0, 0]}}),
         "isaac_bomb.yaml": ALIAS_BOMB,
+        "c_digits.json": '{"candidates": [{"id": ' + "9" * 5000 + "}]}",
+        "cfg_digits.toml": "[trial]\nfall_distance_m = " + "9" * 5000 + "\n",
         "g_light.toml": "type = 'parallel_jaw'\nfinger_mass_kg = 1e-12\n",
     }
     for name, text in files.items():
@@ -287,6 +302,8 @@ CASES = [
     ("set-deep-list", "run --set trial.fall_distance_m=" + "[" * 3000 + "]" * 3000 + " --out {ws}/new", "too deep"),
     ("set-beyond-float", "run --set trial.fall_distance_m=1e400 --out {ws}/new", "fall_distance_m = inf"),
     ("cand-deep", "validate {ws}/box.stl --candidates {ws}/c_deep.json --out {ws}/new", "nested more than 64"),
+    ("cand-5000-digits", "validate {ws}/box.stl --candidates {ws}/c_digits.json --out {ws}/new", "more digits"),
+    ("cfg-5000-digits", "run --config {ws}/cfg_digits.toml --out {ws}/new", "more digits"),
     ("cand-far", "validate {ws}/box.stl --candidates {ws}/c_far.json --out {ws}/new", "m from the gripper"),
     ("isaac-alias-bomb", "validate {ws}/box.stl --candidates {ws}/isaac_bomb.yaml --out {ws}/new", "expand to more"),
     ("gripper-featherweight-finger", "run --gripper {ws}/g_light.toml --out {ws}/new", "finger_mass_kg"),
@@ -647,3 +664,177 @@ def test_a_run_killed_between_any_two_file_writes_resumes_to_the_uninterrupted_r
         writes["kill_at"] = None
         assert main([*argv, str(run), "--resume"]) == 0, f"killed before write {kill_at}"
         assert _result_files(run) == expected, f"killed before write {kill_at}"
+
+
+# -- the fuzzer: whatever a user writes, a one-line refusal (exit 2, nothing written) or success, never a
+# traceback. Each test runs FUZZ_EXAMPLES generated cases (fixed seed: the same cases in every run).
+
+FUZZ_EXAMPLES = 150
+FUZZ = settings(
+    max_examples=FUZZ_EXAMPLES,
+    deadline=None,
+    derandomize=True,
+    database=None,  # nothing written into the working folder
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+NUMBERS = st.one_of(
+    st.integers(),
+    st.integers(min_value=-(10**400), max_value=10**400),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0, -1, 1e-300, 1e300, 2**63, -(2**63), 1e-12]),
+)
+JSON_VALUES = st.recursive(
+    st.none() | st.booleans() | NUMBERS | st.text(max_size=12),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=4),
+    max_leaves=10,
+)
+DEEP = st.integers(min_value=1, max_value=5000).map(lambda depth: "[" * depth + "]" * depth)
+CONFIG_KEYS = [f"{section}.{key}" for section, table in Config().to_dict().items() for key in table]
+
+
+def _refused_in_one_line_or_accepted(call) -> bool:
+    """True when `call()` succeeded, False when it was refused with one GraspStudioError line; anything else
+    (another exception, a message of several lines) fails the test."""
+    try:
+        call()
+    except GraspStudioError as exc:
+        line = f"graspstudio: error: {exc}"
+        assert "\n" not in line and "Traceback" not in line, line
+        return False
+    return True
+
+
+@FUZZ
+@given(
+    key=st.sampled_from(CONFIG_KEYS) | st.text(max_size=30),
+    value=st.one_of(
+        JSON_VALUES.map(json.dumps),  # mostly valid TOML: numbers, strings, lists (null, NaN: words)
+        st.text(max_size=40),
+        DEEP,
+        st.integers(min_value=300, max_value=5000).map(lambda digits: "9" * digits),
+    ),
+)
+def test_fuzzed_set_overrides_are_refused_in_one_line_or_accepted(key, value):
+    parser = build_parser()
+    try:
+        args = parser.parse_args(["run", "--set", f"{key}={value}"])
+    except SystemExit as exc:  # argparse's own one line (an item that looks like an option)
+        assert exc.code == 2
+        return
+    _refused_in_one_line_or_accepted(lambda: config_from_args(args))
+
+
+@FUZZ
+@given(
+    text=st.text(max_size=200)
+    | st.lists(st.sampled_from(CONFIG_KEYS), max_size=4).map(
+        lambda keys: "".join(
+            f"[{k.split('.')[0]}]\n{k.split('.')[1]} = {v}\n" for k, v in zip(keys, "1x[", strict=False)
+        )
+    )
+)
+def test_fuzzed_config_files_are_refused_in_one_line_or_accepted(tmp_path, text):
+    path = tmp_path / "config.toml"
+    path.write_text(text, encoding="utf-8", errors="surrogatepass")
+    _refused_in_one_line_or_accepted(lambda: load_config(path))
+
+
+@st.composite
+def _mutated(draw, records: list[dict]) -> list[dict]:
+    """The records with up to three changes: a key set to any JSON value or deleted, a pose number changed,
+    a record listed twice."""
+    records = copy.deepcopy(records)
+    for _ in range(draw(st.integers(min_value=0, max_value=3))):
+        record = records[draw(st.integers(min_value=0, max_value=len(records) - 1))]
+        change = draw(st.sampled_from(["set", "delete", "pose", "twice"]))
+        key = draw(st.sampled_from(sorted(record)))
+        if change == "set":
+            record[key] = draw(JSON_VALUES)
+        elif change == "delete":
+            del record[key]
+        elif change == "pose" and isinstance(record.get("gripper_T_object"), dict):
+            part = draw(st.sampled_from(["pos", "quat"]))
+            values = record["gripper_T_object"].get(part)
+            if isinstance(values, list) and values:
+                values[draw(st.integers(min_value=0, max_value=len(values) - 1))] = draw(NUMBERS)
+        else:
+            records.append(record)
+    return records
+
+
+@pytest.fixture(scope="module")
+def run_records(workspace) -> list[dict]:
+    return [json.loads(line) for line in (workspace / "run" / "candidates.jsonl").read_text().splitlines()]
+
+
+@FUZZ
+@given(data=st.data())
+def test_a_fuzzed_candidates_jsonl_is_refused_in_one_line_or_read(workspace, run_records, tmp_path, data):
+    records = data.draw(_mutated(run_records))
+    text = "".join(json.dumps(r) + "\n" for r in records).encode()
+    cut = data.draw(st.none() | st.integers(min_value=0, max_value=len(text)))
+    journal = text[:cut] + data.draw(st.binary(max_size=8)) if cut is not None else text
+    (tmp_path / "candidates.jsonl").write_bytes(journal)
+    _refused_in_one_line_or_accepted(lambda: RunFolder(tmp_path).read_records())
+
+
+@pytest.fixture(scope="module")
+def fuzzed_run(workspace, tmp_path_factory) -> Path:
+    """A copy of the finished run whose candidates.jsonl each example rewrites."""
+    run = tmp_path_factory.mktemp("fuzzed") / "run"
+    shutil.copytree(workspace / "run", run)
+    return run
+
+
+@settings(FUZZ, max_examples=FUZZ_EXAMPLES // 3)  # through the whole command: slower
+@given(data=st.data())
+def test_export_of_a_run_with_a_fuzzed_journal_is_exit_2_in_one_line_writing_nothing_or_exit_0(
+    fuzzed_run, run_records, tmp_path, capsys, data
+):
+    records = data.draw(_mutated(run_records))
+    (fuzzed_run / "candidates.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    out = tmp_path / "grasps.npz"
+    out.unlink(missing_ok=True)  # an earlier example's
+    capsys.readouterr()
+    code = main(["export", str(fuzzed_run), "--format", "npz", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code in (0, 2), err
+    if code == 2:
+        _one_line(err)
+        assert not out.exists(), err
+
+
+@FUZZ
+@given(data=st.data())
+def test_a_fuzzed_candidate_file_is_refused_in_one_line_or_read(tmp_path, data):
+    entry = copy.deepcopy(GOOD_CANDIDATES["candidates"][0])
+    document: dict = {"candidates": [entry]}
+    for _ in range(data.draw(st.integers(min_value=1, max_value=3))):
+        where = data.draw(st.sampled_from(["top", "entry", "pose"]))
+        if where == "top":
+            document[data.draw(st.sampled_from(["candidates", "frame", "units", "extra"]))] = data.draw(JSON_VALUES)
+        elif where == "entry":
+            entry[data.draw(st.sampled_from([*sorted(entry), "extra"]))] = data.draw(JSON_VALUES)
+        elif isinstance(entry.get("gripper_T_object"), dict):
+            entry["gripper_T_object"][data.draw(st.sampled_from(["pos", "quat"]))] = data.draw(
+                st.lists(NUMBERS, min_size=2, max_size=5)
+            )
+    path = tmp_path / "candidates.json"
+    path.write_text(json.dumps(document))
+    _refused_in_one_line_or_accepted(lambda: read_candidates(path))
+
+
+GRIPPER_KEYS = [f.name for f in dataclasses.fields(ParallelJawParams)]
+
+
+@FUZZ
+@given(values=st.dictionaries(st.sampled_from(GRIPPER_KEYS), NUMBERS | st.text(max_size=8), min_size=1, max_size=3))
+def test_a_fuzzed_gripper_description_is_refused_in_one_line_or_built(tmp_path, values):
+    lines = ["type = 'parallel_jaw'"]
+    for key, value in values.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            value = "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+        lines.append(f"{key} = {json.dumps(value) if isinstance(value, str) else value}")
+    path = tmp_path / "gripper.toml"
+    path.write_text("\n".join(lines) + "\n")
+    _refused_in_one_line_or_accepted(lambda: load_gripper(str(path)))
