@@ -309,6 +309,7 @@ CASES = [
     ("gripper-featherweight-finger", "run --gripper {ws}/g_light.toml --out {ws}/new", "finger_mass_kg"),
     ("resume-score-not-a-number", "run {ws}/box.stl --num 4 --resume --out {ws}/run_badscore", "'score' must be"),
     ("robustness-line-twice", "robustness {ws}/run_dupline --robustness 1 --workers 1", "appears twice"),
+    ("export-scale-nan", "export {ws}/run --format graspgen --object-scale nan --out {ws}/new.yaml", "--object-scale"),
     ("export-scale-zero", "export {ws}/run --format acronym --object-scale 0 --out {ws}/new.h5", "--object-scale"),
     # settings valid alone, broken together: refused before anything runs
     ("physics-timestep-tiny", "run --set physics.timestep_s=1e-9 --out {ws}/new", "physics steps, more than"),

@@ -173,3 +173,22 @@ def test_help_explains_every_option():
     assert all(action.help for action in record._actions if action.option_strings)
     proc = graspstudio("validate", "--help")
     assert "--record" in proc.stdout and "--record-dir" in proc.stdout
+
+
+def test_an_mp4_that_does_not_play_back_whole_is_removed_with_one_line(tmp_path):
+    """What a full disk or a killed encoder leaves: no frame, or fewer frames than were written."""
+    import numpy as np
+
+    from graspstudio.core.cli.record import check_video
+    from graspstudio.core.errors import InputError
+
+    video = tmp_path / "c.mp4"
+    imageio.mimwrite(video, [np.full((32, 32, 3), 40 * i, dtype=np.uint8) for i in range(3)], fps=10)
+    check_video(video, frames=3)  # whole: kept
+    with pytest.raises(InputError, match="3 of its 5 frames"):
+        check_video(video, frames=5)
+    assert not video.exists()
+    video.write_bytes(b"\x00" * 1000)
+    with pytest.raises(InputError, match="no frame"):
+        check_video(video, frames=3)
+    assert not video.exists()
