@@ -157,6 +157,11 @@ RULE_CASES = [
     ),
     ("a tick fits every phase", "--config {ws}/slow.toml", "slow.toml: trial.record_every_steps × physics.timestep_s"),
     ("a trial takes at most MAX_TRIAL_STEPS steps", "--set physics.timestep_s=1e-7", "more than 10,000,000"),
+    (
+        "the audit can halve the timestep",
+        "--set physics.timestep_s=1e-5 --set trial.record_every_steps=6000",
+        "twice the steps per tick (12000), more than",
+    ),
     ("min_robustness needs re-trials", "--min-robustness 0.5", "--robustness K"),
     (
         "the adaptive cap holds a batch",
