@@ -106,7 +106,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.set_defaults(
         handler=run,
-        run_folders=RunFolders(reads=("source", "candidates"), outputs=("out", lambda args: DEFAULT_RECORDINGS_DIR)),
+        run_folders=RunFolders(
+            reads=("source", "candidates"), outputs=(lambda args: args.out or DEFAULT_RECORDINGS_DIR,)
+        ),
     )
 
 
