@@ -83,8 +83,9 @@ def started_whole(path: Path) -> bool:
 
 
 def is_run_folder(path: Path) -> bool:
-    """A folder that holds a run, or its lock (a run being started)."""
-    return path.is_dir() and (holds_run(path) or os.path.lexists(path / LOCK_FILE))
+    """A folder that holds a run's run.json, or its lock (a run being started); a folder that merely holds a
+    file of the same name as a run's (a grasps.xml exported beside the user's files) is none."""
+    return path.is_dir() and (os.path.lexists(path / RUN_JSON) or os.path.lexists(path / LOCK_FILE))
 
 
 def run_folder_of(path: str | Path) -> Path | None:

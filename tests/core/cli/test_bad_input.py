@@ -839,3 +839,12 @@ def test_a_fuzzed_gripper_description_is_refused_in_one_line_or_built(tmp_path, 
     path = tmp_path / "gripper.toml"
     path.write_text("\n".join(lines) + "\n")
     _refused_in_one_line_or_accepted(lambda: load_gripper(str(path)))
+
+
+def test_a_folder_that_merely_holds_a_grasps_xml_is_no_run_folder_and_gets_no_lock(workspace, tmp_path):
+    shutil.copy(workspace / "run" / "grasps.xml", tmp_path / "grasps.xml")
+    assert (
+        main(["export", str(tmp_path / "grasps.xml"), "--format", "isaac_grasp", "--out", str(tmp_path / "g.yaml")])
+        == 0
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.yaml", "grasps.xml"]
