@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from graspstudio.core.cli.common import add_selection_arguments
 from graspstudio.core.cli.config_options import add_field_options
 from graspstudio.core.cli.inputs import add_import_arguments
 from graspstudio.core.cli.run_folders import RunFolders
@@ -58,6 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"where to write the report (default: RUN_DIR/{DEFAULT_EVALUATION_DIR}/)",
     )
     parser.add_argument("--no-render", action="store_true", help="skip the 3D picture of the object with its grasps")
+    add_selection_arguments(parser)
     parser.set_defaults(
         handler=run, run_folders=RunFolders(reads=("run", "ground_truth", "object"), outputs=(report_folder,))
     )
@@ -82,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
         units=args.units,
         symmetric=not args.asymmetric,
         base_to_tcp=args.base_to_tcp,
+        min_load_margin_g=args.min_load_margin,
+        min_robustness=args.min_robustness,
     )
     report = write_report(evaluation, report_folder(args), render=not args.no_render)
     for warning in evaluation.warnings:
