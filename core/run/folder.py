@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from graspstudio.core.checks import value_text
+from graspstudio.core.checks import is_finite_number, value_text
 from graspstudio.core.config import Config, config_from_dict
 from graspstudio.core.errors import ConfigError, InputError
 from graspstudio.core.formats.candidates import check_reach, read_candidates, write_candidates
@@ -189,8 +189,9 @@ def _result_problem(record: dict[str, Any]) -> str | None:
             continue
         hint = _RESULT_HINTS[field.name]
         value = record[key]
-        if hint in (float, float | None) and not _is_number(value):
-            return f"{key!r} must be a number, got {value_text(value)}"
+        # A result never holds NaN or infinity (TrialResult.to_dict writes null): one that does was edited.
+        if hint in (float, float | None) and not is_finite_number(value):
+            return f"{key!r} must be a finite number, got {value_text(value)}"
         if hint is int and not (isinstance(value, int) and not isinstance(value, bool)):
             return f"{key!r} must be an integer, got {value_text(value)}"
     return None

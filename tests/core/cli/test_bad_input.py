@@ -157,6 +157,10 @@ def workspace(tmp_path_factory):
     record = json.loads(lines[0])
     record["score"] = "high"
     (bad_score / "candidates.jsonl").write_text(json.dumps(record) + "\n" + "".join(lines[1:]))
+    nan_score = ws / "run_nanscore"  # a hand-edited candidates.jsonl with a NaN score (json writes NaN)
+    shutil.copytree(ws / "run", nan_score)
+    record["score"] = float("nan")
+    (nan_score / "candidates.jsonl").write_text(json.dumps(record) + "\n" + "".join(lines[1:]))
     twice = ws / "run_dupline"  # a candidates.jsonl with one line twice
     shutil.copytree(ws / "run", twice)
     (twice / "candidates.jsonl").write_text(lines[0] + "".join(lines))
@@ -308,6 +312,7 @@ CASES = [
     ("isaac-alias-bomb", "validate {ws}/box.stl --candidates {ws}/isaac_bomb.yaml --out {ws}/new", "expand to more"),
     ("gripper-featherweight-finger", "run --gripper {ws}/g_light.toml --out {ws}/new", "finger_mass_kg"),
     ("resume-score-not-a-number", "run {ws}/box.stl --num 4 --resume --out {ws}/run_badscore", "'score' must be"),
+    ("export-nan-score", "export {ws}/run_nanscore --format npz --out {ws}/new.npz", "'score' must be a finite"),
     ("robustness-line-twice", "robustness {ws}/run_dupline --robustness 1 --workers 1", "appears twice"),
     ("export-scale-nan", "export {ws}/run --format graspgen --object-scale nan --out {ws}/new.yaml", "--object-scale"),
     ("export-scale-zero", "export {ws}/run --format acronym --object-scale 0 --out {ws}/new.h5", "--object-scale"),
