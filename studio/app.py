@@ -222,7 +222,7 @@ class Studio:
 
     def stop(self) -> None:
         """Stop playback and the server."""
-        self.playback.close()
+        self.playback.shutdown()
         self.server.stop()
         release_port(self.port)
 

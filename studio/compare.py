@@ -1,10 +1,13 @@
-"""Two trials side by side: their details in one table, the rows that differ marked. No viser here."""
+"""Two trials side by side: their details in one table and every outcome rule's value against its bound
+in another (studio/rule_values.py), the rows that differ marked. No viser here."""
 
 from __future__ import annotations
 
 import math
 
+from graspstudio.core.config import Config
 from graspstudio.core.sim.timeline import Timeline
+from graspstudio.studio.rule_values import RuleValue, rule_values
 
 DIFFERENT = "≠"
 
@@ -41,15 +44,38 @@ def detail_rows(timeline: Timeline, description: str = "") -> list[tuple[str, st
     ]
 
 
+def _judged(value: RuleValue) -> str:
+    """A rule's value, with ✗ when it breaks its bound and ◀ on the rule that decided."""
+    text = value.shown("value")
+    if value.broken:
+        text += " ✗"
+    if value.decided:
+        text += " ◀"
+    return text
+
+
 def compare_table(
-    a: Timeline, b: Timeline, *, labels: tuple[str, str], descriptions: tuple[str, str] = ("", "")
+    a: Timeline,
+    b: Timeline,
+    *,
+    labels: tuple[str, str],
+    descriptions: tuple[str, str] = ("", ""),
+    config: Config | None = None,
 ) -> str:
-    """A markdown table of both trials' details; rows that differ are marked ≠."""
+    """A markdown table of both trials' details, then (with the trials' `config`) one of every rule's value
+    in each beside its bound (✗: broken, ◀: the rule that decided); rows that differ are marked ≠."""
     rows_a, rows_b = detail_rows(a, descriptions[0]), detail_rows(b, descriptions[1])
     lines = [f"| | A: {labels[0]} | B: {labels[1]} | |", "|---|---|---|---|"]
     for (name, va), (_, vb) in zip(rows_a, rows_b, strict=True):
         mark = DIFFERENT if va != vb else ""
         lines.append(f"| {name} | {va} | {vb} | {mark} |")
+    if config is not None:
+        lines += ["", "| rule | A | B | bound | |", "|---|---|---|---|---|"]
+        for va, vb in zip(rule_values(a.labelled_result, config), rule_values(b.labelled_result, config), strict=True):
+            shown_a, shown_b = _judged(va), _judged(vb)
+            side = "≥" if va.lower else "≤"
+            mark = DIFFERENT if va.shown("value") != vb.shown("value") else ""
+            lines.append(f"| {va.rule.value} | {shown_a} | {shown_b} | {side} {va.shown('bound')} | {mark} |")
     return "\n".join(lines)
 
 

@@ -5,6 +5,9 @@ result is the batch's); the player only decides *which* stored tick to show: `pl
 `speed` times real time, `seek`, `step(±n)`, `restart` and `jump_to_end` move it at once. After each
 move it calls `on_frame(tick)`, which shows that tick's stored state. Nothing is simulated here.
 
+A player can be limited to a span of the trial (`span=(first, last)`: one push alone): the cursor then
+stays within it, playing stops at its last tick and "the start" and "the end" are the span's.
+
 If a frame is slow, the cursor jumps to the tick that is due, so playback keeps pace with the wall
 clock (times `speed`) instead of drifting.
 """
@@ -59,8 +62,13 @@ class TrialPlayer:
         on_frame: FrameCallback | None = None,
         on_done: Callable[[TrialResult], None] | None = None,
         speed: float = 1.0,
+        span: tuple[int, int] | None = None,
     ) -> None:
         self.timeline = timeline
+        first, last = span if span is not None else (0, timeline.num_ticks)
+        self.first_tick = int(min(max(first, 0), timeline.num_ticks))
+        """The first tick the cursor may show (0 unless a span was given)."""
+        self.last_tick = int(min(max(last, self.first_tick), timeline.num_ticks))
         self.candidate = timeline.candidate
         self.on_frame = on_frame
         self.on_done = on_done
@@ -69,9 +77,9 @@ class TrialPlayer:
         self._wake = threading.Condition(self._lock)
         self._playing = False
         self._closed = False
-        self._tick = 0
+        self._tick = self.first_tick
         self._anchor_wall = 0.0
-        self._anchor_tick = 0
+        self._anchor_tick = self.first_tick
         self.stats = PlaybackStats(speed=self._speed)
         """Stats of the current (or last) uninterrupted stretch of playing."""
         self._thread = threading.Thread(target=self._run, name=f"trial-player-{self.candidate.id}", daemon=True)
@@ -86,8 +94,8 @@ class TrialPlayer:
 
     @property
     def end_tick(self) -> int:
-        """The last tick."""
-        return self.timeline.num_ticks
+        """The last tick (of the span)."""
+        return self.last_tick
 
     @property
     def time_s(self) -> float:
@@ -104,6 +112,11 @@ class TrialPlayer:
         """The trial's label once the cursor is at the end (None before): the result of the trial played, or
         when the timeline was labelled, the label a batch gives it (a v2 discovery re-validated)."""
         return self.timeline.labelled_result if self.done else None
+
+    @property
+    def is_span(self) -> bool:
+        """Whether the player shows a part of the trial only."""
+        return self.first_tick > 0 or self.last_tick < self.timeline.num_ticks
 
     @property
     def playing(self) -> bool:
@@ -128,10 +141,10 @@ class TrialPlayer:
         """Move the cursor at wall-clock pace (times `speed`) until the end or a pause; from the start
         when it is at the end."""
         with self._lock:
-            if self._playing or self.end_tick == 0:
+            if self._playing or self.end_tick == self.first_tick:
                 return
             if self.done:
-                self._show(0)
+                self._show(self.first_tick)
             self._playing = True
             self._reanchor()
             self.stats = PlaybackStats(speed=self._speed)
@@ -146,7 +159,7 @@ class TrialPlayer:
     def seek(self, tick: int) -> None:
         """Show tick `tick` (clamped to the trial); playing goes on from there."""
         with self._lock:
-            self._show(int(min(max(tick, 0), self.end_tick)))
+            self._show(int(min(max(tick, self.first_tick), self.end_tick)))
             self._reanchor()
 
     def step(self, ticks: int = 1) -> None:
@@ -156,10 +169,10 @@ class TrialPlayer:
             self.seek(self._tick + int(ticks))
 
     def restart(self) -> None:
-        """Back to the placement (paused)."""
+        """Back to the placement, or the span's first tick (paused)."""
         with self._lock:
             self._playing = False
-            self._show(0)
+            self._show(self.first_tick)
             self._wake.notify_all()
 
     def jump_to_end(self) -> None:

@@ -27,7 +27,7 @@ class TrialSource:
     perturbation: Perturbation = IDENTITY
     disturb: bool | None = None
     push: str | None = None
-    """Open at the start of this push (a DISTURB_DIRECTIONS entry)."""
+    """Play this push alone (a DISTURB_DIRECTIONS entry)."""
     offset_m: float = 0.0
     offset_deg: float = 0.0
     revalidate: bool = True
@@ -54,11 +54,18 @@ class TrialSource:
 
     def start_tick(self, timeline: Timeline) -> int:
         """Where to open it: the first tick of its push, else the start."""
+        span = self.span(timeline)
+        return 0 if span is None else span[0]
+
+    def span(self, timeline: Timeline) -> tuple[int, int] | None:
+        """The ticks a push is played alone over: its first to its last (each push starts again from the
+        end of the hold, so the row before it belongs to another push); None for a whole trial (or a push
+        the trial never reached)."""
         if self.push is None:
-            return 0
+            return None
         direction = DISTURB_DIRECTIONS.index(self.push)
         rows = [k for k, p in enumerate(timeline.push) if p == direction]
-        return max(0, rows[0] - 1) if rows else 0
+        return (rows[0], rows[-1]) if rows else None
 
 
 def trial_sources(candidate: Candidate, *, journal: Path | None = None, grasp: bool = True) -> list[TrialSource]:

@@ -3,6 +3,8 @@ status line, the actuator and joint table, the phase bands and the verdict."""
 
 from __future__ import annotations
 
+import html
+
 import mujoco
 import numpy as np
 
@@ -52,18 +54,36 @@ def actuator_table(timeline: Timeline, model: mujoco.MjModel, tick: int) -> str:
     return "\n".join(lines)
 
 
-def bands_html(timeline: Timeline) -> str:
-    """The phases as coloured bands, as wide as their share of the trial (sits under the tick slider)."""
-    total = max(1, timeline.num_ticks + 1)
+def bands_html(timeline: Timeline, *, span: tuple[int, int] | None = None, duration_s: float | None = None) -> str:
+    """The phases as coloured bands under the tick slider: a band starts at its first tick's place on the
+    slider's track (the page script lays the strip exactly under the track) and a click on it seeks there.
+    `span` limits it to the ticks the slider covers (one push alone); `duration_s` is the plots' time axis
+    (the longer of two compared trials), for the page script's plot cursor and plot clicks."""
+    first, last = span if span is not None else (0, timeline.num_ticks)
+    total = max(1, last - first)
+    bands = [(label, max(a, first), min(b, last)) for label, a, b in timeline.phase_bands() if b >= first and a <= last]
     cells = []
-    for label, a, b in timeline.phase_bands():
+    for index, (label, a, b) in enumerate(bands):
+        end = bands[index + 1][1] if index + 1 < len(bands) else last
+        width = 100.0 * max(end - a, 0) / total
+        if index + 1 == len(bands) and width == 0.0:
+            width = 100.0 / total  # the last tick alone (a push opened at its end)
         colour = BAND_COLOURS.get(label.split(" ")[0], "#cccccc")
-        width = 100.0 * (b - a + 1) / total
-        cells.append(
-            f'<div title="{label}: ticks {a}-{b}" style="width:{width:.3f}%;background:{colour};'
-            f'font-size:10px;overflow:hidden;white-space:nowrap;text-align:center">{label.split(" ")[-1]}</div>'
+        title = html.escape(
+            f"{label}: ticks {a}-{b}, {timeline.times_s[a]:.2f}-{timeline.times_s[b]:.2f} s (click to go there)"
         )
-    return '<div style="display:flex;height:16px;border-radius:3px;overflow:hidden">' + "".join(cells) + "</div>"
+        text = html.escape(label.split(" ")[-1]) if width >= 7.0 else ""
+        cells.append(
+            f'<div data-gs-tick="{a}" title="{title}" style="flex:0 0 {width:.4f}%;background:{colour};cursor:pointer;'
+            f'font-size:10px;line-height:16px;overflow:hidden;white-space:nowrap;text-align:center">{text}</div>'
+        )
+    duration = float(timeline.times_s[-1]) if duration_s is None else float(duration_s)
+    return (
+        f'<div data-gs-bands data-gs-tick-s="{timeline.tick_s:.9g}" data-gs-ticks="{last}" data-gs-first="{first}" '
+        f'data-gs-duration="{duration:.9g}" style="display:flex;height:16px;border-radius:3px;overflow:hidden">'
+        + "".join(cells)
+        + "</div>"
+    )
 
 
 def verdict_markdown(

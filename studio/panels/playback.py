@@ -1,24 +1,30 @@
 """Playback panel: a trial debugger. The selected candidate's trial is computed once
 (`core.sim.timeline.record_timeline`, the one stepping function, so its result is the batch's) and then
-scrubbed: a tick slider over the whole trial with the phases as bands, play/pause at 0.1x-5x, step
-forward and back, jump to the end. Each tick shows its stored state: body poses, contacts with force
-arrows (scaled, the scale stated) and normals, plots of drift, grip force per finger, finger opening and
-object speeds with a time cursor, the actuators and joints, and the verdict in words from core
-(`core.sim.explain.explain`). "Seek to largest event" pauses at the moment the verdict names (viser's
-plots send no clicks, so a click on a plot cannot seek).
+scrubbed, as in MuJoCo's `simulate`: one transport row (to the start, one tick back, a play/pause toggle
+that shows its state, one tick on, to the end) with keys (Space, ←/→, Home/End), the speed, a tick
+slider with the phases as clickable bands laid under its track. Each tick shows its stored state: body
+poses, contacts with force arrows (scaled, the scale stated), the push while one acts, optionally the
+normals and the pad region, seen through the bodies (X-ray); plots of drift, grip force per finger,
+finger opening and object speeds with the rules' bounds and a cursor that follows the tick (a click on a
+plot seeks); the actuators and joints; and the verdict in words from core (`core.sim.explain.explain`).
+
+"Seek to the deciding moment" goes to the time and phase the verdict names (`Verdict.time_s`, `.phase`)
+and shows what decided: the pad region for pad engagement, the plots' bound lines for slip and rotation
+(the deciding one red), the failed push alone for a push. viser 1.1.1's GUI has no keys, sends nothing
+from its HTML or plots and cannot place a strip under a slider: the page script (studio/page_script.py)
+does those through the GUI's own controls.
 
 Any robustness re-trial of the candidate (robustness.jsonl) or disturbance push opens as a playable
-trial with its perturbation stated; a second trial (another candidate, a re-trial or a push) can be
-compared on the same timeline: its gripper drawn as a ghost, its plots overlaid dashed, the details side
-by side with the differences marked. The share panel (panels/share.py) exports the trial loaded here
-(`trial_to_share`).
+trial with its perturbation stated (a push alone, over its own ticks); a second trial (another candidate,
+a re-trial or a push) can be compared on the same timeline: its gripper drawn as a ghost, its plots
+overlaid dashed, the details and every rule's value side by side with the differences marked. The share
+panel (panels/share.py) exports the trial loaded here (`trial_to_share`).
 
-While playing, contact markers are hidden (they are drawn when paused), the plots and the actuator table
-wait for a pause, and the status and the scrubber update at most 10 times a second; each frame only
-sets body poses inside `server.atomic()`.
+Frames go through the frame pacer (studio/pacing.py); the status and the tick slider update at most 10
+times a second.
 
 This module composes the panel: it holds the loaded trial, its controls, the loading of a trial, the
-transport (play, pause, step, seek, the scrubber) and the verdict; its parts, each owning its state and
+transport (play, pause, step, seek, the tick slider) and the verdict; its parts, each owning its state and
 controls and given what it needs, are the drawing of a tick (panels/playback_drawing.py) and the
 re-trials and the comparison (panels/playback_compare.py).
 """
@@ -30,24 +36,49 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.sim.explain import definitions, explain, largest_event
+from graspstudio.core.sim.explain import definitions, explain
+from graspstudio.core.sim.rules import Rule, rule_named, show
 from graspstudio.core.sim.timeline import Timeline
-from graspstudio.core.vocabulary import Candidate, TrialResult
+from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, Candidate, TrialResult
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
+from graspstudio.studio.page_script import install_page_script, page_script
 from graspstudio.studio.panels.playback_compare import NONE, CandidateList, TrialCompare
 from graspstudio.studio.panels.playback_drawing import GHOST, GHOST_OPACITY, SIM, TEXT_INTERVAL_S, TrialDrawing
 from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
 from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.selection import Selection
 from graspstudio.studio.share import SharedTrial
-from graspstudio.studio.trials import NOMINAL, TrialSource
+from graspstudio.studio.trials import NOMINAL, TrialSource, phase_at
 from graspstudio.studio.trialtext import bands_html, verdict_markdown
 
 IDLE_TEXT = "No trial loaded: select a candidate, then **Play**."
+TO_START, BACK, PLAY, PAUSE, STEP, TO_END = "|◀", "−1", "▶ Play", "‖ Pause", "+1", "▶|"
+"""The transport row's buttons: to the start, one tick back, the play/pause toggle (showing what a click
+does), one tick on, to the end."""
+KEYS = {
+    "Space": (PLAY, PAUSE),
+    "ArrowLeft": (BACK,),
+    "ArrowRight": (STEP,),
+    "Home": (TO_START,),
+    "End": (TO_END,),
+}
+"""The keys the page script binds to the transport's buttons."""
+KEYS_HELP = "Keys: **Space** play/pause · **←/→** one tick · **Home/End** start/end"
+SEEK_CAUSE = "Seek to the deciding moment"
 
-__all__ = ["GHOST", "GHOST_OPACITY", "IDLE_TEXT", "NONE", "SIM", "TEXT_INTERVAL_S", "PlaybackPanel"]
+__all__ = [
+    "GHOST",
+    "GHOST_OPACITY",
+    "IDLE_TEXT",
+    "KEYS",
+    "NONE",
+    "SEEK_CAUSE",
+    "SIM",
+    "TEXT_INTERVAL_S",
+    "PlaybackPanel",
+]
 
 
 class PlaybackPanel:
@@ -82,22 +113,13 @@ class PlaybackPanel:
         self.last_result: TrialResult | None = None
 
         self.title = gui.add_markdown(IDLE_TEXT)
-        self.play_button = gui.add_button("Play", icon=viser.Icon.PLAYER_PLAY, color="green")
-        self.play_button.on_click(lambda _: self.play())
-        self.pause_button = gui.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
-        self.pause_button.on_click(lambda _: self.pause())
-        self.back_button = gui.add_button("Step back", icon=viser.Icon.PLAYER_TRACK_PREV, hint="one tick back")
-        self.back_button.on_click(lambda _: self.step(-1))
-        self.step_button = gui.add_button(
-            "Step", icon=viser.Icon.PLAYER_TRACK_NEXT, hint="one tick (20 ms of sim time)"
+        self.transport = gui.add_button_group(
+            "Transport",
+            (TO_START, BACK, PLAY, STEP, TO_END),
+            hint="to the start · one tick back · play/pause · one tick on · to the end",
         )
-        self.step_button.on_click(lambda _: self.step(1))
-        self.restart_button = gui.add_button("Restart", icon=viser.Icon.ROTATE)
-        self.restart_button.on_click(lambda _: self.restart())
-        self.end_button = gui.add_button("Jump to end", icon=viser.Icon.PLAYER_SKIP_FORWARD)
-        self.end_button.on_click(lambda _: self.jump_to_end())
-        self.stop_button = gui.add_button("Stop", icon=viser.Icon.PLAYER_STOP, hint="back to the candidates")
-        self.stop_button.on_click(lambda _: self.unload())
+        self.transport.on_click(lambda event: self.on_transport(str(event.target.value)))
+        self.keys_help = gui.add_markdown(KEYS_HELP)
         self.speed = gui.add_slider(
             "Speed",
             MIN_SPEED,
@@ -115,22 +137,17 @@ class PlaybackPanel:
         self.verdict = gui.add_markdown("")
         self.result = self.verdict
         """The outcome and the verdict in words (kept under this name too: what older code read)."""
-        # viser 1.1.1's uPlot and Plotly elements send no clicks to the server, so a plot cannot seek;
-        # this button seeks to the moment the verdict names, the plot time slider to any moment.
-        self.event_button = gui.add_button(
-            "Seek to largest event",
+        self.cause_button = gui.add_button(
+            SEEK_CAUSE,
             icon=viser.Icon.TARGET,
-            hint="pause at the largest change of the object's rotation in the gripper (the verdict's largest event)",
+            hint="pause at the time and phase the verdict names, showing the rule that decided",
             disabled=True,
         )
-        self.event_button.on_click(lambda _: self.seek_largest_event())
+        self.cause_button.on_click(lambda _: self.seek_deciding_moment())
+        self.stop_button = gui.add_button("Stop", icon=viser.Icon.PLAYER_STOP, hint="back to the candidates")
+        self.stop_button.on_click(lambda _: self.unload())
         self.plots = TrialPlots(gui)
         self.plot = self.plots.handles["drift"]
-        # The plots' time axis as a slider under them: a click on it seeks (the plots themselves cannot).
-        self.plot_time = gui.add_slider(
-            "Plot time (s)", 0.0, 1.0, 0.02, 0.0, hint="the plots' time axis: click or drag to seek to that moment"
-        )
-        self.plot_time.on_update(lambda _: self._on_plot_time())
         # The parts add their folders below, in this order; the drawing reaches the comparison, built
         # after it, through `compared`.
         self.drawing = TrialDrawing(
@@ -141,8 +158,8 @@ class PlaybackPanel:
             status=self.status,
             scrubber=self.scrubber,
             plots=self.plots,
-            plot_time=self.plot_time,
             show_grid=show_grid,
+            on_text=self._sync_transport,
         )
         self.compare = TrialCompare(
             context=context,
@@ -150,12 +167,14 @@ class PlaybackPanel:
             loaded_timeline=lambda: self.timeline,
             loaded_source=lambda: self.source,
             reopen=self._reopen,
-            redraw=self.drawing.redraw,
+            redraw=self._redraw_compared,
             show_ghost=self.drawing.show_ghost,
         )
         with gui.add_folder("What the outcomes mean", expand_by_default=False):
             self.definitions = gui.add_markdown("")
         selection.subscribe(lambda _: self._update_idle_title())
+        # viser gives an element's DOM node the element's uuid as its id (no public name for it).
+        install_page_script(context.server, page_script(tick_slider=self.scrubber._impl.uuid, keys=KEYS))
         self.on_session()
 
     # ------------------------------------------------------------------ scene
@@ -218,8 +237,9 @@ class PlaybackPanel:
             self.batch_result = batch_result
             self.last_result = None
             self.drawing.start(timeline)
+            span = source.span(timeline)
             self.player = TrialPlayer(
-                timeline, on_frame=self.drawing.on_frame, on_done=self._on_done, speed=bounded(self.speed)
+                timeline, on_frame=self.drawing.on_frame, on_done=self._on_done, speed=bounded(self.speed), span=span
             )
             if source.label == NOMINAL:
                 self.compare.list_trials(candidate, grasp=timeline.labelled_result.is_grasp)
@@ -229,30 +249,44 @@ class PlaybackPanel:
                 f"{', ' + candidate.source if candidate.source else ''})"
             )
             self.compare.describe(source)
-            self.verdict.content = ""
-            self.scrubber.max = max(1, timeline.num_ticks)
-            self.plot_time.step = timeline.tick_s
-            self.plot_time.max = max(float(timeline.times_s[-1]), timeline.tick_s)
-            event = largest_event(timeline)
-            self.event_button.disabled = event is None
-            self.event_button.label = (
-                "Seek to largest event"
-                if event is None
-                else f"Seek to largest event ({event[0]:+.1f}° at {event[1]:.2f} s, {event[2]})"
-            )
-            self.bands.content = bands_html(timeline)
+            self.scrubber.min = self.player.first_tick
+            self.scrubber.max = max(self.player.first_tick + 1, self.player.last_tick)
+            self._show_verdict(timeline)
             self.drawing.describe_forces()
+            self._refresh_plots()
             self.show_static(False)
             self.drawing.show_trial(True)
             self.compare.update_table()  # a comparison stays while another trial is opened
-            start = source.start_tick(timeline)
-            self.player.seek(start)
+            self.player.seek(self.player.first_tick)
             if self.player.done:  # decided before any step (collision)
                 self._on_done(timeline.labelled_result)
         self.drawing.frame_camera()
         if autoplay:
             self.player.play()
+        self._sync_transport()
         return self.player
+
+    def _refresh_plots(self) -> None:
+        """The plots, the bands and the plot cursor's time axis for the trial(s) shown."""
+        timeline, player = self.timeline, self.player
+        if timeline is None or player is None:
+            return
+        other = self.compare.timeline
+        timelines = [timeline] if other is None else [timeline, other]
+        verdict = timeline.labelled_result.verdict
+        duration = max(float(t.times_s[-1]) for t in timelines)
+        with self.context.server.atomic():
+            self.plots.update(
+                timelines, self.context.session.scene.config, deciding=None if verdict is None else verdict.rule
+            )
+            self.bands.content = bands_html(
+                timeline, span=(player.first_tick, player.last_tick) if player.is_span else None, duration_s=duration
+            )
+
+    def _redraw_compared(self, *, frame: bool = False) -> None:
+        """The comparison changed: the plots overlay it (or not) and the tick is drawn again."""
+        self._refresh_plots()
+        self.drawing.redraw(frame=frame)
 
     def _reopen(self, source: TrialSource, *, autoplay: bool = False) -> TrialPlayer | None:
         """Another trial of the loaded candidate (its own, a re-trial, a push) in place of the one shown;
@@ -276,6 +310,11 @@ class PlaybackPanel:
             self.player.close()
             self.player = None
 
+    def shutdown(self) -> None:
+        """The studio stops: the player and the frame pacer."""
+        self.close()
+        self.drawing.close()
+
     def unload(self) -> None:
         """Stop the trial and go back to the candidates view."""
         self.close()
@@ -285,9 +324,12 @@ class PlaybackPanel:
         self.compare.clear_compare()
         if self.drawing.view_a is not None:
             self.drawing.show_trial(False)
+        self.plots.reset()
         self.show_static(True)
         self.status.content = ""
+        self.cause_button.disabled = True
         self._update_idle_title()
+        self._sync_transport()
 
     def _update_idle_title(self) -> None:
         """With no trial loaded, the title says what Play would play."""
@@ -298,13 +340,88 @@ class PlaybackPanel:
             IDLE_TEXT if selected is None else f"Candidate {selected} selected: **Play** to watch its trial."
         )
 
+    # ------------------------------------------------------------------ the verdict
+
+    def _show_verdict(self, timeline: Timeline) -> None:
+        """The label's verdict in words (known once the trial is computed), the deciding moment's button, and
+        what the pad view says."""
+        result = timeline.labelled_result
+        config = self.context.session.scene.config
+        words = explain(result, config, timeline)
+        self.verdict.content = verdict_markdown(result, words, self.batch_result, played=timeline.result)
+        moment = self.deciding_moment()
+        self.cause_button.disabled = moment is None
+        if moment is not None:
+            tick, rule, phase = moment
+            self.cause_button.label = f"{SEEK_CAUSE}: {timeline.times_s[tick]:.2f} s"
+            self.cause_button.hint = (
+                f"pause at {timeline.times_s[tick]:.2f} s ({phase}), where {rule or 'the end of the trial'} decided, "
+                "and show that rule"
+            )
+        margin = result.pad_margin_m
+        if margin is not None and np.isfinite(margin):
+            self.drawing.pad_text = (
+                f"pad margin {show(Rule.PAD_ENGAGEMENT, margin)} at the end of the hold "
+                f"(bound {show(Rule.PAD_ENGAGEMENT, config.rules.min_pad_margin_m)})"
+            )
+
     def _on_done(self, result: TrialResult) -> None:
-        """The trial reached its end: its result and the verdict in words (core's `explain`)."""
+        """The trial reached its end (of its span): its label is the result."""
         self.last_result = result
-        timeline = self.timeline
-        verdict = explain(result, self.context.session.scene.config, timeline)
-        played = timeline.result if timeline is not None else None
-        self.verdict.content = verdict_markdown(result, verdict, self.batch_result, played=played)
+        self._sync_transport()
+
+    def deciding_moment(self) -> tuple[int, str | None, str] | None:
+        """(tick, the rule, phase) the loaded trial's verdict names (Verdict.time_s and .phase); a trial
+        without a verdict (the paper protocol) was decided at its end. None when nothing is loaded."""
+        timeline, player = self.timeline, self.player
+        if timeline is None or player is None:
+            return None
+        result = timeline.labelled_result
+        verdict = result.verdict
+        if verdict is None or verdict.time_s is None:
+            tick = player.end_tick
+            return tick, None if verdict is None else verdict.rule, phase_at(timeline, tick)
+        tick = int(min(max(timeline.tick_at(verdict.time_s), player.first_tick), player.end_tick))
+        return tick, verdict.rule, verdict.phase or phase_at(timeline, tick)
+
+    def seek_deciding_moment(self) -> int | None:
+        """Pause at the verdict's moment and show the rule that decided: the pad region (framed) for pad
+        engagement, the failed push alone for a push; the plots draw every bound (the deciding one red).
+        Returns the tick shown (None: nothing loaded)."""
+        moment = self.deciding_moment()
+        if moment is None or self.timeline is None or self.player is None:
+            return None
+        tick, name, _ = moment
+        rule = rule_named(name) if name is not None else None
+        result = self.timeline.labelled_result
+        if rule in (Rule.PUSH, Rule.PUSH_ROTATION) and self.source is not None and self.source.push is None:
+            failed = self._worst_push(result)
+            if failed is not None:
+                source = next((s for s in self.compare.sources if s.push == failed), None)
+                if source is not None:
+                    player = self._reopen(source)
+                    if player is not None:
+                        player.jump_to_end()  # where the push failed (it stops there)
+                        return player.tick
+        self.pause()
+        self.player.seek(tick)
+        if rule is Rule.PAD_ENGAGEMENT:
+            self.drawing.show_pads.value = True  # redraws
+            self.drawing.xray.value = True
+            pads = self.drawing.view_a.pad_points(self.timeline, self.player.tick) if self.drawing.view_a else None
+            if pads is not None and len(pads):
+                self.drawing.frame_camera(on=pads, distance=2.0)
+        return self.player.tick
+
+    @staticmethod
+    def _worst_push(result: TrialResult) -> str | None:
+        """The failed push with the largest drift (the one the verdict's value comes from)."""
+        failed = list(result.disturbance_failed or ())
+        if not failed:
+            return None
+        drifts = result.disturbance_drift_m or ()
+        by_direction = dict(zip(DISTURB_DIRECTIONS, drifts, strict=False))
+        return max(failed, key=lambda d: by_direction.get(d, 0.0))
 
     # ------------------------------------------------------------------ controls
 
@@ -315,6 +432,42 @@ class PlaybackPanel:
         selected = self.selection.candidate
         return selected is not None and self.candidate.source != MANUAL and selected.id != self.candidate.id
 
+    def on_transport(self, button: str) -> None:
+        """A click on the transport row (or its key)."""
+        if button == TO_START:
+            self.restart()
+        elif button == BACK:
+            self.step(-1)
+        elif button == PLAY:
+            self.play()
+        elif button == PAUSE:
+            self.pause()
+        elif button == STEP:
+            self.step(1)
+        elif button == TO_END:
+            self.jump_to_end()
+        self._sync_transport()
+
+    def toggle(self) -> None:
+        """Play when paused, pause when playing (the toggle's click, Space)."""
+        if self.player is not None and self.player.playing:
+            self.pause()
+        else:
+            self.play()
+        self._sync_transport()
+
+    def _sync_transport(self) -> None:
+        """The toggle shows what a click does: Pause while playing, Play otherwise."""
+        playing = self.player is not None and self.player.playing and not self.player.done
+        options = (TO_START, BACK, PAUSE if playing else PLAY, STEP, TO_END)
+        if tuple(self.transport.options) != options:
+            self.transport.options = options
+
+    @property
+    def playing(self) -> bool:
+        """Whether a trial is playing."""
+        return self.player is not None and self.player.playing
+
     def play(self) -> TrialPlayer | None:
         """Play the loaded trial (from the start when it is at the end); loads the selected candidate first
         when nothing is loaded or the selection changed."""
@@ -322,6 +475,7 @@ class PlaybackPanel:
             return self.load_selected(autoplay=True)
         assert self.player is not None
         self.player.play()
+        self._sync_transport()
         return self.player
 
     def pause(self) -> None:
@@ -329,6 +483,7 @@ class PlaybackPanel:
         if self.player is not None:
             self.player.pause()
             self.drawing.redraw()
+        self._sync_transport()
 
     def step(self, ticks: int = 1) -> None:
         """Move `ticks` ticks (negative: back), loading the selected candidate first if nothing is loaded."""
@@ -336,35 +491,25 @@ class PlaybackPanel:
             return
         assert self.player is not None
         self.player.step(ticks)
+        self._sync_transport()
 
     def seek(self, tick: int) -> None:
         """Show tick `tick` of the loaded trial."""
         if self.player is not None:
             self.player.seek(tick)
 
-    def seek_largest_event(self) -> int | None:
-        """Pause at the loaded trial's largest event (core.sim.explain.largest_event); its tick (None: none)."""
-        if self.timeline is None or self.player is None:
-            return None
-        event = largest_event(self.timeline)
-        if event is None:
-            self.context.notify("No event", "the object never touched both fingers")
-            return None
-        tick = self.timeline.tick_at(event[1])
-        self.pause()
-        self.player.seek(tick)
-        return tick
-
     def restart(self) -> None:
-        """Back to the placement, paused."""
+        """Back to the placement (or the span's start), paused."""
         if self.player is not None:
             self.player.restart()
             self.last_result = None
+        self._sync_transport()
 
     def jump_to_end(self) -> None:
         """To the last tick, paused."""
         if self.player is not None:
             self.player.jump_to_end()
+        self._sync_transport()
 
     def _on_speed(self) -> None:
         if self.player is not None:
@@ -375,13 +520,6 @@ class PlaybackPanel:
             return
         if self.player is not None and int(self.scrubber.value) != self.player.tick:
             self.player.seek(int(self.scrubber.value))
-
-    def _on_plot_time(self) -> None:
-        if self.drawing.echoing or self.player is None or self.timeline is None:
-            return
-        tick = self.timeline.nearest_tick(float(self.plot_time.value))
-        if tick != self.player.tick:
-            self.player.seek(tick)
 
     # ------------------------------------------------------------------ share
 

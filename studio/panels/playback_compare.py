@@ -162,6 +162,7 @@ class TrialCompare:
             b,
             labels=(f"candidate {a.candidate.id} {source_a.label}", source_b.label),
             descriptions=(source_a.description, source_b.description),
+            config=self.context.session.scene.config,
         )
 
     def clear_compare(self) -> None:

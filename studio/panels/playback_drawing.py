@@ -1,13 +1,15 @@
 """The playback panel's drawing of a trial: the trial views (the trial, and the compared one as a ghost),
-each tick's body poses (atomically, inside `server.atomic()`), the contact markers and force arrows
-when paused (studio/trialview.py draws them) with the force scale stated, the camera framing and
-following, the floor grid while playing, and at most 10 times a second the status, the scrubber, the
-plots and the actuator table; light rendering while playing.
+each tick's body poses and markers (studio/trialview.py draws them: contacts, force arrows with the scale
+stated, normals, the push while one acts, the pad view), X-ray, the camera framing and following, the
+floor grid while playing, and at most 10 times a second the status and the tick slider; the plots once
+per trial; light rendering while playing.
 
-`TrialDrawing` is a part of `PlaybackPanel` (panels/playback.py): it owns the views and the View and
-"Actuators and joints" folders, reads the loaded trial (and the compared one) from the panel, and is
-handed the status line, the scrubber, the plots and their time slider, which sit among the panel's
-controls."""
+Frames go through the frame pacer (studio/pacing.py): a frame is sent when every open tab has drawn the
+last one, and frames that would pile up meanwhile are dropped for the newest.
+
+`TrialDrawing` is a part of `PlaybackPanel` (panels/playback.py): it owns the views, the pacer and the View
+and "Actuators and joints" folders, reads the loaded trial (and the compared one) from the panel, and is
+handed the status line, the tick slider and the plots, which sit among the panel's controls."""
 
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ import viser
 
 from graspstudio.core.sim.timeline import Timeline
 from graspstudio.studio.context import StudioContext
+from graspstudio.studio.pacing import FramePacer
 from graspstudio.studio.player import TrialPlayer
 from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.trialtext import actuator_table, status_text
@@ -29,14 +32,15 @@ SIM = "/sim"
 GHOST = "/sim_b"
 GHOST_OPACITY = 0.35
 TEXT_INTERVAL_S = 0.1
-"""The status, scrubber and plots follow a playing or scrubbed trial at most this often."""
+"""The status and the tick slider follow a playing or scrubbed trial at most this often."""
 
 
 class TrialDrawing:
     """Draws the loaded trial (`view_a`) and the compared one as a ghost (`view_b`) at a tick.
 
     `timeline()` and `player()` are the panel's loaded trial and its player, `compared()` the trial
-    compared with it (None: none); `show_grid(visible)` shows or hides the app's floor grid.
+    compared with it (None: none); `show_grid(visible)` shows or hides the app's floor grid;
+    `on_text()` runs with every text update (the panel's transport follows the player's state).
     """
 
     def __init__(
@@ -49,8 +53,8 @@ class TrialDrawing:
         status: viser.GuiMarkdownHandle,
         scrubber: viser.GuiSliderHandle,
         plots: TrialPlots,
-        plot_time: viser.GuiSliderHandle,
         show_grid: Callable[[bool], None],
+        on_text: Callable[[], None] = lambda: None,
     ) -> None:
         self.context = context
         self.timeline = timeline
@@ -59,13 +63,16 @@ class TrialDrawing:
         self.status = status
         self.scrubber = scrubber
         self.plots = plots
-        self.plot_time = plot_time
         self.show_grid = show_grid
+        self.on_text = on_text
         self.view_a: TrialView | None = None
         self.view_b: TrialView | None = None
         self.force_scale = 0.0
         self.force_reference_n = 0.0
         self.frames_sent = 0
+        self.pad_text = ""
+        """What the pad view's label says (the pad engagement margin and its bound, from the result)."""
+        self.pacer = FramePacer(context.server)
         self._grid_shown = True
         self._last_text = 0.0
         self._text_timer: threading.Timer | None = None
@@ -83,11 +90,26 @@ class TrialDrawing:
             self.follow = gui.add_checkbox(
                 "Follow object", False, hint="world view: the camera keeps the object in view"
             )
-            self.show_contacts = gui.add_checkbox("Show contacts", True)
+            self.xray = gui.add_checkbox(
+                "X-ray",
+                True,
+                hint="the fingers and the part translucent, so the contacts and forces show through them",
+            )
+            self.show_contacts = gui.add_checkbox("Show contacts", True, hint="red: where the fingers touch the part")
             self.show_forces = gui.add_checkbox("Force arrows", True)
-            self.show_normals = gui.add_checkbox("Contact normals", True)
+            self.show_normals = gui.add_checkbox(
+                "Contact normals", False, hint="green; off by default: a contact's force arrow lies along its normal"
+            )
+            self.show_pads = gui.add_checkbox(
+                "Pad region",
+                False,
+                hint="each pad face (yellow), the pad engagement bound inside it (red), the finger's contact "
+                "centre and its distance to the nearest edge",
+            )
             self.markers_while_playing = gui.add_checkbox(
-                "Markers while playing", False, hint="off: contact markers are drawn only when paused (faster)"
+                "Markers while playing",
+                True,
+                hint="off: contacts, forces and the push are drawn only when paused (fewer bytes per frame)",
             )
             self.grid_while_playing = gui.add_checkbox(
                 "Grid while playing",
@@ -102,7 +124,7 @@ class TrialDrawing:
                 "seconds there",
             )
             self.full_lighting.on_update(lambda _: self.context.configure_lighting(full=self.full_lighting.value))
-            for handle in (self.show_contacts, self.show_forces, self.show_normals):
+            for handle in (self.xray, self.show_contacts, self.show_forces, self.show_normals, self.show_pads):
                 handle.on_update(lambda _: self.redraw())
             self.force_text = gui.add_markdown("")
             self.frame_button = gui.add_button("Frame the trial", icon=viser.Icon.FOCUS_2)
@@ -117,26 +139,38 @@ class TrialDrawing:
         session = self.context.session
         size = self.context.object_size()
         server = self.context.server
-        self.view_a = TrialView(server, session.scene, session.prepared.mesh, name=SIM, object_size_m=size)
+        margin = float(session.scene.config.rules.min_pad_margin_m)
+        self.view_a = TrialView(
+            server, session.scene, session.prepared.mesh, name=SIM, object_size_m=size, min_pad_margin_m=margin
+        )
         self.view_b = TrialView(
             server, session.scene, session.prepared.mesh, name=GHOST, object_size_m=size, opacity=GHOST_OPACITY
         )
 
     def start(self, timeline: Timeline) -> None:
-        """A new trial is loaded: frames are counted from 0 and its forces scaled to the object."""
+        """A new trial is loaded: frames are counted from 0, its forces scaled to the object, a frame still
+        waiting for the old trial dropped."""
+        self.pacer.flush()
         self.frames_sent = 0
+        self.pad_text = ""
         self.force_scale, self.force_reference_n = force_scale_m_per_n(timeline, self.context.object_size())
+
+    def close(self) -> None:
+        """Stop the frame pacer (the studio stops)."""
+        self.pacer.close()
 
     def describe_forces(self) -> None:
         """State the force arrows' scale (and the colours) under the View controls."""
         self.force_text.content = (
             f"force arrows: {1e3 * self.force_reference_n * self.force_scale:.0f} mm = {self.force_reference_n:g} N "
-            "(orange: finger 0, blue: finger 1) · normals: green"
+            "(orange: finger 0, blue: finger 1) · contacts: red · push: magenta"
         )
 
     def show_trial(self, visible: bool) -> None:
         """Show or hide the trial's view (it replaces the static one while a trial is loaded)."""
         assert self.view_a is not None
+        if not visible:
+            self.pacer.flush()
         self.view_a.visible = visible
 
     def show_ghost(self, visible: bool) -> None:
@@ -152,31 +186,36 @@ class TrialDrawing:
 
     @property
     def echoing(self) -> bool:
-        """Whether a slider is being moved to the tick shown (by the drawing, not the user: no seek)."""
+        """Whether the tick slider is being moved to the tick shown (by the drawing, not the user: no seek)."""
         return self._slider_echo
 
-    # ------------------------------------------------------------------ drawing
+    # ------------------------------------------------------------------ camera
 
     def root_pose(self, timeline: Timeline, tick: int) -> np.ndarray:
         """viser_T_world, the pose of a trial's root node for the view at `tick` (4x4)."""
         scene = self.context.session.scene
         return root_pose(timeline, tick, str(self.view.value), self.context.object_bounds(), scene.g_ref_body)
 
-    def frame_camera(self) -> None:
-        """Point every tab's camera at the trial (the gripper and the object at the tick shown)."""
+    def frame_camera(self, *, on: np.ndarray | None = None, distance: float = 2.6) -> None:
+        """Point every tab's camera at the trial (the gripper and the object at the tick shown), or at the
+        points `on` (world frame of the simulation) from `distance` times their extent."""
         timeline, player = self.timeline(), self.player()
         if timeline is None or player is None:
             return
         assert self.view_a is not None
         tick = player.tick
         viser_T_world = self.root_pose(timeline, tick)
-        points = timeline.xpos[tick, self.view_a.body_ids] @ viser_T_world[:3, :3].T + viser_T_world[:3, 3]
-        camera = camera_framing(points, self.context.object_size())
+        points = timeline.xpos[tick, self.view_a.body_ids] if on is None else np.asarray(on, float).reshape(-1, 3)
+        points = points @ viser_T_world[:3, :3].T + viser_T_world[:3, 3]
+        size = self.context.object_size() if on is None else 0.5 * self.context.object_size()
+        camera = camera_framing(points, size, distance=distance)
         for client in self.context.server.get_clients().values():
             with client.atomic():
                 client.camera.position = camera["position"]
                 client.camera.look_at = camera["look_at"]
                 client.camera.up_direction = camera["up"]
+
+    # ------------------------------------------------------------------ drawing
 
     def redraw(self, *, frame: bool = False) -> None:
         """Show the tick shown again, with its text (and with `frame`, the camera framed on it)."""
@@ -186,9 +225,13 @@ class TrialDrawing:
             if frame:
                 self.frame_camera()
 
+    def xray_on(self) -> bool:
+        """X-ray applies while contacts or forces are drawn (with nothing to see through to, bodies stay opaque)."""
+        return bool(self.xray.value) and (bool(self.show_contacts.value) or bool(self.show_forces.value))
+
     def on_frame(self, tick: int, *, force_text: bool = False) -> None:
-        """Show one stored tick: every body's pose (atomically), the markers when paused, and at most 10 Hz
-        the text, the scrubber and the plots."""
+        """Show one stored tick (through the pacer): every body's pose, the markers (unless playing
+        without them), and at most 10 Hz the text and the tick slider."""
         timeline, player = self.timeline(), self.player()
         if timeline is None or self.view_a is None:
             return
@@ -198,34 +241,43 @@ class TrialDrawing:
         if grid != self._grid_shown:  # a visibility change: no shader is recompiled
             self._grid_shown = grid
             self.show_grid(grid)
+        self.pacer.submit(lambda: self._draw(timeline, tick, markers), label=str(tick))
         with self._frame_lock:
-            server = self.context.server
-            with server.atomic():
-                self.view_a.show(
-                    timeline,
-                    tick,
-                    self.root_pose(timeline, tick),
-                    contacts=markers and bool(self.show_contacts.value),
-                    forces=markers and bool(self.show_forces.value),
-                    normals=markers and bool(self.show_normals.value),
-                    force_scale=self.force_scale,
-                )
-                other = self.compared()
-                if other is not None and self.view_b is not None:
-                    k = min(tick, other.num_ticks)
-                    self.view_b.show(other, k, self.root_pose(other, k), contacts=False, forces=False, normals=False)
-            self.frames_sent += 1
             now = time.monotonic()
             if force_text or tick in (0, timeline.num_ticks) or now - self._last_text >= TEXT_INTERVAL_S:
                 self._last_text = now
                 self._update_text(timeline, tick)
             elif self._text_timer is None:
-                # Rapid seeks (scrubbing, playing): the text and plots follow at most 10 times a second,
-                # and the last tick shown always gets them.
+                # Rapid seeks (scrubbing, playing): the text follows at most 10 times a second, and the
+                # last tick shown always gets it.
                 delay = TEXT_INTERVAL_S - (now - self._last_text)
                 self._text_timer = threading.Timer(delay, self._trailing_text)
                 self._text_timer.daemon = True
                 self._text_timer.start()
+
+    def _draw(self, timeline: Timeline, tick: int, markers: bool) -> None:
+        """One frame (the pacer sends it in one batch)."""
+        view_a = self.view_a
+        if view_a is None or self.timeline() is not timeline:
+            return  # another trial was loaded while this frame waited
+        view_a.set_xray(self.xray_on())
+        view_a.show(
+            timeline,
+            tick,
+            self.root_pose(timeline, tick),
+            contacts=markers and bool(self.show_contacts.value),
+            forces=markers and bool(self.show_forces.value),
+            normals=markers and bool(self.show_normals.value),
+            force_scale=self.force_scale,
+            push=markers,
+            pads=markers and bool(self.show_pads.value),
+            pad_text=self.pad_text,
+        )
+        other = self.compared()
+        if other is not None and self.view_b is not None:
+            k = min(tick, other.num_ticks)
+            self.view_b.show(other, k, self.root_pose(other, k))
+        self.frames_sent += 1
 
     def _trailing_text(self) -> None:
         with self._frame_lock:
@@ -250,17 +302,10 @@ class TrialDrawing:
             self._set_slider(self.scrubber, tick)
         player = self.player()
         if player is None or not player.playing or player.done:
-            # Plots and the actuator table follow the tick when paused or scrubbing; while playing, redrawing
-            # three plots ten times a second costs a software-rendered tab most of its frames.
-            other = self.compared()
-            timelines = [timeline] if other is None else [timeline, other]
-            self.plots.update(timelines, tick)
-            time_s = float(timeline.times_s[tick])
-            if abs(float(self.plot_time.value) - time_s) > 0.5 * timeline.tick_s:  # the plots' time slider too
-                self._set_slider(self.plot_time, time_s)
             self.actuators.content = actuator_table(timeline, self.context.session.scene.model, tick)
         if self.follow.value and self.view.value == "world":
             self._follow(timeline, tick)
+        self.on_text()
 
     def _follow(self, timeline: Timeline, tick: int) -> None:
         viser_T_world = self.root_pose(timeline, tick)

@@ -4,6 +4,7 @@ batch trial's state at that tick; forces, plots, the verdict, re-trials, compare
 from __future__ import annotations
 
 import html
+import re
 import time
 
 import numpy as np
@@ -15,11 +16,11 @@ from helpers import HEAVY_BAR, UNSETTLED_DISCOVERY
 from studio_fixtures import make_studio, small_candidates, wait_for
 
 from graspstudio.core.formats.tables import load_config
-from graspstudio.core.sim.explain import EVENT_WINDOW_S, largest_event
 from graspstudio.core.sim.label import label_candidate
 from graspstudio.core.sim.rules import Rule
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
 from graspstudio.core.transforms import quat_to_matrix
+from graspstudio.studio.panels.playback import BACK, PAUSE, PLAY, SEEK_CAUSE, STEP, TO_END
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
     panel = studio.playback
     studio.candidates.select_id(1)  # bad: the pads engage only 0.5 mm of the bar's end
     panel.speed.value = 5.0
-    panel.play_button.value = True
+    panel.transport.value = PLAY  # a click on the play/pause toggle
     player = panel.player
     assert player is not None and player.candidate.id == 1
     assert not studio.object_handle.visible and panel.root.visible  # the trial replaces the static view
@@ -78,7 +79,7 @@ def test_play_the_selected_candidate_to_the_batch_outcome(studio):
 def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):
     panel = studio.playback
     studio.candidates.select_id(0)
-    panel.step_button.value = True  # loads the selection, one tick
+    panel.transport.value = STEP  # loads the selection, one tick
     player = panel.player
     assert player.tick == 1
     scene = studio.session.scene
@@ -93,9 +94,9 @@ def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):
         panel.scrubber.value = tick
         assert player.tick == panel.drawing.view_a.shown_tick == tick
         _shown_equals(panel, *states[tick])
-    panel.end_button.value = True
+    panel.transport.value = TO_END
     while player.tick > 0:
-        panel.back_button.value = True
+        panel.transport.value = BACK
         if player.tick in states:  # stepping back one tick at a time shows the same states
             _shown_equals(panel, *states[player.tick])
     assert player.tick == panel.drawing.view_a.shown_tick == 0
@@ -114,20 +115,23 @@ def test_seek_shows_the_batch_trials_state_forward_and_backward(studio):
     assert panel.player is None and studio.object_handle.visible and not panel.root.visible
 
 
-def test_the_plot_time_slider_seeks_to_the_moment_and_follows_the_tick(studio):
-    """The plots' time axis as a slider (viser's plots send no clicks): a time seeks to the nearest tick,
-    and seeking by any other control moves it to the tick's time."""
+def test_the_phase_bands_lie_under_the_slider_and_seek_to_their_first_tick(studio):
+    """Each band is as wide as its ticks' share of the slider's range and carries the tick a click on it
+    seeks to (the page script reads it); the strip carries the plots' time axis for the plot cursor."""
     panel = studio.playback
     studio.candidates.select_id(0)
-    player = panel.load_selected()
+    panel.load_selected()
     timeline = panel.timeline
-    assert panel.plot_time.max == pytest.approx(timeline.times_s[-1])
-    for tick in (40, 12, 90):
-        panel.plot_time.value = float(timeline.times_s[tick]) + 0.3 * timeline.tick_s  # the page rounds
-        assert player.tick == panel.drawing.view_a.shown_tick == tick
-    panel.seek(55)
-    wait_for(lambda: panel.plot_time.value == pytest.approx(timeline.times_s[55]), timeout=5)
-    assert player.tick == 55
+    content = panel.bands.content
+    bands = timeline.phase_bands()
+    starts = [int(t) for t in re.findall(r'data-gs-tick="(\d+)"', content)]
+    assert starts == [a for _, a, _ in bands]
+    widths = [float(w) for w in re.findall(r"flex:0 0 ([0-9.]+)%", content)]
+    assert sum(widths) == pytest.approx(100.0, abs=0.01)
+    # A band's left edge sits where its first tick sits on the slider's track.
+    lefts = np.cumsum([0.0, *widths[:-1]])
+    assert np.allclose(lefts, [100.0 * a / timeline.num_ticks for a in starts], atol=1e-3)
+    assert f'data-gs-duration="{float(timeline.times_s[-1]):.9g}"' in content
     panel.unload()
 
 
@@ -148,25 +152,31 @@ def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(studi
     panel.unload()
 
 
-def test_seek_to_the_largest_event_shows_the_turn_the_verdict_names(heavy_studio):
-    panel = heavy_studio.playback
-    heavy_studio.candidates.select_id(UNSETTLED_DISCOVERY.id)  # the 1 kg bar turns in the lift
+def test_seek_to_the_deciding_moment_lands_on_the_verdicts_time_with_the_pad_view(studio):
+    panel = studio.playback
+    studio.candidates.select_id(1)  # bad: the pads engage only 0.5 mm of the bar's end
     panel.load_selected()
     timeline = panel.timeline
-    change, time_s, phase = largest_event(timeline)
-    assert abs(change) > 1.0 and f"{change:+.1f}° at {time_s:.2f} s" in panel.event_button.label
-    panel.event_button.value = True  # a click
-    tick = timeline.tick_at(time_s)
-    assert panel.player.tick == panel.drawing.view_a.shown_tick == tick and not panel.player.playing
-    # The shown tick sits inside the window of the largest change of rotation.
-    window = round(EVENT_WINDOW_S / timeline.tick_s)
-    rotation = np.degrees(timeline.drift_rad)
-    first = int(np.flatnonzero(np.isfinite(rotation))[0])  # two-finger contact
-    turned = [abs(rotation[k] - rotation[max(first, k - window)]) for k in range(tick, tick + window + 1)]
-    assert np.nanmax(turned) == pytest.approx(abs(change), abs=1e-9)
+    verdict = timeline.labelled_result.verdict
+    assert verdict.rule == Rule.PAD_ENGAGEMENT and verdict.time_s is not None
+    tick = timeline.tick_at(verdict.time_s)
+    assert not panel.cause_button.disabled and f"{timeline.times_s[tick]:.2f} s" in panel.cause_button.label
+    assert panel.cause_button.label.startswith(SEEK_CAUSE)
+    panel.speed.value = 0.5
+    panel.play()
+    panel.cause_button.value = True  # a click
+    player = panel.player
+    assert player.tick == panel.drawing.view_a.shown_tick == tick and not player.playing
+    view = panel.drawing.view_a
+    # The pad view: both pad faces outlined and each finger's contact centre with its distance to the edge.
+    assert panel.drawing.show_pads.value and all(outline.visible for outline in view.pad_outlines)
+    assert set(view.pad_edge_m) == {0, 1}
+    assert min(view.pad_edge_m.values()) < panel.context.session.scene.config.rules.min_pad_margin_m
     wait_for(lambda: f"tick **{tick}**/" in panel.status.content, timeout=5)  # the text follows at 10 Hz
-    assert f"phase **{phase}**" in panel.status.content
+    assert f"phase **{verdict.phase}**" in panel.status.content
+    panel.drawing.show_pads.value = False
     panel.unload()
+    panel.speed.value = 1.0
 
 
 def test_pause_and_speed(studio):
@@ -177,7 +187,8 @@ def test_pause_and_speed(studio):
     player = panel.player
     assert player.speed == 0.5
     wait_for(lambda: player.time_s > 0.2, timeout=5)
-    panel.pause_button.value = True
+    assert PAUSE in panel.transport.options  # the toggle shows what a click does
+    panel.transport.value = PAUSE
     t = player.time_s
     time.sleep(0.1)
     assert not player.playing and player.time_s == t
@@ -256,9 +267,16 @@ def test_compare_two_candidates_on_one_timeline(studio):
     assert "candidate 1" in panel.compare.choice.options
     panel.compare.choice.value = "candidate 1"
     assert panel.compare.timeline is not None and panel.drawing.view_b.visible
-    drift = panel.plot.data
-    assert len(drift) == 1 + 4 + 1  # t, A's two series, B's two series, the cursor
-    assert "≠" in panel.compare.table.content and "| outcome | good | bad | ≠ |" in panel.compare.table.content
+    labels = [series["label"] for series in panel.plot.series]
+    assert labels[:5] == ["t (s)", "translation (mm)", "rotation (deg)", "translation (mm) B", "rotation (deg) B"]
+    assert len(panel.plot.data) == len(labels)  # then the bound lines of A's rules
+    table = panel.compare.table.content
+    assert "≠" in table and "| outcome | good | bad | ≠ |" in table
+    # Every judged rule's value in each trial beside its bound; B's deciding rule marked and broken.
+    for rule in (Rule.PAD_ENGAGEMENT, Rule.ROTATION, Rule.SLIP):
+        assert f"| {rule.value} | " in table
+    row = next(line for line in table.splitlines() if line.startswith(f"| {Rule.PAD_ENGAGEMENT.value} |"))
+    assert "✗ ◀" in row.split("|")[3] and "≥ 1.50 mm" in row
     panel.seek(60)
     b = panel.compare.timeline
     for body, handle in zip(panel.drawing.view_b.body_ids, panel.drawing.view_b.body_handles, strict=True):
