@@ -305,7 +305,7 @@ class Studio:
 
     def set_static_visible(self, visible: bool) -> None:
         """A trial is loaded (False) or unloaded (True): the static object and the ghost give way to the
-        simulated ones, the markers are dimmed (not hidden) under a "trial loaded" banner."""
+        simulated ones, the markers are hidden under a "trial loaded" banner."""
         if self.object_handle is not None:
             self.object_handle.visible = visible
         self.candidates.set_trial(None if visible else self.playback.candidate)

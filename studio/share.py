@@ -1,8 +1,10 @@
 """Share a trial: a self-contained folder that plays it in a browser without graspstudio running.
 
 The 3D playback is viser's own static client with the trial embedded: a private viser server (never
-shown to anyone) gets the scene nodes of the trial, then every tick's stored poses and force arrows with
-a sleep of one tick between them, through viser's scene serializer; `StateSerializer.as_html()` writes
+shown to anyone) gets the scene nodes of the trial (bodies see-through, studio/trialview.py), then every
+tick's stored poses and force arrows (under the object's node, so they stay on its contacts) with a sleep
+of one tick between them, through viser's scene serializer; the recording sets its own initial
+camera on the trial, so the page is framed opened on its own too. `StateSerializer.as_html()` writes
 its client build (one HTML file) with that recording inlined, so `trial.html` opens from `file://`.
 Beside it: `index.html` (the verdict, drift and grip-force plots as inline SVG, and the player in a
 frame), `verdict.txt`, `trial.json` (candidate, result = the label, the played trial's result, perturbation) and `timeline.npz` (the arrays).
@@ -60,20 +62,26 @@ def record_scene_html(
         )
         trial = TrialView(server, scene, object_mesh, object_size_m=size)
         trial.visible = True
+        trial.set_xray(forces)  # the arrows show through the fingers and the part
         scale, _ = force_scale_m_per_n(timeline, size)
+        poses = [root_pose(timeline, tick, view, bounds, scene.g_ref_body) for tick in range(timeline.num_ticks + 1)]
+        shown = np.array(
+            [T[:3, :3] @ timeline.xpos[tick, scene.object_body] + T[:3, 3] for tick, T in enumerate(poses)]
+        )
+        camera = camera_framing(shown, size)
         serializer = server.get_scene_serializer()
-        shown = []
-        for tick in range(timeline.num_ticks + 1):
-            viser_T_world = root_pose(timeline, tick, view, bounds, scene.g_ref_body)
-            trial.show(timeline, tick, viser_T_world, contacts=False, forces=forces, normals=False, force_scale=scale)
-            position = viser_T_world[:3, :3] @ timeline.xpos[tick, scene.object_body] + viser_T_world[:3, 3]
-            shown.append(position)
+        # The recording's own initial camera: trial.html opened on its own (no camera in its URL) is framed too.
+        server.initial_camera.position = camera["position"]
+        server.initial_camera.look_at = camera["look_at"]
+        server.initial_camera.up = camera["up"]
+        for tick, viser_T_world in enumerate(poses):
+            trial.show(timeline, tick, viser_T_world, contacts=forces, forces=forces, normals=False, force_scale=scale)
             serializer.insert_sleep(timeline.tick_s)
         page = serializer.as_html()
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
-    return page, camera_framing(np.array(shown), size)
+    return page, camera
 
 
 @dataclass(frozen=True)

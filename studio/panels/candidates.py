@@ -25,7 +25,6 @@ from graspstudio.studio.groundtruth import MANUAL
 from graspstudio.studio.markers import CandidateSet, Filter
 from graspstudio.studio.panels.candidates_markers import (
     DEFAULT_OPACITY,
-    DIMMED_OPACITY,
     MARKERS,
     SELECTED,
     SHOW_ALL,
@@ -46,7 +45,6 @@ from graspstudio.studio.session import load_robustness
 
 __all__ = [
     "DEFAULT_OPACITY",
-    "DIMMED_OPACITY",
     "MARKERS",
     "RECOLOUR_INTERVAL_S",
     "SELECTED",
@@ -175,9 +173,9 @@ class CandidatesPanel:
             self.banner.visible = self.back_button.visible = False
         else:
             what = "the authored grasp" if candidate.source == MANUAL else f"candidate {candidate.id}"
-            self.banner.content = f"**Trial loaded: {what}** (Play tab). Markers are dimmed."
+            self.banner.content = f"**Trial loaded: {what}** (Play tab). Markers are hidden while it is loaded."
             self.banner.visible = self.back_button.visible = True
-        self.markers.set_dimmed(candidate is not None)
+        self.markers.set_trial_loaded(candidate is not None)
 
     def set_authoring(self, authoring: bool) -> None:
         """The ghost gripper is being authored: the candidate markers step aside (hidden)."""

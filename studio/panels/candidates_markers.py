@@ -1,7 +1,7 @@
 """The candidates panel's markers: the candidate set drawn as unlit batched gripper markers through the
 filter (outcomes, mode, minimum score), coloured by outcome, robustness or similarity; which of the
 filtered rows are drawn (all, the selected one, or it and its nearest by S); the selected candidate's
-highlight; their visibility and opacity (dimmed while a trial is loaded, hidden while authoring); the
+highlight; their visibility and opacity (hidden while a trial is loaded or authoring); the
 counts line and the Display and Filters folders.
 
 `CandidateMarkers` is a part of `CandidatesPanel` (panels/candidates.py): it draws the panel's candidate
@@ -34,7 +34,6 @@ MARKERS = "/candidates/markers"
 SELECTED = "/candidates/selected"
 DEFAULT_OPACITY = 0.35
 """Marker opacity: low enough that the object shows through thousands of markers."""
-DIMMED_OPACITY = 0.1
 """Marker opacity while a trial is loaded (the markers stay, faint, so the panel's count stays true)."""
 SHOW_ALL, SHOW_SELECTED, SHOW_NEAREST = "all shown", "selected only", "selected + nearest"
 SHOW_MODES = (SHOW_ALL, SHOW_SELECTED, SHOW_NEAREST)
@@ -87,7 +86,7 @@ class CandidateMarkers:
         self.marker_faces = np.zeros((0, 3), dtype=np.int64)
         self.reference_opening_m = 0.0
         self._visible = True
-        self._dimmed = False
+        self._trial_loaded = False
         self._authoring = False
         gui = context.server.gui
         self.status = gui.add_markdown("")  # below the panel's buttons: its changing length must not move them
@@ -249,18 +248,18 @@ class CandidateMarkers:
     # ------------------------------------------------------------------ visibility
 
     def marker_opacity(self) -> float:
-        """The markers' material opacity: the Opacity control's, fainter while a trial is loaded."""
-        value = bounded(self.opacity)
-        return min(value, DIMMED_OPACITY) if self._dimmed else value
+        """The markers' material opacity: the Opacity control's."""
+        return bounded(self.opacity)
 
     def set_visible(self, visible: bool) -> None:
         """Show or hide the markers and the selection."""
         self._visible = visible
         self._apply_visibility()
 
-    def set_dimmed(self, dimmed: bool) -> None:
-        """A trial is loaded in playback (True) or unloaded: the markers fade (they stay, faint)."""
-        self._dimmed = dimmed
+    def set_trial_loaded(self, loaded: bool) -> None:
+        """A trial is loaded in playback (True) or unloaded: the markers and the selection step aside
+        (hidden: even faint, a cloud of markers fogs the trial and its contacts)."""
+        self._trial_loaded = loaded
         self._apply_visibility()
 
     def set_authoring(self, authoring: bool) -> None:
@@ -278,7 +277,7 @@ class CandidateMarkers:
                 handle.visible = shown and self.selected_row() is not None
 
     def _shown(self) -> bool:
-        return self._visible and not self._authoring and bool(self.show_markers.value)
+        return self._visible and not self._authoring and not self._trial_loaded and bool(self.show_markers.value)
 
     # ------------------------------------------------------------------ counts line
 

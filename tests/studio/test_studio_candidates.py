@@ -162,20 +162,18 @@ def test_draw_modes_opacity_size_and_the_id_field(studio):
     panel.markers.opacity.value = DEFAULT_OPACITY
 
 
-def test_a_loaded_trial_dims_the_markers_under_a_banner_and_authoring_hides_them(studio):
-    from graspstudio.studio.panels.candidates import DIMMED_OPACITY
-
+def test_a_loaded_trial_hides_the_markers_under_a_banner_and_authoring_hides_them(studio):
     panel = studio.candidates
     panel.set_candidates(small_candidates())
     panel.select_row(1)
     studio.playback.load_selected()
-    assert panel.markers.batches.visible and panel.markers.batches.opacity == pytest.approx(
-        DIMMED_OPACITY
-    )  # dimmed, not gone
+    assert not panel.markers.batches.visible  # hidden, not dimmed: no cloud over the trial
+    assert not panel.markers.selected_frame.visible and not panel.markers.selected_handle.visible
     assert panel.banner.visible and "candidate 1" in panel.banner.content and panel.back_button.visible
     panel.back_button.value = True  # "Back to candidates"
     wait_for(lambda: studio.playback.candidate is None, timeout=10)
-    assert not panel.banner.visible and panel.markers.batches.opacity == pytest.approx(panel.markers.opacity.value)
+    assert not panel.banner.visible and panel.markers.batches.visible
+    assert panel.markers.batches.opacity == pytest.approx(panel.markers.opacity.value)
     studio.authoring.show.value = True
     assert not panel.markers.batches.visible  # out of the way while authoring
     studio.authoring.show.value = False

@@ -26,9 +26,9 @@ from graspstudio.core.config import RobustnessConfig
 from graspstudio.core.formats.fileio import append_jsonl
 from graspstudio.core.run.folder import ROBUSTNESS_JSONL
 from graspstudio.core.run.retrials import draw_retrial
-from graspstudio.core.sim.explain import largest_event
 from graspstudio.core.sim.perturbation import perturbed
 from graspstudio.core.sim.trial import run_trial, start_trial, step_trial
+from graspstudio.studio.panels.playback import BACK, PAUSE, PLAY, SEEK_CAUSE, TO_END
 
 VIEWPORT = {"width": 1280, "height": 800}
 BAD_ID = 6
@@ -119,6 +119,20 @@ def _choose(page, label: str, option: str) -> None:
     page.get_by_role("option", name=option, exact=True).click()
 
 
+def _cursor_fraction(page) -> float | None:
+    """Where the page's time cursor sits on the first plot, as a fraction of its width (None: not drawn)."""
+    return page.evaluate(
+        """() => { const over = document.querySelector(".uplot .u-over");
+                   const line = over && over.querySelector(".gs-cursor");
+                   return line ? parseFloat(line.style.left) / over.clientWidth : null; }"""
+    )
+
+
+def _coloured(pixels: np.ndarray) -> float:
+    """The share of pixels in colour (the part, the fingers, the markers), not white, grey or black."""
+    return float((pixels.max(axis=-1) - pixels.min(axis=-1) > 40).mean())
+
+
 def _states(scene, candidate, ticks) -> dict:
     """The batch trial's body poses after each of `ticks` ticks."""
     out = {}
@@ -161,10 +175,10 @@ def test_scrub_to_a_tick_shows_the_batch_state_forward_and_backward(page, studio
     wait_for(lambda: player.tick == end, timeout=20)
     _assert_shown(panel, end, states)
     _shot(page, "scrub_end")
-    # Stepping back from the end reaches tick 0: Step back a few times, then the slider's Home key.
-    _button(page, "Jump to end").click()
+    # Stepping back from the end reaches tick 0: one tick back a few times, then the slider's Home key.
+    _button(page, TO_END).click()
     wait_for(lambda: player.tick == end, timeout=20)
-    back = _button(page, "Step back")
+    back = _button(page, BACK)
     for k in range(5):
         back.click()
         wait_for(lambda k=k: player.tick == end - 1 - k, timeout=20)
@@ -179,16 +193,72 @@ def test_scrub_to_a_tick_shows_the_batch_state_forward_and_backward(page, studio
     page.get_by_text(f"tick 0/{end}").first.wait_for(timeout=20_000)
 
 
-def test_a_click_on_the_plots_time_axis_seeks_there(page, studio):
+def test_a_click_on_a_plot_seeks_to_that_time_and_the_cursor_follows(page, studio):
     panel = studio.playback
     player = _load(studio, 0)
-    _slider(page, "Plot time (s)").wait_for(timeout=20_000)
+    timeline = panel.timeline
     states = _states(studio.session.scene, player.candidate, set(range(0, player.end_tick + 1)))
+    plot = page.locator(".uplot .u-over").first
+    plot.wait_for(timeout=20_000)
     for fraction in (0.6, 0.2):
-        wanted = panel.timeline.nearest_tick(fraction * panel.plot_time.max)
-        tick = _scrub(page, player, fraction, label="Plot time (s)", wanted=wanted)
+        plot.scroll_into_view_if_needed()
+        box = plot.bounding_box()
+        page.mouse.click(box["x"] + fraction * box["width"], box["y"] + 0.5 * box["height"])
+        wanted = timeline.nearest_tick(fraction * float(timeline.times_s[-1]))
+        tick = wait_for(lambda w=wanted: player.tick if abs(player.tick - w) <= 2 else None, timeout=30)
         _assert_shown(panel, tick, states)
-    _shot(page, "plot_time_seek")
+        # The page's cursor line sits at that time on every plot.
+        wait_for(
+            lambda f=tick / player.end_tick: (
+                _cursor_fraction(page) is not None and abs(_cursor_fraction(page) - f) < 0.02
+            ),
+            timeout=20,
+        )
+    _shot(page, "plot_click_seek")
+
+
+def test_a_click_on_a_phase_band_seeks_to_its_first_tick(page, studio):
+    panel = studio.playback
+    player = _load(studio, 0)
+    lift = next(band for band in panel.timeline.phase_bands() if band[0] == "lift")
+    band = page.locator(f'[data-gs-bands] [data-gs-tick="{lift[1]}"]').first
+    band.wait_for(timeout=20_000)
+    band.click()
+    wait_for(lambda: player.tick == lift[1], timeout=30)
+    # The strip lies under the tick slider's track (the page script lays it there).
+    track = page.locator("div.mantine-Flex-root", has=page.locator("label", has_text="Tick")).last.locator(
+        ".mantine-Slider-track"
+    )
+    strip = page.locator("[data-gs-bands]").first
+    wait_for(lambda: abs(track.bounding_box()["x"] - strip.bounding_box()["x"]) < 1.5, timeout=20)
+    assert abs(track.bounding_box()["width"] - strip.bounding_box()["width"]) < 1.5
+
+
+def test_space_plays_and_pauses_and_the_arrows_step_one_tick(page, studio):
+    panel = studio.playback
+    player = _load(studio, 0)
+    panel.speed.value = 0.2
+    player.seek(20)
+    _button(page, PLAY).wait_for(timeout=20_000)
+    page.evaluate("() => document.activeElement && document.activeElement.blur()")  # no field has the focus
+    page.keyboard.press("Space")
+    wait_for(lambda: player.playing, timeout=20)
+    _button(page, PAUSE).wait_for(timeout=20_000)  # the toggle shows what a click does
+    page.keyboard.press("Space")
+    wait_for(lambda: not player.playing, timeout=20)
+    _button(page, PLAY).wait_for(timeout=20_000)
+    tick = player.tick
+    page.keyboard.press("ArrowRight")
+    wait_for(lambda: player.tick == tick + 1, timeout=20)
+    page.keyboard.press("ArrowLeft")
+    page.keyboard.press("ArrowLeft")
+    wait_for(lambda: player.tick == tick - 1, timeout=20)
+    page.keyboard.press("End")
+    wait_for(lambda: player.tick == player.end_tick, timeout=20)
+    page.keyboard.press("Home")
+    wait_for(lambda: player.tick == 0, timeout=20)
+    page.get_by_text("Space").first.wait_for(timeout=20_000)  # the keys named in the Play tab
+    panel.speed.value = 1.0
 
 
 def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(page, studio):
@@ -211,10 +281,47 @@ def test_force_arrows_follow_the_contact_forces_and_the_grip_plot_has_data(page,
     _shot(page, "forces_lift")
 
 
+def _contact_red(pixels: np.ndarray) -> np.ndarray:
+    """Pixels of the contact markers' red (CONTACT_COLOUR), also seen through a translucent body."""
+    r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    return (r > 140) & (r - g > 80) & (r - b > 80)
+
+
+def test_with_x_ray_on_the_contacts_inside_the_grip_show_and_off_they_do_not(page, studio):
+    panel = studio.playback
+    player = _load(studio, 0)
+    drawing = panel.drawing
+    drawing.show_forces.value = False  # only the contact markers are red ...
+    view = drawing.view_a
+    triad = view.body_handles[list(view.body_ids).index(studio.session.scene.g_ref_body)]
+    triad.show_axes = False  # ... but for g_ref's red x axis
+    try:
+        hold = next(band for band in panel.timeline.phase_bands() if band[0] == "hold")
+        player.seek((hold[1] + hold[2]) // 2)  # held: the contacts lie between the pads and the bar
+        wait_for(lambda: view.contacts.visible, timeout=20)
+        drawing.frame_camera(on=view.pad_points(panel.timeline, player.tick), distance=2.0)
+        counts = {}
+        for xray in (True, False, True):
+            drawing.xray.value = xray
+            wait_for(lambda x=xray: view.xray == x, timeout=20)
+            time.sleep(2.0)  # a few frames of the software renderer
+            # The scene between viser's notification (left) and the panel (right), which hold reds of their own.
+            clip = {"x": 320, "y": 0, "width": 550, "height": VIEWPORT["height"]}
+            pixels = iio.imread(io.BytesIO(page.screenshot(clip=clip, timeout=120_000))).astype(float)[..., :3]
+            counts[xray] = int(_contact_red(pixels).sum())
+            _shot(page, f"xray_{'on' if xray else 'off'}")
+        # Off, only the markers' parts that stick out of the bodies show.
+        assert counts[True] > 100 and counts[False] < 0.3 * counts[True], counts
+    finally:
+        triad.show_axes = True
+        drawing.show_forces.value = True
+        drawing.xray.value = True
+
+
 def test_the_verdict_of_a_bad_trial_names_the_rule_and_the_number(page, studio):
     panel = studio.playback
     player = _load(studio, BAD_ID)
-    _button(page, "Jump to end").click()
+    _button(page, TO_END).click()
     wait_for(lambda: player.done and panel.last_result is not None, timeout=30)
     result = panel.last_result
     assert result.outcome == "bad" and result.verdict is not None  # the default protocol's rules decided
@@ -223,14 +330,17 @@ def test_the_verdict_of_a_bad_trial_names_the_rule_and_the_number(page, studio):
     expected = f"bad: contact too close to the pad edge: {value:.2f} mm (bound {bound:.2f} mm)"
     page.get_by_text(expected).first.wait_for(timeout=20_000)
     page.get_by_text("rule pad_engagement, rules.min_pad_margin_m").first.wait_for(timeout=20_000)
-    page.get_by_text("largest event: rotation").first.wait_for(timeout=20_000)
     _shot(page, "verdict_bad")
-    # Beside the plots (which send no clicks in viser 1.1.1): seek to the moment the verdict names.
-    change, time_s, _ = largest_event(panel.timeline)
-    button = page.get_by_role("button", name=re.compile(r"^Seek to largest event"))
-    assert f"{change:+.1f}° at {time_s:.2f} s" in button.inner_text()
+    # Beside the verdict: seek to the moment the verdict names (its time), with the pad view shown.
+    time_s = result.verdict.time_s
+    tick = panel.timeline.tick_at(time_s)
+    button = page.get_by_role("button", name=re.compile(f"^{SEEK_CAUSE}"))
+    assert f"{panel.timeline.times_s[tick]:.2f} s" in button.inner_text()
     button.click()
-    wait_for(lambda: player.tick == panel.timeline.tick_at(time_s) == panel.drawing.view_a.shown_tick, timeout=20)
+    wait_for(lambda: player.tick == tick == panel.drawing.view_a.shown_tick, timeout=20)
+    wait_for(lambda: panel.drawing.show_pads.value and panel.drawing.view_a.pad_outlines[0].visible, timeout=20)
+    _shot(page, "seek_deciding_moment")
+    panel.drawing.show_pads.value = False
 
 
 def test_compare_two_candidates_and_open_a_retrial(page, studio):
@@ -240,8 +350,8 @@ def test_compare_two_candidates_and_open_a_retrial(page, studio):
     _choose(page, "Compare with", "candidate 1")
     wait_for(lambda: panel.compare.timeline is not None and panel.drawing.view_b.visible, timeout=30)
     assert panel.compare.timeline.candidate.id == 1
-    # both trials' drift on one time axis, and the cursor (the plot follows the compare a moment later)
-    wait_for(lambda: len(panel.plot.data) == 6, timeout=30)
+    # both trials' drift on one time axis (the plot follows the compare a moment later)
+    wait_for(lambda: any(series["label"].endswith(" B") for series in panel.plot.series), timeout=30)
     page.get_by_text("≠").first.wait_for(timeout=20_000)
     player.seek(80)
     panel.frame_camera()
@@ -293,11 +403,25 @@ def test_the_exported_trial_plays_from_file_with_the_studio_stopped(browser, tmp
         time.sleep(3.0)  # the recording decodes and a few frames are drawn
         box = canvas.bounding_box()
         clip = {"x": box["x"], "y": box["y"], "width": box["width"], "height": box["height"] - 60}  # not the bar
-        pixels = iio.imread(io.BytesIO(page.screenshot(clip=clip))).astype(float)[..., :3]
+        pixels = iio.imread(io.BytesIO(page.screenshot(clip=clip, timeout=120_000))).astype(float)[..., :3]
         # The gripper and the bar, not a blank canvas: many pixels well away from the background.
         background = np.median(pixels.reshape(-1, 3), axis=0)
         drawn = np.linalg.norm(pixels - background, axis=-1) > 30
         assert drawn.mean() > 0.002, drawn.mean()
         _shot(page, "export_file_url")
+        # Opened on its own (no camera in the URL), the recording's own camera frames the trial: the part,
+        # the fingers and the markers cover a share of the view like the framed page's (not a speck).
+        framed = _coloured(pixels)
+        page.goto((folder / "trial.html").as_uri())
+        page.locator("canvas").first.wait_for(timeout=60_000)
+        wait_for(
+            lambda: (
+                _coloured(iio.imread(io.BytesIO(page.screenshot(clip=clip, timeout=120_000))).astype(float)[..., :3])
+                > 0.2 * framed
+            ),
+            timeout=60,
+            interval=2.0,
+        )
+        _shot(page, "export_trial_alone")
     finally:
         page.close()
