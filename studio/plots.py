@@ -4,7 +4,7 @@ drawn over the span of the trial they apply to (the deciding one in red).
 
 The data is sent once per trial (and per comparison): the time cursor is not a series. viser 1.1.1 sends
 a plot's whole data for any change, so a cursor moved by the server costs every frame; the page script
-(studio/page_script.py) draws the cursor over the plots from the "Plot time" slider instead.
+(studio/page_script.py) draws the cursor over the plots from the tick slider instead.
 """
 
 from __future__ import annotations

@@ -101,6 +101,18 @@ def phase_at(timeline: Timeline, tick: int) -> str:
     return f"{Phase.DISTURB} {DISTURB_DIRECTIONS[push]}" if push >= 0 else timeline.phases[tick]
 
 
+def deciding_moment(timeline: Timeline, span: tuple[int, int] | None = None) -> tuple[int, str | None, str]:
+    """(tick, rule, phase) where the trial's label was decided: the tick at its verdict's time and the
+    phase the verdict names (`Verdict.time_s`, `.phase`, from core's rules); a label with no time (the
+    paper protocol, or a verdict without one) was decided at the end. Clamped to `span` (a push alone)."""
+    first, last = span if span is not None else (0, timeline.num_ticks)
+    verdict = timeline.labelled_result.verdict
+    if verdict is None or verdict.time_s is None:
+        return last, None if verdict is None else verdict.rule, phase_at(timeline, last)
+    tick = int(min(max(timeline.tick_at(verdict.time_s), first), last))
+    return tick, verdict.rule, verdict.phase or phase_at(timeline, tick)
+
+
 def finite(value: float) -> bool:
     """A finite number (plots and tables show nan as '-')."""
     return value is not None and math.isfinite(value)

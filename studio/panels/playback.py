@@ -50,7 +50,7 @@ from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
 from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.selection import Selection
 from graspstudio.studio.share import SharedTrial
-from graspstudio.studio.trials import NOMINAL, TrialSource, phase_at
+from graspstudio.studio.trials import NOMINAL, TrialSource, deciding_moment
 from graspstudio.studio.trialtext import bands_html, verdict_markdown
 
 IDLE_TEXT = "No trial loaded: select a candidate, then **Play**."
@@ -376,13 +376,7 @@ class PlaybackPanel:
         timeline, player = self.timeline, self.player
         if timeline is None or player is None:
             return None
-        result = timeline.labelled_result
-        verdict = result.verdict
-        if verdict is None or verdict.time_s is None:
-            tick = player.end_tick
-            return tick, None if verdict is None else verdict.rule, phase_at(timeline, tick)
-        tick = int(min(max(timeline.tick_at(verdict.time_s), player.first_tick), player.end_tick))
-        return tick, verdict.rule, verdict.phase or phase_at(timeline, tick)
+        return deciding_moment(timeline, (player.first_tick, player.end_tick))
 
     def seek_deciding_moment(self) -> int | None:
         """Pause at the verdict's moment and show the rule that decided: the pad region (framed) for pad
@@ -448,25 +442,12 @@ class PlaybackPanel:
             self.jump_to_end()
         self._sync_transport()
 
-    def toggle(self) -> None:
-        """Play when paused, pause when playing (the toggle's click, Space)."""
-        if self.player is not None and self.player.playing:
-            self.pause()
-        else:
-            self.play()
-        self._sync_transport()
-
     def _sync_transport(self) -> None:
         """The toggle shows what a click does: Pause while playing, Play otherwise."""
         playing = self.player is not None and self.player.playing and not self.player.done
         options = (TO_START, BACK, PAUSE if playing else PLAY, STEP, TO_END)
         if tuple(self.transport.options) != options:
             self.transport.options = options
-
-    @property
-    def playing(self) -> bool:
-        """Whether a trial is playing."""
-        return self.player is not None and self.player.playing
 
     def play(self) -> TrialPlayer | None:
         """Play the loaded trial (from the start when it is at the end); loads the selected candidate first

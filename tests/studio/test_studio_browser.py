@@ -22,6 +22,7 @@ from studio_fixtures import SMALL_SET_OUTCOMES, make_studio, small_candidates, w
 from graspstudio.core.formats.grasp_file import read_grasps
 from graspstudio.core.transforms import quat_to_matrix
 from graspstudio.studio.markers import COLOURS
+from graspstudio.studio.panels.playback import PLAY
 
 pytestmark = needs_chromium
 
@@ -85,15 +86,18 @@ def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):
     wait_for(lambda: panel.picker.selected_row == row, timeout=10)
     tab.page.get_by_text(f"Candidate {panel.set.candidates[row].id}").first.wait_for(timeout=10_000)
     tab.tab("Play")
-    tab.button("Play").click()
+    tab.button(PLAY).click()  # the play/pause toggle
     wait_for(lambda: studio.playback.player is not None and studio.playback.player.playing, timeout=10)
     begin = tab.now_ms()
     result = wait_for(lambda: studio.playback.last_result, timeout=20)
     player = studio.playback.player
     batch = panel.set.results[row]
     assert result.outcome == batch.outcome == "bad" and result.score == batch.score
-    # The poses streamed while it played reached the page, and the last one drawn is the final state.
+    # The poses streamed while it played reached the page, and the last one drawn is the final state (it
+    # goes out once the tab has drawn the frame before it: the frame pacer).
     wait_for(lambda: tab.batches_since(begin) > 0, timeout=10)
+    wait_for(lambda: studio.playback.drawing.view_a.shown_tick == player.end_tick, timeout=20)
+    assert studio.playback.drawing.pacer.acknowledged > 0  # the tab answered the frames it drew
     timeline = player.timeline
     for body, handle in zip(studio.playback.body_ids, studio.playback.body_handles, strict=True):
         assert np.allclose(handle.wxyz, timeline.xquat[-1, body], atol=1e-6)

@@ -82,3 +82,27 @@ def test_a_collision_is_decided_before_any_step(bar_scene):
         assert np.array_equal(timeline.xpos[0], timeline.xpos[-1])
     finally:
         player.close()
+
+
+def test_a_push_played_alone_stays_within_its_ticks(bar_scene):
+    from graspstudio.studio.trials import TrialSource
+
+    candidate = bar_candidate([0.0, 0.0, -0.015])
+    timeline = record_timeline(bar_scene, candidate)
+    span = TrialSource(label="push +x", candidate=candidate, disturb=True, push="+x").span(timeline)
+    assert span is not None and all(timeline.push[k] == 0 for k in range(span[0], span[1] + 1))
+    frames = []
+    player = TrialPlayer(timeline, on_frame=frames.append, speed=5.0, span=span)
+    try:
+        assert player.tick == span[0] and player.end_tick == span[1] and player.is_span
+        player.seek(0)
+        assert player.tick == span[0]  # no earlier than the push's first tick
+        player.seek(timeline.num_ticks)
+        assert player.tick == span[1]  # no later than its last
+        player.restart()
+        assert player.tick == span[0]
+        player.play()
+        assert player.wait_done(timeout=15.0)
+        assert frames[-1] == span[1] and min(frames) >= span[0]
+    finally:
+        player.close()
