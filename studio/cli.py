@@ -15,7 +15,8 @@ from graspstudio.studio.serving import DEFAULT_HOST, DEFAULT_MAX_UPLOAD_BYTES, D
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    """Add the `studio` command."""
+    """Add the `studio` and `share` commands."""
+    register_share(subparsers)
     parser = subparsers.add_parser(
         "studio",
         help="open the browser studio: watch trials in real time, inspect candidates, author ground truth",
@@ -108,4 +109,46 @@ def run(args: argparse.Namespace) -> int:
         pass
     finally:
         studio.stop()
+    return 0
+
+
+def register_share(subparsers: argparse._SubParsersAction) -> None:
+    """Add the `share` command: a candidate's trial as the studio's shared page, from the command line."""
+    parser = subparsers.add_parser(
+        "share",
+        help="write a candidate's trial as a self-contained page (for reports and bug trackers)",
+        description="Play candidate ID of the run folder RUN_DIR once (the batch's own stepping, re-validated as "
+        "the batch labels it) and write the studio's share folder to DIR: index.html (the verdict, the phases, "
+        "plots and the player), trial.html (viser's static client with the trial embedded; it opens from "
+        "file:// with no server), verdict.txt, trial.json and timeline.npz.",
+    )
+    parser.add_argument("run", metavar="RUN_DIR", help="a run folder (with run.json)")
+    parser.add_argument("--candidate", type=int, required=True, metavar="ID", help="the candidate's id")
+    parser.add_argument("--out", required=True, metavar="DIR", help="the folder to write (replaced if it exists)")
+    parser.add_argument(
+        "--view",
+        choices=("world", "gripper"),
+        default="world",
+        help="world: the scene as simulated, gravity down (default); gripper: the gripper held still",
+    )
+    parser.set_defaults(handler=run_share)
+
+
+def run_share(args: argparse.Namespace) -> int:
+    """Write the share folder of one candidate's trial."""
+    from graspstudio.core.sim.explain import explain
+    from graspstudio.core.sim.timeline import record_timeline
+    from graspstudio.studio.session import Session, is_run_folder
+    from graspstudio.studio.share import export_trial  # lazy: viser is slow to import
+
+    if not Path(args.run).is_dir() or not is_run_folder(args.run):
+        raise InputError("not a run folder (no run.json)", path=args.run)
+    session = Session.for_run(args.run)
+    candidate = next((c for c in session.candidates if c.id == args.candidate), None)
+    if candidate is None:
+        raise InputError(f"no candidate with id {args.candidate} in the run folder", path=args.run)
+    timeline = record_timeline(session.scene, candidate, label=True)
+    verdict = explain(timeline.labelled_result, session.scene.config, timeline)
+    folder = export_trial(timeline, session.scene, session.prepared.mesh, verdict, args.out, view=args.view)
+    print(f"graspstudio share: candidate {candidate.id} ({timeline.labelled_result.outcome}) written to {folder}")
     return 0

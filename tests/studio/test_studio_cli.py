@@ -13,7 +13,7 @@ import urllib.request
 
 from cli_helpers import GRASPSTUDIO, assert_one_line_error, graspstudio
 from helpers import bundled
-from studio_fixtures import free_port
+from studio_fixtures import free_port, small_candidates, wait_for
 
 
 def _start(*args: str, cwd) -> subprocess.Popen:
@@ -74,3 +74,49 @@ def test_bad_arguments_are_one_line_errors(tmp_path):
     assert_one_line_error(graspstudio("studio", str(tmp_path / "missing.stl"), cwd=tmp_path), "missing.stl")
     assert_one_line_error(graspstudio("studio", str(tmp_path), cwd=tmp_path), "not a run folder")
     assert_one_line_error(graspstudio("studio", "--port", "0", cwd=tmp_path), "--port")
+
+
+def _run_folder(tmp_path):
+    """A run folder on the bundled bar with the small candidate set (not validated yet)."""
+    from graspstudio.studio.session import Session
+
+    session = Session.for_object(bundled("bar"), gripper="parallel_jaw", out_root=tmp_path / "out")
+    session.save_candidates(small_candidates()[:2])
+    session.folder.write_info(session.spec, session.prepared)  # its run.json, as a run writes it
+    return session.folder.path
+
+
+def test_share_writes_a_candidates_page_that_opens_from_file_and_draws(tmp_path, browser):
+    import io
+
+    import imageio.v3 as iio
+
+    run = _run_folder(tmp_path)
+    proc = graspstudio("share", str(run), "--candidate", "1", "--out", str(tmp_path / "page"), cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    page_dir = tmp_path / "page"
+    assert {"index.html", "trial.html", "verdict.txt", "trial.json", "timeline.npz"} <= {
+        p.name for p in page_dir.iterdir()
+    }
+    # Candidate 1 is the bar's end in the pads: bad on pad engagement, as the batch labels it.
+    assert (page_dir / "verdict.txt").read_text(encoding="utf-8").startswith("bad: contact too close to the pad edge")
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    try:
+        page.goto((page_dir / "trial.html").as_uri())
+        page.locator("canvas").first.wait_for(timeout=60_000)
+
+        def coloured() -> float:
+            pixels = iio.imread(io.BytesIO(page.screenshot(timeout=120_000))).astype(float)[:740, 320:, :3]
+            return float((pixels.max(axis=-1) - pixels.min(axis=-1) > 40).mean())
+
+        wait_for(lambda: coloured() > 5e-4, timeout=90, interval=2.0)  # the part and the fingers, drawn
+    finally:
+        page.close()
+
+
+def test_share_bad_arguments_are_one_line_errors_and_write_nothing(tmp_path):
+    run = _run_folder(tmp_path)
+    out = tmp_path / "page"
+    assert_one_line_error(graspstudio("share", str(run), "--candidate", "99", "--out", str(out)), "no candidate")
+    assert_one_line_error(graspstudio("share", str(tmp_path), "--candidate", "0", "--out", str(out)), "not a run")
+    assert not out.exists()
