@@ -52,11 +52,6 @@ class TrialSource:
             scene, self.candidate, disturb=self.disturb, perturbation=self.perturbation, label=self.revalidate
         )
 
-    def start_tick(self, timeline: Timeline) -> int:
-        """Where to open it: the first tick of its push, else the start."""
-        span = self.span(timeline)
-        return 0 if span is None else span[0]
-
     def span(self, timeline: Timeline) -> tuple[int, int] | None:
         """The ticks a push is played alone over: its first to its last (each push starts again from the
         end of the hold, so the row before it belongs to another push); None for a whole trial (or a push
