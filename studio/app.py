@@ -224,7 +224,7 @@ class Studio:
 
     def stop(self) -> None:
         """Stop playback and the server."""
-        self.playback.close()
+        self.playback.shutdown()
         self.server.stop()
         release_port(self.port)
 
@@ -307,7 +307,7 @@ class Studio:
 
     def set_static_visible(self, visible: bool) -> None:
         """A trial is loaded (False) or unloaded (True): the static object and the ghost give way to the
-        simulated ones, the markers are dimmed (not hidden) under a "trial loaded" banner."""
+        simulated ones, the markers are hidden under a "trial loaded" banner."""
         if self.object_handle is not None:
             self.object_handle.visible = visible
         self.candidates.set_trial(None if visible else self.playback.candidate)

@@ -27,7 +27,7 @@ class TrialSource:
     perturbation: Perturbation = IDENTITY
     disturb: bool | None = None
     push: str | None = None
-    """Open at the start of this push (a DISTURB_DIRECTIONS entry)."""
+    """Play this push alone (a DISTURB_DIRECTIONS entry)."""
     offset_m: float = 0.0
     offset_deg: float = 0.0
     revalidate: bool = True
@@ -52,13 +52,15 @@ class TrialSource:
             scene, self.candidate, disturb=self.disturb, perturbation=self.perturbation, label=self.revalidate
         )
 
-    def start_tick(self, timeline: Timeline) -> int:
-        """Where to open it: the first tick of its push, else the start."""
+    def span(self, timeline: Timeline) -> tuple[int, int] | None:
+        """The ticks a push is played alone over: its first to its last (each push starts again from the
+        end of the hold, so the row before it belongs to another push); None for a whole trial (or a push
+        the trial never reached)."""
         if self.push is None:
-            return 0
+            return None
         direction = DISTURB_DIRECTIONS.index(self.push)
         rows = [k for k, p in enumerate(timeline.push) if p == direction]
-        return max(0, rows[0] - 1) if rows else 0
+        return (rows[0], rows[-1]) if rows else None
 
 
 def trial_sources(candidate: Candidate, *, journal: Path | None = None, grasp: bool = True) -> list[TrialSource]:
@@ -92,6 +94,18 @@ def phase_at(timeline: Timeline, tick: int) -> str:
     """The phase of a row, pushes named by direction."""
     push = int(timeline.push[tick])
     return f"{Phase.DISTURB} {DISTURB_DIRECTIONS[push]}" if push >= 0 else timeline.phases[tick]
+
+
+def deciding_moment(timeline: Timeline, span: tuple[int, int] | None = None) -> tuple[int, str | None, str]:
+    """(tick, rule, phase) where the trial's label was decided: the tick at its verdict's time and the
+    phase the verdict names (`Verdict.time_s`, `.phase`, from core's rules); a label with no time (the
+    paper protocol, or a verdict without one) was decided at the end. Clamped to `span` (a push alone)."""
+    first, last = span if span is not None else (0, timeline.num_ticks)
+    verdict = timeline.labelled_result.verdict
+    if verdict is None or verdict.time_s is None:
+        return last, None if verdict is None else verdict.rule, phase_at(timeline, last)
+    tick = int(min(max(timeline.tick_at(verdict.time_s), first), last))
+    return tick, verdict.rule, verdict.phase or phase_at(timeline, tick)
 
 
 def finite(value: float) -> bool:
