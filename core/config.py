@@ -210,6 +210,15 @@ class SamplerConfig(Checked):
     """Points within this distance of a jaw's extreme contact count as that jaw's contacts."""
     max_contact_angle_deg: float = bounded(40.0, ge=0.0, le=90.0)
     """Each jaw needs a contact whose surface normal is within this angle of the closing axis (no edge pinches)."""
+    max_rounds: int = bounded(4, ge=1, le=100, flag="--rounds", metavar="K")
+    """Sampling budget: at most this many rounds of `num_samples` surface samples each. Rounds stop earlier
+    once there are `max_candidates` candidates or `coverage_target` of the surface is covered; rounds after
+    the first draw half their samples near the contacts found so far (denser where grasps are)."""
+    coverage_target: float = bounded(0.85, gt=0.0, le=1.0)
+    """Rounds stop once this fraction of the surface (area weighted) has a candidate's contact within
+    `coverage_radius_m`."""
+    coverage_radius_m: float = bounded(0.005, gt=0.0, le=0.1)
+    """A surface point counts as covered when a candidate's contact lies within this distance of it."""
     # Corner-pinch rule (no field): each jaw needs 3 pad-contact points whose surface normals lie inside the
     # pair's friction cone, atan(√(μ_pad·μ_object)) about the closing axis (core/sim/contact.py).
 

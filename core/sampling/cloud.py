@@ -2,6 +2,8 @@
 
 Face samples carry their exact outward normals; points along sharp mesh edges (where random face
 samples are sparsest) and the skin of collision parts that bulge out of the mesh carry NaN normals.
+On an open (non-watertight) mesh the faces of its open components have no known outside: their samples
+are two-sided, facing both jaws (a scan's thin wall whose inner sheet came out inside out still grasps).
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ class ReferenceCloud:
     normals: np.ndarray
     surface_tree: cKDTree
     surface_normals: np.ndarray
+    two_sided: np.ndarray | None = None
+    """Per point: a sample of an open component's face, whose normal counts both ways (None: none is)."""
 
 
 def reference_cloud(obj: PreparedObject, count: int, *, seed: np.random.Generator | int = 0) -> ReferenceCloud:
@@ -55,9 +59,33 @@ def reference_cloud(obj: PreparedObject, count: int, *, seed: np.random.Generato
     # Plain float64 arrays (trimesh's tracked arrays cost a hook per numpy call).
     all_points = np.array(np.concatenate([points, extra_points]), dtype=np.float64)
     all_normals = np.array(np.concatenate([normals, np.full_like(extra_points, np.nan)]), dtype=np.float64)
+    open_faces = open_component_faces(mesh)
+    two_sided = None
+    if open_faces is not None:
+        two_sided = np.concatenate([open_faces[faces], np.zeros(len(extra_points), dtype=bool)])
     return ReferenceCloud(
-        points=all_points, normals=all_normals, surface_tree=tree, surface_normals=np.array(normals, dtype=np.float64)
+        points=all_points,
+        normals=all_normals,
+        surface_tree=tree,
+        surface_normals=np.array(normals, dtype=np.float64),
+        two_sided=two_sided,
     )
+
+
+def open_component_faces(mesh: trimesh.Trimesh) -> np.ndarray | None:
+    """Per face: whether it belongs to a connected component with an open edge (None when the mesh is
+    watertight). Such a component's outside is a guess: repair may have turned it inside out."""
+    if mesh.is_watertight:
+        return None
+    faces = np.asarray(mesh.faces)
+    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, inverse, counts = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+    open_face = (counts[inverse.reshape(-1)] != 2).reshape(-1, 3).any(axis=1)
+    labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(faces))
+    open_component = np.zeros(int(labels.max()) + 1, dtype=bool)
+    open_component[labels[open_face]] = True
+    faces_open = open_component[labels]
+    return faces_open if faces_open.any() else None
 
 
 def edge_points(mesh: trimesh.Trimesh, spacing: float) -> np.ndarray:

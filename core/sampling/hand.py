@@ -54,12 +54,33 @@ class Hand:
 
 @dataclass
 class HandPoses:
-    """Accepted hand poses before duplicate removal (object_T_gripper rotation and TCP position)."""
+    """Accepted hand poses before duplicate removal (object_T_gripper rotation and TCP position), with the
+    two jaws' contact points (n, 2, 3) in object coordinates (for the surface coverage)."""
 
     rotations: list[np.ndarray] = field(default_factory=list)
     positions: list[np.ndarray] = field(default_factory=list)
     openings: list[np.ndarray] = field(default_factory=list)
     antipodal: list[np.ndarray] = field(default_factory=list)
+    contacts: list[np.ndarray] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class NearMissPose:
+    """A centred, collision-free hand with material between its fingers that failed few of the rules."""
+
+    rule: str
+    """The first rule it failed, in the order they are judged."""
+    rotation: np.ndarray
+    """object_T_gripper rotation (3, 3)."""
+    position: np.ndarray
+    """object_T_gripper TCP position (3,)."""
+    width_m: float
+    """Extent of the material between the fingers along the closing axis."""
+    shortfall_m: float | None
+    """By how much it missed, where the rule measures a length (too_wide: the width over the opening less
+    the margins; min_bite: the bite short of min_bite_m); None otherwise."""
+    failed: int = 1
+    """How many rules it failed (the nearest misses fail one)."""
 
 
 def hand_geometry(f: FingerGeometry, c: SamplerConfig, *, object_friction: float = 1.0) -> Hand:
@@ -89,8 +110,10 @@ def hand_geometry(f: FingerGeometry, c: SamplerConfig, *, object_friction: float
 
 def slab_coords(
     cloud: ReferenceCloud, origins: np.ndarray, rot: np.ndarray, half_y: float, core_y: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """Hand coordinates (x, y, z), normal·x of the cloud points within |y| <= half_y as (S*O, k) float32, and k_core.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, int]:
+    """Hand coordinates (x, y, z), normal·x as the right and the left jaw meet it (the left None when the cloud
+    has no two-sided points: then -normal·x) of the cloud points within |y| <= half_y as (S*O, k) float32,
+    and k_core.
 
     rot (S, O, 3, 3): all orientations of one sample share the y axis (they turn about it), so the
     slab of points a hand there can touch is picked once per sample, sorted by |y|; columns from
@@ -117,7 +140,14 @@ def slab_coords(
     y = local[:, :, 1]
     y[~np.broadcast_to(valid[:, None, :], y.shape)] = np.inf
     z = local[:, :, 2].reshape(num_s * num_o, k)
-    return x, y.reshape(num_s * num_o, k), z, nx.reshape(num_s * num_o, k), k_core
+    nx = nx.reshape(num_s * num_o, k)
+    nx_left = None
+    if cloud.two_sided is not None:
+        # A two-sided point (an open scan's surface, whose normal's sign is unknown) faces both jaws.
+        two = np.broadcast_to(cloud.two_sided[idx][:, None, :], (num_s, num_o, k)).reshape(num_s * num_o, k)
+        nx_left = np.where(two, np.abs(nx), -nx)
+        nx = np.where(two, np.abs(nx), nx)
+    return x, y.reshape(num_s * num_o, k), z, nx, nx_left, k_core
 
 
 def hand_coords(cloud: ReferenceCloud, rot: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, ...]:

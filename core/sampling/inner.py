@@ -88,18 +88,29 @@ def sample_inner(
         add_count(counts, "min_bite", rest & ~second["bite"])
         rest &= second["bite"]
         add_count(counts, "steep_contact", rest & ~second["facing"])
+        contacts = np.zeros((int(ok.sum()), 2, 3))
+        for jaw, (touch, wall) in enumerate(
+            ((second["touch_r"], second["x_right"]), (second["touch_l"], second["x_left"]))
+        ):
+            touch, count = touch[ok], np.maximum(touch[ok].sum(axis=-1), 1)
+            contacts[:, jaw, 0] = wall[ok]
+            contacts[:, jaw, 1] = np.where(touch, y[rows][ok], 0.0).sum(axis=-1) / count
+            contacts[:, jaw, 2] = np.where(touch, z[rows][ok], 0.0).sum(axis=-1) / count
         rows = rows[ok]
         rr = r[rows]
         tcp = o[rows] + rr[:, :, 0] * shift[rows, None] + rr[:, :, 2] * second["depth"][ok][:, None]
-        return rr, tcp, second["width"][ok], second["antipodal"][ok], counts
+        contacts[:, :, 0] += shift[rows, None]
+        contact = o[rows][:, None, :] + np.einsum("nij,nkj->nki", rr, contacts)
+        return rr, tcp, second["width"][ok], second["antipodal"][ok], contact, counts
 
     judged = map_chunks(judge, list(range(0, len(rot), chunk)), threads=threads)
     merge_counts(stats, (chunk_result[-1] for chunk_result in judged))
-    for rr, tcp, opening, antipodal, _ in judged:
+    for rr, tcp, opening, antipodal, contact, _ in judged:
         raw.rotations.append(rr)
         raw.positions.append(tcp)
         raw.openings.append(opening)
         raw.antipodal.append(antipodal)
+        raw.contacts.append(contact)
     return raw
 
 
@@ -160,6 +171,8 @@ def inner_eval(xs: np.ndarray, y: np.ndarray, z: np.ndarray, nx: np.ndarray, h: 
         "facing": facing,
         "pinch_free": pinch_free,
         "accept": accept,
+        "touch_r": touch_r,
+        "touch_l": touch_l,
         "depth": depth,
         "x_right": x_right,
         "x_left": x_left,

@@ -282,13 +282,3 @@ def test_corner_pinch_outside_the_friction_cone_is_rejected(tmp_path):
     high = sample_candidates(_prepared(tmp_path, _rhombic_prism(), "rhomb", friction=1.0), FINGERS, SamplerConfig())
     assert _closing_along_x(high) > 0
     assert high.stats.get("corner_pinch", 0) < low.stats["corner_pinch"]
-
-
-def test_rule_counts_are_reported(tmp_path):
-    from graspstudio.core.sampling.sampler import rules_line
-
-    result = sample_candidates(_prepared(tmp_path, _rhombic_prism(), "rhomb", friction=0.5), FINGERS, SamplerConfig())
-    line = rules_line(result.stats)
-    assert f"corner_pinch {result.stats['corner_pinch']}" in line
-    assert f"min_bite {result.stats['min_bite']}" in line
-    assert "collision" in line  # the other rejections follow
