@@ -135,6 +135,9 @@ def print_summary(summary: RunSummary, folder: Path) -> None:
         rows.append((f"  {outcome}", str(summary.outcomes.get(outcome, 0))))
     rows.append(("validated (good)", str(summary.validated)))
     rows.append(("discovered", str(summary.discovered)))
+    if summary.sampler is not None:
+        radius_mm = summary.sampler["coverage_radius_m"] * 1e3
+        rows.append(("surface coverage", f"{summary.sampler['coverage']:.0%} (a contact within {radius_mm:g} mm)"))
     for stage, seconds in summary.stage_wall_s.items():
         rows.append((f"wall {stage}", f"{seconds:.2f} s"))
     per_candidate = summary.time_per_candidate_s

@@ -16,7 +16,8 @@ from graspstudio.core.cli.common import (
 )
 from graspstudio.core.formats.candidates import write_candidates
 from graspstudio.core.grippers import load_gripper
-from graspstudio.core.sampling.sampler import rules_line, sample_candidates
+from graspstudio.core.sampling.explain import explain_lines, rules_line
+from graspstudio.core.sampling.sampler import sample_candidates
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -45,12 +46,12 @@ def run(args: argparse.Namespace) -> int:
     result = sample_candidates(prepared, gripper.finger_geometry, config.sampler, mode=args.mode)
     elapsed = time.perf_counter() - begin
     write_candidates(Path(args.out), result.candidates)
-    if result.message:
-        print(result.message)
     modes = {m: sum(c.mode == m for c in result.candidates) for m in ("outer", "inner")}
     print(
         f"{len(result.candidates)} candidates ({modes['outer']} outer, {modes['inner']} inner) from "
         f"{result.num_points} surface points in {elapsed:.2f} s -> {args.out}"
     )
-    print(rules_line(result.stats))
+    # One block: coverage, rejections by rule and, for an empty or thin result, why and what to change.
+    for line in explain_lines(result.report) if result.report is not None else [rules_line(result.stats)]:
+        print(f"  {line}")
     return 0

@@ -9,7 +9,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
@@ -21,7 +21,8 @@ from graspstudio.core.run.executors import Executor, ProgressCallback, SceneSpec
 from graspstudio.core.run.folder import RunFolder, check_resume
 from graspstudio.core.run.forkserver import available_cores
 from graspstudio.core.run.pipeline import RunReport, validate_into_folder
-from graspstudio.core.sampling.sampler import rules_line, sample_candidates
+from graspstudio.core.sampling.explain import explain_lines
+from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.vocabulary import Candidate, SamplingMode
 
 Log = Callable[[str], None]
@@ -58,6 +59,8 @@ class StagedJob:
     lines: list[str] = field(default_factory=list)
     """What preparing and sampling had to say, logged when validation begins (a prefetched job's lines
     would otherwise interleave with the current job's)."""
+    sampler_report: dict[str, Any] | None = None
+    """The sampler's report (`SamplerReport.to_dict()`: rounds, coverage, and why a thin result is thin)."""
 
 
 def stage_job(
@@ -91,6 +94,7 @@ def stage_job(
         resuming = resume and holds_run(folder.path)
         message = ""
         sampler_stats = None
+        sampler_report = None
         if resuming:
             if not folder.run_json.exists() or not folder.candidates_json.exists():
                 raise InputError(
@@ -128,15 +132,26 @@ def stage_job(
                 message = sampled.message
                 sampler_stats = dict(sampled.stats)
                 lines.append(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
-                lines.append(f"  {rules_line(sampler_stats)}")
-                if message:
-                    lines.append(message)
+                if sampled.report is not None:
+                    sampler_report = sampled.report.to_dict()
+                    lines += [f"  {line}" for line in explain_lines(sampled.report)]
             folder.write_candidates(candidates)
     except BaseException:
         lock.release()
         raise
     return StagedJob(
-        job, folder, lock, prepared, spec, candidates, message, resuming, stage_wall_s, sampler_stats, lines
+        job,
+        folder,
+        lock,
+        prepared,
+        spec,
+        candidates,
+        message,
+        resuming,
+        stage_wall_s,
+        sampler_stats,
+        lines,
+        sampler_report=sampler_report,
     )
 
 
@@ -169,6 +184,7 @@ def validate_job(
             note=staged.message,
             robustness_progress=robustness_progress,
             sampler_stats=staged.sampler_stats,
+            sampler_report=staged.sampler_report,
         )
         if audit and report.results:
             # A plain run re-runs at most 10 % of its candidates (20 % more trials at most): runs stay fast.

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 from graspstudio.core.config import Config, without_robustness
 from graspstudio.core.errors import InputError
@@ -60,13 +60,15 @@ def validate_into_folder(
     note: str = "",
     robustness_progress: ProgressCallback | None = None,
     sampler_stats: dict[str, int] | None = None,
+    sampler_report: dict[str, Any] | None = None,
 ) -> RunReport:
     """Validate `candidates`, appending each result to candidates.jsonl; then (robustness.trials > 0) the
     robustness stage; then write grasps.xml and summary.json.
 
     With `resume`, candidates already in candidates.jsonl are not run again (a half-written last line,
     from a killed process, is cut off first), nor are re-trials already in robustness.jsonl.
-    `sampler_stats` (the sampler's rejection counts, when this run sampled) go into summary.json.
+    `sampler_stats` (the sampler's rejection counts, when this run sampled) and `sampler_report` (its rounds,
+    coverage and, for a thin result, why) go into summary.json.
     """
     with lock_run_folder(folder.path):
         return _validate_locked(
@@ -82,6 +84,7 @@ def validate_into_folder(
             note=note,
             robustness_progress=robustness_progress,
             sampler_stats=sampler_stats,
+            sampler_report=sampler_report,
         )
 
 
@@ -99,6 +102,7 @@ def _validate_locked(
     note: str,
     robustness_progress: ProgressCallback | None,
     sampler_stats: dict[str, int] | None,
+    sampler_report: dict[str, Any] | None,
 ) -> RunReport:
     stage_wall_s = dict(stage_wall_s or {})
     done = open_run_folder(folder, spec=spec, prepared=prepared, candidates=candidates, resume=resume)
@@ -122,6 +126,8 @@ def _validate_locked(
     previous = folder.read_summary() if resume else None
     if sampler_stats is None and previous is not None:
         sampler_stats = previous.sampler_rejections  # a resumed run's sampling happened in its first part
+    if sampler_report is None and previous is not None:
+        sampler_report = previous.sampler
 
     def summary_of(results: Sequence[TrialResult]) -> RunSummary:
         summary = summarize(
@@ -136,6 +142,8 @@ def _validate_locked(
         summary.object_preparation = object_info(prepared)
         if sampler_stats is not None:
             summary.sampler_rejections = dict(sampler_stats)
+        if sampler_report is not None:
+            summary.sampler = dict(sampler_report)
         return summary
 
     return finalise_run_folder(

@@ -108,6 +108,10 @@ class RunSummary:
     """What preparation made of the object (`object_info`)."""
     sampler_rejections: dict[str, int] | None = None
     """The sampler's rejections by rule (when the run sampled; kept on resume)."""
+    sampler: dict[str, Any] | None = None
+    """The sampler's report (when the run sampled; kept on resume): rounds, surface samples, why the rounds
+    stopped, `coverage` (fraction of the surface with a candidate's jaw contact within `coverage_radius_m`),
+    and for an empty or thin result its headline, nearest misses and advice (core/sampling/explain.py)."""
     robustness: dict[str, Any] | None = None
     disturbance: dict[str, Any] | None = None
     audit: dict[str, Any] | None = None
@@ -134,6 +138,7 @@ _OPTIONAL_BLOCKS = (
     "resumed_candidates",
     "object_preparation",
     "sampler_rejections",
+    "sampler",
     "robustness",
     "disturbance",
     "audit",

@@ -28,6 +28,10 @@ def test_run_with_no_object_uses_the_bundled_default(tmp_path):
     assert len(grasps.grasps) == summary["validated"] + summary["discovered"] > 0
     for row in ("candidates", "good", "discovered", "wall validate", "time per candidate", "time per validated grasp"):
         assert row in proc.stdout
+    sampler = summary["sampler"]
+    assert sampler["stopped"] == "enough_candidates" and 0.0 < sampler["coverage"] <= 1.0
+    assert sampler["rejections"] == summary["sampler_rejections"]
+    assert f"surface coverage  {sampler['coverage']:.0%}" in proc.stdout
 
 
 def test_workers_2_gives_the_results_of_workers_1(tmp_path):
@@ -57,6 +61,22 @@ def test_object_wider_than_the_gripper_is_an_empty_result_not_a_crash(tmp_path):
     )
     assert read_grasps(out / "grasps.xml").grasps == ()
     assert json.loads((out / "summary.json").read_text())["candidates"] == 0
+
+
+def test_an_empty_sampling_explains_itself_once_in_one_block(tmp_path):
+    mesh = tmp_path / "crate.stl"
+    trimesh.creation.box(extents=[0.15, 0.15, 0.15]).export(mesh)
+    proc = graspstudio("sample", mesh, "--out", tmp_path / "c.json")
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    reason = "0 candidates: the object is wider than the gripper's maximum opening (85 mm) at every sampled point"
+    assert proc.stdout.count(reason) == 1
+    start = next(i for i, line in enumerate(lines) if line.startswith("0 candidates (0 outer, 0 inner)"))
+    block = lines[start + 1 :]
+    assert block and all(line.startswith("  ") for line in block)  # nothing else between or after
+    assert block[0].strip() == reason
+    for fragment in ("rejected hand poses by rule: min_bite", "nearest misses: ", "to try: a gripper with a wider"):
+        assert sum(fragment in line for line in block) == 1, fragment
 
 
 def test_users_own_non_convex_mesh_in_millimetres_runs_end_to_end(tmp_path):
