@@ -96,6 +96,13 @@ def load_mesh(path: str | Path, units: str = "auto") -> tuple[trimesh.Trimesh, f
         raise ObjectError(f"unsupported file type {path.suffix or '(no extension)'!r} (supported: {known})", path=path)
     if path.stat().st_size == 0:
         raise ObjectError("file is empty (0 bytes)", path=path)
+    if ext in CAD_EXTENSIONS and units not in ("auto", "m"):
+        # The CAD reader already converts the file's own units to metres: scaling again would shrink the part.
+        raise ObjectError(
+            f"units {units} do not apply to a .{ext} file: it carries its own units, which the reader converts "
+            "to metres (use units auto)",
+            path=path,
+        )
 
     mesh = _read_trimesh(path, ext)
     vertices = np.asarray(mesh.vertices, dtype=np.float64)
@@ -113,13 +120,21 @@ def load_mesh(path: str | Path, units: str = "auto") -> tuple[trimesh.Trimesh, f
             path=path,
         )
     extent = float(np.max(np.ptp(vertices[np.unique(faces)], axis=0)))
-    if units == "auto" and not any(MIN_SIZE_M <= extent * UNIT_SCALES[u] <= MAX_SIZE_M for u in ("m", "mm", "cm")):
+    if (
+        units == "auto"
+        and ext not in CAD_EXTENSIONS
+        and not any(MIN_SIZE_M <= extent * UNIT_SCALES[u] <= MAX_SIZE_M for u in ("m", "mm", "cm"))
+    ):
         raise ObjectError(
             f"units auto: no reading of the largest extent {extent:.4g} (as m, mm or cm) lies between "
             f"{MIN_SIZE_M * 1000:g} mm and {MAX_SIZE_M:g} m; pass --units m, mm or cm if the size is right",
             path=path,
         )
-    scale, chosen, line = decide_units(extent, units)
+    if ext in CAD_EXTENSIONS:
+        scale, chosen = 1.0, "m"
+        line = f"units: the .{ext} file's own, converted to m by the reader (largest extent {extent:.3f} m)"
+    else:
+        scale, chosen, line = decide_units(extent, units)
     size_m = extent * scale
     if size_m > MAX_SIZE_M:
         raise ObjectError(

@@ -104,6 +104,16 @@ def test_explicit_units(tmp_path):
     assert "units: mm as given" in report[0]
 
 
+@pytest.mark.parametrize("units", ["mm", "cm"])
+def test_a_step_files_own_units_decide_its_scale_and_others_are_refused(tmp_path, units):
+    # Refused before the file is read: the CAD reader converts the file's units to metres already, and
+    # scaling by mm again made a 60 mm part "0.06 mm across".
+    path = tmp_path / "part.step"
+    path.write_text("ISO-10303-21;\nEND-ISO-10303-21;\n")
+    with pytest.raises(ObjectError, match=rf"units {units} do not apply to a \.step file: it carries its own"):
+        load_mesh(path, units=units)
+
+
 def test_glb_scene_is_concatenated(tmp_path):
     scene = trimesh.Scene()
     scene.add_geometry(trimesh.creation.box(extents=[0.02, 0.02, 0.02]))
