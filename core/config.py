@@ -210,6 +210,10 @@ class SamplerConfig(Checked):
     """Points within this distance of a jaw's extreme contact count as that jaw's contacts."""
     max_contact_angle_deg: float = bounded(40.0, ge=0.0, le=90.0)
     """Each jaw needs a contact whose surface normal is within this angle of the closing axis (no edge pinches)."""
+    num_straddle_turns: int = bounded(3, ge=0, le=12, flag="--straddle-turns", metavar="N")
+    """Straddling hands (one finger each side of a wall or a rim, closing across the surface): approach
+    directions in the tangent plane, this many over a half turn from the curvature axis, each both ways; 0:
+    none (GPD's hands about the curvature axis only)."""
     max_rounds: int = bounded(4, ge=1, le=100, flag="--rounds", metavar="K")
     """Sampling budget: at most this many rounds of `num_samples` surface samples each. Rounds stop earlier
     once there are `max_candidates` candidates or `coverage_target` of the surface is covered; rounds after

@@ -75,16 +75,23 @@ def sample_outer(
     z_axis = -normal[:, None, :] * cos + np.cross(a, -normal[:, None, :]) * sin
     y_axis = np.cross(z_axis, x_axis)
     about_axis = np.stack([x_axis, y_axis, z_axis], axis=-1)  # (S, O, 3, 3): columns = hand axes in object coords
-    # Straddling the surface (GPD's hand turned a quarter about its binormal): approach along the curvature
-    # axis, both ways, closing across the surface, so one finger passes on each side of a wall or a rim.
-    # The two share their y axis (the binormal, up to sign) and so one slab of cloud points.
-    z_wall = np.stack([axis, -axis], axis=1)
-    x_wall = np.broadcast_to(normal[:, None, :], z_wall.shape)
-    across = np.stack([x_wall, np.cross(z_wall, x_wall), z_wall], axis=-1)
     first = _search(site_points, about_axis, cloud, hand, config, stats, threads=threads, back_off=False)
-    # The flipped copy of a two-sided sample straddles it the same way (a half turn about the approach).
+    # Straddling the surface (GPD's hand turned a quarter about its binormal): approach in the tangent plane,
+    # both ways, closing across the surface, so one finger passes on each side of a wall or a rim. The first
+    # turn approaches along the curvature axis (a cylinder's generator: a cup's rim from above); further turns
+    # about the normal find a curved wall's meridian where the axis is ill-defined (a sphere's: a bowl).
+    # Each turn's two hands share their y axis and so one slab of cloud points. The flipped copy of a
+    # two-sided sample straddles it the same way (a half turn about the approach), so only the samples count.
     num = len(points)
-    second = _search(points, across[:num], cloud, hand, config, stats, threads=threads, back_off=True)
+    turns = np.pi * np.arange(config.num_straddle_turns) / max(1, config.num_straddle_turns)
+    z_turned = [np.cos(t) * axis[:num] + np.sin(t) * binormal[:num] for t in turns]
+    z_wall = np.concatenate([np.stack([z, -z], axis=1) for z in z_turned]) if len(turns) else np.zeros((0, 2, 3))
+    x_wall = np.broadcast_to(np.tile(normal[:num], (len(turns), 1))[:, None, :], z_wall.shape)
+    across = np.stack([x_wall, np.cross(z_wall, x_wall), z_wall], axis=-1)
+    second = _search(
+        np.tile(points, (len(turns), 1)), across, cloud, hand, config, stats, threads=threads, back_off=True
+    )
+    second = (second[0], second[1].reshape(-1, num).any(axis=0), second[2].reshape(-1, num).any(axis=0), second[3])
     hands = HandPoses()
     for found in (first, second):
         for name in ("rotations", "positions", "openings", "antipodal", "contacts"):

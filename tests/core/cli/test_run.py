@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import trimesh
@@ -31,7 +32,7 @@ def test_run_with_no_object_uses_the_bundled_default(tmp_path):
     sampler = summary["sampler"]
     assert sampler["stopped"] == "enough_candidates" and 0.0 < sampler["coverage"] <= 1.0
     assert sampler["rejections"] == summary["sampler_rejections"]
-    assert f"surface coverage  {sampler['coverage']:.0%}" in proc.stdout
+    assert re.search(rf"^surface coverage +{sampler['coverage']:.0%} ", proc.stdout, re.MULTILINE)
 
 
 def test_workers_2_gives_the_results_of_workers_1(tmp_path):

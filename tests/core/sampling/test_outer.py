@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections import Counter
 
 import numpy as np
@@ -43,6 +44,19 @@ def bowl() -> trimesh.Trimesh:
     inner[-1] = (0.0, WALL)
     profile = np.array(outer + [(r, max(z, WALL)) for r, z in inner])
     return trimesh.creation.revolve(profile, sections=64)
+
+
+def open_scans_of_the_cup() -> dict[str, trimesh.Trimesh]:
+    """The cup as a scan may give it, not watertight: its rim's top face missing, and also with the inner
+    sheet's faces inside out (their normals pointing into the wall)."""
+    cup = open_cup()
+    rimless = cup.copy()
+    rimless.update_faces(cup.triangles_center[:, 2] < CUP_HEIGHT - 1e-6)
+    rimless.remove_unreferenced_vertices()
+    inner = np.linalg.norm(rimless.triangles_center[:, :2], axis=1) < CUP_RADIUS - 0.5 * WALL
+    faces = rimless.faces.copy()
+    faces[inner] = faces[inner][:, ::-1]
+    return {"rimless": rimless, "inside_out": trimesh.Trimesh(rimless.vertices, faces, process=False)}
 
 
 def finger_centres(candidate) -> np.ndarray:
@@ -93,10 +107,15 @@ def bowl_object(tmp_path_factory):
     return prepared(tmp_path_factory.mktemp("bowl"), bowl(), "bowl")
 
 
-def test_the_sampler_straddles_an_open_cups_rim_with_one_finger_inside(cup):
-    result = sample_candidates(cup, FINGERS, SamplerConfig())
+@pytest.fixture(scope="module")
+def cup_sampled(cup):
+    return sample_candidates(cup, FINGERS, SamplerConfig())
+
+
+def test_the_sampler_straddles_an_open_cups_rim_with_one_finger_inside(cup, cup_sampled):
+    result = cup_sampled
     rim = [c for c in result.candidates if straddles_the_cup_rim(c)]
-    assert len(rim) >= 8, (len(rim), len(result.candidates), result.stats)
+    assert len(rim) >= 20, (len(rim), len(result.candidates), result.stats)
     assert all(c.opening_m < 0.01 for c in rim)  # the 3 mm wall between the pads, not the cup
     held = outcomes(cup, rim[:8])
     assert held["good"] >= 0.5 * min(8, len(rim)), held
@@ -105,6 +124,26 @@ def test_the_sampler_straddles_an_open_cups_rim_with_one_finger_inside(cup):
 def test_the_sampler_holds_a_bowl_wider_than_the_gripper_by_its_wall(bowl_object):
     result = sample_candidates(bowl_object, FINGERS, SamplerConfig())
     wall = [c for c in result.candidates if straddles_the_bowl_wall(c)]
-    assert len(wall) >= 12, (len(wall), len(result.candidates), result.stats)
+    assert len(wall) >= 25, (len(wall), len(result.candidates), result.stats)
     held = outcomes(bowl_object, wall[:8])
     assert held["good"] >= 0.5 * min(8, len(wall)), held
+
+
+def test_without_straddling_hands_few_grasps_take_the_cups_rim(cup, cup_sampled):
+    # Control: GPD's hands about the curvature axis alone (and the rounds) find the rim far less often.
+    with_straddles = cup_sampled
+    without = sample_candidates(cup, FINGERS, SamplerConfig(num_straddle_turns=0))
+    count = sum(straddles_the_cup_rim(c) for c in without.candidates)
+    assert count <= 0.5 * sum(straddles_the_cup_rim(c) for c in with_straddles.candidates)
+
+
+@pytest.mark.parametrize("scan", ["rimless", "inside_out"])
+def test_the_sampler_straddles_the_rim_of_an_open_scan_of_the_cup(cup, scan):
+    # The sampler's own view of the scan (its collision parts are the watertight cup's: CoACD on an open
+    # mesh takes minutes and is not what this test is about).
+    mesh = open_scans_of_the_cup()[scan]
+    assert not mesh.is_watertight
+    result = sample_candidates(dataclasses.replace(cup, mesh=mesh), FINGERS, SamplerConfig())
+    assert result.report.two_sided_faces == len(mesh.faces)  # one open component: its outside is unknown
+    rim = [c for c in result.candidates if straddles_the_cup_rim(c)]
+    assert len(rim) >= 8, (len(rim), len(result.candidates), result.stats)
