@@ -9,7 +9,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
@@ -29,7 +29,8 @@ from graspstudio.core.run.folder import RunFolder, Sampling, check_resume, open_
 from graspstudio.core.run.forkserver import available_cores
 from graspstudio.core.run.mesh_input import MAX_MESH_BYTES, MeshInput
 from graspstudio.core.run.pipeline import RunReport, validate_into_folder
-from graspstudio.core.sampling.sampler import rules_line, sample_candidates
+from graspstudio.core.sampling.explain import explain_lines
+from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.vocabulary import Candidate, SamplingMode
 
 Log = Callable[[str], None]
@@ -66,6 +67,8 @@ class StagedJob:
     lines: list[str] = field(default_factory=list)
     """What preparing and sampling had to say, logged when validation begins (a prefetched job's lines
     would otherwise interleave with the current job's)."""
+    sampler_report: dict[str, Any] | None = None
+    """The sampler's report (`SamplerReport.to_dict()`: rounds, coverage, and why a thin result is thin)."""
 
 
 def stage_job(
@@ -106,6 +109,7 @@ def stage_job(
     lock = claim_run_folder(folder.path, resume=resume, overwrite=overwrite)
     try:
         resuming = resume and started_whole(folder.path)
+        sampler_report = None
         if resuming:
             spec, candidates, sampling = _reload(job, folder, mesh, prepared)
             stage_wall_s.update({"sample": sampling.wall_s} if sampling is not None else {})
@@ -138,9 +142,9 @@ def stage_job(
                     wall_s=stage_wall_s["sample"],
                 )
                 lines.append(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
-                lines.append(f"  {rules_line(sampling.rejections)}")
-                if sampling.message:
-                    lines.append(sampling.message)
+                if sampled.report is not None:
+                    sampler_report = sampled.report.to_dict()
+                    lines += [f"  {line}" for line in explain_lines(sampled.report)]
             folder.write_candidates(candidates)
             # Last: run.json, the mark of a run that started whole.
             open_run_folder(
@@ -161,6 +165,7 @@ def stage_job(
         stage_wall_s,
         None if sampling is None else dict(sampling.rejections),
         lines,
+        sampler_report=sampler_report,
     )
 
 
@@ -223,6 +228,7 @@ def validate_job(
             note=staged.message,
             robustness_progress=robustness_progress,
             sampler_stats=staged.sampler_stats,
+            sampler_report=staged.sampler_report,
         )
         if audit and report.results:
             # A plain run re-runs at most 10 % of its candidates (20 % more trials at most): runs stay fast.
