@@ -144,6 +144,8 @@ class Sampling:
     """Why the sampler found few or no candidates (summary.json's note)."""
     wall_s: float = 0.0
     """How long it took (summary.json's stage_wall_s.sample)."""
+    report: dict[str, Any] | None = None
+    """The sampler's report: rounds, coverage, why a thin result is thin (summary.json's `sampler`)."""
 
     @staticmethod
     def from_dict(data: Any) -> Sampling:
@@ -156,11 +158,15 @@ class Sampling:
         wall_s = data.get("wall_s", 0.0)
         if not _is_number(wall_s):
             raise ValueError(f"sampling.wall_s must be a number, got {value_text(wall_s)}")
+        report = data.get("report")
+        if report is not None and not isinstance(report, dict):
+            raise ValueError(f"sampling.report must be a JSON object, got {value_text(report)}")
         return Sampling(
             mode=str(data.get("mode", "")),
             rejections={str(k): int(v) for k, v in rejections.items()},
             message=str(data.get("message", "")),
             wall_s=float(wall_s),
+            report=report,
         )
 
 

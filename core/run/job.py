@@ -112,6 +112,7 @@ def stage_job(
         sampler_report = None
         if resuming:
             spec, candidates, sampling = _reload(job, folder, mesh, prepared)
+            sampler_report = None if sampling is None else sampling.report
             stage_wall_s.update({"sample": sampling.wall_s} if sampling is not None else {})
             if executor is not None:
                 executor.start(spec, prepared=prepared)
@@ -135,15 +136,16 @@ def stage_job(
                 )
                 stage_wall_s["sample"] = time.perf_counter() - begin
                 candidates = list(sampled.candidates)
+                sampler_report = None if sampled.report is None else sampled.report.to_dict()
                 sampling = Sampling(
                     mode=str(job.mode),
                     rejections={k: int(v) for k, v in sampled.stats.items()},
                     message=sampled.message,
                     wall_s=stage_wall_s["sample"],
+                    report=sampler_report,
                 )
                 lines.append(f"sampled {len(candidates)} candidates ({job.mode}) in {stage_wall_s['sample']:.2f} s")
                 if sampled.report is not None:
-                    sampler_report = sampled.report.to_dict()
                     lines += [f"  {line}" for line in explain_lines(sampled.report)]
             folder.write_candidates(candidates)
             # Last: run.json, the mark of a run that started whole.

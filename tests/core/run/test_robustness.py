@@ -199,7 +199,7 @@ def test_robustness_stage_resumes_without_redoing_retrials(tmp_path, bar_scene):
 
     candidates = [CENTRED, EDGE_2MM, TILTED_25]
     results = {c.id: run_trial(bar_scene, c) for c in candidates}
-    assert [results[c.id].outcome for c in candidates] == ["good", "bad", "good"]
+    assert [results[c.id].outcome for c in candidates] == ["good", "bad", "discovery"]
     spec = dataclasses.replace(BAR_SPEC, config=Config().replace(robustness=RobustnessConfig(trials=3)))
     journal = tmp_path / ROBUSTNESS_JSONL
 

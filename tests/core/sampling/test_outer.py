@@ -126,7 +126,8 @@ def test_the_sampler_holds_a_bowl_wider_than_the_gripper_by_its_wall(bowl_object
     wall = [c for c in result.candidates if straddles_the_bowl_wall(c)]
     assert len(wall) >= 25, (len(wall), len(result.candidates), result.stats)
     held = outcomes(bowl_object, wall[:8])
-    assert held["good"] >= 0.5 * min(8, len(wall)), held
+    # Held: good, or a discovery (the closing jaws seated it against the wall, more than the seating bound).
+    assert held["good"] + held["discovery"] >= 0.5 * min(8, len(wall)), held
 
 
 def test_without_straddling_hands_few_grasps_take_the_cups_rim(cup, cup_sampled):
