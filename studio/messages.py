@@ -149,9 +149,11 @@ def number_problem(value: Any, *, low: Any = None, high: Any = None, integer: bo
 def value_problem(value: Any, state: Any) -> str | None:
     """Why a client's `value` is not one the input (its viser handle state) can hold, or None."""
     current, props = state.value, state.props
-    if state.is_button:
-        return None if value is True else "a button is pressed with true"
     options = getattr(props, "options", None)
+    if state.is_button:  # a button sends true; a button group, the label of the button pressed
+        if options is not None:
+            return None if isinstance(value, str) and value in options else "not one of the button group's buttons"
+        return None if value is True else "a button press must send true"
     if options is not None:
         return None if isinstance(value, str) and value in options else "not one of the control's options"
     if isinstance(current, bool):

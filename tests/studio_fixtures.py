@@ -16,17 +16,17 @@ pytest.importorskip("viser")
 from helpers import bar_candidate, bundled  # noqa: E402
 
 # (position of the bar's centre in g_ref, extra yaw): good, bad (the bar's end overlaps the pads by 0.5 mm:
-# pad engagement), collision, no_contact, good, good. The 24 g bar gives no discovery under the default
-# protocol: a tilted bar seats while the jaws close and is then held still (good).
+# pad engagement), collision, no_contact, discovery (turned 10° off the pads: the closing jaws seat it flat,
+# more than the seating bound), good (2° off: seated within the bound).
 SMALL_SET = [
     ((0.0, 0.0, -0.015), 0.0),
     ((0.0, 0.0395, -0.015), 0.0),
     ((0.0425, 0.0, -0.015), 0.0),
     ((0.0, 0.0, 0.02), 0.0),
     ((0.002, 0.0, -0.015), 10.0),
-    ((0.001, 0.0, -0.015), 5.0),
+    ((0.001, 0.0, -0.015), 2.0),
 ]
-SMALL_SET_OUTCOMES = ["good", "bad", "collision", "no_contact", "good", "good"]
+SMALL_SET_OUTCOMES = ["good", "bad", "collision", "no_contact", "discovery", "good"]
 
 
 def small_candidates():

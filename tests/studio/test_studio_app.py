@@ -53,7 +53,7 @@ def test_a_run_folder_opens_with_its_results(tmp_path):
     studio = Studio(source=session.folder.path, port=free_port(), workers=1)
     try:
         assert studio.out_root == tmp_path
-        assert studio.candidates.set.counts()["good"] == 3 and len(studio.candidates.markers.rows) == 6
+        assert studio.candidates.set.counts()["good"] == 2 and len(studio.candidates.markers.rows) == 6
         # Loading from the GUI: the run folder list and the Load button.
         studio.sources.refresh_run_folders()
         assert studio.sources.run_folders.options == ("bar__parallel_jaw",)
@@ -62,7 +62,7 @@ def test_a_run_folder_opens_with_its_results(tmp_path):
             assert len(other.candidates.set) == 6  # the same run folder, found by object and gripper
             other.candidates.set_candidates([])
             other.sources.load_run("bar__parallel_jaw")
-            assert other.candidates.set.counts()["good"] == 3
+            assert other.candidates.set.counts()["good"] == 2
             with pytest.raises(Exception, match="not a run folder"):
                 other.sources.load_run("../../etc")
         finally:

@@ -69,7 +69,7 @@ def test_validate_all_ends_with_the_runs_outcome_counts(tab, studio):
     assert studio.candidates.set.outcome_counts() == report.summary.outcomes
     colours = studio.candidates.markers.batches.batched_colors
     assert tuple(colours[0]) == COLOURS["good"] and tuple(colours[2]) == COLOURS["collision"]
-    tab.page.get_by_text("good 3").first.wait_for(timeout=10_000)  # the counts reached the browser
+    tab.page.get_by_text("good 2").first.wait_for(timeout=10_000)  # the counts reached the browser
 
 
 def test_click_a_marker_then_play_reaches_the_batch_outcome(tab, studio):

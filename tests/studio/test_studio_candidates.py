@@ -46,8 +46,8 @@ def test_validate_all_recolours_and_matches_the_run(studio):
     assert panel.set.outcome_counts() == summary["outcomes"]
     assert tuple(panel.markers.batches.batched_colors[0]) == COLOURS["good"]
     assert tuple(panel.markers.batches.batched_colors[2]) == COLOURS["collision"]
-    assert len(read_grasps(studio.session.folder.grasps_xml).grasps) == 3  # 3 good
-    assert "good 3" in panel.markers.status.content and not panel.validation.progress.visible
+    assert len(read_grasps(studio.session.folder.grasps_xml).grasps) == 3  # 2 good, 1 discovery
+    assert "good 2" in panel.markers.status.content and not panel.validation.progress.visible
 
 
 def test_filters_from_the_gui(studio):
@@ -55,8 +55,9 @@ def test_filters_from_the_gui(studio):
     if panel.validation.last_report is None:
         test_validate_all_recolours_and_matches_the_run(studio)
     panel.markers.outcome_boxes["good"].value = False
-    assert [panel.set.results[r].outcome for r in panel.markers.rows] == ["bad", "collision", "no_contact"]
-    assert len(panel.markers.batches.batched_positions) == 3
+    shown = [panel.set.results[r].outcome for r in panel.markers.rows]
+    assert shown == ["bad", "collision", "no_contact", "discovery"]
+    assert len(panel.markers.batches.batched_positions) == 4
     panel.markers.outcome_boxes["good"].value = True
     panel.markers.min_score.value = 0.9
     expected = [i for i, r in enumerate(panel.set.results) if r.score >= 0.9]

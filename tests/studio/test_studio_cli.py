@@ -53,7 +53,7 @@ def test_serves_on_localhost_and_stops_on_ctrl_c(tmp_path):
         assert b"<html" in urllib.request.urlopen(url, timeout=10).read().lower()
     finally:
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=30)
+        out, err = proc.communicate(timeout=120)  # a hang guard: shutting down is slow on a loaded machine
     assert proc.returncode == 0, err
     assert "Traceback" not in err and "warning" not in err
 
@@ -67,7 +67,7 @@ def test_another_host_warns_about_no_authentication(tmp_path):
         assert url.startswith("http://localhost:")
     finally:
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
+        _, err = proc.communicate(timeout=120)
     assert "no authentication" in err
 
 

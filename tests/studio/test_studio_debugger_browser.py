@@ -251,6 +251,9 @@ def test_space_plays_and_pauses_and_the_arrows_step_one_tick(page, studio):
     page.keyboard.press("ArrowRight")
     wait_for(lambda: player.tick == tick + 1, timeout=20)
     page.keyboard.press("ArrowLeft")
+    # viser's client sends a control's updates at most every few tens of ms (the latest wins): two presses
+    # closer than that step once, as a held key steps at that rate.
+    page.wait_for_timeout(150)
     page.keyboard.press("ArrowLeft")
     wait_for(lambda: player.tick == tick - 1, timeout=20)
     page.keyboard.press("End")

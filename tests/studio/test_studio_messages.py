@@ -64,6 +64,14 @@ def test_a_fuzzed_update_sets_nothing_but_a_value(studio, updates):
 
 
 @FUZZ
+@given(value=VALUES | st.sampled_from(["Play", "+1 ▶", "Reset view"]))
+def test_a_button_group_takes_the_label_of_one_of_its_buttons_and_nothing_else(studio, value):
+    group = studio.candidates.picker.view_buttons
+    problem = studio.messages.problem(0, _messages.GuiUpdateMessage(group._impl.uuid, {"value": value}))
+    assert (problem is None) == (value in group._impl.props.options), (value, problem)
+
+
+@FUZZ
 @given(wxyz=st.lists(NUMBERS, max_size=5), position=st.lists(NUMBERS, max_size=4))
 def test_a_fuzzed_gizmo_pose_is_refused_unless_it_is_a_sane_pose(wxyz, position):
     if pose_problem(wxyz, position) is None:
