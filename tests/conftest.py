@@ -71,7 +71,8 @@ def ring_scene(ring_object):
 TIERS = ("fast", "sim", "browser")
 TIER_TABLE = REPO / "tests" / "tiers.toml"
 FAST_TIMEOUT_S = 120
-"""A fast test's time limit (the others have the ini's `timeout`): generous for a loaded machine."""
+"""A fast test's time limit unless it sets its own (the others have the ini's `timeout`): generous for a loaded
+machine."""
 
 _TIER = pytest.StashKey[str]()
 _RECORD = pytest.StashKey[dict]()
@@ -172,7 +173,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             tier = "sim"
         else:
             tier = "fast"
-            if not config.getoption("--record-tiers"):  # a test the table has yet to list may be slow
+            # A test the table has yet to list may be slow; a test that sets its own limit keeps it.
+            if not config.getoption("--record-tiers") and item.get_closest_marker("timeout") is None:
                 item.add_marker(pytest.mark.timeout(FAST_TIMEOUT_S))
         item.add_marker(getattr(pytest.mark, tier))
         item.stash[_TIER] = tier

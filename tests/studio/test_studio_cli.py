@@ -15,6 +15,10 @@ from cli_helpers import GRASPSTUDIO, assert_one_line_error, graspstudio
 from helpers import bundled
 from studio_fixtures import free_port, small_candidates, wait_for
 
+# A whole studio process starts and stops (seconds quiet, minutes beside a full suite on a loaded machine): the
+# ini's limit, not the fast tier's.
+STUDIO_PROCESS_TIMEOUT = pytest.mark.timeout(600)
+
 
 def _start(*args: str, cwd) -> subprocess.Popen:
     return subprocess.Popen(
@@ -22,7 +26,7 @@ def _start(*args: str, cwd) -> subprocess.Popen:
     )
 
 
-def _read_url(proc: subprocess.Popen, timeout: float = 60.0) -> str:
+def _read_url(proc: subprocess.Popen, timeout: float = 300.0) -> str:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         line = proc.stdout.readline()
@@ -42,6 +46,7 @@ def test_help_lists_the_studio():
     assert proc.returncode == 0 and "--host" in words and "behind a token printed in its URL" in words
 
 
+@STUDIO_PROCESS_TIMEOUT
 def test_serves_on_localhost_and_stops_on_ctrl_c(tmp_path):
     port = free_port()
     proc = _start(
@@ -53,11 +58,12 @@ def test_serves_on_localhost_and_stops_on_ctrl_c(tmp_path):
         assert b"<html" in urllib.request.urlopen(url, timeout=10).read().lower()
     finally:
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=120)  # a hang guard: shutting down is slow on a loaded machine
+        out, err = proc.communicate(timeout=240)  # a hang guard: shutting down is slow on a loaded machine
     assert proc.returncode == 0, err
     assert "Traceback" not in err and "warning" not in err
 
 
+@STUDIO_PROCESS_TIMEOUT
 def test_another_host_warns_about_no_authentication(tmp_path):
     proc = _start(
         str(bundled("bar")), "--host", "0.0.0.0", "--port", str(free_port()), "--out", str(tmp_path), cwd=tmp_path
@@ -67,7 +73,7 @@ def test_another_host_warns_about_no_authentication(tmp_path):
         assert url.startswith("http://localhost:")
     finally:
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        _, err = proc.communicate(timeout=240)
     assert "no authentication" in err
 
 
