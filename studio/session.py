@@ -11,7 +11,7 @@ from graspstudio.core.config import Config
 from graspstudio.core.errors import InputError
 from graspstudio.core.geometry.objects import PreparedObject, prepare_object
 from graspstudio.core.grippers import Gripper, load_gripper
-from graspstudio.core.run.claim import lock_run_folder
+from graspstudio.core.run.claim import RunLock, lock_run_folder
 from graspstudio.core.run.executors import SceneSpec
 from graspstudio.core.run.folder import RunFolder, default_run_dir
 from graspstudio.core.sim.scene import Scene, build_scene
@@ -60,21 +60,31 @@ class Session:
             candidates=[],
             results=[],
         )
-        session.candidates, session.results = load_run_candidates(folder)
+        with session.reading():
+            session.candidates, session.results = load_run_candidates(folder)
         return session
 
     @staticmethod
     def for_run(run_dir: str | Path) -> "Session":
         """A session on an existing run folder (its run.json names the object, gripper and config)."""
         folder = RunFolder(Path(run_dir))
-        spec = folder.read_spec()
+        with lock_run_folder(folder.path, shared=True):  # refused while a CLI command writes in it
+            spec = folder.read_spec()
         if not Path(spec.object_path).exists():
             raise InputError(f"the run's object file {spec.object_path} no longer exists", path=folder.run_json)
         return Session.for_object(spec.object_path, gripper=spec.gripper, config=spec.config, run_dir=folder.path)
 
+    def reading(self) -> RunLock:
+        """The run folder's lock held shared, as every reader holds it: refused while a CLI command writes in it."""
+        return lock_run_folder(self.folder.path, shared=True)
+
+    def writing(self) -> RunLock:
+        """The run folder's lock held exclusive, as every writer holds it: refused while another process uses it."""
+        return lock_run_folder(self.folder.path)
+
     def save_candidates(self, candidates: list[Candidate]) -> None:
         """Make `candidates` the session's set (results forgotten) and keep them in the run folder."""
-        with lock_run_folder(self.folder.path):  # refused while a CLI run works in this folder
+        with self.writing():
             self.folder.write_candidates(candidates)  # the run folder's candidates.json
         self.candidates, self.results = list(candidates), []
 

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import subprocess
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -56,3 +60,28 @@ pose, re-run, fails a push (its load margin is below 1 g): labelled bad. Under r
 of the parallel jaw's bar holds as its discovery did."""
 UNSETTLED_CASE = ("cylinder", "robotiq_2f85", ("object.mass_kg=0.5",))
 """(bundled object, gripper, config overrides) of UNSETTLED_DISCOVERY."""
+
+
+_HOLD_LOCK = (
+    "import sys, time\n"
+    "from graspstudio.core.run.claim import lock_run_folder\n"
+    "lock = lock_run_folder(sys.argv[1], shared=sys.argv[2] == 'shared')\n"
+    "print('held', flush=True)\n"
+    "time.sleep(600)\n"
+)
+
+
+@contextlib.contextmanager
+def lock_held_by_another_process(run: Path, *, shared: bool) -> Iterator[Path]:
+    """`run`'s lock held by another process for the block: shared as a reader holds it, else as a writer."""
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLD_LOCK, str(run), "shared" if shared else "exclusive"],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        yield run
+    finally:
+        holder.kill()
+        holder.wait()

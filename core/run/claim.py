@@ -20,6 +20,7 @@ import fcntl
 import os
 import re
 import shutil
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -44,6 +45,8 @@ class _Held:
 
 _HELD: dict[Path, _Held] = {}
 """Folders this process holds the lock of (flock is per open file: a second open in this process would block)."""
+_HELD_GUARD = threading.RLock()
+"""_HELD is shared by the threads of one process (the studio's callbacks and background work)."""
 
 
 def check_output_folder(path: str | Path) -> Path:
@@ -125,16 +128,17 @@ class RunLock:
 
     def release(self) -> None:
         """Give the lock back (the lock file stays: removing it would race a waiting process)."""
-        if self.released:
-            return
-        self.released = True
-        held = _HELD.get(self.path)
-        if held is None:
-            return
-        held.count -= 1
-        if held.count == 0:
-            del _HELD[self.path]
-            os.close(held.fd)  # closing the descriptor releases the flock
+        with _HELD_GUARD:
+            if self.released:
+                return
+            self.released = True
+            held = _HELD.get(self.path)
+            if held is None:
+                return
+            held.count -= 1
+            if held.count == 0:
+                del _HELD[self.path]
+                os.close(held.fd)  # closing the descriptor releases the flock
 
     def __enter__(self) -> "RunLock":
         return self
@@ -147,6 +151,11 @@ def lock_run_folder(path: str | Path, *, shared: bool = False) -> RunLock:
     """Take the folder's lock: exclusive (the default: make the folder and its parents first) for a writer,
     `shared` for a reader (nothing is made; a folder that is not there is left to the reader to report).
     RunFolderError when another process holds it in a way that excludes this one."""
+    with _HELD_GUARD:
+        return _lock_run_folder(path, shared=shared)
+
+
+def _lock_run_folder(path: str | Path, *, shared: bool) -> RunLock:
     if shared and not Path(path).is_dir():
         return RunLock(Path(path).absolute(), released=True)
     path = check_output_folder(path)

@@ -92,7 +92,8 @@ class GroundTruthList:
         saved = session.folder.path / DEFAULT_FILE
         if saved.is_file():
             try:
-                self.ground_truth.load(saved, undoable=False)
+                with session.reading():
+                    self.ground_truth.load(saved, undoable=False)
             except Exception as exc:
                 self.context.error(exc, title="Cannot read the saved ground truth")
         self._update_list()
@@ -157,16 +158,18 @@ class GroundTruthList:
             raise InputError(f"{path.name} exists: press Save again to overwrite it")
         self._confirm_overwrite = None
         session = self.context.session
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.ground_truth.save(
-            path, prepared=session.prepared, gripper_name=session.spec.gripper, config=session.spec.config
-        )
+        with session.writing():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            self.ground_truth.save(
+                path, prepared=session.prepared, gripper_name=session.spec.gripper, config=session.spec.config
+            )
         return path
 
     def load(self) -> Path:
         """Replace the list with the grasps of the file (undoable); returns the path."""
         path = self.ground_truth_path()
-        self.ground_truth.load(path)
+        with self.context.session.reading():
+            self.ground_truth.load(path)
         self._update_list(select=0 if len(self.ground_truth) else None)
         return path
 

@@ -118,7 +118,9 @@ class CandidatesPanel:
         """Load the session's candidates (and results) into the marker set."""
         session = self.context.session
         self.markers.on_session()
-        self.set_candidates(session.candidates, session.results, load_robustness(session.folder))
+        with session.reading():
+            robustness = load_robustness(session.folder)
+        self.set_candidates(session.candidates, session.results, robustness)
 
     def set_candidates(
         self, candidates: list[Candidate], results: list[TrialResult] = (), robustness: dict[int, float] | None = None

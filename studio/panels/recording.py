@@ -70,9 +70,10 @@ class RecordingPanel:
         candidate = candidate or self.target()
         if candidate is None:
             raise InputError("select a candidate (or load a trial) to record")
-        self.folder.mkdir(parents=True, exist_ok=True)
         options = RecordOptions(side_view=bool(self.side_view.value), contacts=bool(self.contacts.value))
-        recording = record_trial(self.context.session.scene, candidate, options=options, out_dir=self.folder)
+        with self.context.session.writing():
+            self.folder.mkdir(parents=True, exist_ok=True)
+            recording = record_trial(self.context.session.scene, candidate, options=options, out_dir=self.folder)
         self.last_recording = recording
         self.last_path = Path(recording.path)
         return self.last_path

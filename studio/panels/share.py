@@ -4,6 +4,7 @@ as a zip download. Which trial is the app's call (`trial`)."""
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from pathlib import Path
 from typing import Callable
@@ -42,13 +43,14 @@ class SharePanel:
         if shared is None:
             raise InputError("load a trial in playback first")
         timeline, label = shared.timeline, shared.label
-        if folder is None:
-            suffix = "" if label == NOMINAL else "_" + "".join(ch if ch.isalnum() else "_" for ch in label)
-            folder = self.context.session.folder.path / SHARED / f"trial_{timeline.candidate.id}{suffix}"
         session = self.context.session
+        in_run_folder = folder is None
+        if in_run_folder:
+            suffix = "" if label == NOMINAL else "_" + "".join(ch if ch.isalnum() else "_" for ch in label)
+            folder = session.folder.path / SHARED / f"trial_{timeline.candidate.id}{suffix}"
         verdict = explain(timeline.labelled_result, session.scene.config, timeline)
         title = f"Trial of candidate {timeline.candidate.id}" + ("" if label == NOMINAL else f" · {label}")
-        with self.context.lock:
+        with session.writing() if in_run_folder else contextlib.nullcontext(), self.context.lock:
             self.last_export = export_trial(
                 timeline, session.scene, session.prepared.mesh, verdict, folder, title=title, view=shared.view
             )

@@ -8,11 +8,12 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from helpers import bar_candidate
+from helpers import bar_candidate, lock_held_by_another_process
 from studio_fixtures import FakeClickEvent, make_studio, wait_for
 
 from graspstudio.core.errors import InputError
 from graspstudio.core.formats.grasp_file import read_grasps
+from graspstudio.core.run.claim import RunFolderError
 from graspstudio.core.transforms import Pose
 from graspstudio.studio.panels.authoring import GHOST_COLOURS
 
@@ -139,6 +140,21 @@ def test_names_from_the_gui_cannot_leave_the_run_folder(studio, tmp_path):
             panel.save()
         panel.truth.save_button.value = True  # in the GUI: a notification, no file, no crash
     assert not (studio.session.folder.path.parent / "escape.xml").exists()
+    panel.truth.file_name.value = "ground_truth.xml"
+
+
+def test_ground_truth_is_not_saved_while_a_cli_command_reads_the_run_folder(studio):
+    panel = studio.authoring
+    panel.set_pose(bar_candidate([0.0, 0.0, -0.015]).object_T_gripper)
+    panel.truth.add_button.value = True
+    panel.truth.file_name.value = "gt_beside_a_reader.xml"
+    path = studio.session.folder.path / "gt_beside_a_reader.xml"
+    with lock_held_by_another_process(studio.session.folder.path, shared=True):
+        with pytest.raises(RunFolderError, match="another graspstudio process is using"):
+            panel.save()
+        assert not path.exists()
+    panel.save()
+    assert len(read_grasps(path).grasps) == len(panel.truth.ground_truth)
     panel.truth.file_name.value = "ground_truth.xml"
 
 

@@ -8,10 +8,11 @@ import pytest
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from helpers import bundled
+from helpers import bundled, lock_held_by_another_process
 from studio_fixtures import small_candidates
 
 from graspstudio.core.errors import InputError
+from graspstudio.core.run.claim import RunFolderError
 from graspstudio.core.run.executors import SerialExecutor
 from graspstudio.core.run.pipeline import validate_into_folder
 from graspstudio.studio.app import open_session
@@ -57,3 +58,23 @@ def test_bad_sources_are_one_line_errors(tmp_path):
     )
     with pytest.raises(InputError, match="no longer exists"):
         open_session(run)
+
+
+def test_the_studio_reads_beside_readers_but_neither_reads_nor_writes_beside_a_writer(tmp_path):
+    session = Session.for_object(bundled("bar"), gripper="parallel_jaw", out_root=tmp_path)
+    session.save_candidates(small_candidates()[:2])
+    session.folder.write_info(session.spec, session.prepared)  # its run.json, as a run writes it
+    saved = session.folder.candidates_json.read_bytes()
+    with lock_held_by_another_process(session.folder.path, shared=False):  # a CLI run working in the folder
+        with pytest.raises(RunFolderError, match="another graspstudio process is writing"):
+            Session.for_run(session.folder.path)
+        with pytest.raises(RunFolderError, match="another graspstudio process is using"):
+            session.save_candidates(small_candidates())
+    with lock_held_by_another_process(session.folder.path, shared=True):  # an export reading it
+        reopened = Session.for_run(session.folder.path)
+        assert [c.id for c in reopened.candidates] == [c.id for c in small_candidates()[:2]]
+        with pytest.raises(RunFolderError, match="another graspstudio process is using"):
+            reopened.save_candidates(small_candidates())
+    assert session.folder.candidates_json.read_bytes() == saved
+    session.save_candidates(small_candidates())  # alone again: the studio writes
+    assert len(load_run_candidates(session.folder)[0]) == len(small_candidates())

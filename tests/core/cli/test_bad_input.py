@@ -19,13 +19,13 @@ import re
 import shutil
 import stat
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import pytest
 import trimesh
 from cli_helpers import GRASPSTUDIO, assert_one_line_error, graspstudio
+from helpers import lock_held_by_another_process
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -547,28 +547,11 @@ def test_a_dangling_run_lock_link_is_refused_and_its_target_is_not_made(workspac
     assert not os.path.lexists(target)
 
 
-_HOLD_LOCK = (
-    "import sys, time\n"
-    "from graspstudio.core.run.claim import lock_run_folder\n"
-    "lock = lock_run_folder(sys.argv[1], shared=sys.argv[2] == 'shared')\n"
-    "print('held', flush=True)\n"
-    "time.sleep(600)\n"
-)
-
-
 @pytest.fixture
 def held_run(workspace, tmp_path, request):
     """A copy of the finished run whose lock another process holds (request.param: 'shared' or 'exclusive')."""
-    run = _copy_run(workspace, tmp_path)
-    holder = subprocess.Popen(
-        [sys.executable, "-c", _HOLD_LOCK, str(run), request.param], stdout=subprocess.PIPE, text=True
-    )
-    try:
-        assert holder.stdout.readline().strip() == "held"
+    with lock_held_by_another_process(_copy_run(workspace, tmp_path), shared=request.param == "shared") as run:
         yield run
-    finally:
-        holder.kill()
-        holder.wait()
 
 
 @pytest.mark.parametrize("held_run", ["exclusive"], indirect=True)
