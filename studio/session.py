@@ -14,6 +14,7 @@ from graspstudio.core.grippers import Gripper, load_gripper
 from graspstudio.core.run.claim import RunLock, lock_run_folder
 from graspstudio.core.run.executors import SceneSpec
 from graspstudio.core.run.folder import RunFolder, default_run_dir
+from graspstudio.core.sampling.explain import SamplerReport
 from graspstudio.core.sim.scene import Scene, build_scene
 from graspstudio.core.vocabulary import Candidate, TrialResult
 
@@ -29,6 +30,8 @@ class Session:
     folder: RunFolder
     candidates: list[Candidate]
     results: list[TrialResult]
+    sampler_report: SamplerReport | None = None
+    """What the sampling of these candidates said (the run's, or the studio's last Generate); None: not known."""
 
     @staticmethod
     def for_object(
@@ -62,6 +65,7 @@ class Session:
         )
         with session.reading():
             session.candidates, session.results = load_run_candidates(folder)
+            session.sampler_report = load_sampler_report(folder)
         return session
 
     @staticmethod
@@ -106,6 +110,19 @@ def load_run_candidates(folder: RunFolder) -> tuple[list[Candidate], list[TrialR
         candidates.setdefault(record.candidate.id, record.candidate)
         results.append(record.result)
     return sorted(candidates.values(), key=lambda c: c.id), results
+
+
+def load_sampler_report(folder: RunFolder) -> SamplerReport | None:
+    """The sampler's report kept in a run folder's run.json (None: no run.json, or a run given its candidates)."""
+    if not folder.is_run():
+        return None
+    sampling = folder.read_info().sampling
+    if sampling is None or sampling.report is None:
+        return None
+    try:
+        return SamplerReport.from_dict(sampling.report)
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise InputError(f"run.json's sampling report is malformed: {exc}", path=folder.run_json) from None
 
 
 def load_robustness(folder: RunFolder) -> dict[int, float]:

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from graspstudio.core.transforms import Pose
+from graspstudio.core.vocabulary import parse_pose
 
 THIN_RESULT = 50
 """Fewer candidates than this (or than max_candidates, if lower) is a thin result that explains itself."""
@@ -55,6 +56,19 @@ class NearMiss:
             "rules_failed": self.failed,
         }
 
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> NearMiss:
+        """From its JSON form (ValueError, TypeError or KeyError when it is not one)."""
+        shortfall = data["shortfall_m"]
+        return NearMiss(
+            rule=str(data["rule"]),
+            mode=str(data["mode"]),
+            gripper_T_object=parse_pose(data["gripper_T_object"], fail=ValueError, name="gripper_T_object"),
+            width_m=float(data["width_m"]),
+            shortfall_m=None if shortfall is None else float(shortfall),
+            failed=int(data["rules_failed"]),
+        )
+
 
 @dataclass(frozen=True)
 class SamplerReport:
@@ -99,6 +113,27 @@ class SamplerReport:
             "advice": list(self.advice),
             "two_sided_faces": self.two_sided_faces,
         }
+
+    @staticmethod
+    def from_dict(data: dict[str, Any]) -> SamplerReport:
+        """From its JSON form, as run.json and summary.json keep it (ValueError, TypeError or KeyError when it
+        is not one)."""
+        stopped = str(data["stopped"])
+        if stopped not in STOPPED:
+            raise ValueError(f"stopped must be one of {', '.join(STOPPED)}, got {stopped!r}")
+        return SamplerReport(
+            candidates=int(data["candidates"]),
+            rounds=int(data["rounds"]),
+            surface_samples=int(data["surface_samples"]),
+            stopped=stopped,
+            coverage=float(data["coverage"]),
+            coverage_radius_m=float(data["coverage_radius_m"]),
+            rejections={str(rule): int(count) for rule, count in data["rejections"].items()},
+            headline=str(data["headline"]),
+            near_misses=tuple(NearMiss.from_dict(miss) for miss in data["near_misses"]),
+            advice=tuple(str(advice) for advice in data["advice"]),
+            two_sided_faces=int(data["two_sided_faces"]),
+        )
 
 
 def rules_line(stats: dict[str, int]) -> str:

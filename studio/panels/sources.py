@@ -24,6 +24,7 @@ from graspstudio.core.geometry.mesh import CAD_EXTENSIONS, MESH_EXTENSIONS
 from graspstudio.core.geometry.objects import prepare_object
 from graspstudio.core.run.claim import holds_run
 from graspstudio.core.run.folder import default_run_dir
+from graspstudio.core.sampling.explain import SamplerReport, explain_lines
 from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.core.vocabulary import SAMPLING_MODES, Candidate, SamplingMode
 from graspstudio.studio.bounds import bounded_int
@@ -35,6 +36,16 @@ from graspstudio.studio.session import Session, find_run_folders
 NO_RUN_FOLDERS = "(none)"
 SETTINGS_SECTIONS = ("sampler", "trial", "score", "physics", "robustness")
 """The config sections the Run settings folder lists (the sampler and the trial protocol)."""
+
+
+def sampling_text(report: SamplerReport) -> str:
+    """The sampler's report as the panel shows it: for an empty or thin result its headline first, then the
+    coverage, the rejections by rule, the nearest misses and what to try, as the CLI prints them."""
+    lines = explain_lines(report)
+    title = f"**Sampling: {report.candidates} candidates**"
+    if report.thin:
+        title, lines = f"**Sampling: {lines[0]}**", lines[1:]
+    return "\n".join([title, *(f"- {line}" for line in lines)])
 
 
 def run_settings_text(session: Session) -> str:
@@ -70,6 +81,8 @@ class SourcesPanel:
         self.generate_message = ""
         gui = context.server.gui
         self.info = gui.add_markdown("")
+        # What the sampling said, kept on the panel (a notification closes itself): why a result is thin.
+        self.sampling = gui.add_markdown("", visible=False)
         with gui.add_folder("Run settings", expand_by_default=False):
             self.settings = gui.add_markdown("")
         self.refused_uploads: list[tuple[str, int]] = []
@@ -136,6 +149,12 @@ class SourcesPanel:
             f"gripper **{session.gripper.name}**  \nrun folder `{session.folder.path}`"
         )
         self.settings.content = run_settings_text(session)
+        self.show_sampling(session.sampler_report)
+
+    def show_sampling(self, report: SamplerReport | None) -> None:
+        """Show what a sampling said (hidden when nothing is known)."""
+        self.sampling.content = "" if report is None else sampling_text(report)
+        self.sampling.visible = report is not None
 
     def _run_folder_options(self) -> tuple[str, ...]:
         names = tuple(p.name for p in find_run_folders(self.context.out_root))
@@ -170,6 +189,8 @@ class SourcesPanel:
         candidates = list(result.candidates)
         with context.lock:
             session.save_candidates(candidates)
+            session.sampler_report = result.report
+            self.show_sampling(result.report)
             self.on_candidates(candidates)
         self.generate_message = result.message
         return len(candidates)

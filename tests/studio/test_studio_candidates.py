@@ -102,6 +102,26 @@ def test_generate_with_gui_parameters(studio):
     )
     assert (studio.session.folder.path / "candidates.json").is_file()
     assert panel.counts()["not_validated"] == n
+    # What the sampling said stays on the panel: n of the 7 asked for is not thin, so no headline.
+    assert sources.sampling.visible and sources.sampling.content.startswith(f"**Sampling: {n} candidates**")
+    assert "coverage" in sources.sampling.content and "rejected hand poses by rule" in sources.sampling.content
+    assert studio.session.sampler_report.candidates == n
+
+
+def test_a_thin_sampling_says_why_on_the_panel_until_the_next(studio):
+    sources = studio.sources
+    sources.mode.value = "inner"  # the bar has no hole for the fingers to open in: an empty result
+    try:
+        assert sources.generate() == 0
+        report = studio.session.sampler_report
+        assert report.thin and report.candidates == 0
+        text = sources.sampling.content
+        assert text.startswith(f"**Sampling: {report.headline}**") and "to try: --mode outer or both" in text
+        sources.mode.value = "outer"
+        assert sources.generate() > 0 and not studio.session.sampler_report.thin
+        assert report.headline not in sources.sampling.content
+    finally:
+        sources.mode.value = "outer"
 
 
 def test_upload_limits_and_bad_meshes(studio, tmp_path):

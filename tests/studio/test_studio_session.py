@@ -11,10 +11,13 @@ pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 from helpers import bundled, lock_held_by_another_process
 from studio_fixtures import small_candidates
 
+from graspstudio.core.config import SamplerConfig
 from graspstudio.core.errors import InputError
 from graspstudio.core.run.claim import RunFolderError
 from graspstudio.core.run.executors import SerialExecutor
+from graspstudio.core.run.folder import Sampling
 from graspstudio.core.run.pipeline import validate_into_folder
+from graspstudio.core.sampling.sampler import sample_candidates
 from graspstudio.studio.app import open_session
 from graspstudio.studio.session import Session, find_run_folders, load_run_candidates
 
@@ -78,3 +81,21 @@ def test_the_studio_reads_beside_readers_but_neither_reads_nor_writes_beside_a_w
     assert session.folder.candidates_json.read_bytes() == saved
     session.save_candidates(small_candidates())  # alone again: the studio writes
     assert len(load_run_candidates(session.folder)[0]) == len(small_candidates())
+
+
+def test_a_run_folders_sampler_report_comes_back_with_its_session_and_a_malformed_one_is_one_line(tmp_path):
+    session = Session.for_object(bundled("bar"), gripper="parallel_jaw", out_root=tmp_path)
+    result = sample_candidates(
+        session.prepared, session.gripper.finger_geometry, SamplerConfig(num_samples=3, max_rounds=1)
+    )
+    assert result.report.thin  # three samples: a thin result, with its headline, misses and advice
+    session.save_candidates(list(result.candidates))
+    report = result.report.to_dict()
+    sampling = Sampling(mode="outer", rejections=dict(result.stats), report=report)
+    session.folder.write_info(session.spec, session.prepared, sampling=sampling)
+    assert Session.for_run(session.folder.path).sampler_report == result.report
+    report["stopped"] = "bored"
+    session.folder.write_info(session.spec, session.prepared, sampling=sampling)
+    with pytest.raises(InputError, match="sampling report is malformed") as refused:
+        Session.for_run(session.folder.path)
+    assert "run.json" in str(refused.value) and "\n" not in str(refused.value)
