@@ -158,6 +158,7 @@ class Studio:
                 selection=selection,
                 on_ghost_shown=self.candidates.set_authoring,
                 on_ground_truth=self.candidates.set_ground_truth,
+                leave_trial=self.playback.unload,
             )
         with self.tabs.add_tab("Record", icon=viser.Icon.VIDEO):
             self.recording = RecordingPanel(context, target=self.trial_to_record)

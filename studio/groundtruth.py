@@ -11,7 +11,7 @@ from graspstudio.core.formats.grasp_file import read_grasps, write_grasps
 from graspstudio.core.geometry.objects import PreparedObject
 from graspstudio.core.run.summary import grasp_set
 from graspstudio.core.transforms import Pose
-from graspstudio.core.vocabulary import Grasp, Mode
+from graspstudio.core.vocabulary import AUTHORED_COLLIDING, Grasp, Mode
 
 DEFAULT_FILE = "ground_truth.xml"
 MANUAL = "manual"
@@ -45,11 +45,15 @@ class GroundTruth:
         mode: str = Mode.OUTER,
         opening_m: float | None = None,
         score: float | None = None,
+        colliding: bool = False,
         note: str = "",
     ) -> Grasp:
-        """Append a manual grasp (the object pose in g_ref, as every grasp file stores it)."""
+        """Append a manual grasp (the object pose in g_ref, as every grasp file stores it); `colliding`: it
+        was authored where the gripper collides with the object as a trial starts."""
         self._remember()
         extra = {"note": note} if note else {}
+        if colliding:
+            extra[AUTHORED_COLLIDING] = "true"
         grasp = Grasp(
             id=len(self.grasps),
             kind=MANUAL,

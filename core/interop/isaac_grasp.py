@@ -2,8 +2,9 @@
 
 Read: each grasp's gripper pose in the object frame about `gripper_frame`, landed in g_ref through the
 base-to-TCP transform (`imported.py`), with its confidence and cspace opening. Written: g_ref poses
-(gripper_frame g_ref), confidence = trial score, cspace finger_opening_m = the grasp's opening; each grasp
-is named `grasp_<candidate id>` (a manual grasp `manual_<grasp id>`).
+(gripper_frame g_ref), confidence = trial score (a manual grasp never tested, or authored colliding: 0, with
+`tested: false` or `colliding: true`), cspace finger_opening_m = the grasp's opening; each grasp is named
+`grasp_<candidate id>` (a manual grasp `manual_<grasp id>`).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from graspstudio.core.interop.imported import (
     known_offset,
 )
 from graspstudio.core.transforms import Pose
-from graspstudio.core.vocabulary import Fail, Grasp, Mode, unit_quat
+from graspstudio.core.vocabulary import Fail, Grasp, GraspKind, Mode, unit_quat
 
 ISAAC_FORMAT = "isaac_grasp"
 ISAAC_FORMAT_VERSION = "1.0"
@@ -163,11 +164,12 @@ def isaac_grasp_document(
     entries: dict[str, Any] = {}
     for g in grasps:
         pose = g.object_T_gripper
-        confidence = 1.0 if g.score is None else min(1.0, max(0.0, float(g.score)))
+        confidence, flags = _confidence(g)
         entry: dict[str, Any] = {
             "confidence": confidence,
             "position": [float(v) for v in pose.pos],
             "orientation": {"w": float(pose.quat[0]), "xyz": [float(v) for v in pose.quat[1:]]},
+            **flags,
         }
         if g.opening_m is not None:
             entry["cspace_position"] = {OPENING_JOINT: float(g.opening_m)}
@@ -188,13 +190,27 @@ def isaac_grasp_document(
     }
 
 
+def _confidence(grasp: Grasp) -> tuple[float, dict[str, bool]]:
+    """A grasp's confidence (its trial score, clipped to [0, 1]) and the flags that zero it: a manual grasp never
+    tested has no evidence (`tested: false`), one authored in collision would not start (`colliding: true`)."""
+    flags: dict[str, bool] = {}
+    if grasp.kind == GraspKind.MANUAL and grasp.score is None:
+        flags["tested"] = False
+    if grasp.authored_colliding:
+        flags["colliding"] = True
+    if flags:
+        return 0.0, flags
+    return (1.0 if grasp.score is None else min(1.0, max(0.0, float(grasp.score)))), flags
+
+
 def isaac_grasp_text(grasps: Sequence[Grasp], *, object_frame: str, pregrasp_opening_m: float | None = None) -> str:
     """The isaac_grasp YAML text for grasps, header included (what `write_isaac_grasp` writes)."""
     document = isaac_grasp_document(grasps, object_frame=object_frame, pregrasp_opening_m=pregrasp_opening_m)
     header = (
         "# isaac_grasp v1.0 written by graspstudio: position/orientation = pose of g_ref (TCP between the closed\n"
         "# fingertips; +z approach, +x closing axis) in the object frame (metres, the mesh's own CAD frame);\n"
-        f"# confidence = trial score; cspace {OPENING_JOINT} = distance between the finger pads (m).\n"
+        f"# confidence = trial score (0 for a hand-authored grasp never tested or authored colliding, flagged);\n"
+        f"# cspace {OPENING_JOINT} = distance between the finger pads (m).\n"
     )
     return header + yaml.safe_dump(document, sort_keys=False, default_flow_style=None, width=120)
 

@@ -18,6 +18,7 @@ from graspstudio.core.config import SamplerConfig
 from graspstudio.core.grippers.base import FingerGeometry
 from graspstudio.core.sampling.cloud import ReferenceCloud
 from graspstudio.core.sim.contact import pair_friction
+from graspstudio.core.transforms import Pose
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -189,3 +190,18 @@ def add_count(stats: dict[str, int], key: str, mask: np.ndarray) -> None:
     value = int(np.sum(mask))
     if value:
         stats[key] = stats.get(key, 0) + value
+
+
+def points_between_fingers(points: np.ndarray, gripper_T_object: Pose, fingers: FingerGeometry) -> int:
+    """How many object points (object frame, (n, 3)) lie in the fingers' closing region at that pose: between
+    the open pads' inner faces, within the fingers' width and length (g_ref frame). None is a grasp that
+    closes on nothing (outcome `no_contact`)."""
+    matrix = gripper_T_object.matrix
+    local = np.asarray(points, dtype=float) @ matrix[:3, :3].T + matrix[:3, 3]
+    inside = (
+        (np.abs(local[:, 0]) < 0.5 * fingers.max_opening_m)
+        & (np.abs(local[:, 1]) <= 0.5 * fingers.finger_width_m)
+        & (local[:, 2] >= -fingers.finger_length_m)
+        & (local[:, 2] <= 0.0)
+    )
+    return int(np.count_nonzero(inside))

@@ -8,7 +8,15 @@ and everything may import it. Files that carry these nouns are written and read 
 from __future__ import annotations
 
 from graspstudio.core.vocabulary.candidate import CANDIDATE_FIELDS, Candidate, Fail, parse_pose, unit_quat
-from graspstudio.core.vocabulary.grasp import GRASP_ATTRIBUTES, RANKINGS, Grasp, GraspSet, grasp_figure, select_grasps
+from graspstudio.core.vocabulary.grasp import (
+    AUTHORED_COLLIDING,
+    GRASP_ATTRIBUTES,
+    RANKINGS,
+    Grasp,
+    GraspSet,
+    grasp_figure,
+    select_grasps,
+)
 from graspstudio.core.vocabulary.result import TrialResult
 from graspstudio.core.vocabulary.terms import (
     DISTURB_AXES,
@@ -33,6 +41,7 @@ __all__ = [
     "CANDIDATE_FIELDS",
     "DISTURB_AXES",
     "DISTURB_DIRECTIONS",
+    "AUTHORED_COLLIDING",
     "GRASP_ATTRIBUTES",
     "GRASP_KINDS",
     "GRASP_OUTCOMES",

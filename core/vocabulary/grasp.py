@@ -11,6 +11,9 @@ from graspstudio.core.vocabulary.terms import GRASP_KINDS, MODES
 
 GRASP_ATTRIBUTES = ("id", "kind", "mode", "score", "score_second_half", "candidate_id", "opening_m")
 """A grasp's own attributes in grasps.xml (an extra attribute may not take one of these names)."""
+AUTHORED_COLLIDING = "colliding"
+"""The extra attribute ("true") of a manual grasp authored where the gripper collides with the object as a trial
+starts: untrustworthy until tested."""
 _XML_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")  # an attribute name without a namespace prefix
 
 
@@ -43,6 +46,11 @@ class Grasp:
                 raise ValueError(f"grasp {self.id}: {key!r} cannot be an extra attribute name")
             if not isinstance(value, str):
                 raise ValueError(f"grasp {self.id}: extra attribute {key!r} must be a string, got {value!r}")
+
+    @property
+    def authored_colliding(self) -> bool:
+        """A manual grasp authored in collision (its `colliding` extra attribute)."""
+        return self.extra.get(AUTHORED_COLLIDING) == "true"
 
     @property
     def object_T_gripper(self) -> Pose:

@@ -64,7 +64,8 @@ class AuthoringPanel:
     The app hands the object mesh to `attach_object` (clicks snap; in snap mode drags too, and the
     camera stays put), hears `on_ghost_shown(shown)` (the candidates step aside while authoring) and
     `on_ground_truth(object_T_gripper poses)` after every change to the list. "Copy selected candidate"
-    reads `selection`.
+    reads `selection`. Any edit of the grasp while a trial is shown calls `leave_trial()` (the app unloads
+    it, and the ghost comes back), and clears a test result that no longer applies.
     """
 
     def __init__(
@@ -75,9 +76,11 @@ class AuthoringPanel:
         selection: Selection | None = None,
         on_ghost_shown: Callable[[bool], None] = lambda shown: None,
         on_ground_truth: Callable[[list[Pose]], None] = lambda poses: None,
+        leave_trial: Callable[[], None] = lambda: None,
     ) -> None:
         self.context = context
         self.play = play
+        self.leave_trial = leave_trial
         self.selection = selection or Selection()
         self.on_ghost_shown = on_ghost_shown
         self.test_thread: threading.Thread | None = None
@@ -95,7 +98,9 @@ class AuthoringPanel:
             ghost_shown=self._shown,
             on_snap_mode=self._on_snap_mode,
         )
-        self.ghost = GhostPose(context=context, selection=self.selection, show_ghost=self._show_ghost)
+        self.ghost = GhostPose(
+            context=context, selection=self.selection, show_ghost=self._show_ghost, on_change=self._on_ghost_change
+        )
         self.test_button = gui.add_button("Test in simulation", icon=viser.Icon.FLASK)
         self.test_button.on_click(lambda _: self.test_in_simulation())
         self.test_text = gui.add_markdown("Not tested yet.")
@@ -103,6 +108,7 @@ class AuthoringPanel:
             context=context,
             authored=self.authored_candidate,
             tested_score=self._tested_score,
+            colliding=lambda: self.ghost.start_check is not None and self.ghost.start_check.colliding,
             place=self.ghost.place,
             on_ground_truth=on_ground_truth,
         )
@@ -112,12 +118,25 @@ class AuthoringPanel:
 
     def on_session(self) -> None:
         """New scene: a new probe, the ghost rebuilt, the gizmo over the object, the ground truth reloaded."""
+        self.last_test = None
         self.ghost.on_session(shown=self._shown())
         self.truth.on_session()
         self.test_text.content = "Not tested yet."
 
     def _shown(self) -> bool:
         return self._visible and bool(self.show.value)
+
+    def _on_ghost_change(self) -> None:
+        """An edit of pose, opening or mode: a finished test of another grasp stops speaking for this one, and a
+        trial still shown gives way to the ghost."""
+        if self.last_test is not None and self.last_test[1].result is not None and self._tested_score() is None:
+            result = self.last_test[1].result
+            self.test_text.content = (
+                f"Not tested at this grasp: it changed after the last test ({result.outcome}, score "
+                f"{result.score:.3f}). Test again before adding it, or it is kept as untested."
+            )
+        if not self._visible:
+            self.leave_trial()
 
     def _show_ghost(self) -> None:
         self.show.value = True  # runs set_visible

@@ -1,7 +1,8 @@
 """The authoring panel's pose: the ghost gripper on its transform gizmo (`object_T_gripper`), the
 numeric TCP and roll/pitch/yaw fields in step with it (edits move the ghost to exactly that pose), the
 opening, the turns about the approach and closing axes, "Copy selected candidate", and after every
-change the collision checks (core's `GraspProbe`) that colour the ghost and fill the indicator.
+change the collision checks (core's `GraspProbe`) that colour the ghost and fill the indicator, and the
+material between the open fingers (an outer grasp with none closes on nothing).
 
 `GhostPose` is a part of `AuthoringPanel` (panels/authoring.py): it owns the gizmo, the ghost's scene
 nodes, the probe and the controls from the opening to the turns, and asks the panel to show the ghost."""
@@ -12,9 +13,11 @@ import threading
 from typing import Callable
 
 import numpy as np
+import trimesh
 import viser
 
 from graspstudio.core.render.visual import GraspProbe, PoseCheck, approach_pose, body_meshes, ray_cast
+from graspstudio.core.sampling.hand import points_between_fingers
 from graspstudio.core.transforms import Pose, quat_from_axis_angle, quat_from_rpy_deg, quat_to_rpy_deg
 from graspstudio.core.vocabulary import MODES, Mode
 from graspstudio.studio.bounds import bounded
@@ -29,6 +32,8 @@ ROTATIONS = ("90° approach", "180° approach", "90° closing", "180° closing")
 """Turns of the ghost about its own approach (g_ref +z) or closing (g_ref +x) axis, about the TCP."""
 _ROTATION_AXES = {"approach": np.array([0.0, 0.0, 1.0]), "closing": np.array([1.0, 0.0, 0.0])}
 INDICATOR_COLOURS = {"free": (40, 175, 70), "touching": (225, 170, 20), "colliding": (220, 40, 40)}
+SURFACE_POINTS = 4000
+"""Object surface samples the material check counts between the fingers (a 2 cm part: one per ~0.5 mm²)."""
 
 
 def _dot(state: str) -> str:
@@ -45,13 +50,22 @@ def _state(check: PoseCheck) -> str:
 class GhostPose:
     """The authored pose and opening, shown by the gizmo, the ghost and the numeric fields.
 
-    `show_ghost()` ticks the panel's "Show ghost gripper" (copying a candidate or placing a grasp shows it).
+    `show_ghost()` ticks the panel's "Show ghost gripper" (copying a candidate or placing a grasp shows it);
+    `on_change()` hears of every change of pose, opening or mode, after the checks.
     """
 
-    def __init__(self, *, context: StudioContext, selection: Selection, show_ghost: Callable[[], None]) -> None:
+    def __init__(
+        self,
+        *,
+        context: StudioContext,
+        selection: Selection,
+        show_ghost: Callable[[], None],
+        on_change: Callable[[], None] = lambda: None,
+    ) -> None:
         self.context = context
         self.selection = selection
         self.show_ghost = show_ghost
+        self.on_change = on_change
         self.probe: GraspProbe | None = None
         """The collision probe of the session's scene."""
         self.gizmo: viser.TransformControlsHandle | None = None
@@ -66,6 +80,10 @@ class GhostPose:
         """Collision state at the gizmo pose and the slider's opening."""
         self.start_check: PoseCheck | None = None
         """Collision state at the gizmo pose as the trial starts (fingers open): the trial's pre-check."""
+        self.surface_points = np.zeros((0, 3))
+        """Samples of the object's surface (object frame), for the material between the fingers."""
+        self.material_points: int | None = None
+        """Surface samples between the open fingers at the gizmo pose (None: an inner grasp, not counted)."""
         self.updates = 0
         self._lock = threading.RLock()
         self._syncing = False
@@ -106,6 +124,8 @@ class GhostPose:
         with self._lock:
             self.probe = GraspProbe(session.scene)
             self.size = context.object_size()
+            mesh = session.prepared.mesh
+            self.surface_points = np.asarray(trimesh.sample.sample_surface(mesh, SURFACE_POINTS, seed=0)[0])
             scene = context.server.scene
             self.gizmo = scene.add_transform_controls(
                 GIZMO, scale=max(0.02, 1.2 * self.size), line_width=3.0, depth_test=False, visible=shown
@@ -246,6 +266,13 @@ class GhostPose:
             gripper_T_object = pose.inverse()
             self.start_check = self.probe.trial_start_check(gripper_T_object, mode=self.mode.value)
             self.check = self.probe.check(gripper_T_object, self.opening_m)  # last: the ghost uses its joints
+            self.material_points = (
+                None
+                if self.mode.value == Mode.INNER
+                else points_between_fingers(
+                    self.surface_points, gripper_T_object, self.context.session.gripper.finger_geometry
+                )
+            )
             positions, quats = self.probe.body_poses_in_gref(self.bodies)
             with self.context.server.atomic():
                 for frame, position, quat in zip(self.frames, positions, quats, strict=True):
@@ -258,6 +285,7 @@ class GhostPose:
                         mesh.color = GHOST_COLOURS[state]
             self.indicator.content = self._indicator_text()
             self._sync_fields(pose)
+        self.on_change()  # outside the lock: the panel may unload a trial, which shows the ghost
 
     def _indicator_text(self) -> str:
         check, start = self.check, self.start_check
@@ -277,4 +305,9 @@ class GhostPose:
             )
         else:
             second = f"as the trial starts (fingers {fingers}): {_dot('free')} no collision"
-        return first + "  \n" + second
+        lines = [first, second]
+        if self.material_points == 0:
+            lines.append(
+                f"{_dot('touching')} **no material between the open fingers**: they would close on nothing (no_contact)"
+            )
+        return "  \n".join(lines)

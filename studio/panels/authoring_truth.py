@@ -35,7 +35,8 @@ class GroundTruthList:
     """The authored grasps `ground_truth` and their list, file and markers.
 
     `authored()` is the grasp the ghost shows now (as a candidate), `tested_score()` the score of its
-    last test when it still applies (None: untested); `place(object_T_gripper, mode=..., opening_m=...)`
+    last test when it still applies (None: untested), `colliding()` whether it collides as a trial would
+    start it; `place(object_T_gripper, mode=..., opening_m=...)`
     puts the ghost at a listed grasp; `on_ground_truth(object_T_gripper poses)` hears of every change.
     """
 
@@ -45,12 +46,14 @@ class GroundTruthList:
         context: StudioContext,
         authored: Callable[[], Candidate],
         tested_score: Callable[[], float | None],
+        colliding: Callable[[], bool],
         place: Callable[..., None],
         on_ground_truth: Callable[[list[Pose]], None],
     ) -> None:
         self.context = context
         self.authored = authored
         self.tested_score = tested_score
+        self.colliding = colliding
         self.place = place
         self.on_ground_truth = on_ground_truth
         self.ground_truth = GroundTruth()
@@ -62,7 +65,7 @@ class GroundTruthList:
         self._confirm_overwrite: Path | None = None
         gui = context.server.gui
         self.add_button = gui.add_button("Add to ground truth", icon=viser.Icon.PLUS, color="green")
-        self.add_button.on_click(lambda _: self.add_current())
+        self.add_button.on_click(lambda event: self._add_clicked(event.client))
         with gui.add_folder("Ground truth"):
             self.list = gui.add_dropdown("Authored grasps", (NONE_OPTION,))
             self.select_button = gui.add_button("Select", hint="move the ghost to this grasp")
@@ -105,13 +108,33 @@ class GroundTruthList:
             self.truth_markers.visible = visible
 
     def add_current(self) -> int:
-        """Add the authored grasp (the ghost's pose, mode and opening) to the ground truth; returns its index."""
+        """Add the authored grasp (the ghost's pose, mode and opening) to the ground truth; returns its index.
+        One not tested at this pose is kept untested (no score), one that collides as a trial would start it
+        is marked colliding: either is exported with confidence 0 and its flag."""
         grasp = self.authored()
         self.ground_truth.add(
-            grasp.gripper_T_object, mode=grasp.mode, opening_m=grasp.opening_m, score=self.tested_score()
+            grasp.gripper_T_object,
+            mode=grasp.mode,
+            opening_m=grasp.opening_m,
+            score=self.tested_score(),
+            colliding=self.colliding(),
         )
         self._update_list(select=len(self.ground_truth) - 1)
         return len(self.ground_truth) - 1
+
+    def _add_clicked(self, client: viser.ClientHandle | None) -> None:
+        index = self.add_current()
+        grasp = self.ground_truth.grasps[index]
+        flags = [
+            flag for flag, on in (("untested", grasp.score is None), ("colliding", grasp.authored_colliding)) if on
+        ]
+        if flags:
+            self.context.notify(
+                f"Added {' and '.join(flags)}",
+                f"grasp {index} is kept {' and '.join(flags)}: exported with confidence 0 and flagged until it is "
+                "tested at a free pose",
+                client=client,
+            )
 
     def list_index(self) -> int | None:
         """Index of the grasp chosen in the list."""
@@ -184,7 +207,8 @@ class GroundTruthList:
         grasp = self.ground_truth.grasps[index]
         opening = "" if grasp.opening_m is None else f", {grasp.opening_m * 1e3:.1f} mm"
         score = ", untested" if grasp.score is None else f", tested, score {grasp.score:.2f}"
-        return f"{index}: {grasp.mode}{opening}{score}"
+        colliding = ", colliding" if grasp.authored_colliding else ""
+        return f"{index}: {grasp.mode}{opening}{score}{colliding}"
 
     def export_isaac_grasp(self) -> tuple[str, str]:
         """The ground truth as isaac_grasp YAML (file name, text): core's writer with the defaults of

@@ -14,11 +14,31 @@ from typing import Callable
 import numpy as np
 import viser
 
+from graspstudio.core.transforms import Pose
 from graspstudio.studio.bounds import bounded_int
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import CandidateSet, describe_candidate
 from graspstudio.studio.panels.candidates_markers import assign
 from graspstudio.studio.selection import Selection
+
+
+def grasp_view(object_T_gripper: Pose, bounds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(camera position, look-at) in the object frame for one grasp: looking at its TCP along the fingers'
+    width (both jaws and the material between them in view), from a little behind the hand, and from
+    outside the object's bounding sphere (never inside the part)."""
+    matrix = object_T_gripper.matrix
+    # g_ref: +x closing (the jaws face each other along it), +y the fingers' width, +z approach.
+    tcp, width, approach = matrix[:3, 3], matrix[:3, 1], matrix[:3, 2]
+    direction = width - 0.5 * approach
+    direction /= np.linalg.norm(direction)
+    centre = 0.5 * (bounds[0] + bounds[1])
+    radius = 0.5 * float(np.linalg.norm(bounds[1] - bounds[0]))
+    # The smallest t >= 0 with |tcp + t d - centre| = 1.2 radius (d a unit vector), and no closer than 0.8 radius.
+    offset = tcp - centre
+    half_b = float(offset @ direction)
+    c = float(offset @ offset) - (1.2 * radius) ** 2
+    t = -half_b + np.sqrt(max(half_b**2 - c, 0.0))
+    return tcp + max(t, 0.8 * radius) * direction, tcp
 
 
 class CandidateSelection:
@@ -110,20 +130,17 @@ class CandidateSelection:
             self.context.notify("Nothing selected", "select a candidate to focus on", client=client)
 
     def focus_on_selection(self) -> bool:
-        """Turn every tab's camera to look at the selected candidate's TCP from close by."""
+        """Turn every tab's camera to the selected candidate's TCP, seen from outside the object across its
+        jaws (`grasp_view`)."""
         row = self.selected_row
         if row is None:
             return False
-        target = np.asarray(self.candidate_set().positions[row], dtype=float)
-        distance = 0.8 * self.context.object_size()
+        candidate = self.candidate_set().candidates[row]
+        position, look_at = grasp_view(candidate.object_T_gripper, self.context.object_bounds())
         for client in self.context.server.get_clients().values():
-            camera = client.camera
-            direction = np.asarray(camera.position, dtype=float) - np.asarray(camera.look_at, dtype=float)
-            norm = float(np.linalg.norm(direction))
-            direction = direction / norm if norm > 1e-9 else np.array([0.55, -0.75, 0.45]) / 1.0654
             with client.atomic():
-                camera.look_at = tuple(target)
-                camera.position = tuple(target + distance * direction)
+                client.camera.look_at = tuple(look_at)
+                client.camera.position = tuple(position)
         return True
 
     def select_instance(self, instance: int) -> int | None:

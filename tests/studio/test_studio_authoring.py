@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
@@ -197,3 +198,58 @@ def test_the_verdict_shows_in_the_tab_and_untested_grasps_say_so(studio):
     studio.playback.unload()
     name, text = panel.export_isaac_grasp()
     assert name.endswith(".yaml") and text.count("  confidence: ") == 2  # one entry per authored grasp
+    exported = yaml.safe_load(text)["grasps"]
+    untested, tested = exported["manual_0"], exported["manual_1"]
+    assert untested["confidence"] == 0.0 and untested["tested"] is False  # no evidence: never above a tested one
+    assert tested["confidence"] == pytest.approx(min(1.0, player.result.score)) and "tested" not in tested
+
+
+def test_an_edit_after_a_test_clears_its_verdict_and_brings_the_ghost_back(studio):
+    panel = studio.authoring
+    panel.show.value = True
+    panel.ghost.mode.value = "outer"
+    panel.ghost.opening.value = 30.0
+    panel.set_pose(bar_candidate([0.0, 0.0, -0.015]).object_T_gripper)
+    player = panel.test_in_simulation()
+    wait_for(lambda: "Tested:" in panel.test_text.content, timeout=60)
+    assert studio.playback.candidate is not None and not panel.ghost.gizmo.visible  # the trial shown, not the ghost
+    panel.set_pose(bar_candidate([0.0425, 0.0, -0.015]).object_T_gripper)  # into the bar's end: colliding
+    assert "Not tested at this grasp" in panel.test_text.content and player.result.outcome in panel.test_text.content
+    assert studio.playback.candidate is None and panel.ghost.gizmo.visible  # unloaded: the ghost is back
+    assert panel._tested_score() is None
+
+
+def test_a_grasp_added_untested_or_colliding_is_marked_and_said(studio, monkeypatch):
+    panel = studio.authoring
+    notes = []
+    monkeypatch.setattr(studio.context, "notify", lambda title, body="", **kwargs: notes.append((title, body)))
+    panel.truth.ground_truth.clear()
+    panel.ghost.mode.value = "outer"
+    panel.set_pose(bar_candidate([0.0425, 0.0, -0.015]).object_T_gripper)  # the fingers through the bar's end
+    assert panel.ghost.start_check.colliding
+    panel.truth.add_button.value = True
+    grasp = panel.truth.ground_truth.grasps[-1]
+    assert grasp.score is None and grasp.authored_colliding and grasp.extra["colliding"] == "true"
+    assert panel.truth.list.value.endswith(", untested, colliding")
+    assert notes and notes[-1][0] == "Added untested and colliding" and "confidence 0" in notes[-1][1]
+    entry = yaml.safe_load(panel.export_isaac_grasp()[1])["grasps"]["manual_0"]
+    assert entry["confidence"] == 0.0 and entry["colliding"] is True and entry["tested"] is False
+    panel.truth.file_name.value = "gt_colliding.xml"
+    saved = read_grasps(panel.save(overwrite=True)).grasps[-1]  # the mark survives the file
+    assert saved.authored_colliding and saved.score is None
+    panel.truth.file_name.value = "ground_truth.xml"
+    panel.truth.ground_truth.clear()
+
+
+def test_the_indicator_warns_when_no_material_lies_between_the_open_fingers(studio):
+    panel = studio.authoring
+    panel.ghost.mode.value = "outer"
+    panel.set_pose(bar_candidate([0.0, 0.0, -0.015]).object_T_gripper)  # across the bar's middle
+    assert panel.ghost.material_points > 0 and "no material" not in panel.ghost.indicator.content
+    panel.set_pose(
+        bar_candidate([0.0, 0.0, 0.03]).object_T_gripper
+    )  # the bar 3 cm ahead of the fingertips: air between them
+    assert panel.ghost.material_points == 0 and "no material between the open fingers" in panel.ghost.indicator.content
+    panel.ghost.mode.value = "inner"  # an inner grasp opens against walls outside its fingers: not counted
+    assert panel.ghost.material_points is None and "no material" not in panel.ghost.indicator.content
+    panel.ghost.mode.value = "outer"

@@ -7,10 +7,11 @@ import json
 
 import numpy as np
 import pytest
+import trimesh
 
 pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
-from helpers import bundled
+from helpers import bar_candidate, bundled
 from studio_fixtures import SMALL_SET_OUTCOMES, FakeClickEvent, make_studio, small_candidates, wait_for
 
 from graspstudio.core.errors import InputError, ObjectError
@@ -215,3 +216,20 @@ def test_similarity_colouring_and_coverage_against_the_ground_truth(studio):
     panel.markers.colour_by.value = "outcome"
     panel.set_ground_truth([])
     assert panel.truth.comparison is None and np.all(np.isnan(panel.set.similarity))
+
+
+def test_focus_frames_the_selected_grasp_from_outside_the_object_across_its_jaws():
+    from graspstudio.studio.panels.candidates_selection import grasp_view
+
+    bar = trimesh.load(bundled("bar"))
+    for pos, yaw in (([0.0, 0.0, -0.015], 0.0), ([0.02, 0.003, -0.01], 35.0), ([-0.025, 0.0, -0.005], -60.0)):
+        grasp = bar_candidate(pos, yaw_deg=yaw)
+        position, look_at = grasp_view(grasp.object_T_gripper, bar.bounds)
+        assert np.allclose(look_at, grasp.object_T_gripper.pos)  # at the TCP
+        centre, radius = bar.bounds.mean(axis=0), 0.5 * np.linalg.norm(bar.bounds[1] - bar.bounds[0])
+        assert np.linalg.norm(position - centre) >= radius  # outside the bar's bounding sphere: never inside it
+        assert not bar.contains([position])[0]
+        sight = (position - look_at) / np.linalg.norm(position - look_at)
+        axes = grasp.object_T_gripper.matrix[:3, :3]
+        assert abs(sight @ axes[:, 0]) < 1e-9  # across the closing axis: the gap between the jaws in view
+        assert sight @ axes[:, 2] < 0  # from the hand's side, not from beyond the fingertips

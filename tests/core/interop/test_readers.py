@@ -68,7 +68,11 @@ def test_isaac_grasp_export_then_import_round_trips_poses(tmp_path):
         assert np.max(np.abs(candidate.gripper_T_object.matrix - grasp.gripper_T_object.matrix)) < 1e-9
         assert candidate.opening_m == grasp.opening_m
         assert candidate.mode == "outer" and candidate.source == "isaac_grasp"
-    assert imported.confidence == tuple(1.0 if g.score is None else g.score for g in grasps)
+    # A hand-authored grasp never tested carries no evidence: confidence 0 (flagged), never above a tested one.
+    assert imported.confidence == tuple(
+        (0.0 if g.kind == "manual" else 1.0) if g.score is None else g.score for g in grasps
+    )
+    assert "manual" in {g.kind for g in grasps if g.score is None}
     assert imported.object_name == "bar.stl" and imported.gripper == "g_ref"
 
 
