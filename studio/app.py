@@ -39,9 +39,10 @@ from graspstudio.studio.context import StudioContext
 from graspstudio.studio.guard import guard_port, release_port
 from graspstudio.studio.markers import OBJECT_COLOUR
 from graspstudio.studio.messages import guard_messages
+from graspstudio.studio.page_script import install_page_script, page_script
 from graspstudio.studio.panels.authoring import AuthoringPanel
 from graspstudio.studio.panels.candidates import CandidatesPanel
-from graspstudio.studio.panels.playback import PlaybackPanel
+from graspstudio.studio.panels.playback import KEYS, PlaybackPanel
 from graspstudio.studio.panels.recording import RecordingPanel
 from graspstudio.studio.panels.share import SharePanel
 from graspstudio.studio.panels.sources import SourcesPanel
@@ -163,6 +164,13 @@ class Studio:
         with self.tabs.add_tab("Record", icon=viser.Icon.VIDEO):
             self.recording = RecordingPanel(context, target=self.trial_to_record)
         selection.subscribe(lambda _: self.recording.refresh())
+        # viser gives an element's DOM node the element's uuid as its id (no public name for it).
+        script = page_script(
+            tick_slider=self.playback.scrubber._impl.uuid,
+            keys=KEYS,
+            commit_on_enter=(self.candidates.picker.id_field._impl.uuid,),
+        )
+        install_page_script(self.server, script)
         self._route_object_clicks()
         self.frame_camera()
 

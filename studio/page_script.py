@@ -10,7 +10,10 @@ the GUI's own controls, as a user would, so the server sees ordinary clicks and 
 - the phase bands (`bands_html` marks them with data-gs-* attributes) are laid exactly under the tick
   slider's track, and a click on a band seeks to its first tick;
 - a click on a plot seeks to the tick at that time, and a cursor line over every plot follows the tick
-  slider (the plots' data is sent once per trial; the cursor is not a series).
+  slider (the plots' data is sent once per trial; the cursor is not a series);
+- fields that act on their value (the candidate id selects) commit it on Enter or on leaving the field,
+  not at every keystroke: typing "12" must not select candidate 1 on the way. Their input events are held
+  back from viser's client until then.
 
 A seek sets the tick slider's number box (viser sends that value like a typed one).
 """
@@ -112,14 +115,34 @@ _SCRIPT = r"""
   };
   gs.align = align;
   setInterval(align, 60);
+  // Commit-on-Enter fields: each keystroke's input event stops here (before React's listeners at the
+  // page's root), and the field's value goes out as one input event on Enter or when it loses the focus.
+  const committed = (el) => !!el && el.tagName === "INPUT" &&
+    gs.cfg.enter.some((id) => { const root = document.getElementById(id); return !!root && root.contains(el); });
+  let releasing = false;
+  const commit = (el) => {
+    releasing = true;
+    try { el.dispatchEvent(new Event("input", { bubbles: true })); } finally { releasing = false; }
+  };
+  document.addEventListener("input", (event) => {
+    if (!releasing && committed(event.target)) event.stopImmediatePropagation();
+  }, true);
+  document.addEventListener("keydown", (event) => {
+    if (event.key === "Enter" && committed(event.target)) commit(event.target);
+  }, true);
+  document.addEventListener("focusout", (event) => { if (committed(event.target)) commit(event.target); }, true);
 })();
 """
 
 
-def page_script(*, tick_slider: str, keys: dict[str, tuple[str, ...]]) -> str:
-    """The script for the studio's tick slider (its GUI id) and key bindings (key code -> the labels of
-    the button it clicks; the first one shown is clicked)."""
-    config = {"tick": tick_slider, "keys": {code: list(labels) for code, labels in keys.items()}}
+def page_script(*, tick_slider: str, keys: dict[str, tuple[str, ...]], commit_on_enter: tuple[str, ...] = ()) -> str:
+    """The script for the studio's tick slider (its GUI id), key bindings (key code -> the labels of the
+    button it clicks; the first one shown is clicked) and the fields (GUI ids) that commit on Enter."""
+    config = {
+        "tick": tick_slider,
+        "keys": {code: list(labels) for code, labels in keys.items()},
+        "enter": list(commit_on_enter),
+    }
     return _SCRIPT.replace("__CONFIG__", json.dumps(config))
 
 

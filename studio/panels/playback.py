@@ -43,7 +43,6 @@ from graspstudio.core.vocabulary import DISTURB_DIRECTIONS, Candidate, TrialResu
 from graspstudio.studio.bounds import bounded
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
-from graspstudio.studio.page_script import install_page_script, page_script
 from graspstudio.studio.panels.playback_compare import NONE, CandidateList, TrialCompare
 from graspstudio.studio.panels.playback_drawing import GHOST, GHOST_OPACITY, SIM, TEXT_INTERVAL_S, TrialDrawing
 from graspstudio.studio.player import MAX_SPEED, MIN_SPEED, TrialPlayer
@@ -173,8 +172,6 @@ class PlaybackPanel:
         with gui.add_folder("What the outcomes mean", expand_by_default=False):
             self.definitions = gui.add_markdown("")
         selection.subscribe(lambda _: self._update_idle_title())
-        # viser gives an element's DOM node the element's uuid as its id (no public name for it).
-        install_page_script(context.server, page_script(tick_slider=self.scrubber._impl.uuid, keys=KEYS))
         self.on_session()
 
     # ------------------------------------------------------------------ scene

@@ -163,9 +163,10 @@ def test_two_tabs_share_the_session_and_a_closed_tab_is_harmless(browser, tab, s
     # The remaining tab still drives the server.
     tab.tab("Candidates")
     shown = len(studio.candidates.markers.rows)
+    first = studio.candidates.set.results[0] if studio.candidates.set.results else None
+    category = "not validated" if first is None else first.outcome  # a filter that hides some markers
     tab.page.get_by_text("Filters", exact=True).click()  # the folder is collapsed by default
-    tab.page.locator("label", has_text="not validated").click()  # any filter click round-trips
-    tab.page.locator("label", has_text="good").first.click()
+    tab.page.locator("label", has_text=category).first.click()
     wait_for(lambda: len(studio.candidates.markers.rows) != shown, timeout=10)
-    tab.page.locator("label", has_text="good").first.click()
+    tab.page.locator("label", has_text=category).first.click()
     wait_for(lambda: len(studio.candidates.markers.rows) == shown, timeout=10)

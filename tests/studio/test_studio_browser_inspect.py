@@ -104,6 +104,26 @@ def test_typing_a_candidate_id_selects_it_and_shows_its_details(tab, studio):
     tab.page.get_by_text("score 0.").first.wait_for(timeout=20_000)
 
 
+def test_the_id_field_selects_on_enter_not_at_every_keystroke(tab, studio):
+    panel = studio.candidates
+    tab.tab("Candidates")
+    panel.select_id(2)
+    field = row(tab, "Candidate id").locator("input").last
+    wait_for(lambda: field.input_value() == "2", timeout=20)
+    field.click()
+    field.press("Control+a")
+    field.press_sequentially("35", delay=50)  # an id being typed: 3 on the way to 35 (no such candidate)
+    time.sleep(1.0)  # what a keystroke would have sent arrives well within this
+    assert studio.selection.candidate_id == 2 and panel.picker.id_field.value == 2
+    field.press("Backspace")
+    field.press("Enter")  # "3", committed
+    wait_for(lambda: studio.selection.candidate_id == 3, timeout=20)
+    field.press("Control+a")
+    field.press_sequentially("1")
+    tab.page.get_by_text("Candidate 3").first.click()  # leaving the field commits it too
+    wait_for(lambda: studio.selection.candidate_id == 1, timeout=20)
+
+
 def test_selected_only_leaves_one_marker_drawn(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
