@@ -13,7 +13,7 @@ import numpy as np
 
 from graspstudio.core.geometry.similarity import GraspPoses
 from graspstudio.core.render.visual import object_T_gripper_arrays
-from graspstudio.core.vocabulary import MODES, OUTCOMES, Candidate, Mode, Outcome, TrialResult
+from graspstudio.core.vocabulary import GRASP_OUTCOMES, MODES, OUTCOMES, Candidate, Mode, Outcome, TrialResult
 
 OBJECT_COLOUR = (120, 170, 215)
 """The object mesh, in the static view and in a played trial."""
@@ -32,9 +32,13 @@ COLOURS: dict[str, tuple[int, int, int]] = {
     Outcome.NO_CONTACT: (125, 40, 190),  # purple
     Outcome.COLLISION: (125, 40, 190),  # purple
     Outcome.UNSTABLE: (30, 30, 30),  # near black
+    Outcome.SQUEEZED_OUT: (125, 60, 20),  # brown: pushed out by the closing fingers
 }
 assert set(COLOURS) == set(CATEGORIES), "every outcome needs a marker colour"
 _CODE = {name: code for code, name in enumerate(CATEGORIES)}
+FAILURES: tuple[str, ...] = tuple(outcome for outcome in OUTCOMES if outcome not in GRASP_OUTCOMES)
+"""The outcomes of a validated candidate that does not hold: drawn apart (their own opacity), as they are rare."""
+_FAILURE_CODES = np.array([_CODE[name] for name in FAILURES], dtype=np.int8)
 _PALETTE = np.array([COLOURS[name] for name in CATEGORIES], dtype=np.uint8)
 MODE_FILTERS: tuple[str, ...] = ("all", *MODES)
 COLOUR_BY = ("outcome", "robustness", "similarity")
@@ -176,6 +180,11 @@ class CandidateSet:
             return np.where(known[:, None], blend, _PALETTE[category_code(NOT_VALIDATED)])
         codes = self.codes if rows is None else self.codes[rows]
         return _PALETTE[codes]
+
+    def failed(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """Whether each of `rows` (default: all) was validated and does not hold (one of FAILURES)."""
+        codes = self.codes if rows is None else self.codes[rows]
+        return np.isin(codes, _FAILURE_CODES)
 
     def grasp_poses(self, rows: np.ndarray | None = None) -> GraspPoses:
         """The candidates (of `rows`, default all) as core's similarity input (object_T_gripper)."""

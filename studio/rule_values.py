@@ -29,8 +29,11 @@ RESULT_VALUE: dict[Rule, Callable[[TrialResult], float | None]] = {
 """The result field that stores the measure a rule judges (rules whose measure only their verdict keeps
 are not here)."""
 
-JUDGED = tuple(rule for rule in Rule if rule.fields and rule not in (Rule.NO_CONTACT,))
-"""The rules that hold a measured value against a bound (in Rule order)."""
+JUDGED = tuple(
+    rule for rule in Rule if rule.fields and rule not in (Rule.NO_CONTACT, Rule.KNOCKED_OUT, Rule.SQUEEZED_OUT)
+)
+"""The rules that hold a measured value against a bound (in Rule order); not those that end a trial while
+the jaws close, before any grasp there is to compare (the verdict names them)."""
 
 
 @dataclass(frozen=True)

@@ -29,8 +29,8 @@ import viser
 from graspstudio.core.formats.fileio import atomic_write_text
 from graspstudio.core.sim.explain import Explanation
 from graspstudio.core.sim.scene import Scene
-from graspstudio.core.sim.timeline import Timeline
-from graspstudio.studio.trialview import TrialView, camera_framing, force_scale_m_per_n, root_pose
+from graspstudio.core.sim.timeline import Timeline, force_scale_m_per_n
+from graspstudio.studio.trialview import TrialView, camera_framing, root_pose
 
 PLAYER = "trial.html"
 INDEX = "index.html"

@@ -57,26 +57,6 @@ XRAY_OPACITY = {"gripper": 0.22, "object": 0.3}
 """Body opacities with X-ray on (the markers show through)."""
 
 
-def nice_number(value: float) -> float:
-    """1, 2 or 5 times a power of ten, at least `value`."""
-    if not np.isfinite(value) or value <= 0:
-        return 1.0
-    power = 10.0 ** np.floor(np.log10(value))
-    for factor in (1.0, 2.0, 5.0, 10.0):
-        if factor * power >= value * (1 - 1e-12):
-            return float(factor * power)
-    return float(10.0 * power)
-
-
-def force_scale_m_per_n(timeline: Timeline, object_size_m: float) -> tuple[float, float]:
-    """(metres of arrow per newton, newtons a reference arrow of about half the object's size stands
-    for): the largest contact force of the trial is drawn about as long as the object is wide."""
-    forces = np.linalg.norm(timeline.contact_force_n, axis=1) if len(timeline.contact_force_n) else np.zeros(1)
-    largest = float(np.max(forces)) if forces.size else 0.0
-    reference_n = nice_number(max(largest, 1e-3) / 2.0)
-    return 0.5 * object_size_m / reference_n, reference_n
-
-
 def camera_framing(
     positions: np.ndarray, size_m: float, *, distance: float = 2.6
 ) -> dict[str, tuple[float, float, float]]:

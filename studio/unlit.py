@@ -7,8 +7,9 @@ material with `KHR_materials_unlit` is loaded by the viewer as an unlit `MeshBas
 colour factor here is the linear colour that ACES filmic and the sRGB encoding map back onto the
 wanted sRGB colour, so every pixel of the marker is the legend's colour.
 
-Batched GLBs carry no per-instance colours, so `UnlitBatches` draws one batched GLB per colour and
-reads back (and reports clicks) in the caller's instance order, like one batched mesh.
+Batched GLBs carry no per-instance colours, so `UnlitBatches` draws one batched GLB per colour (and per
+opacity: emphasised instances have their own) and reads back (and reports clicks) in the caller's
+instance order, like one batched mesh.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ _ACES_EXPOSURE_SCALE = 1.0 / 0.6
 """three.js multiplies by toneMappingExposure / 0.6 before the fit (the viewer's exposure is 1)."""
 
 Rgb = tuple[int, int, int]
+Layer = tuple[Rgb, bool]
+"""A batch's colour and whether it draws emphasised instances."""
 
 
 def _srgb_to_linear(rgb: np.ndarray) -> np.ndarray:
@@ -106,7 +109,10 @@ def unlit_glb(vertices: np.ndarray, faces: np.ndarray, *, rgb: Rgb, opacity: flo
 
 class UnlitBatches:
     """Instances of one mesh drawn unlit under `name`, one batched GLB per colour; read back, and
-    clicked, in the caller's instance order (as one batched mesh would be)."""
+    clicked, in the caller's instance order (as one batched mesh would be).
+
+    Instances are drawn at `opacity`, emphasised ones at `emphasis_opacity`: opaque, those are drawn in
+    the viewer's opaque pass, before every translucent marker, so they show through the others."""
 
     def __init__(
         self,
@@ -116,55 +122,73 @@ class UnlitBatches:
         vertices: np.ndarray,
         faces: np.ndarray,
         opacity: float = 1.0,
+        emphasis_opacity: float = 1.0,
         visible: bool = True,
     ) -> None:
         self._server, self._name = server, name
         self._vertices, self._faces = np.asarray(vertices), np.asarray(faces)
-        self._opacity, self._visible = float(opacity), bool(visible)
+        self._opacity, self._emphasis_opacity, self._visible = float(opacity), float(emphasis_opacity), bool(visible)
         self._glbs: dict[tuple[Rgb, float], bytes] = {}
-        self._layers: dict[Rgb, tuple[viser.BatchedGlbHandle, np.ndarray]] = {}
-        """Colour -> (its batched GLB, the caller's instance indices it draws)."""
+        self._layers: dict[Layer, tuple[viser.BatchedGlbHandle, np.ndarray]] = {}
+        """(colour, emphasised) -> (its batched GLB, the caller's instance indices it draws)."""
         self._click: Callable[[viser.SceneNodePointerEvent], None] | None = None
         self.batched_positions = np.zeros((0, 3), dtype=np.float32)
         self.batched_wxyzs = np.zeros((0, 4), dtype=np.float32)
         self.batched_scales = np.zeros((0, 3), dtype=np.float32)
         self.batched_colors = np.zeros((0, 3), dtype=np.uint8)
+        self.emphasised = np.zeros(0, dtype=bool)
+        """Which instances are drawn at `emphasis_opacity`."""
 
     def set_instances(
-        self, *, positions: np.ndarray, wxyzs: np.ndarray, scales: np.ndarray, colours: np.ndarray
+        self,
+        *,
+        positions: np.ndarray,
+        wxyzs: np.ndarray,
+        scales: np.ndarray,
+        colours: np.ndarray,
+        emphasised: np.ndarray | None = None,
     ) -> None:
-        """Draw these instances; only the colours' batches whose instances changed are sent."""
+        """Draw these instances (`emphasised`: which are drawn at `emphasis_opacity`; default none); only the
+        batches whose instances changed are sent."""
         self.batched_positions = np.asarray(positions, dtype=np.float32)
         self.batched_wxyzs = np.asarray(wxyzs, dtype=np.float32)
         self.batched_scales = np.asarray(scales, dtype=np.float32)
-        self._draw(np.asarray(colours, dtype=np.uint8), moved=True)
+        self._draw(np.asarray(colours, dtype=np.uint8), self._emphasis(emphasised), moved=True)
 
-    def set_colours(self, colours: np.ndarray) -> None:
+    def set_colours(self, colours: np.ndarray, emphasised: np.ndarray | None = None) -> None:
         """Recolour the instances (same order): instances move between the colours' batches."""
-        self._draw(np.asarray(colours, dtype=np.uint8), moved=False)
+        self._draw(np.asarray(colours, dtype=np.uint8), self._emphasis(emphasised), moved=False)
 
-    def _draw(self, colours: np.ndarray, *, moved: bool) -> None:
+    def _emphasis(self, emphasised: np.ndarray | None) -> np.ndarray:
+        if emphasised is None:
+            return np.zeros(len(self.batched_positions), dtype=bool)
+        return np.asarray(emphasised, dtype=bool).reshape(-1)
+
+    def _draw(self, colours: np.ndarray, emphasised: np.ndarray, *, moved: bool) -> None:
         assert colours.shape == (len(self.batched_positions), 3), colours.shape
-        self.batched_colors = colours
-        groups: dict[Rgb, np.ndarray] = {}
+        assert emphasised.shape == (len(self.batched_positions),), emphasised.shape
+        self.batched_colors, self.emphasised = colours, emphasised
+        groups: dict[Layer, np.ndarray] = {}
         if len(colours):
-            unique, inverse = np.unique(colours, axis=0, return_inverse=True)
+            keys = np.column_stack([colours.astype(np.int16), emphasised.astype(np.int16)])
+            unique, inverse = np.unique(keys, axis=0, return_inverse=True)
             inverse = np.asarray(inverse).reshape(-1)
             order = np.argsort(inverse, kind="stable")
             bounds = np.searchsorted(inverse[order], np.arange(len(unique) + 1))
-            for k, colour in enumerate(unique):
-                groups[tuple(int(c) for c in colour)] = order[bounds[k] : bounds[k + 1]]
+            for k, key in enumerate(unique):
+                groups[(tuple(int(c) for c in key[:3]), bool(key[3]))] = order[bounds[k] : bounds[k + 1]]
         with self._server.atomic():  # a batch's positions, orientations and scales arrive together
-            for colour in [c for c in self._layers if c not in groups]:
-                self._layers.pop(colour)[0].remove()
-            for colour, instances in groups.items():
-                layer = self._layers.get(colour)
+            for key in [k for k in self._layers if k not in groups]:
+                self._layers.pop(key)[0].remove()
+            for key, instances in groups.items():
+                layer = self._layers.get(key)
                 if layer is not None and not moved and np.array_equal(layer[1], instances):
                     continue
                 if layer is None:
+                    colour, emphasis = key
                     handle = self._server.scene.add_batched_glb(
-                        f"{self._name}/{'%02x%02x%02x' % colour}",
-                        glb_data=self._glb(colour),
+                        f"{self._name}/{'%02x%02x%02x' % colour}{'_emphasised' if emphasis else ''}",
+                        glb_data=self._glb(key),
                         batched_wxyzs=self.batched_wxyzs[instances],
                         batched_positions=self.batched_positions[instances],
                         batched_scales=self.batched_scales[instances],
@@ -173,19 +197,20 @@ class UnlitBatches:
                         receive_shadow=False,
                         visible=self._visible,
                     )
-                    handle.on_click(partial(self._clicked, colour))
+                    handle.on_click(partial(self._clicked, key))
                 else:
                     handle = layer[0]
                     handle.batched_positions = self.batched_positions[instances]
                     handle.batched_wxyzs = self.batched_wxyzs[instances]
                     handle.batched_scales = self.batched_scales[instances]
-                self._layers[colour] = (handle, instances)
+                self._layers[key] = (handle, instances)
 
-    def _glb(self, colour: Rgb) -> bytes:
-        key = (colour, self._opacity)
-        if key not in self._glbs:
-            self._glbs[key] = unlit_glb(self._vertices, self._faces, rgb=colour, opacity=self._opacity)
-        return self._glbs[key]
+    def _glb(self, layer: Layer) -> bytes:
+        colour, emphasis = layer
+        opacity = self._emphasis_opacity if emphasis else self._opacity
+        if (colour, opacity) not in self._glbs:
+            self._glbs[(colour, opacity)] = unlit_glb(self._vertices, self._faces, rgb=colour, opacity=opacity)
+        return self._glbs[(colour, opacity)]
 
     def draws(self, vertices: np.ndarray, faces: np.ndarray) -> bool:
         """Whether these batches draw this mesh."""
@@ -193,16 +218,30 @@ class UnlitBatches:
 
     @property
     def opacity(self) -> float:
-        """The markers' material opacity (1: opaque)."""
+        """The material opacity of the instances not emphasised (1: opaque)."""
         return self._opacity
 
     @opacity.setter
     def opacity(self, value: float) -> None:
-        if float(value) == self._opacity:
-            return
-        self._opacity = float(value)
-        for colour, (handle, _) in self._layers.items():
-            handle.glb_data = self._glb(colour)
+        if float(value) != self._opacity:
+            self._opacity = float(value)
+            self._reload(emphasised=False)
+
+    @property
+    def emphasis_opacity(self) -> float:
+        """The material opacity of the emphasised instances."""
+        return self._emphasis_opacity
+
+    @emphasis_opacity.setter
+    def emphasis_opacity(self, value: float) -> None:
+        if float(value) != self._emphasis_opacity:
+            self._emphasis_opacity = float(value)
+            self._reload(emphasised=True)
+
+    def _reload(self, *, emphasised: bool) -> None:
+        for key, (handle, _) in self._layers.items():
+            if key[1] == emphasised:
+                handle.glb_data = self._glb(key)
 
     @property
     def visible(self) -> bool:
@@ -217,16 +256,16 @@ class UnlitBatches:
                 handle.visible = self._visible
 
     @property
-    def layer_handles(self) -> dict[Rgb, viser.BatchedGlbHandle]:
-        """The batched GLB drawing each colour."""
-        return {colour: handle for colour, (handle, _) in self._layers.items()}
+    def layer_handles(self) -> dict[Layer, viser.BatchedGlbHandle]:
+        """The batched GLB drawing each (colour, emphasised)."""
+        return {key: handle for key, (handle, _) in self._layers.items()}
 
     def on_click(self, func: Callable[[viser.SceneNodePointerEvent], None]) -> None:
         """Call `func` on a click on an instance, with `instance_index` in the caller's order."""
         self._click = func
 
-    def _clicked(self, colour: Rgb, event: viser.SceneNodePointerEvent) -> None:
-        layer, func = self._layers.get(colour), self._click
+    def _clicked(self, key: Layer, event: viser.SceneNodePointerEvent) -> None:
+        layer, func = self._layers.get(key), self._click
         if func is None or layer is None or event.instance_index is None:
             return
         instances = layer[1]

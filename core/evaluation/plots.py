@@ -156,6 +156,7 @@ OUTCOME_COLOURS = {
     "no_contact": "#8c8c8c",
     "collision": "#1f1f1f",
     "unstable": "#9467bd",
+    "squeezed_out": "#a0145a",
     "manual": "#1f77b4",
 }
 

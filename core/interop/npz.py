@@ -101,7 +101,7 @@ NPZ_KEYS = {
     "ids": "(N,) int64 candidate ids",
     "object_T_gripper": "(N, 4, 4) float64 g_ref pose in the object frame (what a robot commands)",
     "gripper_T_object": "(N, 4, 4) float64 object pose in g_ref (the candidate as validated)",
-    "outcome": "(N,) str outcome (good, discovery, bad, fall, no_contact, collision, unstable)",
+    "outcome": "(N,) str outcome (good, discovery, bad, fall, no_contact, collision, unstable, squeezed_out)",
     "outcome_code": "(N,) int8 index of the outcome in outcome_names",
     "outcome_names": "(K,) str the outcome names, in report order",
     "success": "(N,) bool outcome == good (the binary label)",

@@ -96,7 +96,9 @@ class TrialRenderer:
         vis.headlight.ambient[:] = 0.35
         vis.headlight.diffuse[:] = 0.55
         vis.headlight.specular[:] = 0.15
-        vis.map.force = max(scene.object.size_m, 0.02) / 100.0  # 100 N spans the object
+        # MuJoCo draws a contact force F as an arrow F * map.force / stat.meanmass long: 100 N spans the object
+        # until `start` is given the trial's own scale.
+        vis.map.force = model.stat.meanmass * max(scene.object.size_m, 0.02) / 100.0
         vis.quality.shadowsize = min(int(vis.quality.shadowsize), 1024)  # small shadow maps when shadows are on
         vis.map.shadowclip = max(0.4, 4.0 * scene.object.size_m) / model.stat.extent  # ... over the scene only
         # Fewer facets on round primitives (contact arrows above all): ~2x faster with --contacts on a CPU.
@@ -134,9 +136,18 @@ class TrialRenderer:
         self._light_target = np.zeros(3)
         self.title = ""
 
-    def start(self, state: TrialState, *, title: str = "") -> None:
-        """Frame the cameras on the trial's placement (and the lift ahead, unless tracking)."""
+    def start(
+        self, state: TrialState, *, title: str = "", force_m_per_n: float | None = None, force_reference_n: float = 0.0
+    ) -> None:
+        """Frame the cameras on the trial's placement (and the lift ahead, unless tracking); with
+        `force_m_per_n`, contact force arrows that long per newton (the title states `force_reference_n`'s
+        arrow), as the studio draws them."""
         scene, data = self.scene, state.data
+        scale_text = ""
+        if force_m_per_n is not None:
+            self._model.vis.map.force = self._model.stat.meanmass * force_m_per_n
+            if force_reference_n > 0:
+                scale_text = f" | arrows {1e3 * force_reference_n * force_m_per_n:.0f} mm = {force_reference_n:g} N"
         lo, hi = visible_bounds(scene, data)
         if not self.options.track:
             hi = hi + np.array([0.0, 0.0, state.schedule.lift_height_m])
@@ -173,9 +184,10 @@ class TrialRenderer:
                 self._add_backdrop(view)
                 self._add_light()
                 view.background = self._renderer.render()
-        self.title = title or (
-            f"{scene.object.name} | {scene.gripper.name} | candidate {state.candidate.id} ({state.candidate.mode})"
-        )
+        self.title = (
+            title
+            or f"{scene.object.name} | {scene.gripper.name} | candidate {state.candidate.id} ({state.candidate.mode})"
+        ) + scale_text
 
     def render(self, state: TrialState) -> np.ndarray:
         """One video frame (height x width x 3, uint8) of the trial's current state."""

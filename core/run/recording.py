@@ -36,6 +36,7 @@ from graspstudio.core.run.executors import Executor, SceneSpec
 from graspstudio.core.sim.label import label_candidate, revalidate
 from graspstudio.core.sim.scene import Scene, build_scene
 from graspstudio.core.sim.state import TrialState
+from graspstudio.core.sim.timeline import force_scale_m_per_n, record_timeline
 from graspstudio.core.sim.trial import start_trial, step_trial, trial_result
 from graspstudio.core.transforms import Pose, quat_from_axis_angle
 from graspstudio.core.vocabulary import Candidate, Mode, Outcome, TrialResult
@@ -111,8 +112,12 @@ def record_trial(
     renderer = renderer if renderer is not None else TrialRenderer(scene, options)
     options = renderer.options
     try:
+        force_m_per_n, force_reference_n = None, 0.0
+        if options.contacts:  # the studio's arrow scale: the trial's largest contact force about the part's width
+            timeline = record_timeline(scene, candidate)
+            force_m_per_n, force_reference_n = force_scale_m_per_n(timeline, scene.object.size_m)
         state = start_trial(scene, candidate, data=data)
-        renderer.start(state, title=title)
+        renderer.start(state, title=title, force_m_per_n=force_m_per_n, force_reference_n=force_reference_n)
         if out is not None:
             path, count = write_mp4(out, trial_frames(state, renderer, options), fps=options.fps, crf=options.crf)
         else:

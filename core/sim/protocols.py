@@ -274,12 +274,21 @@ class DefaultJudge(Judge):
             return
         if state.record_start_tick is None:
             if tick >= schedule.close_end:
+                # The part floats (its weight compensated) until the lift: only the gripper moves it, so a
+                # part that moved was touched, however briefly, and knocked away.
+                moved = math.dist(pose[:3], state.commanded_pose()[0])
+                if moved > bounds.max_seating_m:
+                    self._finish(state, Rule.KNOCKED_OUT, moved, bounds.max_seating_m)
+                    return
                 reason = no_contact_reason(touching_fingers(scene, data))
                 finish(state, Outcome.NO_CONTACT, reason, rules.verdict(Rule.NO_CONTACT, time_s=float(data.time)))
             return
         drift = record(state, pose)
         if drift > self.runaway_m:
-            self._finish(state, Rule.RUNAWAY, drift, self.runaway_m)
+            # Before the lift nothing but the fingers moves the part: they squeezed it out.
+            self._finish(
+                state, Rule.SQUEEZED_OUT if tick <= schedule.settle_end else Rule.RUNAWAY, drift, self.runaway_m
+            )
             return
         if tick > schedule.settle_end:
             # Contact lost while the lift starts and regained (a part drawn into the palm, re-seating) is no

@@ -85,7 +85,7 @@ class Rule(StrEnum):
         Outcome.FALL,
         "mm",
         ("rules.runaway_drift_m",),
-        "centre-of-mass drift in the gripper since two-finger contact (any tick; early exit)",
+        "centre-of-mass drift in the gripper since two-finger contact, from the lift on (any tick; early exit)",
         "object moved",
     )
     CONTACT_LOSS = (
@@ -186,6 +186,23 @@ class Rule(StrEnum):
         (),
         "the outcome of a discovery's settled pose re-run as a candidate",
         "did not settle into a stable grasp",
+    )
+    KNOCKED_OUT = (
+        "knocked_out",
+        Outcome.SQUEEZED_OUT,
+        "mm",
+        ("rules.max_seating_m",),
+        "centre-of-mass displacement from the commanded pose by the end of closing, of a part the two fingers "
+        "never held at once (only the gripper moves the floating part: it was touched)",
+        "knocked out of the hand while the jaws closed: moved",
+    )
+    SQUEEZED_OUT = (
+        "squeezed_out",
+        Outcome.SQUEEZED_OUT,
+        "mm",
+        ("rules.runaway_drift_m",),
+        "centre-of-mass drift in the gripper since two-finger contact, before the lift (early exit)",
+        "squeezed out of the hand before the lift: moved",
     )
     NO_CONTACT = (
         "no_contact",
@@ -288,7 +305,7 @@ OUTCOME_RULES: dict[str, str] = {
     Outcome.FALL: (
         "no longer held: at most one finger on the object for {fall_contact_loss_s:g} s at the end of the lift or "
         "in the hold, risen less than {min_lift_fraction:.0%} of the {trial_lift_height_mm:.0f} mm lift, or moved "
-        "more than max({runaway_drift_mm:.0f} mm, the object's size) in the gripper"
+        "more than max({runaway_drift_mm:.0f} mm, the object's size) in the gripper from the lift on"
     ),
     Outcome.NO_CONTACT: "both fingers were not touching the object by the end of closing ({trial_close_end_s:g} s)",
     Outcome.COLLISION: (
@@ -299,6 +316,12 @@ OUTCOME_RULES: dict[str, str] = {
         "gripper/object penetration above {max_penetration_mm:.1f} mm at any tick, or above "
         "{sustained_penetration_mm:.1f} mm for {sustained_penetration_s:g} s in a row, or a bad qpos/qvel/qacc "
         "flagged by MuJoCo (numerical instability)"
+    ),
+    Outcome.SQUEEZED_OUT: (
+        "the closing fingers pushed the part out of the hand: never held by both, it had moved more than "
+        "{max_seating_mm:g} mm from its commanded pose by the end of closing "
+        "({trial_close_end_s:g} s); or once both held it, it moved more than max({runaway_drift_mm:.0f} mm, the "
+        "object's size) in the gripper before the lift"
     ),
 }
 """The `default` protocol's outcomes, one line each, against RulesConfig fields (trial fields prefixed

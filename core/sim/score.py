@@ -32,6 +32,7 @@ OUTCOME_RULES: dict[str, str] = {
     Outcome.NO_CONTACT: rules.OUTCOME_RULES[Outcome.NO_CONTACT],
     Outcome.COLLISION: rules.OUTCOME_RULES[Outcome.COLLISION],
     Outcome.UNSTABLE: "MuJoCo flagged a bad qpos/qvel/qacc (numerical instability)",
+    Outcome.SQUEEZED_OUT: "never under `paper`: a part the closing fingers push out ends no_contact or fall there",
 }
 """The `paper` protocol's outcomes, one line each, against ScoreConfig fields (trial fields prefixed
 `trial_`, metres also in mm; rules.display_values)."""

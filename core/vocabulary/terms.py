@@ -11,7 +11,8 @@ from enum import StrEnum
 
 
 class Outcome(StrEnum):
-    """The outcome of one trial, in the order reports list them."""
+    """The outcome of one trial, in the order reports list them (squeezed_out last, so that the outcome codes
+    of files written before it keep their values)."""
 
     GOOD = "good"
     DISCOVERY = "discovery"
@@ -20,6 +21,9 @@ class Outcome(StrEnum):
     NO_CONTACT = "no_contact"
     COLLISION = "collision"
     UNSTABLE = "unstable"
+    SQUEEZED_OUT = "squeezed_out"
+    """The closing fingers touched the part and pushed it out of the hand before the lift: a grasp that fails
+    (never `no_contact`, which is "never touched by both"). Only the `default` protocol tells it apart."""
 
     @property
     def is_grasp(self) -> bool:

@@ -24,6 +24,7 @@ from graspstudio.studio.context import StudioContext
 from graspstudio.studio.groundtruth import MANUAL
 from graspstudio.studio.markers import CandidateSet, Filter
 from graspstudio.studio.panels.candidates_markers import (
+    DEFAULT_FAILURE_OPACITY,
     DEFAULT_OPACITY,
     MARKERS,
     SELECTED,
@@ -44,6 +45,7 @@ from graspstudio.studio.selection import Selection
 from graspstudio.studio.session import load_robustness
 
 __all__ = [
+    "DEFAULT_FAILURE_OPACITY",
     "DEFAULT_OPACITY",
     "MARKERS",
     "RECOLOUR_INTERVAL_S",

@@ -1,8 +1,8 @@
 """The candidates panel's markers: the candidate set drawn as unlit batched gripper markers through the
 filter (outcomes, mode, minimum score), coloured by outcome, robustness or similarity; which of the
 filtered rows are drawn (all, the selected one, or it and its nearest by S); the selected candidate's
-highlight; their visibility and opacity (hidden while a trial is loaded or authoring); the
-counts line and the Display and Filters folders.
+highlight; their visibility and opacity (failures opaque and drawn through the translucent rest; hidden
+while a trial is loaded or authoring); the counts line and the Display and Filters folders.
 
 `CandidateMarkers` is a part of `CandidatesPanel` (panels/candidates.py): it draws the panel's candidate
 set, reads the selected row from the selection part and tells it when the markers were drawn or clicked."""
@@ -21,6 +21,7 @@ from graspstudio.studio.context import StudioContext
 from graspstudio.studio.markers import (
     CATEGORIES,
     COLOUR_BY,
+    FAILURES,
     LABELS,
     MODE_FILTERS,
     SELECTED_COLOUR,
@@ -32,9 +33,12 @@ from graspstudio.studio.unlit import UnlitBatches, unlit_glb
 
 MARKERS = "/candidates/markers"
 SELECTED = "/candidates/selected"
-DEFAULT_OPACITY = 0.35
-"""Marker opacity: low enough that the object shows through thousands of markers."""
-"""Marker opacity while a trial is loaded (the markers stay, faint, so the panel's count stays true)."""
+DEFAULT_OPACITY = 0.15
+"""Opacity of the markers that hold or are not validated yet, the many: low, so that the part shows
+through hundreds of them."""
+DEFAULT_FAILURE_OPACITY = 1.0
+"""Opacity of the failures (FAILURES), the few a user looks for: opaque, they are drawn before every
+translucent marker and show through them."""
 SHOW_ALL, SHOW_SELECTED, SHOW_NEAREST = "all shown", "selected only", "selected + nearest"
 SHOW_MODES = (SHOW_ALL, SHOW_SELECTED, SHOW_NEAREST)
 """Which of the filtered candidates are drawn: all, the selected one, or it and its N most similar (S)."""
@@ -99,8 +103,19 @@ class CandidateMarkers:
                 "Nearest N", 10, min=1, max=1000, step=1, hint="selected + nearest: the N most similar (S)"
             )
             self.nearest.on_update(lambda _: self.refresh())
-            self.opacity = gui.add_slider("Opacity", 0.05, 1.0, 0.05, DEFAULT_OPACITY)
+            self.opacity = gui.add_slider(
+                "Opacity", 0.05, 1.0, 0.05, DEFAULT_OPACITY, hint="markers that hold or are not validated yet"
+            )
             self.opacity.on_update(lambda _: self._apply_visibility())
+            self.failure_opacity = gui.add_slider(
+                "Failures opacity",
+                0.05,
+                1.0,
+                0.05,
+                DEFAULT_FAILURE_OPACITY,
+                hint="markers of failed candidates (" + ", ".join(LABELS[name] for name in FAILURES) + ")",
+            )
+            self.failure_opacity.on_update(lambda _: self._apply_visibility())
             self.size = gui.add_slider("Size", 0.25, 2.0, 0.05, 1.0, hint="marker scale about the TCP")
             self.size.on_update(lambda _: self.render(force=True))
             self.colour_by = gui.add_dropdown(
@@ -181,8 +196,9 @@ class CandidateMarkers:
         self.rows = candidate_set.rows(self.filter)
         drawn = self.drawn_rows()
         colours = candidate_set.colours(drawn, by=self.colour_by.value)
+        failed = candidate_set.failed(drawn)
         if not force and self.batches is not None and np.array_equal(drawn, self.drawn) and len(drawn):
-            self.batches.set_colours(colours)
+            self.batches.set_colours(colours, failed)
         elif len(drawn) == 0:
             if self.batches is not None:
                 self.batches.remove()
@@ -197,7 +213,8 @@ class CandidateMarkers:
                     MARKERS,
                     vertices=self.marker_vertices,
                     faces=self.marker_faces,
-                    opacity=self.marker_opacity(),
+                    opacity=bounded(self.opacity),
+                    emphasis_opacity=bounded(self.failure_opacity),
                     visible=self._shown(),
                 )
                 self.batches.on_click(self.on_marker_click)
@@ -206,6 +223,7 @@ class CandidateMarkers:
                 wxyzs=candidate_set.wxyzs[drawn],
                 scales=candidate_set.instance_scales(drawn, self.reference_opening_m) * bounded(self.size),
                 colours=colours,
+                emphasised=failed,
             )
         self.drawn = drawn
         self.on_drawn()
@@ -247,10 +265,6 @@ class CandidateMarkers:
 
     # ------------------------------------------------------------------ visibility
 
-    def marker_opacity(self) -> float:
-        """The markers' material opacity: the Opacity control's."""
-        return bounded(self.opacity)
-
     def set_visible(self, visible: bool) -> None:
         """Show or hide the markers and the selection."""
         self._visible = visible
@@ -271,7 +285,8 @@ class CandidateMarkers:
         shown = self._shown()
         if self.batches is not None:
             self.batches.visible = shown
-            self.batches.opacity = self.marker_opacity()
+            self.batches.opacity = bounded(self.opacity)
+            self.batches.emphasis_opacity = bounded(self.failure_opacity)
         for handle in (self.selected_handle, self.selected_frame):
             if handle is not None:
                 handle.visible = shown and self.selected_row() is not None

@@ -20,13 +20,13 @@ from typing import Callable
 import numpy as np
 import viser
 
-from graspstudio.core.sim.timeline import Timeline
+from graspstudio.core.sim.timeline import Timeline, force_scale_m_per_n
 from graspstudio.studio.context import StudioContext
 from graspstudio.studio.pacing import FramePacer
 from graspstudio.studio.player import TrialPlayer
 from graspstudio.studio.plots import TrialPlots
 from graspstudio.studio.trialtext import actuator_table, status_text
-from graspstudio.studio.trialview import VIEWS, TrialView, camera_framing, force_scale_m_per_n, root_pose
+from graspstudio.studio.trialview import VIEWS, TrialView, camera_framing, root_pose
 
 SIM = "/sim"
 GHOST = "/sim_b"

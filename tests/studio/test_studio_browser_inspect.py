@@ -27,7 +27,7 @@ from graspstudio.core.formats.candidates import write_candidates
 from graspstudio.core.formats.fileio import read_jsonl
 from graspstudio.core.transforms import Pose, quat_from_rpy_deg, quat_to_matrix, quat_to_rpy_deg
 from graspstudio.core.vocabulary import Candidate
-from graspstudio.studio.panels.candidates import SHOW_ALL, SHOW_SELECTED
+from graspstudio.studio.panels.candidates import DEFAULT_OPACITY, SHOW_ALL, SHOW_SELECTED
 
 pytestmark = needs_chromium
 
@@ -52,7 +52,8 @@ def tab(browser, studio):  # noqa: F811
 def row(tab: Tab, label: str):
     """The GUI row of the control labelled `label` (the innermost flex row holding the label)."""
     page = tab.page
-    return page.locator("div.mantine-Flex-root", has=page.locator("label", has_text=label)).last
+    exact = page.locator("label", has_text=re.compile(rf"^{re.escape(label)}$"))
+    return page.locator("div.mantine-Flex-root", has=exact).last
 
 
 def type_into(tab: Tab, label: str, values, handle=None) -> None:
@@ -143,11 +144,11 @@ def test_selected_only_leaves_one_marker_drawn(tab, studio):
 def test_the_opacity_control_changes_the_markers_material(tab, studio):
     panel = studio.candidates
     tab.tab("Candidates")
-    assert panel.markers.batches.opacity == pytest.approx(0.35)
+    assert panel.markers.batches.opacity == pytest.approx(DEFAULT_OPACITY)
     type_into(tab, "Opacity", [0.8])
     wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.8), timeout=20)
-    type_into(tab, "Opacity", [0.35])
-    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.35), timeout=20)
+    type_into(tab, "Opacity", [DEFAULT_OPACITY])
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(DEFAULT_OPACITY), timeout=20)
 
 
 def legend_colours(tab: Tab) -> dict[str, tuple[int, int, int]]:
@@ -205,8 +206,8 @@ def test_markers_are_drawn_in_their_legend_colours(tab, studio, tmp_path):
     for label in ("good", "bad", "collision"):
         close = np.abs(pixels - np.array(legend[label])).max(axis=-1) <= 3
         assert close.sum() >= 20, (label, legend[label], int(close.sum()))
-    type_into(tab, "Opacity", [0.35])
-    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(0.35), timeout=20)
+    type_into(tab, "Opacity", [DEFAULT_OPACITY])
+    wait_for(lambda: panel.markers.batches.opacity == pytest.approx(DEFAULT_OPACITY), timeout=20)
 
 
 def test_numeric_pose_then_test_in_simulation_gives_the_outcome_of_validate(tab, studio, tmp_path):

@@ -4,6 +4,7 @@ callbacks; a button's callbacks run when its value is set to True)."""
 from __future__ import annotations
 
 import json
+import struct
 
 import numpy as np
 import pytest
@@ -68,6 +69,35 @@ def test_filters_from_the_gui(studio):
     assert len(panel.markers.rows) == 0 and panel.markers.batches is None and panel.picker.index_slider.disabled
     panel.markers.mode_filter.value = "all"
     assert len(panel.markers.rows) == 6
+
+
+def _glb_opacity(glb: bytes) -> float:
+    """The material opacity of a marker GLB (its JSON chunk's base colour alpha)."""
+    (length,) = struct.unpack_from("<I", glb, 12)
+    material = json.loads(glb[20 : 20 + length])["materials"][0]
+    return material["pbrMetallicRoughness"]["baseColorFactor"][3]
+
+
+def test_failures_are_drawn_opaque_apart_from_the_translucent_rest(studio):
+    from graspstudio.studio.panels.candidates import DEFAULT_FAILURE_OPACITY, DEFAULT_OPACITY
+
+    panel = studio.candidates
+    if panel.validation.last_report is None:
+        test_validate_all_recolours_and_matches_the_run(studio)
+    markers = panel.markers
+    failed = panel.set.failed(markers.drawn)
+    assert failed.any() and not failed.all()  # bad, collision, no_contact beside good and discovery
+    assert np.array_equal(markers.batches.emphasised, failed)
+    opacities = {key: _glb_opacity(handle.glb_data) for key, handle in markers.batches.layer_handles.items()}
+    assert {o for (_, emphasised), o in opacities.items() if emphasised} == {DEFAULT_FAILURE_OPACITY}
+    translucent = [o for (_, emphasised), o in opacities.items() if not emphasised]
+    assert translucent and all(o == pytest.approx(DEFAULT_OPACITY) for o in translucent)
+    markers.failure_opacity.value = 0.6
+    try:
+        for (_, emphasised), handle in markers.batches.layer_handles.items():
+            assert _glb_opacity(handle.glb_data) == pytest.approx(0.6 if emphasised else DEFAULT_OPACITY)
+    finally:
+        markers.failure_opacity.value = DEFAULT_FAILURE_OPACITY
 
 
 def test_select_by_slider_and_by_marker_click(studio):

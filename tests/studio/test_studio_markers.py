@@ -8,7 +8,15 @@ from helpers import bar_candidate
 
 from graspstudio.core.transforms import Pose
 from graspstudio.core.vocabulary import Candidate, TrialResult
-from graspstudio.studio.markers import CATEGORIES, COLOURS, NOT_VALIDATED, CandidateSet, Filter, category_code
+from graspstudio.studio.markers import (
+    CATEGORIES,
+    COLOURS,
+    FAILURES,
+    NOT_VALIDATED,
+    CandidateSet,
+    Filter,
+    category_code,
+)
 
 
 def _result(cid: int, outcome: str, score: float = 0.0) -> TrialResult:
@@ -43,6 +51,13 @@ def test_outcome_colours_and_counts():
     assert counts == {**{name: 0 for name in CATEGORIES}, "good": 1, "bad": 1, "fall": 1, NOT_VALIDATED: 3}
     assert "not_validated" not in cs.outcome_counts()
     assert category_code(None) == category_code("nonsense") == 0
+
+
+def test_failures_are_the_validated_candidates_that_do_not_hold():
+    cs = _set()  # good, bad, fall, then three not validated
+    assert list(cs.failed()) == [False, True, True, False, False, False]
+    assert list(cs.failed(np.array([2, 0]))) == [True, False]
+    assert set(FAILURES) == {"bad", "fall", "collision", "no_contact", "unstable", "squeezed_out"}
 
 
 def test_robustness_colours_run_from_red_to_green_and_grey_when_unknown():

@@ -144,6 +144,35 @@ def test_side_view_contacts_and_size_options(bar_scene, tmp_path):
         RecordOptions(width=642, height=480, side_view=True)
 
 
+def test_contact_force_arrows_are_drawn_at_the_studios_scale_not_metres_long(bar_scene):
+    import mujoco
+
+    from graspstudio.core.render.renderer import TrialRenderer
+    from graspstudio.core.sim.timeline import force_scale_m_per_n, record_timeline
+    from graspstudio.core.sim.trial import start_trial, step_trial
+
+    timeline = record_timeline(bar_scene, CENTRED)
+    m_per_n, reference_n = force_scale_m_per_n(timeline, bar_scene.object.size_m)
+    renderer = TrialRenderer(bar_scene, RecordOptions(width=320, height=240, contacts=True))
+    try:
+        state = start_trial(bar_scene, CENTRED)
+        renderer.start(state, force_m_per_n=m_per_n, force_reference_n=reference_n)
+        assert renderer.title.endswith(f"arrows {1e3 * reference_n * m_per_n:.0f} mm = {reference_n:g} N")
+        for _ in range(int(1.5 / bar_scene.config.physics.timestep_s)):  # into the hold: both pads pressing
+            step_trial(state)
+        renderer.render(state)
+        scene = renderer._renderer.scene
+        kinds = (mujoco.mjtGeom.mjGEOM_ARROW, mujoco.mjtGeom.mjGEOM_ARROW1, mujoco.mjtGeom.mjGEOM_ARROW2)
+        arrows = [scene.geoms[i] for i in range(scene.ngeom) if scene.geoms[i].type in kinds]
+        lengths = np.array([float(g.size[2]) for g in arrows])
+        assert len(lengths) >= 2  # an arrow per finger contact at least
+        # The largest contact force of the trial is drawn about as long as the part is wide, never metres.
+        assert lengths.max() <= 1.05 * bar_scene.object.size_m
+        assert lengths.max() >= 0.1 * bar_scene.object.size_m
+    finally:
+        renderer.close()
+
+
 def test_write_mp4_leaves_no_half_written_file(tmp_path):
     def frames():
         for i in range(5):

@@ -61,6 +61,35 @@ def lemon_candidate() -> Candidate:
     return Candidate(id=0, mode="outer", gripper_T_object=Pose.from_arrays([0.0, 0.0, -0.020], quat))
 
 
+@pytest.fixture(scope="module")
+def ball_path(tmp_path_factory):
+    path = tmp_path_factory.mktemp("ball") / "ball.stl"
+    trimesh.creation.icosphere(subdivisions=4, radius=0.008).export(path)  # a Ø16 mm ball
+    return path
+
+
+def ball_at(x_m: float, z_m: float) -> Candidate:
+    """The ball's centre `x_m` off the closing centre and `z_m` along the approach (the fingertips are at 0)."""
+    return Candidate(id=0, mode="outer", gripper_T_object=Pose.from_arrays([x_m, 0.0, z_m], [1.0, 0.0, 0.0, 0.0]))
+
+
+def test_a_ball_a_closing_finger_knocks_out_of_the_hand_is_squeezed_out_never_no_contact(ball_path):
+    scene = scene_for(ball_path)
+    # 20 mm off centre at the fingertips: the nearer finger strikes it below its equator and throws it out.
+    knocked = label_candidate(scene, ball_at(0.02, 0.003))
+    assert knocked.outcome == Outcome.SQUEEZED_OUT and knocked.verdict.rule == Rule.KNOCKED_OUT
+    assert knocked.verdict.value > scene.config.rules.max_seating_m and knocked.verdict.phase == "close"
+    assert (
+        knocked.reason.startswith("knocked out of the hand while the jaws closed") and "touched" not in knocked.reason
+    )
+    # Out of the fingers' reach it is never touched, and says so; between the pads it is held.
+    untouched = label_candidate(scene, ball_at(0.0, 0.03))
+    assert untouched.outcome == Outcome.NO_CONTACT and untouched.reason.startswith("no finger touched")
+    assert label_candidate(scene, ball_at(0.0, -0.004)).outcome == Outcome.GOOD
+    # The paper protocol is unchanged: there the knocked-out ball reads no_contact.
+    assert label_candidate(scene_for(ball_path, "trial.protocol=paper"), ball_at(0.02, 0.003)).outcome == "no_contact"
+
+
 def test_pair_friction_is_the_geometric_mean_and_both_surfaces_count():
     assert pair_friction(1.0, 0.5) == pytest.approx(math.sqrt(0.5))
     assert pair_friction(1.0, 0.2) < pair_friction(1.0, 0.8) < pair_friction(1.0, 1.0)
