@@ -9,6 +9,7 @@ Every wait is for a condition (generous timeouts: the machine may be loaded); no
 
 from __future__ import annotations
 
+import contextlib
 import io
 import re
 import time
@@ -21,6 +22,7 @@ pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
 from browser_helpers import Tab, needs_chromium
 from cli_helpers import graspstudio
+from playwright.sync_api import Error as PlaywrightError
 from studio_fixtures import make_studio, small_candidates, wait_for
 
 from graspstudio.core.formats.candidates import write_candidates
@@ -52,8 +54,8 @@ def tab(browser, studio):  # noqa: F811
 def row(tab: Tab, label: str):
     """The GUI row of the control labelled `label` (the innermost flex row holding the label)."""
     page = tab.page
-    exact = page.locator("label", has_text=re.compile(rf"^{re.escape(label)}$"))
-    return page.locator("div.mantine-Flex-root", has=exact).last
+    starting = page.locator("label", has_text=re.compile(rf"^{re.escape(label)}"))  # not "Failures opacity"
+    return page.locator("div.mantine-Flex-root", has=starting).last
 
 
 def type_into(tab: Tab, label: str, values, handle=None) -> None:
@@ -76,6 +78,8 @@ def press(tab: Tab, name: str, until, timeout: float = 90.0) -> None:
     button = tab.button(name)
 
     def pressed() -> bool:
+        with contextlib.suppress(PlaywrightError):  # a control below the panel's fold is scrolled to first
+            button.scroll_into_view_if_needed(timeout=2_000)
         box = button.bounding_box()
         if box is not None:
             tab.page.mouse.click(box["x"] + 0.5 * box["width"], box["y"] + 0.5 * box["height"])
@@ -119,6 +123,7 @@ def test_the_id_field_selects_on_enter_not_at_every_keystroke(tab, studio):
     field.press("Backspace")
     field.press("Enter")  # "3", committed
     wait_for(lambda: studio.selection.candidate_id == 3, timeout=20)
+    wait_for(lambda: field.input_value() == "3", timeout=20)  # the server's echo, before typing again
     field.press("Control+a")
     field.press_sequentially("1")
     tab.page.get_by_text("Candidate 3").first.click()  # leaving the field commits it too
