@@ -120,17 +120,49 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         max_upload_bytes=int(args.max_upload_mb * 2**20),
     )
-    session = studio.session
-    print(f"graspstudio studio: {session.prepared.name} with {session.gripper.name}, run folder {session.folder.path}")
-    print(f"open {studio.url} in a browser (Ctrl+C to stop)", flush=True)
+    # Ctrl+C at any moment from here on (the URL may be read before this process reaches its sleep) stops it.
     try:
+        session = studio.session
+        print(
+            f"graspstudio studio: {session.prepared.name} with {session.gripper.name}, run folder {session.folder.path}"
+        )
+        print(f"open {studio.url} in a browser (Ctrl+C to stop)", flush=True)
         while True:
             time.sleep(3600)
     except KeyboardInterrupt:
         pass
     finally:
-        studio.stop()
+        _stop_within(studio, STOP_TIMEOUT_S)
     return 0
+
+
+STOP_TIMEOUT_S = 30.0
+"""How long Ctrl+C waits for the studio's orderly stop (playback threads, the server) before it exits anyway."""
+
+
+def _stop_within(studio: object, timeout_s: float) -> None:
+    """Stop the studio on a thread of its own; when that has not finished within `timeout_s` (a thread stuck),
+    print every thread's stack and one line, and exit with status 1 at once (a stuck thread would hold the
+    interpreter's own exit; nothing is half-written: every file the studio writes is written atomically)."""
+    import faulthandler
+    import os
+    import threading
+
+    finished = threading.Event()
+
+    def stop() -> None:
+        try:
+            studio.stop()
+        finally:
+            finished.set()
+
+    threading.Thread(target=stop, name="studio-stop", daemon=True).start()
+    if finished.wait(timeout_s):
+        return
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+    print(f"graspstudio: error: the studio did not stop within {timeout_s:g} s (its threads above)", file=sys.stderr)
+    sys.stderr.flush()
+    os._exit(1)
 
 
 def register_share(subparsers: argparse._SubParsersAction) -> None:

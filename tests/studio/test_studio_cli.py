@@ -77,6 +77,28 @@ def test_another_host_warns_about_no_authentication(tmp_path):
     assert "no authentication" in err
 
 
+def test_a_stop_that_hangs_is_cut_short_with_the_threads_stacks_and_status_1():
+    import sys
+
+    script = (
+        "import time\n"
+        "from graspstudio.studio.cli import _stop_within\n"
+        "class Stuck:\n"
+        "    def stop(self):\n"
+        "        time.sleep(600)\n"
+        "_stop_within(Stuck(), 0.5)\n"
+        "print('not reached')\n"
+    )
+    proc = subprocess.run(  # a hang guard: the stuck thread is never awaited
+        [sys.executable, "-c", script], check=False, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 1 and "not reached" not in proc.stdout
+    assert "most recent call first" in proc.stderr and "in stop" in proc.stderr  # where it was stuck
+    assert proc.stderr.strip().splitlines()[-1] == (
+        "graspstudio: error: the studio did not stop within 0.5 s (its threads above)"
+    )
+
+
 def test_bad_arguments_are_one_line_errors(tmp_path):
     assert_one_line_error(graspstudio("studio", str(tmp_path / "missing.stl"), cwd=tmp_path), "missing.stl")
     assert_one_line_error(graspstudio("studio", str(tmp_path), cwd=tmp_path), "not a run folder")
