@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import socket
 import sys
 import time
@@ -120,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         workers=args.workers,
         max_upload_bytes=int(args.max_upload_mb * 2**20),
     )
+    _stop_on_signals()
     # Ctrl+C at any moment from here on (the URL may be read before this process reaches its sleep) stops it.
     try:
         session = studio.session
@@ -134,6 +136,18 @@ def run(args: argparse.Namespace) -> int:
     finally:
         _stop_within(studio, STOP_TIMEOUT_S)
     return 0
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _stop_on_signals() -> None:
+    """SIGINT and SIGTERM stop the studio cleanly, whatever this process inherited: a process started with
+    SIGINT ignored (a background job of a script, a worker of a test runner) would otherwise never stop on
+    Ctrl+C or `kill -INT`, and SIGTERM would skip the stop."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _interrupt)
 
 
 STOP_TIMEOUT_S = 30.0

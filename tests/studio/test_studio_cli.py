@@ -8,6 +8,7 @@ pytest.importorskip("viser", reason="the studio extra (viser) is not installed")
 
 import signal
 import subprocess
+import sys
 import time
 import urllib.request
 
@@ -77,9 +78,27 @@ def test_another_host_warns_about_no_authentication(tmp_path):
     assert "no authentication" in err
 
 
-def test_a_stop_that_hangs_is_cut_short_with_the_threads_stacks_and_status_1():
-    import sys
+@STUDIO_PROCESS_TIMEOUT
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["sigint", "sigterm"])
+def test_a_studio_started_with_sigint_ignored_still_stops_cleanly_on_sigint_and_sigterm(tmp_path, stop):
+    # A background job of a script, or a test runner's worker, hands its children SIGINT ignored.
+    ignoring = (
+        "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); os.execv(sys.argv[1], sys.argv[1:])"
+    )
+    args = [GRASPSTUDIO, "studio", str(bundled("bar")), "--port", str(free_port()), "--out", str(tmp_path / "out")]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", ignoring, *args], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        _read_url(proc)
+    finally:
+        proc.send_signal(stop)
+        _, err = proc.communicate(timeout=240)  # a hang guard
+    assert proc.returncode == 0, err
+    assert "Traceback" not in err and "did not stop" not in err
 
+
+def test_a_stop_that_hangs_is_cut_short_with_the_threads_stacks_and_status_1():
     script = (
         "import time\n"
         "from graspstudio.studio.cli import _stop_within\n"
